@@ -1,0 +1,247 @@
+"""Validated specifications of the files users write: worlds (and, later, agents and experiments).
+
+Every file is YAML, parsed into a pydantic model with ``extra="forbid"``, so a typo is an error rather
+than a silently ignored key. :func:`load_world` turns any problem into one ``ValueError`` line of the form
+``<file>: <field.path>: <what is wrong>``.
+
+Conventions used by every field below:
+
+* Lengths in metres, angles in radians (``*_deg`` fields are degrees), times in seconds, rates in Hz.
+* ``position`` is in the world frame (ENU, z up). ``rpy`` is roll, pitch, yaw (extrinsic x-y-z, as
+  PyBullet's ``getQuaternionFromEuler``).
+* A *tag* or *board* frame has x to the right and y up as seen by a viewer facing the printed side and
+  z out of the printed side. ``rpy = [0, 0, 0]`` therefore lies flat on the ground facing up;
+  ``rpy = [pi/2, 0, 0]`` stands upright facing -y.
+* ``tag_size`` / ``size`` of a tag is the edge of its **black square** (the AprilTag convention, see
+  :mod:`marl_land.sim.tags`), not the printed sheet with its white quiet zone.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from marl_land import assets
+
+Vec3 = tuple[float, float, float]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+FiniteVec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+
+
+class _Spec(BaseModel):
+    """Base of every spec: unknown keys are errors, instances are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --------------------------------------------------------------------------------------------- physics
+class WindSpec(_Spec):
+    """Steady wind plus gusts (world frame, m/s)."""
+
+    steady: FiniteVec3 = (0.0, 0.0, 0.0)
+    gust_std: NonNegFloat = 0.0
+    """Standard deviation of each horizontal gust component, m/s (vertical gusts get half)."""
+    gust_time_constant: PositiveFloat = 2.0
+    """Correlation time of the gusts (Ornstein-Uhlenbeck process), s."""
+
+
+class EffectsSpec(_Spec):
+    """Which aerodynamic effects beyond rotor thrust and torque are simulated."""
+
+    drag: bool = True
+    ground_effect: bool = True
+    downwash: bool = True
+
+
+class PhysicsSpec(_Spec):
+    physics_hz: Annotated[int, Field(ge=60, le=2000)] = 240
+    control_hz: Annotated[int, Field(ge=1, le=500)] = 48
+    gravity: PositiveFloat = 9.81
+    air_density: PositiveFloat = 1.225
+    effects: EffectsSpec = EffectsSpec()
+    wind: WindSpec = WindSpec()
+
+    @model_validator(mode="after")
+    def _rates_divide(self) -> PhysicsSpec:
+        if self.physics_hz % self.control_hz:
+            raise ValueError(
+                f"physics_hz ({self.physics_hz}) must be a multiple of control_hz ({self.control_hz})"
+            )
+        return self
+
+
+# ------------------------------------------------------------------------------------------ scene items
+class TagSpec(_Spec):
+    """One AprilTag. ``size`` is the edge of the black square in metres."""
+
+    id: Annotated[int, Field(ge=0, le=586)]
+    size: PositiveFloat
+    position: FiniteVec3
+    rpy: FiniteVec3 = (0.0, 0.0, 0.0)
+
+
+class BoardSpec(_Spec):
+    """A white rigid board that tags are stuck on. ``position`` is the centre of its front face."""
+
+    size: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+    """Width (board x), height (board y) and thickness (behind the face), m."""
+    position: FiniteVec3
+    rpy: FiniteVec3 = (0.0, 0.0, 0.0)
+    color: tuple[float, float, float] = (0.95, 0.95, 0.95)
+
+
+class PadSpec(_Spec):
+    """Level I's landing pad: a flat tile on the ground with one tag at its centre."""
+
+    position: FiniteVec3
+    """Centre of the pad's base on the ground, m."""
+    size: tuple[PositiveFloat, PositiveFloat] = (0.6, 0.6)
+    thickness: Annotated[float, Field(gt=0, le=0.05)] = 0.005
+    tag_id: Annotated[int, Field(ge=0, le=586)] = 6
+    tag_size: PositiveFloat = 0.3
+    yaw: FiniteFloat = 0.0
+
+
+class ZoneSpec(_Spec):
+    """Level II's landing zone: a marked disc on the ground beside the pad."""
+
+    position: FiniteVec3
+    radius: PositiveFloat = 0.25
+
+
+class MountSpec(_Spec):
+    """Where a camera sits on its drone, in the body frame (FLU).
+
+    ``rpy`` rotates the optical frame away from a front camera: with ``rpy = [0, 0, 0]`` the camera looks
+    along body +x with the image's right along body -y; ``rpy = [0, pi/2, 0]`` looks straight down with
+    the top of the image towards body +x.
+    """
+
+    position: FiniteVec3 = (0.0, 0.0, 0.0)
+    rpy: FiniteVec3 = (0.0, 0.0, 0.0)
+
+
+class CameraSpec(_Spec):
+    """A pinhole camera: nominal sensor resolution and field of view, and the size actually rendered."""
+
+    resolution: tuple[Annotated[int, Field(ge=8, le=8192)], Annotated[int, Field(ge=8, le=8192)]]
+    """Nominal width, height in pixels (what the real camera delivers; calibrations refer to it)."""
+    fov_deg: Annotated[float, Field(gt=1, lt=179)]
+    fov_axis: Literal["diagonal", "horizontal", "vertical"] = "diagonal"
+    render_resolution: (
+        tuple[Annotated[int, Field(ge=8, le=8192)], Annotated[int, Field(ge=8, le=8192)]] | None
+    ) = None
+    """Rendered width, height (intrinsics scaled to it); ``None`` renders at ``resolution``."""
+    grayscale: bool = False
+    rate_hz: Annotated[float, Field(gt=0, le=240)] = 30.0
+    near: PositiveFloat = 0.02
+    far: PositiveFloat = 50.0
+    mount: MountSpec = MountSpec()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CameraSpec:
+        if self.far <= self.near:
+            raise ValueError(f"far ({self.far}) must exceed near ({self.near})")
+        if self.render_resolution is not None:
+            (w, h), (rw, rh) = self.resolution, self.render_resolution
+            if abs(rw / rh - w / h) > 0.01 * (w / h):
+                raise ValueError(
+                    f"render_resolution {rw}x{rh} must keep the aspect ratio of resolution {w}x{h}"
+                )
+        return self
+
+
+class StartSpec(_Spec):
+    position: FiniteVec3
+    """World position of the body origin, m; z = 0 starts the drone resting on the ground."""
+    yaw: FiniteFloat = 0.0
+
+
+class DroneSpec(_Spec):
+    airframe: str
+    """Name of a URDF in ``worlds/models/`` (without ``.urdf``)."""
+    start: StartSpec
+    camera: CameraSpec
+
+
+class WorldSpec(_Spec):
+    """A complete scene: physics settings, fiducials, landing sites and the two drones."""
+
+    name: str
+    description: str = ""
+    physics: PhysicsSpec = PhysicsSpec()
+    tag_family: Literal["tag36h11"] = "tag36h11"
+    floor_color: tuple[float, float, float] = (0.55, 0.55, 0.52)
+    tags: list[TagSpec] = []
+    boards: list[BoardSpec] = []
+    pad: PadSpec
+    zone: ZoneSpec
+    drones: dict[Literal["level_1", "level_2"], DroneSpec]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WorldSpec:
+        ids = [t.id for t in self.tags] + [self.pad.tag_id]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"tag ids must be unique (pad tag included); repeated: {dup}")
+        missing = {"level_1", "level_2"} - set(self.drones)
+        if missing:
+            raise ValueError(f"drones: missing {sorted(missing)}")
+        if self.pad.tag_size >= min(self.pad.size):
+            raise ValueError("pad.tag_size must be smaller than the pad")
+        gap = math.dist(self.pad.position[:2], self.zone.position[:2])
+        if gap < self.zone.radius + min(self.pad.size) / 2:
+            raise ValueError("zone overlaps the pad: move zone.position or shrink zone.radius")
+        a, b = (self.drones[k].start.position for k in ("level_1", "level_2"))
+        if math.dist(a, b) < 0.3:
+            raise ValueError("drones.level_1.start and drones.level_2.start are closer than 0.3 m")
+        return self
+
+
+# ---------------------------------------------------------------------------------------------- loading
+def _format_error(source: str, err: ValidationError) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    msg = first["msg"].removeprefix("Value error, ")
+    more = f" (+{err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return f"{source}: {loc}: {msg}{more}"
+
+
+def read_yaml(path: Path) -> dict:
+    """Parse a YAML mapping; any problem -> one ``ValueError`` line naming the file."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"{path}: invalid YAML{where}: {problem}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def parse_world(data: dict, source: str = "<world>") -> WorldSpec:
+    """Validate an already-parsed world mapping (``source`` names it in errors)."""
+    try:
+        return WorldSpec.model_validate(data)
+    except ValidationError as err:
+        raise ValueError(_format_error(source, err)) from None
+
+
+def load_world(name_or_path: str | Path) -> WorldSpec:
+    """Load a world by shipped name (``"paper_lab"``) or by path, validated.
+
+    Raises:
+        ValueError: one line naming the file and the field path of the first problem.
+    """
+    path = assets.resolve("worlds", name_or_path)
+    return parse_world(read_yaml(path), str(path))
