@@ -1,0 +1,563 @@
+"""Pinhole cameras for PyBullet whose images are geometrically exact.
+
+Conventions
+-----------
+* World frame: ENU, z up, metres, radians. Quaternions (x, y, z, w) as in PyBullet.
+* Camera frame: OpenCV, x right, y down, z forward (the optical axis). ``T_a_b`` is the 4x4 homogeneous
+  transform that maps coordinates in frame b to frame a (so ``T_world_camera`` is the camera pose).
+* Image: origin top-left, u right, v down; pixel (0, 0) is the CENTRE of the top-left pixel, so the image
+  spans [-0.5, W - 0.5] x [-0.5, H - 0.5] (OpenCV). A camera-frame point (X, Y, Z) images at
+  ``u = fx X / Z + cx``, ``v = fy Y / Z + cy``.
+
+Exactness
+---------
+:func:`projection_matrix` builds the OpenGL frustum directly from fx, fy, cx, cy and the renderer's pixel
+sampling positions, so that rendered images agree with :func:`project_points` (``K [R | t]``) to the
+rasteriser's aliasing (under ~0.5 px). The two PyBullet renderers sample differently (measured in
+tests/test_camera.py, and read from bullet3's sources):
+
+* TinyRenderer shades pixel (u, v) at OpenGL window coordinates (u, H - 1 - v): it tests integer
+  positions (``our_gl.cpp``) and then flips the rows of its buffer.
+* OpenGL / EGL shades pixel (u, v) at (u + 0.5, H - v - 0.5), the usual pixel centres.
+
+A loaded EGL plugin takes over *every* ``getCameraImage`` call of its client, ER_TINY_RENDERER included,
+so the renderer is a property of the client; :class:`Camera` picks the matrix accordingly.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import subprocess
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Literal
+
+import cv2
+import numpy as np
+import pybullet as p
+
+__all__ = [
+    "MOUNT_TO_OPTICAL",
+    "Camera",
+    "ImageEffects",
+    "Intrinsics",
+    "Renderer",
+    "apply_image_effects",
+    "client_renderer",
+    "enable_egl",
+    "forget_client",
+    "look_at",
+    "pose_matrix",
+    "project_points",
+    "projection_matrix",
+    "view_matrix",
+]
+
+Renderer = Literal["tiny", "egl"]
+FovAxis = Literal["diagonal", "horizontal", "vertical"]
+
+#: Rotation from a ROS-style camera mount frame (x forward, y left, z up) to the OpenCV optical frame
+#: (x right, y down, z forward): ``T_body_camera[:3, :3] = R_body_mount @ MOUNT_TO_OPTICAL``.
+MOUNT_TO_OPTICAL: np.ndarray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+MOUNT_TO_OPTICAL.setflags(write=False)
+
+# Where each renderer samples image pixel (u, v), as offsets (ox, oy) in the OpenGL window coordinates
+# x_w = u + ox, y_w = H - v - oy (y_w up from the bottom edge). See the module docstring.
+_PIXEL_SAMPLE_OFFSET: dict[str, tuple[float, float]] = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
+_RENDERER_FLAG: dict[str, int] = {"tiny": p.ER_TINY_RENDERER, "egl": p.ER_BULLET_HARDWARE_OPENGL}
+
+# Clients with the EGL plugin loaded: client id -> plugin id.
+_EGL_PLUGINS: dict[int, int] = {}
+# Clients already warned that EGL is unavailable (warn once per client).
+_EGL_WARNED: set[int] = set()
+
+
+# ----------------------------------------------------------------------------------------- validation
+def _positive_int(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _finite(name: str, value: object, *, positive: bool = False, non_negative: bool = False) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(x) or (positive and x <= 0.0) or (non_negative and x < 0.0):
+        kind = "positive " if positive else "non-negative " if non_negative else ""
+        raise ValueError(f"{name} must be a {kind}finite number, got {value!r}")
+    return x
+
+
+def _transform(name: str, T: object) -> np.ndarray:
+    """Validate a rigid 4x4 transform (float64 copy)."""
+    M = np.array(T, dtype=np.float64)
+    if M.shape != (4, 4) or not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} must be a finite 4x4 homogeneous transform, got shape {M.shape}")
+    R = M[:3, :3]
+    if not np.allclose(M[3], [0.0, 0.0, 0.0, 1.0]) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
+        raise ValueError(f"{name} must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+    if np.linalg.det(R) < 0.0:
+        raise ValueError(f"{name} must be a proper rotation (det +1), not a reflection")
+    return M
+
+
+def _renderer(name: str, renderer: str) -> str:
+    if renderer not in _PIXEL_SAMPLE_OFFSET:
+        raise ValueError(f"{name} must be one of {sorted(_PIXEL_SAMPLE_OFFSET)}, got {renderer!r}")
+    return renderer
+
+
+# ----------------------------------------------------------------------------------------- intrinsics
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in pixels (OpenCV convention: pixel (0, 0) is the centre of the top-left pixel).
+
+    Attributes:
+        width, height: Image size, pixels.
+        fx, fy: Focal lengths, pixels.
+        cx, cy: Principal point, pixels.
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self) -> None:
+        # object.__setattr__ because the dataclass is frozen; normalises numpy scalars to Python types.
+        object.__setattr__(self, "width", _positive_int("width", self.width))
+        object.__setattr__(self, "height", _positive_int("height", self.height))
+        object.__setattr__(self, "fx", _finite("fx", self.fx, positive=True))
+        object.__setattr__(self, "fy", _finite("fy", self.fy, positive=True))
+        object.__setattr__(self, "cx", _finite("cx", self.cx))
+        object.__setattr__(self, "cy", _finite("cy", self.cy))
+
+    @property
+    def K(self) -> np.ndarray:
+        """3x3 camera matrix (float64)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height), pixels."""
+        return (self.width, self.height)
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_deg: float, axis: FovAxis = "diagonal") -> Intrinsics:
+        """Square-pixel intrinsics with the principal point at the image centre.
+
+        Args:
+            width, height: Image size, pixels.
+            fov_deg: Full field of view across ``axis``, degrees, in (0, 180). The image extent is measured
+                between outer pixel edges (``width`` pixels across, not ``width - 1``).
+            axis: ``"diagonal"``, ``"horizontal"`` or ``"vertical"``.
+        """
+        width = _positive_int("width", width)
+        height = _positive_int("height", height)
+        fov = _finite("fov_deg", fov_deg, positive=True)
+        if fov >= 180.0:
+            raise ValueError(f"fov_deg must be in (0, 180), got {fov_deg!r}")
+        extents = {
+            "diagonal": math.hypot(width, height),
+            "horizontal": float(width),
+            "vertical": float(height),
+        }
+        if axis not in extents:
+            raise ValueError(f"axis must be one of {sorted(extents)}, got {axis!r}")
+        f = 0.5 * extents[axis] / math.tan(math.radians(fov) / 2.0)
+        return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0)
+
+    def scaled(self, width: int, height: int) -> Intrinsics:
+        """The same camera imaged at another resolution (same field of view).
+
+        Pixel edges scale, pixel centres do not: a point at u maps to ``(u + 0.5) * s - 0.5``.
+        """
+        width = _positive_int("width", width)
+        height = _positive_int("height", height)
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(
+            width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5
+        )
+
+    def fov_deg(self, axis: FovAxis = "diagonal") -> float:
+        """Full field of view across ``axis``, degrees, for a centred principal point."""
+        if axis == "horizontal":
+            return math.degrees(2.0 * math.atan(0.5 * self.width / self.fx))
+        if axis == "vertical":
+            return math.degrees(2.0 * math.atan(0.5 * self.height / self.fy))
+        if axis == "diagonal":
+            return math.degrees(
+                2.0 * math.atan(math.hypot(0.5 * self.width / self.fx, 0.5 * self.height / self.fy))
+            )
+        raise ValueError(f"axis must be 'diagonal', 'horizontal' or 'vertical', got {axis!r}")
+
+
+# ------------------------------------------------------------------------------------------- matrices
+def projection_matrix(
+    intr: Intrinsics, near: float, far: float, renderer: Renderer = "tiny"
+) -> tuple[float, ...]:
+    """OpenGL projection matrix (16 floats, column-major, for ``p.getCameraImage``) from intrinsics.
+
+    Built from fx, fy, cx, cy (an off-centre frustum), not from a field of view and an aspect ratio, so
+    that camera point (X, Y, Z) renders at ``u = fx X / Z + cx``, ``v = fy Y / Z + cy`` in the returned
+    image (row 0 at the top), with the renderer's pixel sampling positions accounted for.
+
+    Args:
+        intr: Intrinsics of the rendered image (its size is the ``getCameraImage`` size).
+        near, far: Clipping distances along the optical axis, metres, ``0 < near < far``.
+        renderer: Renderer that will draw the image (``"tiny"`` or ``"egl"``); see the module docstring.
+    """
+    near = _finite("near", near, positive=True)
+    far = _finite("far", far, positive=True)
+    if far <= near:
+        raise ValueError(f"far must be greater than near, got near={near}, far={far}")
+    ox, oy = _PIXEL_SAMPLE_OFFSET[_renderer("renderer", renderer)]
+    w, h = intr.width, intr.height
+    # NDC of the pixel sample: x_ndc = 2 (u + ox) / W - 1, y_ndc = 1 - 2 (v + oy) / H, with eye coordinates
+    # (X, -Y, -Z) and w_clip = Z. Solving for the matrix entries gives the terms below.
+    P = np.zeros((4, 4))
+    P[0, 0] = 2.0 * intr.fx / w
+    P[0, 2] = 1.0 - 2.0 * (intr.cx + ox) / w
+    P[1, 1] = 2.0 * intr.fy / h
+    P[1, 2] = 2.0 * (intr.cy + oy) / h - 1.0
+    P[2, 2] = -(far + near) / (far - near)
+    P[2, 3] = -2.0 * far * near / (far - near)
+    P[3, 2] = -1.0
+    return tuple(float(x) for x in P.flatten(order="F"))
+
+
+# OpenGL eye frame (x right, y up, z backwards) from OpenCV camera frame: flip y and z.
+_GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def _invert_rigid(T: np.ndarray) -> np.ndarray:
+    inv = np.eye(4)
+    inv[:3, :3] = T[:3, :3].T
+    inv[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return inv
+
+
+def view_matrix(T_world_camera: np.ndarray) -> tuple[float, ...]:
+    """PyBullet/OpenGL view matrix (16 floats, column-major) for an OpenCV-convention camera pose.
+
+    Args:
+        T_world_camera: 4x4 pose of the OpenCV camera frame in the world frame (metres).
+    """
+    T = _transform("T_world_camera", T_world_camera)
+    V = _GL_FROM_CV @ _invert_rigid(T)
+    return tuple(float(x) for x in V.flatten(order="F"))
+
+
+def project_points(K: np.ndarray, T_world_camera: np.ndarray, points_world: np.ndarray) -> np.ndarray:
+    """Project world points to pixels with ``K [R | t]``.
+
+    Args:
+        K: 3x3 camera matrix, pixels.
+        T_world_camera: 4x4 pose of the OpenCV camera frame in the world, metres.
+        points_world: (N, 3) or (3,) points in the world frame, metres.
+
+    Returns:
+        (N, 2) (or (2,)) pixel coordinates (u, v), OpenCV convention. Points on or behind the camera plane
+        (Z <= 0) give NaN. Points outside the image are still projected.
+    """
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"K must be a 3x3 camera matrix, got shape {K.shape}")
+    T = _transform("T_world_camera", T_world_camera)
+    pts = np.asarray(points_world, dtype=np.float64)
+    single = pts.ndim == 1
+    if pts.shape[-1:] != (3,) or pts.ndim > 2:
+        raise ValueError(f"points_world must have shape (N, 3) or (3,), got {pts.shape}")
+    pts = pts.reshape(-1, 3)
+    cam = (pts - T[:3, 3]) @ T[:3, :3]  # rows: R^T (p - t)
+    uvw = cam @ K.T
+    uv = np.full((len(pts), 2), np.nan)
+    front = cam[:, 2] > 0.0
+    uv[front] = uvw[front, :2] / uvw[front, 2:3]
+    return uv[0] if single else uv
+
+
+def look_at(
+    eye: Sequence[float], target: Sequence[float], up: Sequence[float] = (0.0, 0.0, 1.0)
+) -> np.ndarray:
+    """OpenCV-convention camera pose looking from ``eye`` at ``target`` (world frame, metres).
+
+    The camera z axis points at the target, x to the right and y down, with ``up`` appearing upwards in
+    the image (``up`` must not be parallel to the viewing direction; use e.g. ``up=(0, 1, 0)`` for a
+    camera looking straight down).
+
+    Returns:
+        4x4 ``T_world_camera``.
+    """
+    eye_v = np.asarray(eye, dtype=np.float64)
+    forward = np.asarray(target, dtype=np.float64) - eye_v
+    norm = np.linalg.norm(forward)
+    if not norm > 1e-12:
+        raise ValueError("target must differ from eye")
+    z = forward / norm
+    x = np.cross(z, np.asarray(up, dtype=np.float64))
+    if not np.linalg.norm(x) > 1e-9:
+        raise ValueError("up must not be parallel to the viewing direction (target - eye)")
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye_v
+    return T
+
+
+def pose_matrix(position: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
+    """4x4 ``T_world_frame`` from a position (metres) and a quaternion (x, y, z, w), e.g. from
+    ``p.getBasePositionAndOrientation``."""
+    T = np.eye(4)
+    T[:3, :3] = np.array(p.getMatrixFromQuaternion(list(map(float, quaternion)))).reshape(3, 3)
+    T[:3, 3] = np.asarray(position, dtype=np.float64)
+    return T
+
+
+# ---------------------------------------------------------------------------------------------- EGL
+_EGL_PROBE = """
+import importlib.util, sys
+import pybullet as p
+spec = importlib.util.find_spec("eglRenderer")
+if spec is None or spec.origin is None:
+    sys.exit(2)
+client = p.connect(p.DIRECT)
+plugin = p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=client)
+p.getCameraImage(8, 8, renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=client)
+sys.exit(0 if plugin >= 0 else 3)
+"""
+
+
+@cache
+def _egl_probe() -> tuple[bool, str]:
+    """Try the EGL plugin once per process in a child process: on failure the plugin calls exit()."""
+    if importlib.util.find_spec("eglRenderer") is None:
+        return False, "PyBullet's eglRenderer module is not installed"
+    try:
+        res = subprocess.run(
+            [sys.executable, "-c", _EGL_PROBE], capture_output=True, text=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return False, f"the EGL probe process failed ({exc})"
+    if res.returncode != 0:
+        tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
+        return False, f"the eglRenderer plugin failed to start (exit {res.returncode}: {tail[0]})"
+    return True, ""
+
+
+def _load_egl(client: int) -> tuple[bool, str]:
+    # importlib.util.find_spec rather than pkgutil.get_loader: the latter is deprecated since Python 3.12.
+    if client in _EGL_PLUGINS:
+        return True, ""
+    ok, why = _egl_probe()
+    if not ok:
+        return False, why
+    origin = importlib.util.find_spec("eglRenderer").origin  # type: ignore[union-attr]
+    plugin = p.loadPlugin(origin, "_eglRendererPlugin", physicsClientId=client)
+    if plugin < 0:
+        return False, f"p.loadPlugin returned {plugin}"
+    _EGL_PLUGINS[client] = plugin
+    return True, ""
+
+
+def enable_egl(client: int) -> bool:
+    """Load PyBullet's eglRenderer plugin into ``client`` (hardware/Mesa OpenGL, headless).
+
+    The plugin is first tried in a child process (once per process), because on failure it terminates
+    the process that loaded it. Afterwards every ``getCameraImage`` of the client renders through EGL,
+    whatever ``renderer`` flag it passes.
+
+    Returns:
+        True if the plugin is (already) loaded; False, with a ``RuntimeWarning``, if EGL is unavailable.
+    """
+    ok, why = _load_egl(client)
+    if not ok:
+        warnings.warn(f"EGL rendering unavailable: {why}", RuntimeWarning, stacklevel=2)
+    return ok
+
+
+def client_renderer(client: int) -> Renderer:
+    """The renderer that draws ``client``'s camera images: ``"egl"`` once :func:`enable_egl` succeeded."""
+    return "egl" if client in _EGL_PLUGINS else "tiny"
+
+
+def forget_client(client: int) -> None:
+    """Forget what this module knows about ``client``; call after ``p.disconnect(client)`` (ids are
+    reused by later connections)."""
+    _EGL_PLUGINS.pop(client, None)
+    _EGL_WARNED.discard(client)
+
+
+# ------------------------------------------------------------------------------------- image effects
+@dataclass(frozen=True)
+class ImageEffects:
+    """Sensor effects applied to rendered images, in this order: blur, exposure gain, noise.
+
+    Attributes:
+        noise_std: Standard deviation of additive Gaussian noise, grey levels (0-255 scale).
+        blur_sigma_px: Gaussian blur sigma, pixels of the rendered image (0: none).
+        exposure: Multiplicative gain on intensities (1: unchanged).
+    """
+
+    noise_std: float = 0.0
+    blur_sigma_px: float = 0.0
+    exposure: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "noise_std", _finite("noise_std", self.noise_std, non_negative=True))
+        object.__setattr__(
+            self, "blur_sigma_px", _finite("blur_sigma_px", self.blur_sigma_px, non_negative=True)
+        )
+        object.__setattr__(self, "exposure", _finite("exposure", self.exposure, non_negative=True))
+
+    @property
+    def is_identity(self) -> bool:
+        """True when the effects leave an image unchanged."""
+        return self.noise_std == 0.0 and self.blur_sigma_px == 0.0 and self.exposure == 1.0
+
+
+def apply_image_effects(image: np.ndarray, effects: ImageEffects, rng: np.random.Generator) -> np.ndarray:
+    """Blur (cv2.GaussianBlur), then gain, then Gaussian noise, then clip to uint8.
+
+    Args:
+        image: uint8 image, HxW or HxWxC.
+        effects: The effects.
+        rng: Source of the noise (only drawn from when ``noise_std > 0``).
+
+    Returns:
+        A new uint8 image of the same shape.
+    """
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise ValueError(f"image must be a uint8 numpy array, got {getattr(image, 'dtype', type(image))}")
+    if effects.is_identity:
+        return image.copy()
+    out = image
+    if effects.blur_sigma_px > 0.0:
+        out = cv2.GaussianBlur(out, (0, 0), sigmaX=effects.blur_sigma_px, borderType=cv2.BORDER_REFLECT_101)
+    if effects.exposure == 1.0 and effects.noise_std == 0.0:
+        return out
+    f = out.astype(np.float32)
+    if effects.exposure != 1.0:
+        f *= np.float32(effects.exposure)
+    if effects.noise_std > 0.0:
+        f += rng.standard_normal(f.shape, dtype=np.float32) * np.float32(effects.noise_std)
+    return np.clip(np.rint(f), 0.0, 255.0).astype(np.uint8)
+
+
+# -------------------------------------------------------------------------------------------- camera
+class Camera:
+    """A pinhole camera rigidly mounted on a body, rendering with PyBullet.
+
+    Args:
+        client: PyBullet physics client id.
+        intrinsics: Nominal intrinsics (the real sensor's resolution).
+        T_body_camera: 4x4 pose of the OpenCV optical frame in the body frame, metres (see
+            :data:`MOUNT_TO_OPTICAL` for building it from a x-forward mount).
+        near, far: Clipping distances, metres.
+        grayscale: Return HxW luma images (cv2 RGB2GRAY) instead of HxWx3 RGB.
+        renderer: ``"tiny"`` (CPU TinyRenderer) or ``"egl"`` (loads the EGL plugin into ``client``; falls
+            back to TinyRenderer with one warning when EGL is unavailable).
+        render_size: (width, height) to render at instead of the nominal size, e.g. half resolution for
+            speed; images then have this size and :attr:`render_intrinsics` describes them.
+        effects: Sensor effects applied to each image (None: none).
+        rng: Random generator for the noise (default: a fresh ``np.random.default_rng()``).
+    """
+
+    def __init__(
+        self,
+        client: int,
+        intrinsics: Intrinsics,
+        T_body_camera: np.ndarray,
+        near: float = 0.05,
+        far: float = 50.0,
+        grayscale: bool = False,
+        renderer: Renderer = "tiny",
+        render_size: tuple[int, int] | None = None,
+        effects: ImageEffects | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        if not isinstance(intrinsics, Intrinsics):
+            raise ValueError(f"intrinsics must be an Intrinsics, got {type(intrinsics).__name__}")
+        if effects is not None and not isinstance(effects, ImageEffects):
+            raise ValueError(f"effects must be an ImageEffects or None, got {type(effects).__name__}")
+        _renderer("renderer", renderer)
+        self.client = int(client)
+        self.intrinsics = intrinsics
+        self.T_body_camera = _transform("T_body_camera", T_body_camera)
+        self.near = _finite("near", near, positive=True)
+        self.far = _finite("far", far, positive=True)
+        projection_matrix(intrinsics, self.near, self.far)  # validates near < far
+        self.grayscale = bool(grayscale)
+        if render_size is None:
+            self._render_intrinsics = intrinsics
+        else:
+            if len(render_size) != 2:
+                raise ValueError(f"render_size must be (width, height), got {render_size!r}")
+            rw = _positive_int("render_size[0]", render_size[0])
+            rh = _positive_int("render_size[1]", render_size[1])
+            self._render_intrinsics = intrinsics.scaled(rw, rh)
+        self.effects = effects
+        self.rng = rng if rng is not None else np.random.default_rng()
+        if renderer == "egl":
+            ok, why = _load_egl(self.client)
+            if not ok and self.client not in _EGL_WARNED:
+                _EGL_WARNED.add(self.client)
+                warnings.warn(
+                    f"Camera: EGL unavailable for client {self.client} ({why}); rendering with TinyRenderer",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        self._projection: dict[str, tuple[float, ...]] = {}
+
+    @property
+    def render_intrinsics(self) -> Intrinsics:
+        """Intrinsics of the images :meth:`render` returns (nominal ones scaled to ``render_size``)."""
+        return self._render_intrinsics
+
+    @property
+    def renderer(self) -> Renderer:
+        """The renderer actually drawing this camera's images (a property of the client)."""
+        return client_renderer(self.client)
+
+    def T_world_camera(self, T_world_body: np.ndarray) -> np.ndarray:
+        """4x4 pose of the optical frame in the world, given the body pose ``T_world_body`` (4x4)."""
+        return _transform("T_world_body", T_world_body) @ self.T_body_camera
+
+    def projection(self) -> tuple[float, ...]:
+        """The PyBullet projection matrix used for the current renderer."""
+        renderer = self.renderer
+        if renderer not in self._projection:
+            self._projection[renderer] = projection_matrix(
+                self._render_intrinsics, self.near, self.far, renderer
+            )
+        return self._projection[renderer]
+
+    def render(self, T_world_body: np.ndarray) -> np.ndarray:
+        """Render the camera image for the body pose ``T_world_body`` (4x4, world frame, metres).
+
+        Returns:
+            uint8 image of :attr:`render_intrinsics` size: HxWx3 RGB, or HxW when ``grayscale``.
+        """
+        intr = self._render_intrinsics
+        _, _, rgba, _, _ = p.getCameraImage(
+            intr.width,
+            intr.height,
+            viewMatrix=view_matrix(self.T_world_camera(T_world_body)),
+            projectionMatrix=self.projection(),
+            renderer=_RENDERER_FLAG[self.renderer],
+            flags=p.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.client,
+        )
+        # A numpy array when PyBullet was built with numpy, a flat list otherwise.
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3]
+        image = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if self.grayscale else np.ascontiguousarray(rgb)
+        if self.effects is not None:
+            image = apply_image_effects(image, self.effects, self.rng)
+        return image
