@@ -62,6 +62,10 @@ class EffectsSpec(_Spec):
 class PhysicsSpec(_Spec):
     physics_hz: Annotated[int, Field(ge=60, le=2000)] = 240
     control_hz: Annotated[int, Field(ge=1, le=500)] = 48
+    force_update: Literal["control", "physics"] = "control"
+    """How often rotor and aerodynamic forces are recomputed. ``"control"``: once per control period,
+    held by PyBullet through the ``physics_hz / control_hz`` rigid-body sub-steps, with the motor lag
+    averaged exactly over the period (the default: 3-4x faster). ``"physics"``: every physics step."""
     gravity: PositiveFloat = 9.81
     air_density: PositiveFloat = 1.225
     effects: EffectsSpec = EffectsSpec()

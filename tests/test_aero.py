@@ -108,6 +108,6 @@ def test_gusts_are_reproducible_and_have_the_requested_spread():
 
 def test_zero_gusts_stay_zero():
     g = aero.Gusts(0.0, 1.0, np.random.default_rng(0))
-    assert not g.step(0.1).any()
+    assert g.step(0.1) == (0.0, 0.0, 0.0)
     with pytest.raises(ValueError):
         aero.Gusts(-1.0, 1.0, np.random.default_rng(0))

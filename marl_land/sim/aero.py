@@ -117,7 +117,7 @@ def downwash_velocity(
 def downwash_force(
     w_down: float, disc_area: float, rho: float = AIR_DENSITY, cd: float = ROTOR_DISC_DRAG_COEFFICIENT
 ) -> float:
-    """Downward force (N, >= 0) of a descending jet of speed ``w_down`` (m/s) on rotor discs of ``disc_area``."""
+    """Downward force (N, >= 0) of a jet falling at ``w_down`` (m/s) on rotor discs of ``disc_area`` (m^2)."""
     return 0.5 * rho * cd * disc_area * w_down * w_down
 
 
@@ -131,18 +131,36 @@ class Gusts:
         rng: the source of randomness (seeded by the world, so runs are reproducible).
     """
 
+    _BLOCK = 512  # normal deviates drawn per numpy call: one call per step would cost more than the step
+
     def __init__(self, std: float, time_constant: float, rng: np.random.Generator) -> None:
         if std < 0 or time_constant <= 0:
             raise ValueError("gust std must be >= 0 and time_constant > 0")
-        self._sigma = np.array([std, std, 0.5 * std])
+        self._sigma = (std, std, 0.5 * std)
         self._tau = time_constant
         self._rng = rng
-        self.value = self._sigma * rng.standard_normal(3)
+        self._normals: list[list[float]] = []
+        self._next = 0
+        self.value: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        if std > 0:
+            n = self._normal()
+            self.value = (self._sigma[0] * n[0], self._sigma[1] * n[1], self._sigma[2] * n[2])
 
-    def step(self, dt: float) -> np.ndarray:
+    def _normal(self) -> list[float]:
+        if self._next >= len(self._normals):
+            self._normals = self._rng.standard_normal((self._BLOCK, 3)).tolist()
+            self._next = 0
+        self._next += 1
+        return self._normals[self._next - 1]
+
+    def step(self, dt: float) -> tuple[float, float, float]:
         """Advance by ``dt`` seconds and return the gust velocity (m/s, world frame)."""
-        if not self._sigma.any():
+        sx, sy, sz = self._sigma
+        if sx == 0.0:
             return self.value
         a = math.exp(-dt / self._tau)
-        self.value = a * self.value + self._sigma * math.sqrt(1.0 - a * a) * self._rng.standard_normal(3)
+        b = math.sqrt(1.0 - a * a)
+        n = self._normal()
+        x, y, z = self.value
+        self.value = (a * x + b * sx * n[0], a * y + b * sy * n[1], a * z + b * sz * n[2])
         return self.value

@@ -22,6 +22,7 @@ period and the motor lag and rigid-body dynamics run at the physics rate in betw
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,10 +40,11 @@ class ControllerGains:
     ``-J (w^2 e_R + 2 zeta w e_Omega)``, i.e. a second-order response per axis.
     """
 
-    kp_vel_xy: float = 3.0
-    ki_vel_xy: float = 2.0
-    kp_vel_z: float = 4.0
-    ki_vel_z: float = 2.0
+    # Chosen with ``marl-land bench control``: < 5 % overshoot and < 1 s settling on both airframes.
+    kp_vel_xy: float = 2.5
+    ki_vel_xy: float = 0.4
+    kp_vel_z: float = 3.0
+    ki_vel_z: float = 0.5
     att_omega: float = 14.0
     att_zeta: float = 0.9
     yaw_omega: float = 5.0
@@ -63,13 +65,18 @@ class VelocityController:
         self.airframe = airframe
         self.gains = gains or ControllerGains()
         self.gravity = gravity
-        self._J = np.asarray(airframe.inertia, dtype=float)
-        self._mixer_inv = np.linalg.inv(airframe.mixer_matrix())
+        self._J = tuple(float(j) for j in airframe.inertia)
+        self._mixer_inv = np.linalg.inv(airframe.mixer_matrix()).tolist()
+        self._f_max = airframe.kf * airframe.max_rotor_speed**2
+        self._f_min = airframe.kf * airframe.min_rotor_speed**2
+        self._tan_max_tilt = math.tan(airframe.max_tilt)
         # Feed-forward of the rotor drag the airframe will meet at the set-point speed (1/s), so that the
         # integrator only mops up model error instead of lagging behind every speed change.
         self._drag_ff = (
             aero.rotor_drag_coefficient(
-                airframe.kf, airframe.rotor_radius, airframe.rotor_drag_kappa,
+                airframe.kf,
+                airframe.rotor_radius,
+                airframe.rotor_drag_kappa,
                 4.0 * airframe.hover_rotor_speed(gravity),
             )
             / airframe.mass
@@ -78,96 +85,114 @@ class VelocityController:
 
     def reset(self, yaw: float) -> None:
         """Clear the integrators and hold heading ``yaw`` (rad)."""
-        self._integral = np.zeros(3)
+        self._integral = (0.0, 0.0, 0.0)
         self.yaw_setpoint = yaw
-        self.last_velocity_setpoint = np.zeros(3)
+        self.last_velocity_setpoint = (0.0, 0.0, 0.0)
 
-    def velocity_setpoint(self, rc: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
+    def velocity_setpoint(self, rc: Sequence[float], yaw: float) -> tuple[tuple[float, float, float], float]:
         """World-frame velocity set-point (m/s) and yaw-rate set-point (rad/s, ENU) for an ``rc`` command."""
         af = self.airframe
         lr, fb, ud, yaw_cmd = (min(1.0, max(-1.0, float(c))) for c in rc)
         c, s = math.cos(yaw), math.sin(yaw)
         vx_h, vy_h = fb * af.max_speed_xy, -lr * af.max_speed_xy  # heading frame: x forward, y left
-        v = np.array([c * vx_h - s * vy_h, s * vx_h + c * vy_h, ud * af.max_speed_z])
+        v = (c * vx_h - s * vy_h, s * vx_h + c * vy_h, ud * af.max_speed_z)
         # Tello convention: positive yaw turns clockwise seen from above, i.e. negative about ENU z.
         return v, -yaw_cmd * af.max_yaw_rate
 
     def compute(
         self,
-        rc: np.ndarray,
-        rotation: np.ndarray,
-        velocity: np.ndarray,
-        body_rates: np.ndarray,
+        rc: Sequence[float],
+        rotation: Sequence[float],
+        velocity: Sequence[float],
+        angular_velocity: Sequence[float],
         dt: float,
-    ) -> np.ndarray:
-        """Rotor-speed commands (rad/s, shape (4,)) for one control period.
+    ) -> list[float]:
+        """Rotor-speed commands (rad/s, 4 values in rotor order) for one control period.
 
         Args:
             rc: normalised command ``[lr, fb, ud, yaw]`` in [-1, 1].
-            rotation: body-to-world rotation matrix (3x3).
+            rotation: body-to-world rotation matrix, row-major, 9 values (as ``p.getMatrixFromQuaternion``).
             velocity: world-frame velocity, m/s.
-            body_rates: angular velocity in the body frame, rad/s.
+            angular_velocity: world-frame angular velocity, rad/s (as ``p.getBaseVelocity``).
             dt: control period, s.
+
+        Written with scalar arithmetic: on 3-vectors, numpy's per-call overhead (``np.cross`` ~ 10 us)
+        would cost more than the whole law.
         """
         af, g = self.airframe, self.gains
-        yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = rotation
+        yaw = math.atan2(r3, r0)
         v_sp, yaw_rate_sp = self.velocity_setpoint(rc, yaw)
         self.last_velocity_setpoint = v_sp
         self.yaw_setpoint = _wrap(self.yaw_setpoint + yaw_rate_sp * dt)
 
         # 1. Velocity loop -> desired acceleration (world), gravity compensated.
-        err = v_sp - velocity
-        self._integral = np.clip(self._integral + err * dt, -g.integral_limit, g.integral_limit)
-        acc = np.array(
-            [
-                g.kp_vel_xy * err[0] + g.ki_vel_xy * self._integral[0] + self._drag_ff * v_sp[0],
-                g.kp_vel_xy * err[1] + g.ki_vel_xy * self._integral[1] + self._drag_ff * v_sp[1],
-                g.kp_vel_z * err[2] + g.ki_vel_z * self._integral[2] + self.gravity,
-            ]
-        )
+        lim = g.integral_limit
+        vx, vy, vz = velocity
+        ex, ey, ez = v_sp[0] - vx, v_sp[1] - vy, v_sp[2] - vz
+        ix, iy, iz = self._integral
+        ix = min(max(ix + ex * dt, -lim), lim)
+        iy = min(max(iy + ey * dt, -lim), lim)
+        iz = min(max(iz + ez * dt, -lim), lim)
+        self._integral = (ix, iy, iz)
+        ax = g.kp_vel_xy * ex + g.ki_vel_xy * ix + self._drag_ff * v_sp[0]
+        ay = g.kp_vel_xy * ey + g.ki_vel_xy * iy + self._drag_ff * v_sp[1]
         # Keep some vertical acceleration (never command free fall) and limit the tilt this implies.
-        acc[2] = max(acc[2], 0.3 * self.gravity)
-        horiz = math.hypot(acc[0], acc[1])
-        max_horiz = acc[2] * math.tan(af.max_tilt)
+        az = max(g.kp_vel_z * ez + g.ki_vel_z * iz + self.gravity, 0.3 * self.gravity)
+        horiz = math.hypot(ax, ay)
+        max_horiz = az * self._tan_max_tilt
         if horiz > max_horiz:
-            acc[:2] *= max_horiz / horiz
-        force = af.mass * acc
+            ax, ay = ax * max_horiz / horiz, ay * max_horiz / horiz
+        fx, fy, fz = af.mass * ax, af.mass * ay, af.mass * az
 
-        # 2. Attitude: desired body z along the force, heading from the yaw set-point.
-        b3 = force / np.linalg.norm(force)
-        b1c = np.array([math.cos(self.yaw_setpoint), math.sin(self.yaw_setpoint), 0.0])
-        b2 = np.cross(b3, b1c)
-        b2 /= np.linalg.norm(b2)
-        r_des = np.column_stack((np.cross(b2, b3), b2, b3))
-        e_mat = r_des.T @ rotation - rotation.T @ r_des
-        e_r = 0.5 * np.array([e_mat[2, 1], e_mat[0, 2], e_mat[1, 0]])
-        rate_des = rotation.T @ r_des @ np.array([0.0, 0.0, yaw_rate_sp])
-        e_w = body_rates - rate_des
-        w2 = np.array([g.att_omega, g.att_omega, g.yaw_omega]) ** 2
-        two_zw = 2.0 * g.att_zeta * np.array([g.att_omega, g.att_omega, g.yaw_omega])
-        torque = -self._J * (w2 * e_r + two_zw * e_w) + np.cross(body_rates, self._J * body_rates)
-        thrust = float(force @ rotation[:, 2])
-        return self.mix(thrust, torque)
+        # 2. Attitude: desired body z along the force, heading from the yaw set-point (Lee et al.).
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        b3x, b3y, b3z = fx / n, fy / n, fz / n
+        c1x, c1y = math.cos(self.yaw_setpoint), math.sin(self.yaw_setpoint)
+        b2x, b2y, b2z = -b3z * c1y, b3z * c1x, b3x * c1y - b3y * c1x  # b3 x b1c
+        n = math.sqrt(b2x * b2x + b2y * b2y + b2z * b2z)
+        b2x, b2y, b2z = b2x / n, b2y / n, b2z / n
+        b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+        # R_d = [b1 b2 b3]; M = R_d^T R; e_R = vee(M - M^T) / 2.
+        m01 = b1x * r1 + b1y * r4 + b1z * r7
+        m02 = b1x * r2 + b1y * r5 + b1z * r8
+        m10 = b2x * r0 + b2y * r3 + b2z * r6
+        m12 = b2x * r2 + b2y * r5 + b2z * r8
+        m20 = b3x * r0 + b3y * r3 + b3z * r6
+        m21 = b3x * r1 + b3y * r4 + b3z * r7
+        erx, ery, erz = 0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)
+        # Body rates from world rates (R^T w); the desired rate is the yaw rate about world z, in body axes.
+        wx, wy, wz = angular_velocity
+        px, py, pz = r0 * wx + r3 * wy + r6 * wz, r1 * wx + r4 * wy + r7 * wz, r2 * wx + r5 * wy + r8 * wz
+        ewx, ewy, ewz = px - r6 * yaw_rate_sp, py - r7 * yaw_rate_sp, pz - r8 * yaw_rate_sp
+        jx, jy, jz = self._J
+        ka, da = g.att_omega**2, 2.0 * g.att_zeta * g.att_omega
+        ky, dy = g.yaw_omega**2, 2.0 * g.att_zeta * g.yaw_omega
+        # Gyroscopic term w x J w keeps fast yaw from coupling into roll and pitch.
+        tx = -jx * (ka * erx + da * ewx) + (py * jz * pz - pz * jy * py)
+        ty = -jy * (ka * ery + da * ewy) + (pz * jx * px - px * jz * pz)
+        tz = -jz * (ky * erz + dy * ewz) + (px * jy * py - py * jx * px)
+        thrust = fx * r2 + fy * r5 + fz * r8  # project on the current body z
+        return self.mix(thrust, (tx, ty, tz))
 
-    def mix(self, thrust: float, torque: np.ndarray) -> np.ndarray:
+    def mix(self, thrust: float, torque: Sequence[float]) -> list[float]:
         """Rotor speeds (rad/s) for collective ``thrust`` (N) and body ``torque`` (N m), within limits."""
-        af = self.airframe
-        f_max = af.kf * af.max_rotor_speed**2
-        f_min = af.kf * af.min_rotor_speed**2
-        thrust = min(max(thrust, 4 * f_min), 4 * f_max)
-        forces = self._mixer_inv @ np.array([thrust, torque[0], torque[1], torque[2]])
-        if forces.max() > f_max or forces.min() < f_min:
+        f_max, f_min, m = self._f_max, self._f_min, self._mixer_inv
+        thrust = min(max(thrust, 4.0 * f_min), 4.0 * f_max)
+        tx, ty, tz = torque
+        forces = [m[i][0] * thrust + m[i][1] * tx + m[i][2] * ty + m[i][3] * tz for i in range(4)]
+        if max(forces) > f_max or min(forces) < f_min:
             # Saturated: drop yaw first, then scale roll/pitch around the collective.
-            forces = self._mixer_inv @ np.array([thrust, torque[0], torque[1], 0.0])
             mean = thrust / 4.0
-            dev = forces - mean
+            dev = [m[i][1] * tx + m[i][2] * ty for i in range(4)]
+            hi, lo = max(dev), min(dev)
             room = min(
-                (f_max - mean) / dev.max() if dev.max() > 0 else math.inf,
-                (f_min - mean) / dev.min() if dev.min() < 0 else math.inf,
+                (f_max - mean) / hi if hi > 0 else math.inf, (f_min - mean) / lo if lo < 0 else math.inf
             )
-            if room < 1.0:
-                forces = mean + dev * max(room, 0.0)
-        return np.sqrt(np.clip(forces, f_min, f_max) / af.kf)
+            scale = min(1.0, max(room, 0.0))
+            forces = [mean + d * scale for d in dev]
+        kf = self.airframe.kf
+        return [math.sqrt(min(max(f, f_min), f_max) / kf) for f in forces]
 
 
 def _wrap(angle: float) -> float:

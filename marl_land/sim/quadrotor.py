@@ -1,19 +1,20 @@
 """One simulated quadrotor: its PyBullet body, motors, aerodynamics and firmware modes.
 
-Per physics step (240 Hz by default) :meth:`Quadrotor.apply_forces` advances the four first-order motors
-towards their commanded speeds and applies the resulting wrench: the sum of the rotor thrusts
-``kf w_i^2`` (times the ground-effect factor of each rotor's height) acting at the rotor positions, their
-drag torques ``km w_i^2``, rotor drag, body drag and the downwash of the other drone. Forces at the rotor
-positions are applied as their resultant force at the centre of mass plus the moment they make about it
-(``sum r_i x F_i``), which is the same rigid-body wrench with two PyBullet calls instead of eight; this
-keeps the simulator fast enough for reinforcement learning (see ``marl-land bench physics``).
+At each force update (every control period by default, or every physics step; see
+``physics.force_update``) :meth:`Quadrotor.apply_forces` advances the four first-order motors towards
+their commanded speeds and applies the resulting wrench, averaged exactly over the interval: the sum of the
+rotor thrusts ``kf w_i^2`` (times the ground-effect factor of each rotor's height) acting at the rotor
+positions, their drag torques ``km w_i^2``, rotor drag, body drag and the downwash of the other drone.
+Forces at the rotor positions are applied as their resultant at the centre of mass plus the moment they
+make about it (``sum r_i x F_i``): the same rigid-body wrench with two PyBullet calls instead of eight,
+which keeps the simulator fast enough for reinforcement learning (see ``marl-land bench physics``).
 
 Per control step (48 Hz) :meth:`Quadrotor.control` runs the firmware: the mode logic below and the
 :class:`~marl_land.sim.control.VelocityController`.
 
 Modes::
 
-    landed  --(rc up/down > 0.2)-->  flying  --(rc up/down < 0, bottom within 3 cm of a surface,
+    landed  --(rc up/down > 0.2)-->  flying  --(rc up/down < 0, bottom within 1 cm of a surface,
     (motors stopped)                         |  |vz| < 0.25 m/s)--> landed   (motors cut on contact)
                                              +--(tilt > 90 deg or impact > crash_speed)--> crashed
     off: motors killed on request (tests, failures); crashed: motors stopped, for good.
@@ -35,8 +36,8 @@ Mode = Literal["landed", "flying", "off", "crashed"]
 
 TAKEOFF_THRESHOLD = 0.2
 """``rc`` up/down above which a landed drone starts its motors and climbs."""
-TOUCHDOWN_HEIGHT = 0.03
-"""Bottom clearance (m, from the height sensor) under which a descending drone cuts its motors."""
+TOUCHDOWN_HEIGHT = 0.01
+"""Bottom clearance (m, height sensor) under which a descending drone is resting and cuts its motors."""
 TOUCHDOWN_SPEED = 0.25
 """Vertical speed (m/s) under which a drone near a surface is considered resting on it."""
 
@@ -50,7 +51,6 @@ class Quadrotor:
         position: start position of the centre of mass, world frame, m. ``z`` is raised if needed so that
             the lowest collider does not start inside the ground.
         yaw: start heading, rad (ENU, 0 = body x along world x).
-        physics_dt: physics step, s.
         gains: controller gains (default :class:`ControllerGains`).
         gravity: m/s^2.
     """
@@ -61,13 +61,11 @@ class Quadrotor:
         airframe: Airframe,
         position: tuple[float, float, float],
         yaw: float,
-        physics_dt: float,
         gains: ControllerGains | None = None,
         gravity: float = 9.81,
     ) -> None:
         self.client = client
         self.airframe = airframe
-        self.physics_dt = physics_dt
         self.gravity = gravity
         x, y, z = position
         z = max(z, airframe.bottom + 1e-4)
@@ -79,12 +77,20 @@ class Quadrotor:
             physicsClientId=client,
         )
         # Quadrotors fly in air, not treacle: no artificial damping; contacts need some friction.
+        # Never let Bullet put a drone to sleep: external forces do not wake a sleeping body, so a drone
+        # resting on the ground for 2 s would otherwise ignore its motors at take-off.
         p.changeDynamics(
-            self.body_id, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=0.8,
-            restitution=0.05, physicsClientId=client,
+            self.body_id,
+            -1,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            lateralFriction=0.8,
+            restitution=0.05,
+            activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
+            physicsClientId=client,
         )
         self.controller = VelocityController(airframe, gains, gravity)
-        self._alpha = 1.0 - math.exp(-physics_dt / airframe.motor_tau)
+        self._lag_cache: dict[float, tuple[float, float, float]] = {}
         self._rotor_xy = [tuple(r[:2]) for r in airframe.rotor_positions]
         self.mode: Mode = "landed"
         self.rotor_speeds = [0.0, 0.0, 0.0, 0.0]
@@ -140,10 +146,9 @@ class Quadrotor:
         ):
             self.mode = "landed"
         if self.mode == "flying":
-            cmd = self.controller.compute(
-                rc, self.rotation_matrix, np.asarray(self.velocity), self.body_rates, dt
+            self.rotor_commands = self.controller.compute(
+                rc, self.rotation, self.velocity, self.angular_velocity, dt
             )
-            self.rotor_commands = [float(w) for w in cmd]
         else:
             self.rotor_commands = [0.0, 0.0, 0.0, 0.0]
 
@@ -159,15 +164,24 @@ class Quadrotor:
     # --------------------------------------------------------------------------------------- physics
     def apply_forces(
         self,
+        duration: float,
         wind: tuple[float, float, float],
         downwash_w: float,
         drag: bool,
         ground_effect: bool,
         rho: float,
     ) -> None:
-        """Advance the motors one physics step and apply this step's wrench (uses the cached state).
+        """Advance the motors by ``duration`` seconds and apply the wrench they make over it.
+
+        PyBullet holds an external force through all the internal sub-steps of one ``stepSimulation``
+        call, so the wrench applied is the exact time average over ``duration`` of the lagging motors'
+        thrust and torque: with ``w(t) = c + (w0 - c) exp(-t / tau)``, the mean of ``w^2`` is
+        ``c^2 + 2 c (w0 - c) m1 + (w0 - c)^2 m2``, ``m1 = tau/T (1 - e^(-T/tau))``,
+        ``m2 = tau/(2T) (1 - e^(-2T/tau))``. The impulse delivered is therefore the same as integrating
+        the motors at any finer rate. Aerodynamic terms use the state at the start of the interval.
 
         Args:
+            duration: time until the next force update, s (one physics step, or one control period).
             wind: air velocity at the drone, world frame, m/s.
             downwash_w: downward air speed of the other drone's wake at this drone, m/s.
             drag: whether rotor and body drag are on.
@@ -175,40 +189,38 @@ class Quadrotor:
             rho: air density, kg/m^3.
         """
         af = self.airframe
+        decay, m1, m2 = self._lag_coefficients(duration)
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = self.rotation
-        px, py, pz = self.position
-        alpha = self._alpha
-        kf = af.kf
-        rotor_z = pz + r8 * af.rotor_height
-        upright = r8 > 0.0
+        rotor_z = self.position[2] + r8 * af.rotor_height
+        use_ge = ground_effect and r8 > 0.0
+        kf, radius = af.kf, af.rotor_radius
         thrust = tau_x = tau_y = yaw_sum = speed_sum = 0.0
-        speeds = self.rotor_speeds
-        cmds = self.rotor_commands
+        speeds, cmds = self.rotor_speeds, self.rotor_commands
         for i in range(4):
-            w = speeds[i] + alpha * (cmds[i] - speeds[i])  # exact first-order lag over one step
-            speeds[i] = w
-            w2 = w * w
+            c = cmds[i]
+            d = speeds[i] - c
+            speeds[i] = c + d * decay
+            mean_w2 = c * c + 2.0 * c * d * m1 + d * d * m2
             x, y = self._rotor_xy[i]
-            f = kf * w2
-            if ground_effect and upright:
-                f *= aero.ground_effect_factor(rotor_z + r6 * x + r7 * y, af.rotor_radius)
+            f = kf * mean_w2
+            if use_ge:
+                f *= aero.ground_effect_factor(rotor_z + r6 * x + r7 * y, radius)
             thrust += f
             tau_x += y * f
             tau_y -= x * f
-            yaw_sum -= ROTOR_SPIN[i] * w2
-            speed_sum += w
+            yaw_sum -= ROTOR_SPIN[i] * mean_w2
+            speed_sum += c + d * m1
         tau_z = af.km * yaw_sum
         self.thrust = thrust
 
         vx, vy, vz = self.velocity
         ax, ay, az = vx - wind[0], vy - wind[1], vz - wind[2]
-        fbx = fby = 0.0
-        fx = fy = fz = 0.0
+        fbx = fby = fx = fy = fz = 0.0
         if drag:
-            c = aero.rotor_drag_coefficient(kf, af.rotor_radius, af.rotor_drag_kappa, speed_sum)
+            k = aero.rotor_drag_coefficient(kf, radius, af.rotor_drag_kappa, speed_sum)
             # Rotor drag opposes the in-plane (body x, y) airspeed.
-            fbx = -c * (r0 * ax + r3 * ay + r6 * az)
-            fby = -c * (r1 * ax + r4 * ay + r7 * az)
+            fbx = -k * (r0 * ax + r3 * ay + r6 * az)
+            fby = -k * (r1 * ax + r4 * ay + r7 * az)
             fx, fy, fz = aero.parasitic_drag((ax, ay, az), af.cd_area_xy, af.cd_area_z, rho)
         fdw = aero.downwash_force(downwash_w, af.disc_area, rho) if downwash_w > 0.0 else 0.0
         self.last_downwash = fdw
@@ -218,11 +230,21 @@ class Quadrotor:
             r6 * fbx + r7 * fby + r8 * thrust + fz - fdw,
         )
         self.last_force = force
-        c = self.client
-        p.applyExternalForce(self.body_id, -1, force, self.position, p.WORLD_FRAME, physicsClientId=c)
+        cid = self.client
+        p.applyExternalForce(self.body_id, -1, force, self.position, p.WORLD_FRAME, physicsClientId=cid)
         torque = (
             r0 * tau_x + r1 * tau_y + r2 * tau_z,
             r3 * tau_x + r4 * tau_y + r5 * tau_z,
             r6 * tau_x + r7 * tau_y + r8 * tau_z,
         )
-        p.applyExternalTorque(self.body_id, -1, torque, p.WORLD_FRAME, physicsClientId=c)
+        p.applyExternalTorque(self.body_id, -1, torque, p.WORLD_FRAME, physicsClientId=cid)
+
+    def _lag_coefficients(self, duration: float) -> tuple[float, float, float]:
+        """``(exp(-T/tau), m1, m2)`` of the motor-lag average over ``T = duration`` (cached)."""
+        cached = self._lag_cache.get(duration)
+        if cached is None:
+            tau = self.airframe.motor_tau
+            e1, e2 = math.exp(-duration / tau), math.exp(-2.0 * duration / tau)
+            cached = (e1, tau / duration * (1.0 - e1), tau / (2.0 * duration) * (1.0 - e2))
+            self._lag_cache[duration] = cached
+        return cached

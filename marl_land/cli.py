@@ -1,0 +1,125 @@
+"""``marl-land``: the command line.
+
+Every verb is ``--help``ful; verbs that print figures take ``--json``. A user mistake (a bad file, an
+unknown name, a wrong field) ends with one ``marl-land: error: ...`` line on stderr and exit code 2,
+never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from datetime import datetime
+from pathlib import Path
+
+from marl_land import __version__, assets
+
+
+def _print(result: object, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result, indent=2))
+        return
+    if isinstance(result, dict):
+        for key, value in result.items():
+            if isinstance(value, dict):
+                print(f"{key}:")
+                for k, v in value.items():
+                    print(f"  {k}: {v}")
+            else:
+                print(f"{key}: {value}")
+    else:
+        print(result)
+
+
+def _cmd_list(kind: assets.DataKind) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        names = assets.available(kind)
+        if args.json:
+            print(json.dumps(names))
+        else:
+            print("\n".join(names) if names else f"(no {kind} ship with this version)")
+        return 0
+
+    return run
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "physics":
+        from marl_land.bench import physics
+
+        result: object = physics.run(args.world, seconds=args.seconds, repeats=args.repeats)
+    elif args.what == "render":
+        from marl_land.bench import render
+
+        result = render.run(args.world, frames=args.frames)
+    else:
+        from marl_land.bench import control
+
+        result = control.run(args.world)
+    _print(result, args.json)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from marl_land.demo import run_demo
+
+    out = Path(args.out) if args.out else Path("runs") / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
+    summary = run_demo(out, args.world, seed=args.seed)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"demo flight: {summary['sim_time_s']} s simulated; outputs in {out}")
+        for ev in summary["events"]:  # type: ignore[union-attr]
+            print("  " + ", ".join(f"{k}={v}" for k, v in ev.items()))
+        print(f"  plot: {out / 'flight.png'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="marl-land",
+        description="Vision-based multi-UAV landing with collision avoidance (PyBullet + PettingZoo).",
+    )
+    parser.add_argument("--version", action="version", version=f"marl_land {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    demo = sub.add_parser("demo", help="headless demo flight of both drones; writes a plot")
+    demo.add_argument("--world", default="paper_lab", help="world name or path (default: paper_lab)")
+    demo.add_argument("--out", help="output directory (default: runs/demo/<timestamp>/)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--json", action="store_true", help="print the summary as JSON")
+    demo.set_defaults(func=_cmd_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks that print figures")
+    bench.add_argument("what", choices=["physics", "render", "control"])
+    bench.add_argument("--world", default="paper_lab")
+    bench.add_argument("--seconds", type=float, default=4.0, help="physics: simulated seconds per repeat")
+    bench.add_argument("--repeats", type=int, default=5, help="physics: repeats (median reported)")
+    bench.add_argument("--frames", type=int, default=20, help="render: frames per camera")
+    bench.add_argument("--json", action="store_true")
+    bench.set_defaults(func=_cmd_bench)
+
+    for kind in assets.KINDS:
+        p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")
+        p.add_argument("--json", action="store_true")
+        p.set_defaults(func=_cmd_list(kind))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``marl-land`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"marl-land: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("marl-land: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,369 @@
+"""The simulated scene: a :class:`~marl_land.config.WorldSpec` built in PyBullet and stepped.
+
+:class:`World` owns one PyBullet client (``DIRECT`` unless a GUI is asked for), the static scene (floor,
+tag boards, tags, Level I's pad, Level II's zone marking), the two :class:`Quadrotor` bodies and their
+cameras. :meth:`World.step` advances one control period: the firmware of each drone turns its ``rc``
+command into motor commands, then ``physics_hz / control_hz`` rigid-body steps run with all aerodynamic
+effects. Forces are updated once per control period (``physics.force_update = "control"``, PyBullet holding
+them through its sub-steps) or before every physics step (``"physics"``); contact checks follow each update.
+
+Everything here is ground truth. The environment decides what an agent may observe; this module knows
+nothing of policies, perception or learning.
+
+Events (``World.events``, appended in time order, each a dict with ``"time"`` in s and ``"type"``):
+
+* ``"contact"`` -- the two drones touched (``"position"``: a contact point, world frame).
+* ``"landed"`` -- a drone cut its motors resting on a surface (``"drone"``, ``"surface"``: ``"ground"``,
+  ``"pad"``, ``"board"`` or the other drone's name; ``"position"``: its centre of mass, world frame;
+  ``"on_target"``: inside its own pad (level_1) or zone (level_2)).
+* ``"crash"`` -- tilt beyond 90 deg or an impact faster than the airframe's ``crash_speed``
+  (``"drone"``, ``"reason"``, ``"speed"``).
+* ``"takeoff"`` -- a drone started its motors (``"drone"``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as p
+
+from marl_land.config import CameraSpec, WorldSpec, load_world
+from marl_land.sim import aero
+from marl_land.sim.airframe import Airframe
+from marl_land.sim.camera import MOUNT_TO_OPTICAL, Camera, Intrinsics, forget_client, look_at, pose_matrix
+from marl_land.sim.control import ControllerGains
+from marl_land.sim.quadrotor import Quadrotor
+from marl_land.sim.tags import create_tag_body
+
+DRONES = ("level_1", "level_2")
+CONTACT_TOLERANCE = 1e-3
+"""Contact points farther apart than this (m) are Bullet's look-ahead margin, not touching."""
+_ZERO_RC = (0.0, 0.0, 0.0, 0.0)
+RANGE_MAX = 10.0
+"""Range of the downward height sensor, m."""
+
+
+def _touching(contacts: tuple) -> list:
+    """The contact points that touch or penetrate (field 8 is the signed distance, m)."""
+    return [c for c in contacts if c[8] <= CONTACT_TOLERANCE]
+
+
+def camera_mount(spec: CameraSpec) -> np.ndarray:
+    """``T_body_camera`` (4x4) of a camera spec: the camera's optical frame (OpenCV) in the body frame."""
+    T = np.eye(4)
+    r_mount = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(spec.mount.rpy))).reshape(3, 3)
+    T[:3, :3] = r_mount @ MOUNT_TO_OPTICAL
+    T[:3, 3] = spec.mount.position
+    return T
+
+
+def camera_intrinsics(spec: CameraSpec) -> Intrinsics:
+    """Nominal intrinsics (at ``spec.resolution``) of a camera spec; ideal pinhole, no distortion."""
+    w, h = spec.resolution
+    return Intrinsics.from_fov(w, h, spec.fov_deg, axis=spec.fov_axis)
+
+
+class World:
+    """A PyBullet scene built from a world spec.
+
+    Args:
+        spec: a :class:`WorldSpec`, or the name/path of a world file.
+        seed: seeds the wind gusts (PyBullet itself is deterministic).
+        gui: open the PyBullet GUI instead of a headless client.
+        gains: controller gains per drone name (defaults otherwise).
+    """
+
+    def __init__(
+        self,
+        spec: WorldSpec | str | Path = "paper_lab",
+        seed: int = 0,
+        gui: bool = False,
+        gains: dict[str, ControllerGains] | None = None,
+    ) -> None:
+        self.spec = spec if isinstance(spec, WorldSpec) else load_world(spec)
+        phys = self.spec.physics
+        self.physics_dt = 1.0 / phys.physics_hz
+        self.control_dt = 1.0 / phys.control_hz
+        self.substeps = phys.physics_hz // phys.control_hz
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self._closed = False
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        # In "control" mode one stepSimulation call runs all the rigid-body sub-steps of a control period
+        # with the forces held; in "physics" mode each call is one physics step.
+        per_call = self.substeps if phys.force_update == "control" else 1
+        self._calls_per_control = self.substeps // per_call
+        self._force_dt = per_call * self.physics_dt
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self._force_dt,
+            numSubSteps=per_call,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
+        p.setGravity(0.0, 0.0, -phys.gravity, physicsClientId=c)
+        self._surfaces: dict[int, str] = {}
+        self._build_scene()
+        gains = gains or {}
+        self.drones: dict[str, Quadrotor] = {}
+        self.cameras: dict[str, Camera] = {}
+        for name in DRONES:
+            ds = self.spec.drones[name]
+            quad = Quadrotor(
+                c,
+                Airframe.from_urdf(ds.airframe),
+                ds.start.position,
+                ds.start.yaw,
+                gains.get(name),
+                phys.gravity,
+            )
+            self.drones[name] = quad
+            self._surfaces[quad.body_id] = name
+            cam = ds.camera
+            self.cameras[name] = Camera(
+                c,
+                camera_intrinsics(cam),
+                camera_mount(cam),
+                near=cam.near,
+                far=cam.far,
+                grayscale=cam.grayscale,
+                render_size=cam.render_resolution,
+            )
+        self.rng = np.random.default_rng(seed)
+        self.gusts = aero.Gusts(phys.wind.gust_std, phys.wind.gust_time_constant, self.rng)
+        self.time = 0.0
+        self.events: list[dict[str, Any]] = []
+        self._in_contact = dict.fromkeys(DRONES, False)
+        self._drones_touching = False
+        self.wind = tuple(phys.wind.steady)
+        for quad in self.drones.values():
+            quad.read_state()
+
+    # ------------------------------------------------------------------------------------------ scene
+    def _build_scene(self) -> None:
+        c, s = self.client, self.spec
+        plane_col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
+        floor_vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[15, 15, 0.001], rgbaColor=[*s.floor_color, 1], physicsClientId=c
+        )
+        self.floor_id = p.createMultiBody(0, plane_col, floor_vis, [0, 0, 0], physicsClientId=c)
+        p.changeDynamics(self.floor_id, -1, lateralFriction=0.8, physicsClientId=c)
+        self._surfaces[self.floor_id] = "ground"
+        for board in s.boards:
+            w, h, t = board.size
+            q = p.getQuaternionFromEuler(board.rpy)
+            # The position is the face centre; the box extends behind the face (board -z).
+            offset = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3) @ [0, 0, -t / 2]
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[w / 2, h / 2, t / 2], physicsClientId=c)
+            vis = p.createVisualShape(
+                p.GEOM_BOX, halfExtents=[w / 2, h / 2, t / 2], rgbaColor=[*board.color, 1], physicsClientId=c
+            )
+            body = p.createMultiBody(0, col, vis, list(np.add(board.position, offset)), q, physicsClientId=c)
+            self._surfaces[body] = "board"
+        self.tag_bodies = [
+            create_tag_body(c, t.id, t.size, t.position, p.getQuaternionFromEuler(t.rpy)) for t in s.tags
+        ]
+        pad = s.pad
+        (pw, pl), th = pad.size, pad.thickness
+        q = p.getQuaternionFromEuler([0, 0, pad.yaw])
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[pw / 2, pl / 2, th / 2], physicsClientId=c)
+        vis = p.createVisualShape(
+            p.GEOM_BOX,
+            halfExtents=[pw / 2, pl / 2, th / 2],
+            rgbaColor=[0.97, 0.97, 0.97, 1],
+            physicsClientId=c,
+        )
+        x, y, z = pad.position
+        self.pad_id = p.createMultiBody(0, col, vis, [x, y, z + th / 2], q, physicsClientId=c)
+        p.changeDynamics(self.pad_id, -1, lateralFriction=0.8, physicsClientId=c)
+        self._surfaces[self.pad_id] = "pad"
+        self.pad_tag_body = create_tag_body(c, pad.tag_id, pad.tag_size, (x, y, z + th + 5e-4), q)
+        zx, zy, zz = s.zone.position
+        zone_vis = p.createVisualShape(
+            p.GEOM_CYLINDER,
+            radius=s.zone.radius,
+            length=0.002,
+            rgbaColor=[0.2, 0.45, 0.85, 1],
+            physicsClientId=c,
+        )
+        self.zone_id = p.createMultiBody(0, -1, zone_vis, [zx, zy, zz + 0.0012], physicsClientId=c)
+
+    # ---------------------------------------------------------------------------------------- stepping
+    def step(self, commands: dict[str, np.ndarray] | None = None) -> None:
+        """Advance one control period.
+
+        Args:
+            commands: normalised ``rc`` command ``[lr, fb, ud, yaw]`` in [-1, 1] per drone name; a drone
+                without one gets zeros (hover if flying, stay down if landed).
+        """
+        commands = commands or {}
+        clearances = self.bottom_clearances()
+        for name, quad in self.drones.items():
+            rc = commands.get(name, _ZERO_RC)
+            if len(rc) != 4 or not all(math.isfinite(x) for x in rc):
+                raise ValueError(f"command for {name}: expected 4 finite numbers, got {rc!r}")
+            was = quad.mode
+            quad.control(rc, clearances[name], self.control_dt)
+            if quad.mode != was:
+                self._on_mode_change(name, was)
+        for _ in range(self._calls_per_control):
+            self._advance()
+
+    def _advance(self) -> None:
+        """Update the forces, then step the physics by one force interval (one or several sub-steps)."""
+        phys = self.spec.physics
+        eff = phys.effects
+        dt = self._force_dt
+        gust = self.gusts.step(dt)
+        wind = (self.wind[0] + gust[0], self.wind[1] + gust[1], self.wind[2] + gust[2])
+        l1, l2 = self.drones["level_1"], self.drones["level_2"]
+        dw = {"level_1": 0.0, "level_2": 0.0}
+        if eff.downwash:
+            for upper, lower, name in ((l1, l2, "level_2"), (l2, l1, "level_1")):
+                if upper.thrust <= 0.0:
+                    continue
+                ux, uy, uz = upper.position
+                lx, ly, lz = lower.position
+                dz = uz + upper.airframe.rotor_height - (lz + lower.airframe.rotor_height)
+                if dz > 0.0:
+                    dw[name] = aero.downwash_velocity(
+                        upper.thrust,
+                        upper.airframe.disc_area,
+                        dz,
+                        math.hypot(lx - ux, ly - uy),
+                        phys.air_density,
+                    )
+        for name, quad in self.drones.items():
+            quad.apply_forces(dt, wind, dw[name], eff.drag, eff.ground_effect, phys.air_density)
+        pre_velocity = {name: quad.velocity for name, quad in self.drones.items()}
+        p.stepSimulation(physicsClientId=self.client)
+        self.time += dt
+        for quad in self.drones.values():
+            quad.read_state()
+        self._check_contacts(pre_velocity)
+
+    def _check_contacts(self, pre_velocity: dict[str, tuple[float, float, float]]) -> None:
+        c = self.client
+        l1, l2 = self.drones["level_1"], self.drones["level_2"]
+        touching = _touching(p.getContactPoints(l1.body_id, l2.body_id, physicsClientId=c))
+        if touching and not self._drones_touching:
+            self.events.append({"time": self.time, "type": "contact", "position": list(touching[0][5])})
+        self._drones_touching = bool(touching)
+        for name, quad in self.drones.items():
+            if quad.mode == "crashed":
+                continue
+            if quad.rotation[8] < 0.0:
+                self._crash(name, "tilt beyond 90 deg", 0.0)
+                continue
+            now = bool(_touching(p.getContactPoints(bodyA=quad.body_id, physicsClientId=c)))
+            if now and not self._in_contact[name]:
+                speed = math.sqrt(sum(v * v for v in pre_velocity[name]))
+                if speed > quad.airframe.crash_speed:
+                    self._crash(name, "impact", speed)
+            self._in_contact[name] = now
+
+    def _crash(self, name: str, reason: str, speed: float) -> None:
+        self.drones[name].crash()
+        self.events.append(
+            {"time": self.time, "type": "crash", "drone": name, "reason": reason, "speed": speed}
+        )
+
+    def _on_mode_change(self, name: str, was: str) -> None:
+        quad = self.drones[name]
+        if quad.mode == "flying" and was == "landed":
+            self.events.append({"time": self.time, "type": "takeoff", "drone": name})
+        elif quad.mode == "landed":
+            surface = self.surface_below(name)
+            self.events.append(
+                {
+                    "time": self.time,
+                    "type": "landed",
+                    "drone": name,
+                    "surface": surface,
+                    "position": list(quad.position),
+                    "on_target": self.on_target(name),
+                }
+            )
+
+    # ---------------------------------------------------------------------------------------- sensors
+    def bottom_clearances(self) -> dict[str, float]:
+        """Height-sensor reading of each drone (m): from its lowest collider straight down to a surface.
+
+        A downward ray, as a ToF sensor sees: it hits the pad, the other drone or the floor. It starts at
+        the centre of mass, inside the drone's own collider, which Bullet's ray test does not report.
+        :data:`RANGE_MAX` when nothing is within range. Both rays go in one batch call.
+        """
+        quads = list(self.drones.values())
+        starts = [q.position for q in quads]
+        ends = [(x, y, z - RANGE_MAX) for x, y, z in starts]
+        hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
+        return {
+            name: RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
+            for (name, quad), hit in zip(self.drones.items(), hits, strict=True)
+        }
+
+    def surface_below(self, name: str) -> str:
+        """Name of what the drone rests on (its contacts first, else the surface under it)."""
+        quad = self.drones[name]
+        contacts = _touching(p.getContactPoints(bodyA=quad.body_id, physicsClientId=self.client))
+        for contact in sorted(contacts, key=lambda c: c[8]):
+            if contact[2] in self._surfaces:
+                return self._surfaces[contact[2]]
+        x, y, z = quad.position
+        hit = p.rayTest([x, y, z], [x, y, z - RANGE_MAX], physicsClientId=self.client)[0]
+        return self._surfaces.get(hit[0], "ground")
+
+    def on_target(self, name: str) -> bool:
+        """Whether the drone's centre is over its own landing site (level_1: the pad, level_2: the zone)."""
+        x, y, _ = self.drones[name].position
+        if name == "level_1":
+            pad = self.spec.pad
+            c, s = math.cos(-pad.yaw), math.sin(-pad.yaw)
+            dx, dy = x - pad.position[0], y - pad.position[1]
+            lx, ly = c * dx - s * dy, s * dx + c * dy
+            return abs(lx) <= pad.size[0] / 2 and abs(ly) <= pad.size[1] / 2
+        zone = self.spec.zone
+        return math.dist((x, y), zone.position[:2]) <= zone.radius
+
+    def T_world_body(self, name: str) -> np.ndarray:
+        """Ground-truth pose of a drone's body frame, 4x4."""
+        quad = self.drones[name]
+        return pose_matrix(quad.position, quad.quaternion)
+
+    def render_camera(self, name: str) -> np.ndarray:
+        """Render a drone's own camera (uint8, HxWx3 RGB or HxW grayscale)."""
+        return self.cameras[name].render(self.T_world_body(name))
+
+    def render_overview(
+        self,
+        width: int = 640,
+        height: int = 480,
+        eye: tuple[float, float, float] = (-2.6, -1.6, 2.6),
+        target: tuple[float, float, float] = (0.2, 2.4, 0.5),
+        fov_deg: float = 60.0,
+    ) -> np.ndarray:
+        """An RGB overview frame of the scene from a fixed external camera (uint8 HxWx3)."""
+        intr = Intrinsics.from_fov(width, height, fov_deg, axis="horizontal")
+        cam = Camera(self.client, intr, np.eye(4), near=0.05, far=40.0)
+        return cam.render(look_at(eye, target))
+
+    # ------------------------------------------------------------------------------------------ admin
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if not self._closed:
+            p.disconnect(physicsClientId=self.client)
+            forget_client(self.client)  # PyBullet reuses client ids; drop the renderer state kept for it
+            self._closed = True
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close()
