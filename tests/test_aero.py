@@ -85,12 +85,36 @@ def test_no_downwash_above_the_rotor_or_without_thrust():
     assert aero.downwash_velocity(0.0, area, dz=0.5, d_xy=0.0) == 0.0
 
 
-def test_downwash_of_level1_on_tello_half_a_metre_below_is_a_large_fraction_of_its_weight():
-    # Physically scaled: a 1 kg drone's wake at 0.5 m is ~10 m/s; on a Tello's discs that is ~1 N > 0.785 N.
-    w = aero.downwash_velocity(9.81, 4 * math.pi * 0.0889**2, 0.5, 0.0)
-    f = aero.downwash_force(w, 4 * math.pi * 0.0381**2)
-    assert 8.0 < w < 12.0
-    assert 0.5 < f < 2.0
+A_L1, A_TELLO = 4 * math.pi * 0.0889**2, 4 * math.pi * 0.0381**2
+
+
+def test_downwash_force_centred_by_hand():
+    # Level I (9.81 N, A = 0.099315) 0.5 m above a Tello (A = 0.018242): b = sqrt(A/pi) + 0.1 * 0.5 = 0.22780,
+    # R^2 = A_tello / pi = 0.0058064; 2 R^2 / b^2 = 0.22379; captured = 1 - exp(-0.22379) = 0.20051;
+    # F = 0.5 * 9.81 * 0.20051 = 0.98352 N, more than the Tello's 0.785 N weight.
+    assert aero.downwash_force(9.81, A_L1, A_TELLO, 0.5, 0.0) == pytest.approx(0.98352, rel=1e-4)
+    # Reverse: the Tello's 0.785 N wake on Level I's much larger discs is nearly all captured.
+    f = aero.downwash_force(0.785, A_TELLO, A_L1, 0.5, 0.0)
+    assert f == pytest.approx(0.5 * 0.785, rel=0.03)
+    assert f < 0.05 * 9.81
+
+
+@given(
+    st.floats(0.1, 20.0), st.floats(1e-3, 1.0), st.floats(1e-3, 1.0), st.floats(0.01, 5.0), st.floats(0, 3)
+)
+def test_downwash_force_never_exceeds_half_the_upper_thrust(thrust, a_up, a_low, dz, d):
+    assert 0.0 <= aero.downwash_force(thrust, a_up, a_low, dz, d) <= 0.5 * thrust
+
+
+@given(st.floats(0.05, 5.0), st.floats(0.0, 2.0), st.floats(0.0, 2.0))
+def test_downwash_force_decays_with_lateral_offset(dz, a, b):
+    lo, hi = sorted((a, b))
+    near = aero.downwash_force(9.81, A_L1, A_TELLO, dz, lo)
+    assert near >= aero.downwash_force(9.81, A_L1, A_TELLO, dz, hi)
+
+
+def test_no_downwash_force_above_the_rotor():
+    assert aero.downwash_force(9.81, A_L1, A_TELLO, -0.2, 0.0) == 0.0
 
 
 def test_gusts_are_reproducible_and_have_the_requested_spread():

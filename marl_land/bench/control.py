@@ -21,6 +21,8 @@ from marl_land.sim.world import World
 
 STEP_DURATION = 5.0
 STEP_SIZE = 0.5
+STEP_TOLERANCE = 0.05
+"""Settling band, a fraction of the set-point."""
 
 
 def _hover_then_step(world: World, name: str, axis: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -48,7 +50,7 @@ def step_metrics(t: np.ndarray, v: np.ndarray, setpoint: float) -> dict[str, flo
     frac = v / setpoint
     t10 = t[np.argmax(frac >= 0.1)]
     t90 = t[np.argmax(frac >= 0.9)] if (frac >= 0.9).any() else math.nan
-    outside = np.nonzero(np.abs(frac - 1.0) > 0.05)[0]
+    outside = np.nonzero(np.abs(frac - 1.0) > STEP_TOLERANCE)[0]
     if outside.size == 0:
         settle = 0.0
     elif outside[-1] + 1 < len(t):

@@ -19,8 +19,10 @@ hand-computed values and called from the 240 Hz physics loop without numpy's per
   ``2 v_i`` in the far wake, ``v_i = sqrt(T / (2 rho A))``. Below it the wake is a round turbulent jet with a
   Gaussian profile ``w(r) = w_c exp(-(r/b)^2)`` whose width grows linearly, ``b = R0 + s dz``
   (``R0 = sqrt(A/pi)``, spreading rate ``s``), while its momentum flux ``rho pi b^2 w_c^2 / 2 = T`` is
-  conserved. The lower drone feels the jet as a drag force ``0.5 rho Cd A_low w |w|`` on its own rotor
-  discs. Both drones' sizes and thrusts enter, so the ~12x mass difference is honoured.
+  conserved. The lower drone feels the jet as a drag force on its own rotor discs: ``Cd / 2`` times the
+  momentum flux they intercept (:func:`downwash_force`). Both drones' sizes and the upper one's thrust
+  enter, so the ~12x mass difference is honoured: Level I 0.5 m above the Tello pushes it down with about
+  1 N (more than its weight), the Tello 0.5 m above Level I with 0.4 N (4 % of Level I's weight).
 * **Wind** -- steady vector plus gusts, an Ornstein-Uhlenbeck process per axis (exactly discretised), a
   simple stand-in for the Dryden spectrum's first-order shaping.
 """
@@ -115,10 +117,36 @@ def downwash_velocity(
 
 
 def downwash_force(
-    w_down: float, disc_area: float, rho: float = AIR_DENSITY, cd: float = ROTOR_DISC_DRAG_COEFFICIENT
+    thrust: float,
+    disc_area: float,
+    lower_disc_area: float,
+    dz: float,
+    d_xy: float,
+    spreading_rate: float = JET_SPREADING_RATE,
+    cd: float = ROTOR_DISC_DRAG_COEFFICIENT,
 ) -> float:
-    """Downward force (N, >= 0) of a jet falling at ``w_down`` (m/s) on rotor discs of ``disc_area`` (m^2)."""
-    return 0.5 * rho * cd * disc_area * w_down * w_down
+    """Downward force (N, >= 0) of an upper drone's wake on a lower drone's rotor discs.
+
+    The force is ``cd / 2`` times the wake momentum flux that the lower discs intercept (a plate in a stream
+    feels ``0.5 cd rho A w^2`` for a flux ``rho A w^2``), so it never exceeds the upper drone's thrust however
+    large the lower drone. The lower discs are taken as one disc of equal area, radius ``R``; the flux
+    profile ``rho w^2`` is Gaussian with ``1/e`` radius ``b / sqrt(2)``. The centred intercept is exact,
+    ``T (1 - exp(-2 R^2 / b^2))``; an offset ``d`` multiplies it by ``exp(-2 d^2 / (b^2 + 2 R^2))``, the
+    convolution with a Gaussian of the disc's second moment.
+
+    Args:
+        thrust: total thrust of the upper drone, N.
+        disc_area: total rotor disc area of the upper drone, m^2 (sets the wake's initial radius).
+        lower_disc_area: total rotor disc area of the lower drone, m^2.
+        dz: vertical distance of the lower rotor plane below the upper one, m.
+        d_xy: horizontal distance between the two drones' axes, m.
+    """
+    if dz <= 0.0 or thrust <= 0.0:
+        return 0.0
+    b2 = (math.sqrt(disc_area / math.pi) + spreading_rate * dz) ** 2
+    r2 = lower_disc_area / math.pi
+    captured = (1.0 - math.exp(-2.0 * r2 / b2)) * math.exp(-2.0 * d_xy * d_xy / (b2 + 2.0 * r2))
+    return 0.5 * cd * thrust * captured
 
 
 class Gusts:

@@ -6,8 +6,11 @@ only send it the ``rc`` command. The cascade:
 1. **Velocity loop** (PI, world frame): the normalised ``rc`` command ``[lr, fb, ud, yaw]`` in [-1, 1] is
    turned into a velocity set-point in the heading frame (``fb`` along body x projected on the ground,
    ``lr`` to the right, ``ud`` up) scaled by the airframe's limits (1.0 = 100 cm/s and 100 deg/s for the
-   Tello SDK's scale). The integrator holds position when the command is zero, as the Tello's downward
-   vision system does.
+   Tello SDK's scale). With the sticks centred (horizontal pair, or up/down, within ``HOLD_DEADBAND``) the
+   firmware holds position instead, as the Tello's downward vision system and the QDrone's position
+   controller do: the set-point becomes ``kp_pos`` times the error to the point where the drone comes to
+   rest (its position plus its braking distance when the sticks were released). The firmware's state
+   estimate is ideal: it uses the true position and velocity, which a policy never sees.
 2. **Attitude loop**: the desired acceleration fixes the thrust direction (tilt limited), the integrated yaw
    rate the heading; the geometric SO(3) controller of Lee, Leok & McClamroch (2010) gives body torques
    from the attitude and rate errors, with gains set from the airframe's inertia and a chosen bandwidth,
@@ -30,6 +33,9 @@ import numpy as np
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 
+HOLD_DEADBAND = 0.01
+"""|rc| below which a stick counts as centred and the firmware holds position on that axis."""
+
 
 @dataclass(frozen=True)
 class ControllerGains:
@@ -45,6 +51,8 @@ class ControllerGains:
     ki_vel_xy: float = 0.4
     kp_vel_z: float = 3.0
     ki_vel_z: float = 0.5
+    kp_pos: float = 1.2
+    """Position-hold gain with centred sticks, 1/s."""
     att_omega: float = 14.0
     att_zeta: float = 0.9
     yaw_omega: float = 5.0
@@ -86,6 +94,8 @@ class VelocityController:
     def reset(self, yaw: float) -> None:
         """Clear the integrators and hold heading ``yaw`` (rad)."""
         self._integral = (0.0, 0.0, 0.0)
+        self._hold_xy: tuple[float, float] | None = None
+        self._hold_z: float | None = None
         self.yaw_setpoint = yaw
         self.last_velocity_setpoint = (0.0, 0.0, 0.0)
 
@@ -102,6 +112,7 @@ class VelocityController:
     def compute(
         self,
         rc: Sequence[float],
+        position: Sequence[float],
         rotation: Sequence[float],
         velocity: Sequence[float],
         angular_velocity: Sequence[float],
@@ -111,6 +122,7 @@ class VelocityController:
 
         Args:
             rc: normalised command ``[lr, fb, ud, yaw]`` in [-1, 1].
+            position: world-frame position, m (for position hold with centred sticks).
             rotation: body-to-world rotation matrix, row-major, 9 values (as ``p.getMatrixFromQuaternion``).
             velocity: world-frame velocity, m/s.
             angular_velocity: world-frame angular velocity, rad/s (as ``p.getBaseVelocity``).
@@ -123,12 +135,13 @@ class VelocityController:
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = rotation
         yaw = math.atan2(r3, r0)
         v_sp, yaw_rate_sp = self.velocity_setpoint(rc, yaw)
-        self.last_velocity_setpoint = v_sp
         self.yaw_setpoint = _wrap(self.yaw_setpoint + yaw_rate_sp * dt)
+        vx, vy, vz = velocity
+        v_sp = self._position_hold(rc, position, (vx, vy, vz), v_sp)
+        self.last_velocity_setpoint = v_sp
 
         # 1. Velocity loop -> desired acceleration (world), gravity compensated.
         lim = g.integral_limit
-        vx, vy, vz = velocity
         ex, ey, ez = v_sp[0] - vx, v_sp[1] - vy, v_sp[2] - vz
         ix, iy, iz = self._integral
         ix = min(max(ix + ex * dt, -lim), lim)
@@ -174,6 +187,35 @@ class VelocityController:
         tz = -jz * (ky * erz + dy * ewz) + (px * jy * py - py * jx * px)
         thrust = fx * r2 + fy * r5 + fz * r8  # project on the current body z
         return self.mix(thrust, (tx, ty, tz))
+
+    def _position_hold(
+        self,
+        rc: Sequence[float],
+        position: Sequence[float],
+        velocity: tuple[float, float, float],
+        v_sp: tuple[float, float, float],
+    ) -> tuple[float, float, float]:
+        """Replace the velocity set-point by position hold on the axes whose sticks are centred."""
+        g, af = self.gains, self.airframe
+        x, y, z = position
+        vx, vy, vz = velocity
+        sx, sy, sz = v_sp
+        if abs(rc[0]) < HOLD_DEADBAND and abs(rc[1]) < HOLD_DEADBAND:
+            if self._hold_xy is None:  # sticks just released: hold where the drone will come to rest
+                self._hold_xy = (x + vx / g.kp_vel_xy, y + vy / g.kp_vel_xy)
+            sx, sy = g.kp_pos * (self._hold_xy[0] - x), g.kp_pos * (self._hold_xy[1] - y)
+            n = math.hypot(sx, sy)
+            if n > af.max_speed_xy:
+                sx, sy = sx * af.max_speed_xy / n, sy * af.max_speed_xy / n
+        else:
+            self._hold_xy = None
+        if abs(rc[2]) < HOLD_DEADBAND:
+            if self._hold_z is None:
+                self._hold_z = z + vz / g.kp_vel_z
+            sz = min(max(g.kp_pos * (self._hold_z - z), -af.max_speed_z), af.max_speed_z)
+        else:
+            self._hold_z = None
+        return (sx, sy, sz)
 
     def mix(self, thrust: float, torque: Sequence[float]) -> list[float]:
         """Rotor speeds (rad/s) for collective ``thrust`` (N) and body ``torque`` (N m), within limits."""

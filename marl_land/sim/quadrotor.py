@@ -147,7 +147,7 @@ class Quadrotor:
             self.mode = "landed"
         if self.mode == "flying":
             self.rotor_commands = self.controller.compute(
-                rc, self.rotation, self.velocity, self.angular_velocity, dt
+                rc, self.position, self.rotation, self.velocity, self.angular_velocity, dt
             )
         else:
             self.rotor_commands = [0.0, 0.0, 0.0, 0.0]
@@ -166,7 +166,7 @@ class Quadrotor:
         self,
         duration: float,
         wind: tuple[float, float, float],
-        downwash_w: float,
+        downwash: float,
         drag: bool,
         ground_effect: bool,
         rho: float,
@@ -183,7 +183,7 @@ class Quadrotor:
         Args:
             duration: time until the next force update, s (one physics step, or one control period).
             wind: air velocity at the drone, world frame, m/s.
-            downwash_w: downward air speed of the other drone's wake at this drone, m/s.
+            downwash: downward force of the other drone's wake on this one, N.
             drag: whether rotor and body drag are on.
             ground_effect: whether ground effect is on.
             rho: air density, kg/m^3.
@@ -222,8 +222,7 @@ class Quadrotor:
             fbx = -k * (r0 * ax + r3 * ay + r6 * az)
             fby = -k * (r1 * ax + r4 * ay + r7 * az)
             fx, fy, fz = aero.parasitic_drag((ax, ay, az), af.cd_area_xy, af.cd_area_z, rho)
-        fdw = aero.downwash_force(downwash_w, af.disc_area, rho) if downwash_w > 0.0 else 0.0
-        self.last_downwash = fdw
+        fdw = self.last_downwash = downwash
         force = (
             r0 * fbx + r1 * fby + r2 * thrust + fx,
             r3 * fbx + r4 * fby + r5 * thrust + fy,

@@ -223,19 +223,16 @@ class World:
         dw = {"level_1": 0.0, "level_2": 0.0}
         if eff.downwash:
             for upper, lower, name in ((l1, l2, "level_2"), (l2, l1, "level_1")):
-                if upper.thrust <= 0.0:
-                    continue
                 ux, uy, uz = upper.position
                 lx, ly, lz = lower.position
-                dz = uz + upper.airframe.rotor_height - (lz + lower.airframe.rotor_height)
-                if dz > 0.0:
-                    dw[name] = aero.downwash_velocity(
-                        upper.thrust,
-                        upper.airframe.disc_area,
-                        dz,
-                        math.hypot(lx - ux, ly - uy),
-                        phys.air_density,
-                    )
+                # The wake uses the upper drone's thrust of the previous force update.
+                dw[name] = aero.downwash_force(
+                    upper.thrust,
+                    upper.airframe.disc_area,
+                    lower.airframe.disc_area,
+                    uz + upper.airframe.rotor_height - (lz + lower.airframe.rotor_height),
+                    math.hypot(lx - ux, ly - uy),
+                )
         for name, quad in self.drones.items():
             quad.apply_forces(dt, wind, dw[name], eff.drag, eff.ground_effect, phys.air_density)
         pre_velocity = {name: quad.velocity for name, quad in self.drones.items()}
