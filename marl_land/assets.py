@@ -17,6 +17,11 @@ KINDS: tuple[DataKind, ...] = ("worlds", "agents", "experiments")
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
 
+def _check_kind(kind: str) -> None:
+    if kind not in KINDS:
+        raise ValueError(f"unknown data kind {kind!r}; expected one of {', '.join(KINDS)}")
+
+
 def data_dir(kind: DataKind) -> Path:
     """The folder holding data of ``kind``, in a wheel install or a checkout.
 
@@ -24,8 +29,7 @@ def data_dir(kind: DataKind) -> Path:
         ValueError: ``kind`` is not one of :data:`KINDS`.
         FileNotFoundError: neither location exists (a broken install).
     """
-    if kind not in KINDS:
-        raise ValueError(f"unknown data kind {kind!r}; expected one of {', '.join(KINDS)}")
+    _check_kind(kind)
     for candidate in (_PACKAGE_DIR / "_data" / kind, _PACKAGE_DIR.parent / kind):
         if candidate.is_dir():
             return candidate
@@ -45,6 +49,7 @@ def resolve(kind: DataKind, name_or_path: str | Path) -> Path:
     A value that names an existing file is used as is; otherwise it is looked up as ``<name>.yaml`` in
     :func:`data_dir`. Raises ``ValueError`` listing what ships when nothing matches.
     """
+    _check_kind(kind)
     path = Path(name_or_path).expanduser()
     if path.is_file():
         return path.resolve()

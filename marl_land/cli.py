@@ -112,6 +112,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``marl-land`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "world", None) is not None:
+            # Validate the world before the verb imports the simulator (pybullet prints a banner to stderr
+            # on import) or creates its output directory: a bad file ends with one error line, no side effect.
+            from marl_land.config import load_world
+
+            load_world(args.world)
         return int(args.func(args))
     except (ValueError, FileNotFoundError) as exc:
         print(f"marl-land: error: {exc}", file=sys.stderr)

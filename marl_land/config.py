@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from marl_land import assets
 
@@ -131,6 +131,17 @@ class MountSpec(_Spec):
     rpy: FiniteVec3 = (0.0, 0.0, 0.0)
 
 
+class ImageEffectsSpec(_Spec):
+    """Sensor realism applied to every rendered frame (see :class:`marl_land.sim.camera.ImageEffects`)."""
+
+    noise_std: Annotated[float, Field(ge=0, le=128)] = 0.0
+    """Gaussian pixel noise, grey levels (0-255 scale)."""
+    blur_sigma_px: Annotated[float, Field(ge=0, le=50)] = 0.0
+    """Gaussian blur (defocus, motion), pixels of the rendered image."""
+    exposure: Annotated[float, Field(gt=0, le=10)] = 1.0
+    """Multiplicative gain (< 1 under-exposed, > 1 over-exposed)."""
+
+
 class CameraSpec(_Spec):
     """A pinhole camera: nominal sensor resolution and field of view, and the size actually rendered."""
 
@@ -147,6 +158,7 @@ class CameraSpec(_Spec):
     near: PositiveFloat = 0.02
     far: PositiveFloat = 50.0
     mount: MountSpec = MountSpec()
+    effects: ImageEffectsSpec = ImageEffectsSpec()
 
     @model_validator(mode="after")
     def _consistent(self) -> CameraSpec:
@@ -173,6 +185,12 @@ class DroneSpec(_Spec):
     start: StartSpec
     camera: CameraSpec
 
+    @field_validator("airframe")
+    @classmethod
+    def _airframe_ships(cls, name: str) -> str:
+        assets.model_path(f"{name}.urdf")  # ValueError listing the shipped airframes
+        return name
+
 
 class WorldSpec(_Spec):
     """A complete scene: physics settings, fiducials, landing sites and the two drones."""
@@ -180,6 +198,8 @@ class WorldSpec(_Spec):
     name: str
     description: str = ""
     physics: PhysicsSpec = PhysicsSpec()
+    renderer: Literal["tiny", "egl"] = "tiny"
+    """Camera renderer: CPU TinyRenderer (headless anywhere), or EGL (GPU/Mesa, falls back with a warning)."""
     tag_family: Literal["tag36h11"] = "tag36h11"
     floor_color: tuple[float, float, float] = (0.55, 0.55, 0.52)
     tags: list[TagSpec] = []
@@ -223,6 +243,8 @@ def read_yaml(path: Path) -> dict:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

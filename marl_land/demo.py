@@ -9,7 +9,7 @@ cameras' views and ``trajectory.npz`` to the output directory.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +37,16 @@ def _lander(
         yield np.zeros(4)
 
 
-def fly(world: World, max_time: float = 60.0) -> dict[str, np.ndarray]:
-    """Fly the demo mission; returns time series (``t``, and per drone ``pos``, ``vel``, ``rotor``)."""
+def fly(
+    world: World,
+    max_time: float = 60.0,
+    snapshot_time: float | None = None,
+    on_snapshot: Callable[[World], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Fly the demo mission; returns time series (``t``, and per drone ``pos``, ``vel``, ``rotor``).
+
+    ``on_snapshot(world)`` is called once when the simulated time first reaches ``snapshot_time`` (s).
+    """
     spec = world.spec
     pad, zone = spec.pad.position, spec.zone.position
     l1_start = spec.drones["level_1"].start.position
@@ -49,8 +57,9 @@ def fly(world: World, max_time: float = 60.0) -> dict[str, np.ndarray]:
         [(l1_start[0], l1_start[1], 1.2), (pad[0], pad[1], 1.2), (pad[0], pad[1], 0.5)],
         pad[:2],
     )
-    # Level II climbs, then waits 1.2 m short of its zone (well outside Level I's wake) until Level I is down.
-    wait = (zone[0] + 0.4, zone[1] - 1.2, 1.0)
+    # Level II climbs, then waits 1.4 m short of its zone -- Level I in its camera's view, well outside its
+    # wake -- until Level I is down (the paper's State 1), then moves in and lands (State 2).
+    wait = (zone[0], zone[1] - 1.4, 1.0)
     level_2_wait = _lander(world, "level_2", [(l2_start[0], l2_start[1], 1.0), wait], wait[:2])
     level_2_go = None
     log: dict[str, list] = {"t": []}
@@ -62,6 +71,9 @@ def fly(world: World, max_time: float = 60.0) -> dict[str, np.ndarray]:
             level_2_go = _lander(world, "level_2", [(zone[0], zone[1], 0.6)], zone[:2])
         rc2 = next(level_2_go) if level_2_go else _hold(next(level_2_wait), world, wait)
         world.step({"level_1": next(level_1), "level_2": rc2})
+        if on_snapshot is not None and snapshot_time is not None and world.time >= snapshot_time:
+            on_snapshot(world)
+            on_snapshot = None
         log["t"].append(world.time)
         for name, quad in world.drones.items():
             log[f"{name}/pos"].append(quad.position)
@@ -122,8 +134,32 @@ def plot(log: dict[str, np.ndarray], world: World, path: Path) -> None:
     plt.close(fig)
 
 
-def run_demo(out_dir: Path, world_name: str = "paper_lab", seed: int = 0) -> dict[str, object]:
-    """Fly, write the outputs into ``out_dir``, return a summary."""
+def views(world: World, path: Path) -> None:
+    """The overview and both drones' own camera images side by side, saved as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    images = [
+        ("overview", world.render_overview(800, 600)),
+        ("level_2 front camera (Tello)", world.render_camera("level_2")),
+        ("level_1 down camera (OV7251)", world.render_camera("level_1")),
+    ]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [1.33, 1.33, 1.33]})
+    for ax, (title, img) in zip(axes, images, strict=True):
+        ax.imshow(img, cmap="gray" if img.ndim == 2 else None, vmin=0, vmax=255)
+        ax.set_title(f"{title}  t = {world.time:.1f} s", fontsize=10)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run_demo(
+    out_dir: Path, world_name: str = "paper_lab", seed: int = 0, snapshot_time: float = 6.5
+) -> dict[str, object]:
+    """Fly, write the outputs into ``out_dir``, return a summary. Files already there are kept."""
     import imageio.v3 as iio
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -131,7 +167,7 @@ def run_demo(out_dir: Path, world_name: str = "paper_lab", seed: int = 0) -> dic
         iio.imwrite(out_dir / "overview_start.png", world.render_overview())
         for name in world.drones:
             iio.imwrite(out_dir / f"camera_{name}_start.png", world.render_camera(name))
-        log = fly(world)
+        log = fly(world, snapshot_time=snapshot_time, on_snapshot=lambda w: views(w, out_dir / "views.png"))
         iio.imwrite(out_dir / "overview_end.png", world.render_overview())
         np.savez_compressed(out_dir / "trajectory.npz", **{k.replace("/", "__"): v for k, v in log.items()})
         plot(log, world, out_dir / "flight.png")

@@ -34,7 +34,15 @@ import pybullet as p
 from marl_land.config import CameraSpec, WorldSpec, load_world
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
-from marl_land.sim.camera import MOUNT_TO_OPTICAL, Camera, Intrinsics, forget_client, look_at, pose_matrix
+from marl_land.sim.camera import (
+    MOUNT_TO_OPTICAL,
+    Camera,
+    ImageEffects,
+    Intrinsics,
+    forget_client,
+    look_at,
+    pose_matrix,
+)
 from marl_land.sim.control import ControllerGains
 from marl_land.sim.quadrotor import Quadrotor
 from marl_land.sim.tags import create_tag_body
@@ -122,7 +130,12 @@ class World:
             )
             self.drones[name] = quad
             self._surfaces[quad.body_id] = name
-            cam = ds.camera
+        # One seed drives everything random: gusts first, then each camera's noise stream.
+        self.rng = np.random.default_rng(seed)
+        camera_rngs = dict(zip(DRONES, self.rng.spawn(len(DRONES)), strict=True))
+        for name in DRONES:
+            cam = self.spec.drones[name].camera
+            fx = cam.effects
             self.cameras[name] = Camera(
                 c,
                 camera_intrinsics(cam),
@@ -130,9 +143,11 @@ class World:
                 near=cam.near,
                 far=cam.far,
                 grayscale=cam.grayscale,
+                renderer=self.spec.renderer,
                 render_size=cam.render_resolution,
+                effects=ImageEffects(fx.noise_std, fx.blur_sigma_px, fx.exposure),
+                rng=camera_rngs[name],
             )
-        self.rng = np.random.default_rng(seed)
         self.gusts = aero.Gusts(phys.wind.gust_std, phys.wind.gust_time_constant, self.rng)
         self.time = 0.0
         self.events: list[dict[str, Any]] = []

@@ -1,0 +1,225 @@
+"""World files: the shipped paper_lab scene, and one-line errors for every kind of bad file."""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import yaml
+
+from marl_land import assets
+from marl_land.config import WorldSpec, load_world, parse_world
+
+
+@pytest.fixture(scope="module")
+def paper_lab_dict() -> dict:
+    """The shipped paper_lab world as plain YAML data (each test mutates a deep copy)."""
+    return yaml.safe_load(assets.resolve("worlds", "paper_lab").read_text(encoding="utf-8"))
+
+
+def _write(tmp_path: Path, data: object, name: str = "bad_world.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def _load_error(name_or_path: str | Path) -> str:
+    with pytest.raises(ValueError) as info:
+        load_world(name_or_path)
+    msg = str(info.value)
+    assert "\n" not in msg and "\r" not in msg, f"error is not one line: {msg!r}"
+    return msg
+
+
+# ------------------------------------------------------------------------------------ the shipped world
+def test_paper_lab_has_what_the_paper_needs():
+    spec = load_world("paper_lab")
+    assert isinstance(spec, WorldSpec)
+    assert spec.name == "paper_lab"
+    # Tags 0-5 on the board for Level II's PnP, each of positive size.
+    assert sorted(t.id for t in spec.tags) == [0, 1, 2, 3, 4, 5]
+    assert all(t.size > 0 for t in spec.tags)
+    # Level I's pad carries tag 6, which fits on it.
+    assert spec.pad.tag_id == 6
+    assert 0 < spec.pad.tag_size < min(spec.pad.size)
+    # Level II's zone is beside the pad, not overlapping it (disc vs. the square pad's half-width).
+    gap = math.dist(spec.pad.position[:2], spec.zone.position[:2])
+    assert gap >= spec.zone.radius + max(spec.pad.size) / 2
+    assert gap < 2.0, "the zone should be beside the pad"
+    # Both drones, with the airframes the paper uses.
+    assert set(spec.drones) == {"level_1", "level_2"}
+    assert spec.drones["level_1"].airframe == "level1_quad"
+    assert spec.drones["level_2"].airframe == "tello"
+    assert spec.physics.physics_hz % spec.physics.control_hz == 0
+
+
+def test_load_by_name_and_by_path_agree(tmp_path, paper_lab_dict):
+    by_name = load_world("paper_lab")
+    by_path = load_world(assets.resolve("worlds", "paper_lab"))
+    copied = load_world(_write(tmp_path, paper_lab_dict, "copy.yaml"))
+    assert by_name == by_path == copied
+
+
+def test_specs_are_frozen():
+    spec = load_world("paper_lab")
+    with pytest.raises(ValueError):
+        spec.pad.tag_id = 7  # type: ignore[misc]
+
+
+def test_parse_world_names_its_source(paper_lab_dict):
+    data = copy.deepcopy(paper_lab_dict)
+    data["pad"]["tag_size"] = 0.0
+    with pytest.raises(ValueError, match=r"^<mine>: pad\.tag_size: "):
+        parse_world(data, "<mine>")
+
+
+# ------------------------------------------------------------------------------------------- bad files
+def _set(*keys_and_value) -> Callable[[dict], None]:
+    *keys, value = keys_and_value
+
+    def mutate(d: dict) -> None:
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value
+
+    return mutate
+
+
+def _delete(*keys) -> Callable[[dict], None]:
+    def mutate(d: dict) -> None:
+        for k in keys[:-1]:
+            d = d[k]
+        del d[keys[-1]]
+
+    return mutate
+
+
+def _zone_on_pad(d: dict) -> None:
+    px, py, _ = d["pad"]["position"]
+    d["zone"]["position"] = [px + 0.3, py, 0.0]
+
+
+def _camera(drone: str, **fields) -> Callable[[dict], None]:
+    return lambda d: d["drones"][drone]["camera"].update(fields)
+
+
+# (mutation, expected "<field.path>" right after "<file>: ", substring of the message)
+BAD_WORLDS = {
+    "unknown_key": (_set("physics", "physic_hz", 240), "physics.physic_hz", "Extra inputs"),
+    "unknown_top_level_key": (_set("wind", {"steady": [1, 0, 0]}), "wind", "Extra inputs"),
+    "unknown_drone": (
+        lambda d: d["drones"].__setitem__("level_3", copy.deepcopy(d["drones"]["level_1"])),
+        "drones.level_3.[key]",
+        "level_1",
+    ),
+    "wrong_type_pad_size": (_set("pad", "size", "big"), "pad.size", "tuple"),
+    "wrong_type_rate": (_set("physics", "physics_hz", "fast"), "physics.physics_hz", "integer"),
+    "fractional_rate": (_set("physics", "physics_hz", 240.5), "physics.physics_hz", "integer"),
+    "wrong_literal": (_set("physics", "force_update", "sometimes"), "physics.force_update", "control"),
+    "negative_tag_size": (lambda d: d["tags"][0].update(size=-0.3), "tags.0.size", "greater than 0"),
+    "nan_position": (
+        lambda d: d["tags"][2].update(position=[float("nan"), 4.5, 1.0]),
+        "tags.2.position.0",
+        "finite",
+    ),
+    "short_vector": (lambda d: d["tags"][1].update(position=[0.0, 4.5]), "tags.1.position.2", "required"),
+    "rates_do_not_divide": (_set("physics", "physics_hz", 250), "physics", "multiple of control_hz"),
+    "duplicate_tag_id_pad": (lambda d: d["tags"][5].update(id=6), None, "repeated: [6]"),
+    "duplicate_tag_id_board": (lambda d: d["tags"][1].update(id=0), None, "repeated: [0]"),
+    "zone_overlaps_pad": (_zone_on_pad, None, "zone overlaps the pad"),
+    "pad_tag_too_big": (_set("pad", "tag_size", 0.7), None, "pad.tag_size"),
+    "render_aspect_ratio": (
+        _camera("level_2", render_resolution=[480, 480]),
+        "drones.level_2.camera",
+        "aspect ratio",
+    ),
+    "camera_far_not_beyond_near": (_camera("level_1", near=1.0, far=0.5), "drones.level_1.camera", "far"),
+    "camera_far_equals_near": (_camera("level_1", near=0.5, far=0.5), "drones.level_1.camera", "far"),
+    "drones_too_close": (
+        lambda d: d["drones"]["level_2"]["start"].update(
+            position=d["drones"]["level_1"]["start"]["position"]
+        ),
+        None,
+        "closer than 0.3 m",
+    ),
+    "missing_pad": (_delete("pad"), "pad", "Field required"),
+    "missing_tag_size": (_delete("tags", 0, "size"), "tags.0.size", "Field required"),
+    "missing_camera_fov": (
+        _delete("drones", "level_1", "camera", "fov_deg"),
+        "drones.level_1.camera.fov_deg",
+        "required",
+    ),
+    "missing_drone": (_delete("drones", "level_2"), None, "level_2"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_WORLDS), ids=list(BAD_WORLDS))
+def test_bad_world_is_one_line_naming_file_and_field(tmp_path, paper_lab_dict, case):
+    mutate, field, fragment = BAD_WORLDS[case]
+    data = copy.deepcopy(paper_lab_dict)
+    mutate(data)
+    path = _write(tmp_path, data)
+    msg = _load_error(path)
+    prefix = f"{path.resolve()}: "
+    assert msg.startswith(prefix), msg
+    if field is not None:
+        assert msg.startswith(f"{prefix}{field}: "), msg
+    assert fragment in msg, msg
+
+
+def test_several_problems_report_the_first_and_count_the_rest(tmp_path, paper_lab_dict):
+    data = copy.deepcopy(paper_lab_dict)
+    data["tags"][0]["size"] = -1.0
+    data["tags"][3]["size"] = -1.0
+    msg = _load_error(_write(tmp_path, data))
+    assert "tags.0.size" in msg and msg.endswith("(+1 more)"), msg
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("name: paper_lab\npad: {position: [0, 2, 0]\n", "invalid YAML at line"),
+        ("name: x\n\tpad: 1\n", "invalid YAML"),
+        ("- name: paper_lab\n- pad: {}\n", "expected a mapping at the top level, got list"),
+        ("just a string\n", "expected a mapping at the top level, got str"),
+        ("", "expected a mapping at the top level, got NoneType"),
+    ],
+    ids=["unclosed_flow", "tab_indent", "top_level_list", "top_level_scalar", "empty_file"],
+)
+def test_unparseable_file_is_one_line_naming_file(tmp_path, text, fragment):
+    path = tmp_path / "broken.yaml"
+    path.write_text(text, encoding="utf-8")
+    msg = _load_error(path)
+    assert msg.startswith(f"{path.resolve()}: "), msg
+    assert fragment in msg, msg
+
+
+def test_non_utf8_file_is_one_line_naming_file(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    msg = _load_error(path)
+    assert msg.startswith(f"{path.resolve()}: "), msg
+    assert "UTF-8" in msg, msg
+
+
+@pytest.mark.parametrize("name", ["missing.yaml", "sub/missing_world", "missing.yml"])
+def test_non_existent_path(tmp_path, name):
+    path = tmp_path / name
+    msg = _load_error(path)
+    assert str(path) in msg and "not found" in msg, msg
+
+
+def test_directory_is_not_a_world(tmp_path):
+    folder = tmp_path / "folder.yaml"
+    folder.mkdir()
+    msg = _load_error(folder)
+    assert str(folder) in msg, msg
+
+
+def test_unknown_world_name_lists_available():
+    msg = _load_error("no_such_world")
+    assert "'no_such_world'" in msg, msg
+    assert "available:" in msg and "paper_lab" in msg.split("available:")[1], msg
