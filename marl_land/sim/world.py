@@ -306,16 +306,15 @@ class World:
 
         A downward ray, as a ToF sensor sees: it hits the pad, the other drone or the floor. It starts at
         the centre of mass, inside the drone's own collider, which Bullet's ray test does not report.
-        :data:`RANGE_MAX` when nothing is within range. Both rays go in one batch call.
+        :data:`RANGE_MAX` when nothing is within range. (Two ``rayTest`` calls: ``rayTestBatch`` costs 3x
+        more for two rays.)
         """
-        quads = list(self.drones.values())
-        starts = [q.position for q in quads]
-        ends = [(x, y, z - RANGE_MAX) for x, y, z in starts]
-        hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
-        return {
-            name: RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
-            for (name, quad), hit in zip(self.drones.items(), hits, strict=True)
-        }
+        out = {}
+        for name, quad in self.drones.items():
+            x, y, z = quad.position
+            hit = p.rayTest((x, y, z), (x, y, z - RANGE_MAX), physicsClientId=self.client)[0]
+            out[name] = RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
+        return out
 
     def surface_below(self, name: str) -> str:
         """Name of what the drone rests on (its contacts first, else the surface under it)."""
