@@ -69,15 +69,21 @@ class _Flight:
         return n * world.control_dt / (time.perf_counter() - t0)
 
 
-def _bare(world: World, seconds: float) -> float:
-    """Real-time factor of plain ``stepSimulation`` on the world's bodies from their current state."""
+def _bare(world: World, seconds: float, substeps: int) -> float:
+    """Real-time factor of plain ``stepSimulation`` on the world's bodies from their current state.
+
+    ``substeps`` physics steps per call: 1 is the conventional loop (one call per 240 Hz step); the
+    world's own sub-step count is what it uses itself when forces are held through a control period.
+    """
     c = world.client
+    dt = substeps * world.physics_dt
+    p.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=substeps, physicsClientId=c)
     # The drones fall freely without their motors; the state is restored every 0.25 s (untimed) so that
     # they stay airborne and moving, as in the full run, rather than coming to rest on the floor.
     saved = p.saveState(physicsClientId=c)
-    restore_every = max(1, round(0.25 / world._force_dt))
+    restore_every = max(1, round(0.25 / dt))
     elapsed = 0.0
-    for k in range(int(round(seconds / world._force_dt))):
+    for k in range(round(seconds / dt)):
         if k % restore_every == 0:
             p.restoreState(saved, physicsClientId=c)
         t0 = time.perf_counter()
@@ -85,6 +91,11 @@ def _bare(world: World, seconds: float) -> float:
         elapsed += time.perf_counter() - t0
     p.restoreState(saved, physicsClientId=c)
     p.removeState(saved, physicsClientId=c)
+    p.setPhysicsEngineParameter(
+        fixedTimeStep=world._force_dt,
+        numSubSteps=world.substeps // world._calls_per_control,
+        physicsClientId=c,
+    )
     for quad in world.drones.values():
         quad.read_state()
     return seconds / elapsed
@@ -96,17 +107,21 @@ def run(
     """Measure and return the figures (see module docstring)."""
     with _windy_world(world_name) as world, _windy_world(world_name, "physics") as fine_world:
         flight, fine_flight = _Flight(world), _Flight(fine_world)
-        full, bare, fine = [], [], []
+        full, bare, bare_sub, fine = [], [], [], []
         for _ in range(repeats):
             full.append(flight.fly(seconds))
-            bare.append(_bare(world, seconds))
+            bare.append(_bare(world, seconds, 1))
+            bare_sub.append(_bare(world, seconds, world.substeps))
             fine.append(fine_flight.fly(seconds))
         airborne = all(q.airborne for q in world.drones.values())
         rtf, bare_rtf = statistics.median(full), statistics.median(bare)
+        bare_sub_rtf = statistics.median(bare_sub)
         return {
             "realtime_factor": round(rtf, 2),
             "bare_realtime_factor": round(bare_rtf, 2),
             "ratio": round(rtf / bare_rtf, 3),
+            "bare_substepped_realtime_factor": round(bare_sub_rtf, 2),
+            "ratio_to_substepped": round(rtf / bare_sub_rtf, 3),
             "realtime_factor_forces_every_physics_step": round(statistics.median(fine), 2),
             "physics_hz": world.spec.physics.physics_hz,
             "control_hz": world.spec.physics.control_hz,

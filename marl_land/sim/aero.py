@@ -53,7 +53,8 @@ def ground_effect_factor(height: float, rotor_radius: float) -> float:
     Cheeseman-Bennett ``1 / (1 - (r / 4h)^2)``, with ``h`` clipped below at
     ``GROUND_EFFECT_MIN_HEIGHT_RATIO * r`` (max factor 4/3).
     """
-    h = max(height, GROUND_EFFECT_MIN_HEIGHT_RATIO * rotor_radius)
+    h_min = GROUND_EFFECT_MIN_HEIGHT_RATIO * rotor_radius
+    h = height if height > h_min else h_min  # a conditional, not max(): this runs 4x per drone per update
     ratio = rotor_radius / (4.0 * h)
     return 1.0 / (1.0 - ratio * ratio)
 

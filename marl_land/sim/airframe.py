@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -118,13 +119,13 @@ class Airframe:
             bottom=_lowest_collision_point(root),
         )
 
-    @property
+    @cached_property
     def rotor_positions(self) -> np.ndarray:
         """Rotor hub positions in the body frame, m, shape (4, 3), in the documented order."""
         d = self.arm / math.sqrt(2.0)
         return np.array([(sx * d, sy * d, self.rotor_height) for sx, sy in ROTOR_XY_SIGNS])
 
-    @property
+    @cached_property
     def disc_area(self) -> float:
         """Total rotor disc area, m^2."""
         return 4.0 * math.pi * self.rotor_radius**2

@@ -102,7 +102,7 @@ class VelocityController:
     def velocity_setpoint(self, rc: Sequence[float], yaw: float) -> tuple[tuple[float, float, float], float]:
         """World-frame velocity set-point (m/s) and yaw-rate set-point (rad/s, ENU) for an ``rc`` command."""
         af = self.airframe
-        lr, fb, ud, yaw_cmd = (min(1.0, max(-1.0, float(c))) for c in rc)
+        lr, fb, ud, yaw_cmd = _clamp(rc[0], 1.0), _clamp(rc[1], 1.0), _clamp(rc[2], 1.0), _clamp(rc[3], 1.0)
         c, s = math.cos(yaw), math.sin(yaw)
         vx_h, vy_h = fb * af.max_speed_xy, -lr * af.max_speed_xy  # heading frame: x forward, y left
         v = (c * vx_h - s * vy_h, s * vx_h + c * vy_h, ud * af.max_speed_z)
@@ -144,9 +144,7 @@ class VelocityController:
         lim = g.integral_limit
         ex, ey, ez = v_sp[0] - vx, v_sp[1] - vy, v_sp[2] - vz
         ix, iy, iz = self._integral
-        ix = min(max(ix + ex * dt, -lim), lim)
-        iy = min(max(iy + ey * dt, -lim), lim)
-        iz = min(max(iz + ez * dt, -lim), lim)
+        ix, iy, iz = _clamp(ix + ex * dt, lim), _clamp(iy + ey * dt, lim), _clamp(iz + ez * dt, lim)
         self._integral = (ix, iy, iz)
         ax = g.kp_vel_xy * ex + g.ki_vel_xy * ix + self._drag_ff * v_sp[0]
         ay = g.kp_vel_xy * ey + g.ki_vel_xy * iy + self._drag_ff * v_sp[1]
@@ -219,14 +217,14 @@ class VelocityController:
 
     def mix(self, thrust: float, torque: Sequence[float]) -> list[float]:
         """Rotor speeds (rad/s) for collective ``thrust`` (N) and body ``torque`` (N m), within limits."""
-        f_max, f_min, m = self._f_max, self._f_min, self._mixer_inv
-        thrust = min(max(thrust, 4.0 * f_min), 4.0 * f_max)
+        f_max, f_min = self._f_max, self._f_min
+        thrust = 4.0 * f_min if thrust < 4.0 * f_min else 4.0 * f_max if thrust > 4.0 * f_max else thrust
         tx, ty, tz = torque
-        forces = [m[i][0] * thrust + m[i][1] * tx + m[i][2] * ty + m[i][3] * tz for i in range(4)]
+        forces = [a * thrust + b * tx + c * ty + d * tz for a, b, c, d in self._mixer_inv]
         if max(forces) > f_max or min(forces) < f_min:
             # Saturated: drop yaw first, then scale roll/pitch around the collective.
             mean = thrust / 4.0
-            dev = [m[i][1] * tx + m[i][2] * ty for i in range(4)]
+            dev = [b * tx + c * ty for _, b, c, _ in self._mixer_inv]
             hi, lo = max(dev), min(dev)
             room = min(
                 (f_max - mean) / hi if hi > 0 else math.inf, (f_min - mean) / lo if lo < 0 else math.inf
@@ -234,7 +232,13 @@ class VelocityController:
             scale = min(1.0, max(room, 0.0))
             forces = [mean + d * scale for d in dev]
         kf = self.airframe.kf
-        return [math.sqrt(min(max(f, f_min), f_max) / kf) for f in forces]
+        return [math.sqrt((f_min if f < f_min else f_max if f > f_max else f) / kf) for f in forces]
+
+
+def _clamp(x: float, limit: float) -> float:
+    """``x`` clipped to [-limit, limit] (cheaper than min(max()) on the hot path)."""
+    x = float(x)
+    return -limit if x < -limit else (limit if x > limit else x)
 
 
 def _wrap(angle: float) -> float:

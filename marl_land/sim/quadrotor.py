@@ -33,6 +33,7 @@ from marl_land.sim.airframe import ROTOR_SPIN, Airframe
 from marl_land.sim.control import ControllerGains, VelocityController
 
 Mode = Literal["landed", "flying", "off", "crashed"]
+_WORLD_FRAME = p.WORLD_FRAME
 
 TAKEOFF_THRESHOLD = 0.2
 """``rc`` up/down above which a landed drone starts its motors and climbs."""
@@ -91,7 +92,9 @@ class Quadrotor:
         )
         self.controller = VelocityController(airframe, gains, gravity)
         self._lag_cache: dict[float, tuple[float, float, float]] = {}
-        self._rotor_xy = [tuple(r[:2]) for r in airframe.rotor_positions]
+        self._rotors = [
+            (float(r[0]), float(r[1]), s) for r, s in zip(airframe.rotor_positions, ROTOR_SPIN, strict=True)
+        ]
         self.mode: Mode = "landed"
         self.rotor_speeds = [0.0, 0.0, 0.0, 0.0]
         self.rotor_commands = [0.0, 0.0, 0.0, 0.0]
@@ -195,21 +198,20 @@ class Quadrotor:
         use_ge = ground_effect and r8 > 0.0
         kf, radius = af.kf, af.rotor_radius
         thrust = tau_x = tau_y = yaw_sum = speed_sum = 0.0
-        speeds, cmds = self.rotor_speeds, self.rotor_commands
-        for i in range(4):
-            c = cmds[i]
-            d = speeds[i] - c
-            speeds[i] = c + d * decay
+        speeds = []
+        for (x, y, spin), c, w0 in zip(self._rotors, self.rotor_commands, self.rotor_speeds, strict=True):
+            d = w0 - c
+            speeds.append(c + d * decay)
             mean_w2 = c * c + 2.0 * c * d * m1 + d * d * m2
-            x, y = self._rotor_xy[i]
             f = kf * mean_w2
             if use_ge:
                 f *= aero.ground_effect_factor(rotor_z + r6 * x + r7 * y, radius)
             thrust += f
             tau_x += y * f
             tau_y -= x * f
-            yaw_sum -= ROTOR_SPIN[i] * mean_w2
+            yaw_sum -= spin * mean_w2
             speed_sum += c + d * m1
+        self.rotor_speeds = speeds
         tau_z = af.km * yaw_sum
         self.thrust = thrust
 
@@ -230,13 +232,13 @@ class Quadrotor:
         )
         self.last_force = force
         cid = self.client
-        p.applyExternalForce(self.body_id, -1, force, self.position, p.WORLD_FRAME, physicsClientId=cid)
+        p.applyExternalForce(self.body_id, -1, force, self.position, _WORLD_FRAME, physicsClientId=cid)
         torque = (
             r0 * tau_x + r1 * tau_y + r2 * tau_z,
             r3 * tau_x + r4 * tau_y + r5 * tau_z,
             r6 * tau_x + r7 * tau_y + r8 * tau_z,
         )
-        p.applyExternalTorque(self.body_id, -1, torque, p.WORLD_FRAME, physicsClientId=cid)
+        p.applyExternalTorque(self.body_id, -1, torque, _WORLD_FRAME, physicsClientId=cid)
 
     def _lag_coefficients(self, duration: float) -> tuple[float, float, float]:
         """``(exp(-T/tau), m1, m2)`` of the motor-lag average over ``T = duration`` (cached)."""

@@ -215,13 +215,15 @@ class World:
                 without one gets zeros (hover if flying, stay down if landed).
         """
         commands = commands or {}
-        clearances = self.bottom_clearances()
         for name, quad in self.drones.items():
             rc = commands.get(name, _ZERO_RC)
-            if len(rc) != 4 or not all(math.isfinite(x) for x in rc):
+            # One isfinite on the sum catches any NaN or infinity (inf - inf is NaN too).
+            if len(rc) != 4 or not math.isfinite(sum(rc)):
                 raise ValueError(f"command for {name}: expected 4 finite numbers, got {rc!r}")
             was = quad.mode
-            quad.control(rc, clearances[name], self.control_dt)
+            # The firmware reads its height sensor only to detect touch-down while descending.
+            clearance = self.bottom_clearance(name) if quad.mode == "flying" and rc[2] < 0 else RANGE_MAX
+            quad.control(rc, clearance, self.control_dt)
             if quad.mode != was:
                 self._on_mode_change(name, was)
         for _ in range(self._calls_per_control):
@@ -235,32 +237,30 @@ class World:
         gust = self.gusts.step(dt)
         wind = (self.wind[0] + gust[0], self.wind[1] + gust[1], self.wind[2] + gust[2])
         l1, l2 = self.drones["level_1"], self.drones["level_2"]
-        dw = {"level_1": 0.0, "level_2": 0.0}
+        dw1 = dw2 = 0.0
         if eff.downwash:
-            for upper, lower, name in ((l1, l2, "level_2"), (l2, l1, "level_1")):
-                ux, uy, uz = upper.position
-                lx, ly, lz = lower.position
-                # The wake uses the upper drone's thrust of the previous force update.
-                dw[name] = aero.downwash_force(
-                    upper.thrust,
-                    upper.airframe.disc_area,
-                    lower.airframe.disc_area,
-                    uz + upper.airframe.rotor_height - (lz + lower.airframe.rotor_height),
-                    math.hypot(lx - ux, ly - uy),
-                )
-        for name, quad in self.drones.items():
-            quad.apply_forces(dt, wind, dw[name], eff.drag, eff.ground_effect, phys.air_density)
-        pre_velocity = {name: quad.velocity for name, quad in self.drones.items()}
+            # Each drone in the other's wake; the wake uses the upper drone's thrust of the previous update.
+            (x1, y1, z1), (x2, y2, z2) = l1.position, l2.position
+            d_xy = math.hypot(x2 - x1, y2 - y1)
+            dz = z1 + l1.airframe.rotor_height - (z2 + l2.airframe.rotor_height)  # > 0: level_1 above
+            a1, a2 = l1.airframe.disc_area, l2.airframe.disc_area
+            dw2 = aero.downwash_force(l1.thrust, a1, a2, dz, d_xy)
+            dw1 = aero.downwash_force(l2.thrust, a2, a1, -dz, d_xy)
+        l1.apply_forces(dt, wind, dw1, eff.drag, eff.ground_effect, phys.air_density)
+        l2.apply_forces(dt, wind, dw2, eff.drag, eff.ground_effect, phys.air_density)
+        pre_velocity = {"level_1": l1.velocity, "level_2": l2.velocity}
         p.stepSimulation(physicsClientId=self.client)
         self.time += dt
-        for quad in self.drones.values():
-            quad.read_state()
+        l1.read_state()
+        l2.read_state()
         self._check_contacts(pre_velocity)
 
     def _check_contacts(self, pre_velocity: dict[str, tuple[float, float, float]]) -> None:
         c = self.client
         l1, l2 = self.drones["level_1"], self.drones["level_2"]
-        touching = _touching(p.getContactPoints(l1.body_id, l2.body_id, physicsClientId=c))
+        # Level I's contact list includes those with Level II: one query serves both checks.
+        contacts_l1 = _touching(p.getContactPoints(bodyA=l1.body_id, physicsClientId=c))
+        touching = [k for k in contacts_l1 if k[2] == l2.body_id]
         if touching and not self._drones_touching:
             self.events.append({"time": self.time, "type": "contact", "position": list(touching[0][5])})
         self._drones_touching = bool(touching)
@@ -270,7 +270,10 @@ class World:
             if quad.rotation[8] < 0.0:
                 self._crash(name, "tilt beyond 90 deg", 0.0)
                 continue
-            now = bool(_touching(p.getContactPoints(bodyA=quad.body_id, physicsClientId=c)))
+            if quad is l1:
+                now = bool(contacts_l1)
+            else:
+                now = bool(_touching(p.getContactPoints(bodyA=quad.body_id, physicsClientId=c)))
             if now and not self._in_contact[name]:
                 speed = math.sqrt(sum(v * v for v in pre_velocity[name]))
                 if speed > quad.airframe.crash_speed:
@@ -301,20 +304,21 @@ class World:
             )
 
     # ---------------------------------------------------------------------------------------- sensors
-    def bottom_clearances(self) -> dict[str, float]:
-        """Height-sensor reading of each drone (m): from its lowest collider straight down to a surface.
+    def bottom_clearance(self, name: str) -> float:
+        """Height-sensor reading of a drone (m): from its lowest collider straight down to a surface.
 
         A downward ray, as a ToF sensor sees: it hits the pad, the other drone or the floor. It starts at
         the centre of mass, inside the drone's own collider, which Bullet's ray test does not report.
-        :data:`RANGE_MAX` when nothing is within range. (Two ``rayTest`` calls: ``rayTestBatch`` costs 3x
-        more for two rays.)
+        :data:`RANGE_MAX` when nothing is within range.
         """
-        out = {}
-        for name, quad in self.drones.items():
-            x, y, z = quad.position
-            hit = p.rayTest((x, y, z), (x, y, z - RANGE_MAX), physicsClientId=self.client)[0]
-            out[name] = RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
-        return out
+        quad = self.drones[name]
+        x, y, z = quad.position
+        hit = p.rayTest((x, y, z), (x, y, z - RANGE_MAX), physicsClientId=self.client)[0]
+        return RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
+
+    def bottom_clearances(self) -> dict[str, float]:
+        """:meth:`bottom_clearance` of every drone."""
+        return {name: self.bottom_clearance(name) for name in self.drones}
 
     def surface_below(self, name: str) -> str:
         """Name of what the drone rests on (its contacts first, else the surface under it)."""
