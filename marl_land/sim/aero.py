@@ -92,6 +92,11 @@ def induced_velocity(thrust: float, disc_area: float, rho: float = AIR_DENSITY) 
     return math.sqrt(thrust / (2.0 * rho * disc_area))
 
 
+def jet_radius(disc_area: float, dz: float, spreading_rate: float = JET_SPREADING_RATE) -> float:
+    """Gaussian radius (m) of the wake ``dz`` below rotors of area ``disc_area``: ``sqrt(A/pi) + s dz``."""
+    return math.sqrt(disc_area / math.pi) + spreading_rate * dz
+
+
 def downwash_velocity(
     thrust: float,
     disc_area: float,
@@ -110,8 +115,7 @@ def downwash_velocity(
     """
     if dz <= 0.0 or thrust <= 0.0:
         return 0.0
-    r0 = math.sqrt(disc_area / math.pi)
-    b = r0 + spreading_rate * dz
+    b = jet_radius(disc_area, dz, spreading_rate)
     # Momentum flux of a Gaussian jet: rho * pi * b^2 * w_c^2 / 2 = T. At dz = 0 this gives w_c = 2 v_i.
     w_centre = math.sqrt(2.0 * thrust / (rho * math.pi * b * b))
     return w_centre * math.exp(-((d_xy / b) ** 2))
@@ -144,7 +148,7 @@ def downwash_force(
     """
     if dz <= 0.0 or thrust <= 0.0:
         return 0.0
-    b2 = (math.sqrt(disc_area / math.pi) + spreading_rate * dz) ** 2
+    b2 = jet_radius(disc_area, dz, spreading_rate) ** 2
     r2 = lower_disc_area / math.pi
     captured = (1.0 - math.exp(-2.0 * r2 / b2)) * math.exp(-2.0 * d_xy * d_xy / (b2 + 2.0 * r2))
     return 0.5 * cd * thrust * captured
