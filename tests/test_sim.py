@@ -8,7 +8,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from marl_land.bench.control import STEP_SIZE, STEP_TOLERANCE, _hover_then_step, step_metrics
+from marl_land.bench.control import STEP_SIZE, STEP_TOLERANCE, hover_then_step, step_metrics
 from marl_land.config import load_world
 from marl_land.scripted import waypoint_rc, yaw_of
 from marl_land.sim.airframe import Airframe
@@ -88,7 +88,7 @@ def test_hovers_within_2cm_of_set_height_for_10s(name):
 @pytest.mark.parametrize("axis", [0, 2], ids=["forward", "up"])
 def test_velocity_step_settles_within_documented_tolerance(name, axis):
     with World() as world:
-        t, v, sp = _hover_then_step(world, name, axis)
+        t, v, sp = hover_then_step(world, name, axis)
     m = step_metrics(t, v, sp)
     assert sp == pytest.approx(STEP_SIZE)
     # Documented in bench/control.py and the README: within +-5 % of the set-point within 1.5 s and after.

@@ -25,7 +25,7 @@ STEP_TOLERANCE = 0.05
 """Settling band, a fraction of the set-point."""
 
 
-def _hover_then_step(world: World, name: str, axis: int) -> tuple[np.ndarray, np.ndarray, float]:
+def hover_then_step(world: World, name: str, axis: int) -> tuple[np.ndarray, np.ndarray, float]:
     quad = world.drones[name]
     start = np.array(quad.position)
     target = start + [0.0, 0.0, 1.0]
@@ -74,6 +74,6 @@ def run(world_name: str = "paper_lab") -> dict[str, dict[str, dict[str, float]]]
         for axis, label in ((0, "forward"), (2, "up")):
             with World(world_name) as world:
                 # Fly alone: park the other drone's controller (it stays landed with zero commands).
-                t, v, sp = _hover_then_step(world, name, axis)
+                t, v, sp = hover_then_step(world, name, axis)
             out[name][label] = step_metrics(t, v, sp)
     return out

@@ -92,8 +92,8 @@ def _bare(world: World, seconds: float, substeps: int) -> float:
     p.restoreState(saved, physicsClientId=c)
     p.removeState(saved, physicsClientId=c)
     p.setPhysicsEngineParameter(
-        fixedTimeStep=world._force_dt,
-        numSubSteps=world.substeps // world._calls_per_control,
+        fixedTimeStep=world.force_dt,
+        numSubSteps=world.substeps // world.calls_per_control,
         physicsClientId=c,
     )
     for quad in world.drones.values():

@@ -23,6 +23,7 @@ Modes::
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
@@ -128,7 +129,7 @@ class Quadrotor:
         return self.mode == "flying"
 
     # ------------------------------------------------------------------------------------- firmware
-    def control(self, rc: np.ndarray, bottom_clearance: float, dt: float) -> None:
+    def control(self, rc: Sequence[float], bottom_clearance: float, dt: float) -> None:
         """Run the firmware for one control period: mode logic, then the controller.
 
         Args:

@@ -104,10 +104,12 @@ class World:
         # In "control" mode one stepSimulation call runs all the rigid-body sub-steps of a control period
         # with the forces held; in "physics" mode each call is one physics step.
         per_call = self.substeps if phys.force_update == "control" else 1
-        self._calls_per_control = self.substeps // per_call
-        self._force_dt = per_call * self.physics_dt
+        self.calls_per_control = self.substeps // per_call
+        """``stepSimulation`` calls per control period (1, or ``substeps`` with per-step forces)."""
+        self.force_dt = per_call * self.physics_dt
+        """Interval between force updates, s."""
         p.setPhysicsEngineParameter(
-            fixedTimeStep=self._force_dt,
+            fixedTimeStep=self.force_dt,
             numSubSteps=per_call,
             deterministicOverlappingPairs=1,
             physicsClientId=c,
@@ -226,14 +228,14 @@ class World:
             quad.control(rc, clearance, self.control_dt)
             if quad.mode != was:
                 self._on_mode_change(name, was)
-        for _ in range(self._calls_per_control):
+        for _ in range(self.calls_per_control):
             self._advance()
 
     def _advance(self) -> None:
         """Update the forces, then step the physics by one force interval (one or several sub-steps)."""
         phys = self.spec.physics
         eff = phys.effects
-        dt = self._force_dt
+        dt = self.force_dt
         gust = self.gusts.step(dt)
         wind = (self.wind[0] + gust[0], self.wind[1] + gust[1], self.wind[2] + gust[2])
         l1, l2 = self.drones["level_1"], self.drones["level_2"]
