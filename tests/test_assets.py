@@ -233,8 +233,8 @@ def test_installed_console_script_lists_worlds(wheel_site, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["agents", "experiments"])
-def test_installed_wheel_lists_empty_kinds(wheel_site, tmp_path, kind):
+def test_installed_wheel_lists_what_the_checkout_ships(wheel_site, tmp_path, kind):
     _, site = wheel_site
     proc = _run_installed(site, tmp_path, [sys.executable, str(site / "bin" / "marl-land"), kind, "--json"])
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout) == []
+    assert json.loads(proc.stdout) == assets.available(kind)

@@ -3,8 +3,9 @@
 # Axes follow the paper's Fig. 8 and stay ENU: +y points towards the tag board, +x is to the right
 # when Level II's front camera faces the board, z is up. Lengths in metres, angles in radians.
 # Tag sizes are the edge of the black square (AprilTag convention). The paper gives no lab dimensions:
-# the distances below are chosen so that Level II sees all six tags from its start and from its landing
-# zone, and sees Level I descending onto its pad.
+# the distances below are chosen so that Level II sees all six tags from its start (3.0 m from the board:
+# 23 px tags at the 480x360 render, for PnP to about a centimetre) and at least four from its landing zone
+# (1.4 m), and sees Level I descending onto its pad.
 name: paper_lab
 description: >-
   Two quadrotors without communication land on adjacent pads. Level I (QDrone-like, down camera) lands on
@@ -32,15 +33,15 @@ tags:
   - {id: 5, size: 0.30, position: [0.5, 4.499, 0.85], rpy: [1.5707963267948966, 0.0, 0.0]}
 
 # Level I's pad on the floor, tag 6 at its centre facing up.
-pad: {position: [0.0, 2.0, 0.0], size: [0.6, 0.6], thickness: 0.005, tag_id: 6, tag_size: 0.30}
+pad: {position: [0.0, 3.1, 0.0], size: [0.6, 0.6], thickness: 0.005, tag_id: 6, tag_size: 0.30}
 
 # Level II's landing zone beside the pad (0.75 m between centres: the drones' spans are 0.38 m and 0.15 m).
-zone: {position: [0.75, 2.0, 0.0], radius: 0.25}
+zone: {position: [0.75, 3.1, 0.0], radius: 0.25}
 
 drones:
   level_1:
     airframe: level1_quad
-    start: {position: [-1.0, 0.5, 0.0], yaw: 0.0}
+    start: {position: [-1.0, 1.5, 0.0], yaw: 0.0}
     camera:
       # OV7251: 640x480 global-shutter mono. Its lens FOV on the QDrone is not published; 90 deg diagonal
       # is an assumption (a typical wide VGA navigation camera).
@@ -54,7 +55,7 @@ drones:
   level_2:
     airframe: tello
     # Facing the board: body x along world +y.
-    start: {position: [0.5, 0.0, 0.0], yaw: 1.5707963267948966}
+    start: {position: [0.6, 1.5, 0.0], yaw: 1.5707963267948966}
     camera:
       # Tello 720p video is 960x720 (4:3). DJI's 82.6 deg does not say which axis: we take it as the
       # diagonal, the usual convention of DJI spec sheets (horizontal 70.2 deg, vertical 55.5 deg).

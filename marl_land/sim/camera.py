@@ -40,6 +40,10 @@ import cv2
 import numpy as np
 import pybullet as p
 
+# MOUNT_TO_OPTICAL (mount frame x forward -> OpenCV optical frame) lives in the neutral marl_land.geometry;
+# re-exported here so that this module's API is unchanged.
+from marl_land.geometry import MOUNT_TO_OPTICAL
+
 __all__ = [
     "MOUNT_TO_OPTICAL",
     "Camera",
@@ -59,11 +63,6 @@ __all__ = [
 
 Renderer = Literal["tiny", "egl"]
 FovAxis = Literal["diagonal", "horizontal", "vertical"]
-
-#: Rotation from a ROS-style camera mount frame (x forward, y left, z up) to the OpenCV optical frame
-#: (x right, y down, z forward): ``T_body_camera[:3, :3] = R_body_mount @ MOUNT_TO_OPTICAL``.
-MOUNT_TO_OPTICAL: np.ndarray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-MOUNT_TO_OPTICAL.setflags(write=False)
 
 # Where each renderer samples image pixel (u, v), as offsets (ox, oy) in the OpenGL window coordinates
 # x_w = u + ox, y_w = H - v - oy (y_w up from the bottom edge). See the module docstring.

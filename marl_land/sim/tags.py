@@ -38,6 +38,10 @@ import cv2
 import numpy as np
 import pybullet as p
 
+# Tag geometry lives in the neutral marl_land.geometry (perception needs it without PyBullet); re-exported
+# here so that this module's API is unchanged.
+from marl_land.geometry import tag_corners_local, tag_corners_world
+
 __all__ = [
     "APRILTAG_PIXEL_OFFSET",
     "FAMILIES",
@@ -127,33 +131,6 @@ def tag_image(
     marker = np.ascontiguousarray(np.rot90(marker, _OPENCV_TO_APRILTAG_ROT90))
     pad = quiet_zone_cells * pixels_per_cell
     return cv2.copyMakeBorder(marker, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
-
-
-def tag_corners_local(tag_size: float) -> np.ndarray:
-    """Corners of the black square in the tag frame, metres, shape (4, 3).
-
-    Order: bottom-left, bottom-right, top-right, top-left as seen facing the printed side, which is the
-    order pupil-apriltags reports for an upright tag.
-    """
-    _check_tag_size(tag_size)
-    h = tag_size / 2.0
-    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
-
-
-def tag_corners_world(tag_size: float, position: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
-    """Corners of the black square in the world frame (ENU, metres), shape (4, 3).
-
-    Args:
-        tag_size: Black-square edge, metres.
-        position: Tag centre in the world, metres.
-        quaternion: World-from-tag rotation, (x, y, z, w).
-    """
-    pos = _vector("position", position, 3)
-    quat = _vector("quaternion", quaternion, 4)
-    if not np.linalg.norm(quat) > 1e-9:
-        raise ValueError("quaternion must be non-zero")
-    rotation = np.array(p.getMatrixFromQuaternion((quat / np.linalg.norm(quat)).tolist())).reshape(3, 3)
-    return tag_corners_local(tag_size) @ rotation.T + pos
 
 
 def tag_cache_dir() -> Path:

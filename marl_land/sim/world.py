@@ -32,10 +32,10 @@ import numpy as np
 import pybullet as p
 
 from marl_land.config import CameraSpec, WorldSpec, load_world
+from marl_land.geometry import camera_mount
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 from marl_land.sim.camera import (
-    MOUNT_TO_OPTICAL,
     Camera,
     ImageEffects,
     Intrinsics,
@@ -60,13 +60,8 @@ def _touching(contacts: tuple) -> list:
     return [c for c in contacts if c[8] <= CONTACT_TOLERANCE]
 
 
-def camera_mount(spec: CameraSpec) -> np.ndarray:
-    """``T_body_camera`` (4x4) of a camera spec: the camera's optical frame (OpenCV) in the body frame."""
-    T = np.eye(4)
-    r_mount = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(spec.mount.rpy))).reshape(3, 3)
-    T[:3, :3] = r_mount @ MOUNT_TO_OPTICAL
-    T[:3, 3] = spec.mount.position
-    return T
+# camera_mount(spec) -> T_body_camera comes from marl_land.geometry (shared with perception, no PyBullet) and
+# stays importable from here.
 
 
 def camera_intrinsics(spec: CameraSpec) -> Intrinsics:
