@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
@@ -46,10 +47,18 @@ def _cmd_list(kind: assets.DataKind) -> Callable[[argparse.Namespace], int]:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    if args.what == "physics":
+    result: dict
+    if args.what == "perception":
+        from marl_land.bench import landing, perception
+
+        t0 = time.perf_counter()
+        result = perception.pnp_figures(args.world, n_views=args.views, seed=args.seed)
+        result.update(landing.run(args.world, episodes=args.episodes, seed=args.seed))
+        result["total_run_time_s"] = round(time.perf_counter() - t0, 1)
+    elif args.what == "physics":
         from marl_land.bench import physics
 
-        result: object = physics.run(args.world, seconds=args.seconds, repeats=args.repeats)
+        result = physics.run(args.world, seconds=args.seconds, repeats=args.repeats)
     elif args.what == "render":
         from marl_land.bench import render
 
@@ -77,6 +86,15 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from marl_land import calibrate_job
+
+    save = Path(args.save) if args.save else None
+    result = calibrate_job.run(args.world, args.camera, n_views=args.views, seed=args.seed, save=save)
+    print(json.dumps(result, indent=2) if args.json else calibrate_job.format_report(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="marl-land",
@@ -93,13 +111,25 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["physics", "render", "control"])
+    bench.add_argument("what", choices=["physics", "render", "control", "perception"])
     bench.add_argument("--world", default="paper_lab")
     bench.add_argument("--seconds", type=float, default=4.0, help="physics: simulated seconds per repeat")
     bench.add_argument("--repeats", type=int, default=5, help="physics: repeats (median reported)")
     bench.add_argument("--frames", type=int, default=20, help="render: frames per camera")
+    bench.add_argument("--views", type=int, default=200, help="perception: rendered Level II views for PnP")
+    bench.add_argument("--episodes", type=int, default=50, help="perception: randomised Level I landings")
+    bench.add_argument("--seed", type=int, default=0, help="perception: seed of the random views and starts")
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
+
+    cal = sub.add_parser("calibrate", help="calibrate a drone's camera from rendered checkerboard views")
+    cal.add_argument("--camera", default="level_2", help="level_1 or level_2 (default: level_2)")
+    cal.add_argument("--world", default="paper_lab")
+    cal.add_argument("--views", type=int, default=20, help="checkerboard views (default: 20)")
+    cal.add_argument("--seed", type=int, default=0)
+    cal.add_argument("--save", help="write the calibration (K, distortion) to this YAML file")
+    cal.add_argument("--json", action="store_true")
+    cal.set_defaults(func=_cmd_calibrate)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

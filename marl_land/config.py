@@ -228,10 +228,38 @@ class WorldSpec(_Spec):
         return self
 
 
+# ---------------------------------------------------------------------------------------------- agents
+class AgentSpec(_Spec):
+    """An agent file: which policy flies which role, with which parameters.
+
+    ``params`` are validated by the policy's own parameter model (its errors are reported with the
+    ``params.`` prefix and this file's name); ``calibration`` is a calibration file relative to
+    ``agents/`` (or absolute), giving the intrinsics the policy is built with.
+    """
+
+    policy: str
+    role: Literal["level_1", "level_2"]
+    calibration: str | None = None
+    params: dict = {}
+    source: str = ""
+    """The file this spec was loaded from (filled in by :func:`load_agent`)."""
+
+    def calibration_path(self) -> Path | None:
+        """Absolute path of the calibration file, or ``None``; a missing file is a ``ValueError``."""
+        if self.calibration is None:
+            return None
+        path = Path(self.calibration).expanduser()
+        if not path.is_absolute():
+            path = assets.data_dir("agents") / path
+        if not path.is_file():
+            raise ValueError(f"{self.source or '<agent>'}: calibration: file not found: {path}")
+        return path
+
+
 # ---------------------------------------------------------------------------------------------- loading
-def _format_error(source: str, err: ValidationError) -> str:
+def _format_error(source: str, err: ValidationError, prefix: str = "") -> str:
     first = err.errors()[0]
-    loc = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    loc = prefix + ".".join(str(part) for part in first["loc"]) or "(top level)"
     msg = first["msg"].removeprefix("Value error, ")
     more = f" (+{err.error_count() - 1} more)" if err.error_count() > 1 else ""
     return f"{source}: {loc}: {msg}{more}"
@@ -271,3 +299,25 @@ def load_world(name_or_path: str | Path) -> WorldSpec:
     """
     path = assets.resolve("worlds", name_or_path)
     return parse_world(read_yaml(path), str(path))
+
+
+def load_agent(name_or_path: str | Path) -> AgentSpec:
+    """Load an agent file by shipped name (``"level1_tag_follower"``) or by path, validated.
+
+    Raises:
+        ValueError: one line naming the file and the field path of the first problem.
+    """
+    path = assets.resolve("agents", name_or_path)
+    data = read_yaml(path)
+    try:
+        return AgentSpec.model_validate({**data, "source": str(path)})
+    except ValidationError as err:
+        raise ValueError(_format_error(str(path), err)) from None
+
+
+def validate_params(model: type[BaseModel], agent: AgentSpec) -> BaseModel:
+    """Validate an agent's ``params`` with a policy's parameter model; errors name the file and field."""
+    try:
+        return model.model_validate(agent.params)
+    except ValidationError as err:
+        raise ValueError(_format_error(agent.source or "<agent>", err, prefix="params.")) from None

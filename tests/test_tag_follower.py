@@ -1,0 +1,84 @@
+"""Level I's tag-following lander, flown headless in the paper lab on its own observations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from marl_land.bench.landing import level1_episode, with_level1_start
+from marl_land.config import load_agent, load_world, validate_params
+from marl_land.env.sensors import Sensors
+from marl_land.env.specs import tag_follower_spec
+from marl_land.policies.base import Policy
+from marl_land.policies.tag_follower import TagFollower, TagFollowerParams
+from marl_land.sim.world import World
+
+
+@pytest.fixture(scope="module")
+def agent():
+    return load_agent("level1_tag_follower")
+
+
+def test_headless_level1_episode_lands_on_tag_6(agent):
+    result = level1_episode(load_world("paper_lab"), agent, seed=0)
+    assert result["landed"] and result["on_pad"] and not result["crashed"]
+    assert result["landing_error_m"] < 0.05
+    assert result["phases"][:2] == ["takeoff", "approach"]
+    assert result["phases"][-2:] == ["final", "landed"]
+
+
+def test_searches_when_the_approach_point_is_off_and_still_lands(agent):
+    world = with_level1_start(load_world("paper_lab"), (-1.0, 0.5), 0.7)
+    result = level1_episode(world, agent, seed=1, approach_error=(0.9, -0.6))
+    assert "search" in result["phases"]
+    assert result["on_pad"] and result["landing_error_m"] < 0.05
+
+
+def test_losing_the_tag_stops_the_descent_climbs_and_never_lands_blind(agent):
+    world_spec = load_world("paper_lab")
+    params = validate_params(TagFollowerParams, agent)
+    with World(world_spec) as sim:
+        policy = TagFollower(tag_follower_spec(agent, world_spec, sim.control_dt), params)
+        sensors = Sensors(sim, "level_1")
+        quad = sim.drones["level_1"]
+        removed_at = None
+        heights: list[float] = []
+        phases_after: list[str] = []
+        while sim.time < 40.0:
+            sim.step({"level_1": policy.act(sensors.observe())})
+            if removed_at is None and policy.phase == "servo" and quad.position[2] < 0.9:
+                # The tag disappears (covered, washed out): move its quad far away.
+                p.resetBasePositionAndOrientation(
+                    sim.pad_tag_body, (30, 30, -5), (0, 0, 0, 1), physicsClientId=sim.client
+                )
+                removed_at = sim.time
+                low = quad.position[2]
+            if removed_at is not None:
+                heights.append(quad.position[2])
+                phases_after.append(policy.phase)
+            if removed_at is not None and sim.time > removed_at + 15.0:
+                break
+        assert removed_at is not None
+        assert "lost" in phases_after and "search" in phases_after  # stopped, climbed, searched again
+        assert max(heights) > low + 0.2
+        assert quad.mode == "flying"  # and never landed without the tag
+        assert not [e for e in sim.events if e["type"] == "landed" and e["drone"] == "level_1"]
+
+
+def test_tag_follower_is_a_policy_and_its_actions_are_normalised(agent):
+    world_spec = load_world("paper_lab")
+    with World(world_spec) as sim:
+        policy = TagFollower(tag_follower_spec(agent, world_spec, sim.control_dt))
+        assert isinstance(policy, Policy)
+        action = policy.act(Sensors(sim, "level_1").observe())
+    assert action.shape == (4,) and action.dtype == np.float32
+    assert np.all(np.abs(action) <= 1.0)
+    assert action[2] > 0.2  # on the ground: the first thing it does is take off
+
+
+def test_bad_params_name_the_file_and_field(tmp_path, agent):
+    bad = agent.model_copy(update={"params": {**agent.params, "servo_gain": -1.0}, "source": "x.yaml"})
+    with pytest.raises(ValueError, match=r"^x\.yaml: params\.servo_gain: ") as exc:
+        validate_params(TagFollowerParams, bad)
+    assert "\n" not in str(exc.value)
