@@ -49,11 +49,21 @@ def _cmd_list(kind: assets.DataKind) -> Callable[[argparse.Namespace], int]:
 def _cmd_bench(args: argparse.Namespace) -> int:
     result: dict
     if args.what == "perception":
+        from marl_land import assets
         from marl_land.bench import landing, perception
+        from marl_land.perception.calibration import Calibration
 
         t0 = time.perf_counter()
-        result = perception.pnp_figures(args.world, n_views=args.views, seed=args.seed)
-        result.update(landing.run(args.world, episodes=args.episodes, seed=args.seed))
+        # Level II localises with its calibrated intrinsics, as on the real drone.
+        cal = Calibration.from_yaml(assets.data_dir("agents") / "calibration" / "paper_lab_level_2.yaml")
+        result = perception.pnp_figures(
+            args.world, n_views=args.views, seed=args.seed, K=cal.K, dist=cal.dist
+        )
+        result["K"] = "calibrated: agents/calibration/paper_lab_level_2.yaml"
+        result["pnp_run_time_s"] = result.pop("run_time_s")
+        landing_figures = landing.run(args.world, episodes=args.episodes, seed=args.seed)
+        landing_figures["level1_run_time_s"] = landing_figures.pop("run_time_s")
+        result.update(landing_figures)
         result["total_run_time_s"] = round(time.perf_counter() - t0, 1)
     elif args.what == "physics":
         from marl_land.bench import physics

@@ -207,6 +207,9 @@ class WorldSpec(_Spec):
     pad: PadSpec
     zone: ZoneSpec
     drones: dict[Literal["level_1", "level_2"], DroneSpec]
+    flight_area: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+    """``[x_min, x_max, y_min, y_max]`` (m, world frame) that mission plans keep to (a geofence clear of
+    boards and walls); ``None``: unbounded."""
 
     @model_validator(mode="after")
     def _consistent(self) -> WorldSpec:
@@ -222,6 +225,13 @@ class WorldSpec(_Spec):
         gap = math.dist(self.pad.position[:2], self.zone.position[:2])
         if gap < self.zone.radius + min(self.pad.size) / 2:
             raise ValueError("zone overlaps the pad: move zone.position or shrink zone.radius")
+        if self.flight_area is not None:
+            x0, x1, y0, y1 = self.flight_area
+            if x0 >= x1 or y0 >= y1:
+                raise ValueError("flight_area must be [x_min, x_max, y_min, y_max] with min < max")
+            for what, (x, y, _) in (("pad", self.pad.position), ("zone", self.zone.position)):
+                if not (x0 <= x <= x1 and y0 <= y <= y1):
+                    raise ValueError(f"{what}.position lies outside flight_area")
         a, b = (self.drones[k].start.position for k in ("level_1", "level_2"))
         if math.dist(a, b) < 0.3:
             raise ValueError("drones.level_1.start and drones.level_2.start are closer than 0.3 m")

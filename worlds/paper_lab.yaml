@@ -38,6 +38,9 @@ pad: {position: [0.0, 3.1, 0.0], size: [0.6, 0.6], thickness: 0.005, tag_id: 6, 
 # Level II's landing zone beside the pad (0.75 m between centres: the drones' spans are 0.38 m and 0.15 m).
 zone: {position: [0.75, 3.1, 0.0], radius: 0.25}
 
+# Where mission plans (approach points, search patterns) may send a drone: clear of the board by 0.5 m.
+flight_area: [-3.0, 3.0, -1.0, 4.0]
+
 drones:
   level_1:
     airframe: level1_quad

@@ -1,8 +1,9 @@
 """Level I's tag-following landing over randomised starts: landing error and success rate.
 
 Each episode: the paper lab with Level I started on the floor at a random point 1-2.5 m from the pad and a
-random heading, its approach waypoint off the pad centre by up to ``approach_error`` (so that some
-flights have to search for the tag), Level II parked. The :class:`TagFollower` flies on its own
+random heading, its approach waypoint off the pad centre by up to ``approach_error`` (1.5 m by default:
+beyond the down camera's footprint of about +-1 m at cruise height, so that many flights have to search
+for the tag), Level II parked. The :class:`TagFollower` flies on its own
 observations (:class:`~marl_land.env.sensors.Sensors`) until the firmware reports a landing, a crash, or
 ``max_time`` passes.
 
@@ -89,12 +90,26 @@ def random_start(rng: np.random.Generator, world: WorldSpec) -> tuple[tuple[floa
             return (float(xy[0]), float(xy[1])), float(rng.uniform(-math.pi, math.pi))
 
 
+def random_approach_error(rng: np.random.Generator, world: WorldSpec, radius: float) -> tuple[float, float]:
+    """An offset of the approach point from the pad, uniform in a disc of ``radius``, keeping the approach
+    point inside the world's flight area (a planner never puts it in a wall)."""
+    pad = world.pad.position
+    while True:
+        r, a = radius * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
+        err = (r * math.cos(a), r * math.sin(a))
+        if world.flight_area is None:
+            return err
+        x0, x1, y0, y1 = world.flight_area
+        if x0 <= pad[0] + err[0] <= x1 and y0 <= pad[1] + err[1] <= y1:
+            return err
+
+
 def run(
     world_name: str = "paper_lab",
     agent_name: str = "level1_tag_follower",
     episodes: int = 50,
     seed: int = 0,
-    approach_error: float = 0.5,
+    approach_error: float = 1.5,
 ) -> dict[str, Any]:
     """Figures over ``episodes`` randomised Level I landings (see the module docstring)."""
     t0 = time.perf_counter()
@@ -103,8 +118,7 @@ def run(
     results = []
     for k in range(episodes):
         start, yaw = random_start(rng, world)
-        r, a = approach_error * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
-        err = (r * math.cos(a), r * math.sin(a))
+        err = random_approach_error(rng, world, approach_error)
         results.append(level1_episode(with_level1_start(world, start, yaw), agent, seed + k, err))
     errors = [r["landing_error_m"] for r in results if r["landed"]]
     searched = sum("search" in r["phases"] for r in results)

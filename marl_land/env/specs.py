@@ -8,10 +8,10 @@ waypoint, tag id and size) from the world file.
 from __future__ import annotations
 
 import numpy as np
-from marl_land.geometry import camera_mount
-from marl_land.perception.calibration import Calibration
 
 from marl_land.config import AgentSpec, WorldSpec
+from marl_land.geometry import camera_mount
+from marl_land.perception.calibration import Calibration
 from marl_land.policies.tag_follower import TagFollowerSpec
 
 
@@ -50,4 +50,5 @@ def tag_follower_spec(
         home=(float(start[0]), float(start[1]), float(start[2])),
         approach=(pad.position[0] + approach_error[0], pad.position[1] + approach_error[1]),
         control_dt=control_dt,
+        flight_area=world.flight_area,
     )

@@ -94,6 +94,8 @@ class TagFollowerSpec:
         home: take-off point, world frame, m (dead reckoning starts here).
         approach: approach waypoint ``(x, y)`` in the world frame, m, near which the tag is expected.
         control_dt: period at which :meth:`TagFollower.act` is called, s.
+        flight_area: ``(x_min, x_max, y_min, y_max)`` geofence of the mission plan, world frame, m:
+            transit targets are kept inside it and search points outside it are skipped.
     """
 
     K: np.ndarray
@@ -104,6 +106,7 @@ class TagFollowerSpec:
     home: tuple[float, float, float]
     approach: tuple[float, float]
     control_dt: float
+    flight_area: tuple[float, float, float, float] | None = None
 
 
 @dataclass
@@ -139,7 +142,7 @@ class TagFollower:
         self.tag = _Estimate()
         self._last_stamp = -1.0
         self._search_points: list[np.ndarray] = []
-        self._search_centre = np.array(self.spec.approach, dtype=float)
+        self._search_centre = self._inside_area(self.spec.approach)
         self._yaw = 0.0
         self._down_for = 0.0
         self.debug = {"phase": self.phase}
@@ -161,11 +164,12 @@ class TagFollower:
             if height >= p.cruise_height - 0.05:
                 self.phase = "approach"
         if self.phase == "approach":
-            rc = self._transit(self.spec.approach, height, p.cruise_height)
+            approach = self._inside_area(self.spec.approach)
+            rc = self._transit(approach, height, p.cruise_height)
             if seen:
                 self.phase = "servo"
-            elif np.hypot(*(self.position[:2] - self.spec.approach)) < p.approach_tolerance:
-                self._start_search(self.spec.approach)
+            elif np.hypot(*(self.position[:2] - approach)) < p.approach_tolerance:
+                self._start_search(approach)
         if self.phase == "search":
             if seen:
                 self.phase = "servo"
@@ -251,7 +255,7 @@ class TagFollower:
         self, target_xy: np.ndarray | tuple[float, float], height: float, target_h: float
     ) -> np.ndarray:
         p = self.params
-        e = np.asarray(target_xy, dtype=float) - self.position[:2]
+        e = self._inside_area(target_xy) - self.position[:2]
         vx, vy = _saturate(p.transit_gain * e[0], p.transit_gain * e[1], p.transit_speed)
         if height < 0.3:  # clear the ground before moving sideways
             vx = vy = 0.0
@@ -262,13 +266,25 @@ class TagFollower:
             vz = max(vz, 0.3)  # above the firmware's take-off threshold until airborne
         return np.array([-left, fwd, vz, 0.0])
 
+    def _inside_area(self, xy: np.ndarray | tuple[float, float]) -> np.ndarray:
+        """``xy`` moved to the nearest point of the flight area (unchanged without one)."""
+        xy = np.asarray(xy, dtype=float)
+        if self.spec.flight_area is None:
+            return xy
+        x0, x1, y0, y1 = self.spec.flight_area
+        return np.clip(xy, (x0, y0), (x1, y1))
+
     def _start_search(self, centre: np.ndarray | tuple[float, float]) -> None:
         self.phase = "search"
         self._search_centre = np.array(centre, dtype=float)
-        self._search_points = [
+        points = [
             self._search_centre + off
             for off in _square_spiral(self.params.search_leg, self.params.search_max_radius)
         ]
+        if self.spec.flight_area is not None:
+            x0, x1, y0, y1 = self.spec.flight_area
+            points = [q for q in points if x0 <= q[0] <= x1 and y0 <= q[1] <= y1]
+        self._search_points = points or [self._search_centre]
 
     def _search(self, height: float) -> np.ndarray:
         p = self.params
