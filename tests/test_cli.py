@@ -240,3 +240,28 @@ def test_demo_rerun_keeps_foreign_files_and_is_reproducible(tmp_path, demo_run):
     assert {k: v for k, v in again.items() if k not in strip} == {
         k: v for k, v in first.items() if k not in strip
     }
+
+
+def test_calibrate_json_recovers_the_focal_length(capsys):
+    rc, out, err = _run(capsys, "calibrate", "--camera", "level_1", "--views", "10", "--json")
+    assert rc == 0, err
+    result = json.loads(out)
+    assert result["camera"] == "level_1" and result["n_views_used"] >= 8
+    assert abs(result["fx"]["rel_err"]) < 0.01 and abs(result["fy"]["rel_err"]) < 0.01
+
+
+def test_calibrate_unknown_camera_is_one_error_line(capsys):
+    rc, out, err = _run(capsys, "calibrate", "--camera", "level_3")
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and "level_1, level_2" in err
+
+
+def test_bench_perception_json_has_the_issue_figures(capsys):
+    rc, out, err = _run(capsys, "bench", "perception", "--views", "4", "--episodes", "1", "--json")
+    assert rc == 0, err
+    result = json.loads(out)
+    for key in ("pnp_position_error_m", "pnp_yaw_error_deg", "level1_landing_error_m"):
+        assert set(result[key]) == {"median", "p95"}
+    assert result["K"].startswith("calibrated")
+    assert result["level1_success_rate"] == 1.0 and result["episodes"] == 1
+    assert result["pnp_run_time_s"] > 0 and result["level1_run_time_s"] > 0

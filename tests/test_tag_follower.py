@@ -82,3 +82,26 @@ def test_bad_params_name_the_file_and_field(tmp_path, agent):
     with pytest.raises(ValueError, match=r"^x\.yaml: params\.servo_gain: ") as exc:
         validate_params(TagFollowerParams, bad)
     assert "\n" not in str(exc.value)
+
+
+def test_mission_plan_keeps_to_the_flight_area(agent):
+    world_spec = load_world("paper_lab")
+    x0, x1, y0, y1 = world_spec.flight_area
+    spec = tag_follower_spec(agent, world_spec, 1 / 48, approach_error=(0.5, 2.0))  # beyond the board
+    policy = TagFollower(spec)
+    assert policy._inside_area(spec.approach)[1] == pytest.approx(y1)
+    policy._start_search(policy._inside_area(spec.approach))
+    points = np.array(policy._search_points)
+    assert len(points) > 5
+    assert points[:, 0].min() >= x0 and points[:, 0].max() <= x1
+    assert points[:, 1].min() >= y0 and points[:, 1].max() <= y1
+
+
+def test_world_flight_area_must_contain_the_landing_sites():
+    from marl_land import assets
+    from marl_land.config import parse_world, read_yaml
+
+    data = read_yaml(assets.resolve("worlds", "paper_lab"))
+    data["flight_area"] = [-3.0, 3.0, -1.0, 2.0]  # the pad at y = 3.1 is outside
+    with pytest.raises(ValueError, match=r"^w\.yaml: .*pad\.position lies outside flight_area"):
+        parse_world(data, "w.yaml")

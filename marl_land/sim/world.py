@@ -353,11 +353,19 @@ class World:
         self,
         width: int = 640,
         height: int = 480,
-        eye: tuple[float, float, float] = (-2.6, -1.6, 2.6),
-        target: tuple[float, float, float] = (0.2, 2.4, 0.5),
+        eye: tuple[float, float, float] | None = None,
+        target: tuple[float, float, float] | None = None,
         fov_deg: float = 60.0,
     ) -> np.ndarray:
-        """An RGB overview frame of the scene from a fixed external camera (uint8 HxWx3)."""
+        """An RGB overview frame of the scene from a fixed external camera (uint8 HxWx3).
+
+        By default it looks at the landing sites from behind and to the left of the drones' starts.
+        """
+        if target is None:
+            (px, py, _), (zx, zy, _) = self.spec.pad.position, self.spec.zone.position
+            target = ((px + zx) / 2, (py + zy) / 2 - 0.4, 0.5)
+        if eye is None:
+            eye = (target[0] - 2.6, target[1] - 3.6, 2.4)
         intr = Intrinsics.from_fov(width, height, fov_deg, axis="horizontal")
         cam = Camera(self.client, intr, np.eye(4), near=0.05, far=40.0)
         return cam.render(look_at(eye, target))
