@@ -75,7 +75,7 @@ class Sensors:
         quad = world.drones[name]
         r = quad.rotation_matrix
         v_body = r.T @ np.asarray(quad.velocity)
-        rates = r.T @ np.asarray(quad.angular_velocity)
+        rates = quad.body_rates
         roll = math.atan2(r[2, 1], r[2, 2])
         pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
         yaw = math.atan2(r[1, 0], r[0, 0])

@@ -313,10 +313,6 @@ class World:
         hit = p.rayTest((x, y, z), (x, y, z - RANGE_MAX), physicsClientId=self.client)[0]
         return RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
 
-    def bottom_clearances(self) -> dict[str, float]:
-        """:meth:`bottom_clearance` of every drone."""
-        return {name: self.bottom_clearance(name) for name in self.drones}
-
     def surface_below(self, name: str) -> str:
         """Name of what the drone rests on (its contacts first, else the surface under it)."""
         quad = self.drones[name]
