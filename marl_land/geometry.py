@@ -71,7 +71,7 @@ def _matrix(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
     return M
 
 
-def _check_tag_size(tag_size: float) -> None:
+def check_tag_size(tag_size: float) -> None:
     try:
         ok = math.isfinite(float(tag_size)) and float(tag_size) > 0.0
     except (TypeError, ValueError):
@@ -167,7 +167,7 @@ def tag_corners_local(tag_size: float) -> np.ndarray:
     ``(-s/2, -s/2), (s/2, -s/2), (s/2, s/2), (-s/2, s/2)``, which is the order pupil-apriltags reports for
     an upright tag (and the order of :class:`marl_land.perception.apriltag.TagDetection` corners).
     """
-    _check_tag_size(tag_size)
+    check_tag_size(tag_size)
     h = tag_size / 2.0
     return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
 

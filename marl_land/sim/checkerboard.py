@@ -43,7 +43,7 @@ import pybullet as p
 
 from marl_land.config import CameraSpec, WorldSpec, load_world
 from marl_land.sim.camera import Camera, ImageEffects, Intrinsics, Renderer, forget_client
-from marl_land.sim.tags import _write_atomic  # the shared write-then-rename helper
+from marl_land.sim.tags import _write_atomic, textured_quad  # the shared write-then-rename helper
 from marl_land.sim.world import World, camera_intrinsics, camera_mount
 
 __all__ = [
@@ -153,34 +153,13 @@ class Checkerboard:
         digest = hashlib.sha1(f"{_CACHE_VERSION}|{img.shape}|".encode() + img.tobytes()).hexdigest()[:16]
         cache = checkerboard_cache_dir()
         stem = f"checkerboard_{self.cols}x{self.rows}_{digest}"
-        png, mtl, obj = (cache / f"{stem}{ext}" for ext in (".png", ".mtl", ".obj"))
-        if not obj.exists():
+        png = cache / f"{stem}.png"
+        if not png.exists():
             ok, encoded = cv2.imencode(".png", img)
             if not ok:
                 raise RuntimeError(f"cv2.imencode failed for {png.name}")
-            # PNG and MTL first, the OBJ last: another process only ever finds an OBJ whose files exist.
-            _write_atomic(png, encoded.tobytes())
-            _write_atomic(mtl, f"newmtl board\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nmap_Kd {png.name}\n".encode())
-            obj_text = "\n".join(
-                [
-                    f"# marl_land {stem}: unit quad, front face +z, UVs cover the whole texture",
-                    f"mtllib {mtl.name}",
-                    "v -0.5 -0.5 0.0",
-                    "v 0.5 -0.5 0.0",
-                    "v 0.5 0.5 0.0",
-                    "v -0.5 0.5 0.0",
-                    "vt 0.0 0.0",
-                    "vt 1.0 0.0",
-                    "vt 1.0 1.0",
-                    "vt 0.0 1.0",
-                    "vn 0.0 0.0 1.0",
-                    "usemtl board",
-                    "f 1/1/1 2/2/1 3/3/1",
-                    "f 1/1/1 3/3/1 4/4/1",
-                ]
-            )
-            _write_atomic(obj, (obj_text + "\n").encode())
-        return obj
+            _write_atomic(png, encoded.tobytes())  # the PNG before the quad that refers to it
+        return textured_quad(png, material="board")
 
 
 def checkerboard_cache_dir() -> Path:

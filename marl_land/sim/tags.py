@@ -28,7 +28,6 @@ Subtract :data:`APRILTAG_PIXEL_OFFSET` from detected corners/centres before comp
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import tempfile
 from collections.abc import Sequence
@@ -40,7 +39,7 @@ import pybullet as p
 
 # Tag geometry lives in the neutral marl_land.geometry (perception needs it without PyBullet); re-exported
 # here so that this module's API is unchanged.
-from marl_land.geometry import tag_corners_local, tag_corners_world
+from marl_land.geometry import check_tag_size, tag_corners_local, tag_corners_world
 
 __all__ = [
     "APRILTAG_PIXEL_OFFSET",
@@ -88,15 +87,6 @@ def _check_tag_id(tag_id: int, family: str) -> None:
 def _check_positive_int(name: str, value: int, minimum: int) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-
-
-def _check_tag_size(tag_size: float) -> None:
-    try:
-        ok = math.isfinite(float(tag_size)) and float(tag_size) > 0.0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ValueError(f"tag_size must be a positive finite length in metres, got {tag_size!r}")
 
 
 def _vector(name: str, value: Sequence[float], n: int) -> np.ndarray:
@@ -180,16 +170,22 @@ def tag_mesh(tag_id: int, family: str = "tag36h11", quiet_zone_cells: int = 1) -
     viewer on the +z side sees the PNG upright and unmirrored. There is no back face: at the same depth
     as the front face it would z-fight with it (TinyRenderer draws the later triangle on depth ties).
     """
-    png = tag_png(tag_id, family, quiet_zone_cells)
-    stem = png.stem
-    mtl = png.with_suffix(".mtl")
-    obj = png.with_suffix(".obj")
+    return textured_quad(tag_png(tag_id, family, quiet_zone_cells), material="tag")
+
+
+def textured_quad(png: Path, material: str) -> Path:
+    """Write (once) the MTL and OBJ of a unit quad textured with ``png``, next to it; return the OBJ path.
+
+    The quad spans [-0.5, 0.5]^2 in its x-y plane (scale it with ``meshScale``), front face towards +z, UVs
+    covering the whole texture so that a viewer on the +z side sees the PNG upright and unmirrored.
+    """
+    mtl, obj = png.with_suffix(".mtl"), png.with_suffix(".obj")
     if not obj.exists():
         # The MTL first and the OBJ last: another process only ever finds an OBJ whose files exist.
-        _write_atomic(mtl, f"newmtl tag\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nmap_Kd {png.name}\n".encode())
+        _write_atomic(mtl, f"newmtl {material}\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nmap_Kd {png.name}\n".encode())
         obj_text = "\n".join(
             [
-                f"# marl_land {stem}: unit quad, front face +z, UVs cover the whole texture",
+                f"# marl_land {png.stem}: unit quad, front face +z, UVs cover the whole texture",
                 f"mtllib {mtl.name}",
                 "v -0.5 -0.5 0.0",
                 "v 0.5 -0.5 0.0",
@@ -200,7 +196,7 @@ def tag_mesh(tag_id: int, family: str = "tag36h11", quiet_zone_cells: int = 1) -
                 "vt 1.0 1.0",
                 "vt 0.0 1.0",
                 "vn 0.0 0.0 1.0",
-                "usemtl tag",
+                f"usemtl {material}",
                 "f 1/1/1 2/2/1 3/3/1",
                 "f 1/1/1 3/3/1 4/4/1",
             ]
@@ -244,7 +240,7 @@ def create_tag_body(
         PyBullet body id.
     """
     _check_tag_id(tag_id, family)
-    _check_tag_size(tag_size)
+    check_tag_size(tag_size)
     _check_positive_int("quiet_zone_cells", quiet_zone_cells, 0)
     cells = _family(family)[2]
     side = tag_size * (cells + 2 * quiet_zone_cells) / cells
