@@ -451,6 +451,27 @@ def apply_image_effects(image: np.ndarray, effects: ImageEffects, rng: np.random
 
 
 # -------------------------------------------------------------------------------------------- camera
+@dataclass(frozen=True)
+class Lighting:
+    """TinyRenderer's directional light (world frame direction towards the light; coefficients 0..1)."""
+
+    direction: tuple[float, float, float] = (0.3, -0.4, 1.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.6
+    diffuse: float = 0.35
+    specular: float = 0.05
+
+    def kwargs(self) -> dict[str, object]:
+        """The ``p.getCameraImage`` keyword arguments for this light."""
+        return {
+            "lightDirection": list(self.direction),
+            "lightColor": list(self.color),
+            "lightAmbientCoeff": self.ambient,
+            "lightDiffuseCoeff": self.diffuse,
+            "lightSpecularCoeff": self.specular,
+        }
+
+
 class Camera:
     """A pinhole camera rigidly mounted on a body, rendering with PyBullet.
 
@@ -538,25 +559,52 @@ class Camera:
             )
         return self._projection[renderer]
 
-    def render(self, T_world_body: np.ndarray) -> np.ndarray:
+    def render(self, T_world_body: np.ndarray, lighting: Lighting | None = None) -> np.ndarray:
         """Render the camera image for the body pose ``T_world_body`` (4x4, world frame, metres).
+
+        Args:
+            T_world_body: pose of the body the camera is mounted on.
+            lighting: TinyRenderer light (direction, colour, coefficients); None: PyBullet's default.
 
         Returns:
             uint8 image of :attr:`render_intrinsics` size: HxWx3 RGB, or HxW when ``grayscale``.
         """
+        return self._render(T_world_body, lighting, segmentation=False)[0]
+
+    def render_with_mask(
+        self, T_world_body: np.ndarray, lighting: Lighting | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`render`, plus the per-pixel id of the body seen there (int32 HxW, -1 for none).
+
+        The segmentation buffer costs extra, so only data generation asks for it.
+        """
+        image, seg = self._render(T_world_body, lighting, segmentation=True)
+        assert seg is not None
+        return image, seg
+
+    def _render(
+        self, T_world_body: np.ndarray, lighting: Lighting | None, segmentation: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         intr = self._render_intrinsics
-        _, _, rgba, _, _ = p.getCameraImage(
+        light = {} if lighting is None else lighting.kwargs()
+        _, _, rgba, _, seg = p.getCameraImage(
             intr.width,
             intr.height,
             viewMatrix=view_matrix(self.T_world_camera(T_world_body)),
             projectionMatrix=self.projection(),
             renderer=_RENDERER_FLAG[self.renderer],
-            flags=p.ER_NO_SEGMENTATION_MASK,
+            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if segmentation else p.ER_NO_SEGMENTATION_MASK,
             physicsClientId=self.client,
+            **light,
         )
         # A numpy array when PyBullet was built with numpy, a flat list otherwise.
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3]
         image = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if self.grayscale else np.ascontiguousarray(rgb)
         if self.effects is not None:
             image = apply_image_effects(image, self.effects, self.rng)
-        return image
+        mask = None
+        if segmentation:
+            raw = np.asarray(seg, dtype=np.int64).reshape(intr.height, intr.width)
+            # PyBullet packs objectUid + ((linkIndex + 1) << 24); -1 where nothing was hit.
+            mask = np.where(raw < 0, -1, raw & ((1 << 24) - 1)).astype(np.int32)
+        return image, mask
