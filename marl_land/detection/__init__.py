@@ -1,0 +1,26 @@
+"""Level II's learned detector of Level I and its post-processing (the paper's Section II-B/C).
+
+Boxes everywhere are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels, image origin top-left
+(DESIGN.md). Nothing here imports :mod:`marl_land.sim`, :mod:`marl_land.env`, :mod:`marl_land.policies` or
+PyBullet: a detector sees only images.
+"""
+
+from marl_land.detection.boxes import box_area, box_iou, xywh_to_xyxy, xyxy_to_xywh
+from marl_land.detection.metrics import average_precision, map50, map50_95, pr_curve, precision_recall_at
+from marl_land.detection.nms import nms
+
+# The contract's `Detector` (DESIGN.md: `marl_land.detection.Detector.load(path=None)`) is re-exported here
+# once its module lands; the YOLO model module is deliberately not imported yet (it pulls in torch).
+
+__all__ = [
+    "average_precision",
+    "box_area",
+    "box_iou",
+    "map50",
+    "map50_95",
+    "nms",
+    "pr_curve",
+    "precision_recall_at",
+    "xywh_to_xyxy",
+    "xyxy_to_xywh",
+]
