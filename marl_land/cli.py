@@ -105,6 +105,16 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detector_dataset(args: argparse.Namespace) -> int:
+    from marl_land.detection.dataset import DatasetConfig, generate
+
+    cfg = DatasetConfig(n_images=args.images, seed=args.seed, split=args.split, world=args.world)
+    out = Path(args.out)
+    summary = generate(cfg, out, workers=args.workers, progress=not args.json)
+    _print(summary, args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="marl-land",
@@ -140,6 +150,18 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--save", help="write the calibration (K, distortion) to this YAML file")
     cal.add_argument("--json", action="store_true")
     cal.set_defaults(func=_cmd_calibrate)
+
+    det = sub.add_parser("detector", help="the Level I detector: synthetic dataset (training follows)")
+    det_sub = det.add_subparsers(dest="detector_command", required=True, metavar="ACTION")
+    ds = det_sub.add_parser("dataset", help="render auto-labelled images (YOLO txt + COCO json)")
+    ds.add_argument("--out", required=True, help="dataset directory (images/, labels/, annotations/)")
+    ds.add_argument("--images", type=int, default=5000, help="number of images (default: 5000)")
+    ds.add_argument("--split", default="train", help="split name (default: train)")
+    ds.add_argument("--seed", type=int, default=0, help="image i depends only on (seed, i)")
+    ds.add_argument("--workers", type=int, default=2, help="processes (default: 2, both cores)")
+    ds.add_argument("--world", default="paper_lab")
+    ds.add_argument("--json", action="store_true")
+    ds.set_defaults(func=_cmd_detector_dataset)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

@@ -1,0 +1,336 @@
+"""Synthetic, automatically labelled images of Level I seen by Level II's front camera.
+
+No labelled flight images can be downloaded here, so the detector's data comes from the simulator (the
+paper labelled real frames by hand, Section II-B). Each image is rendered by Level II's own camera
+(:class:`~marl_land.sim.camera.Camera`, the paper lab's intrinsics at the render size) with:
+
+* Level II's body at a random pose in the flight area (camera 0.3-2.5 m up, any heading, roll and
+  pitch within +-10 deg) -- hidden, since a camera does not see its own drone;
+* Level I at a random distance (0.5-6 m) and image position (extended 10 % beyond the frame so that some
+  instances are cut by the border), from on the ground to 3 m up, level on the ground and tilted up to
+  30 deg in flight, any heading; or, for ``negative_fraction`` of the frames, out of view;
+* random floor colour, TinyRenderer light (direction, ambient and diffuse), up to six distractor boxes and
+  cylinders of random size and colour, and camera noise, blur and exposure.
+
+**Labels come from geometry**: the segmentation buffer gives Level I's visible pixels, and the label is
+their tight box in the paper's centre form ``[x, y, w, h]`` (pixels, pixel centres at integers, so a box
+spanning columns ``u0..u1`` has ``x = (u0 + u1) / 2`` and ``w = u1 - u0 + 1``). **Rule for small or hidden
+instances**: a placement whose visible box is under ``min_box_px`` (4 px) wide or high, or that shows fewer
+than ``min_visible_px`` (16) pixels, is drawn again, so every frame is a clean positive or a clean
+negative. Instances touching the image border are kept and flagged ``truncated``.
+
+Output (``out_dir``): ``images/<split>/NNNNNN.png``, ``labels/<split>/NNNNNN.txt`` (YOLO: ``class cx cy w h``
+normalised to the image size), ``annotations/<split>.json`` (COCO: ``bbox`` is ``[x_min, y_min, w, h]`` in
+pixels, COCO's own convention), and ``data.yaml`` (the YOLO data file). Image ``i`` depends only on
+``(seed, i)``: the result is identical for any number of workers. Propellers are drawn as discs, so rotor
+speed does not change the appearance.
+
+This module renders, so it imports the simulator; the detector at run time (``detector.py``) never does.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pybullet as p
+from tqdm import tqdm
+
+from marl_land.config import load_world
+from marl_land.sim.camera import ImageEffects, Lighting, apply_image_effects
+from marl_land.sim.world import World
+
+CLASS_NAMES = ("level_1",)
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What to generate. Lengths in metres, angles in degrees."""
+
+    n_images: int = 5000
+    seed: int = 0
+    split: str = "train"
+    world: str = "paper_lab"
+    negative_fraction: float = 0.15
+    distance: tuple[float, float] = (0.5, 6.0)
+    level1_max_height: float = 3.0
+    camera_height: tuple[float, float] = (0.3, 2.5)
+    max_tilt_deg: float = 30.0
+    frame_margin: float = 0.10
+    """Level I's image position is drawn up to this fraction beyond the frame (partly out-of-frame views)."""
+    max_distractors: int = 6
+    min_box_px: int = 4
+    min_visible_px: int = 16
+
+    def __post_init__(self) -> None:
+        if self.n_images < 1:
+            raise ValueError(f"n_images must be >= 1, got {self.n_images}")
+        if not 0.0 <= self.negative_fraction <= 1.0:
+            raise ValueError(f"negative_fraction must be in [0, 1], got {self.negative_fraction}")
+        if not 0 < self.distance[0] < self.distance[1]:
+            raise ValueError(f"distance must be (near, far) with 0 < near < far, got {self.distance}")
+        if not self.split.isidentifier():
+            raise ValueError(f"split must be a plain name like 'train', got {self.split!r}")
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One generated image's metadata (ground truth)."""
+
+    index: int
+    file: str
+    width: int
+    height: int
+    box: tuple[float, float, float, float] | None
+    """Level I's visible box ``[x, y, w, h]`` (centre form, pixels), None for a negative."""
+    visible_px: int
+    truncated: bool
+    distance_m: float | None
+
+
+class _Renderer:
+    """One worker's scene: the paper lab with Level II hidden, Level I movable, a pool of distractors."""
+
+    def __init__(self, cfg: DatasetConfig) -> None:
+        self.cfg = cfg
+        self.world = World(load_world(cfg.world))
+        w = self.world
+        c = w.client
+        self.camera = w.cameras["level_2"]
+        self.camera.effects = None  # effects are drawn per image below
+        self.level1 = w.drones["level_1"].body_id
+        self.bottom = w.drones["level_1"].airframe.bottom
+        # Level II carries the camera but must not appear in its own images.
+        p.resetBasePositionAndOrientation(
+            w.drones["level_2"].body_id, (200, 200, -50), (0, 0, 0, 1), physicsClientId=c
+        )
+        # A pool of distractor shapes (boxes and cylinders, 0.2-1.5 m), the same in every worker.
+        pool_rng = np.random.default_rng([cfg.seed, 2**31])
+        self.distractors: list[tuple[int, float]] = []
+        for k in range(2 * cfg.max_distractors):
+            size = pool_rng.uniform(0.2, 1.5, 3)
+            if k % 2:
+                vis = p.createVisualShape(
+                    p.GEOM_CYLINDER, radius=size[0] / 2, length=size[2], physicsClientId=c
+                )
+            else:
+                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c)
+            body = p.createMultiBody(0, -1, vis, [300 + k, 300, -50], physicsClientId=c)
+            self.distractors.append((body, float(size[2])))
+        area = w.spec.flight_area or (-3.0, 3.0, -1.0, 4.0)
+        self.area = area
+        i = self.camera.render_intrinsics
+        self.K, self.size = i.K, (i.width, i.height)
+
+    def close(self) -> None:
+        self.world.close()
+
+    def sample(self, index: int, out_dir: Path) -> Sample:
+        cfg, c = self.cfg, self.world.client
+        rng = np.random.default_rng([cfg.seed, index])
+        T_body = self._camera_body_pose(rng)
+        T_cam = self.camera.T_world_camera(T_body)
+        self._scenery(rng, T_cam)
+        lighting = Lighting(
+            direction=tuple(rng.normal(size=3) * (1, 1, 0.5) + (0, 0, 1.2)),
+            ambient=float(rng.uniform(0.4, 0.8)),
+            diffuse=float(rng.uniform(0.2, 0.6)),
+            specular=float(rng.uniform(0.0, 0.2)),
+        )
+        negative = rng.uniform() < cfg.negative_fraction
+        for _ in range(50):
+            distance = self._place_level1(rng, T_cam, negative)
+            image, seg = self.camera.render_with_mask(T_body, lighting)
+            ys, xs = np.nonzero(seg == self.level1)
+            if negative and xs.size == 0:
+                box, visible = None, 0
+                break
+            if not negative and xs.size >= cfg.min_visible_px:
+                u0, u1, v0, v1 = xs.min(), xs.max(), ys.min(), ys.max()
+                if u1 - u0 + 1 >= cfg.min_box_px and v1 - v0 + 1 >= cfg.min_box_px:
+                    box = ((u0 + u1) / 2, (v0 + v1) / 2, float(u1 - u0 + 1), float(v1 - v0 + 1))
+                    visible = int(xs.size)
+                    break
+        else:
+            raise RuntimeError(f"image {index}: no valid placement of Level I in 50 tries")
+        effects = ImageEffects(
+            noise_std=float(rng.uniform(0.0, 8.0)),
+            blur_sigma_px=float(rng.choice([0.0, rng.uniform(0.3, 1.5)])),
+            exposure=float(rng.uniform(0.65, 1.35)),
+        )
+        image = apply_image_effects(image, effects, rng)
+        name = f"{index:06d}"
+        cv2.imwrite(
+            str(out_dir / "images" / cfg.split / f"{name}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+        )
+        width, height = self.size
+        truncated = box is not None and bool(u0 == 0 or v0 == 0 or u1 == width - 1 or v1 == height - 1)
+        with open(out_dir / "labels" / cfg.split / f"{name}.txt", "w", encoding="utf-8") as f:
+            if box is not None:
+                x, y, w, h = box
+                f.write(f"0 {x / width:.6f} {y / height:.6f} {w / width:.6f} {h / height:.6f}\n")
+        p.resetBasePositionAndOrientation(self.level1, (250, 250, -50), (0, 0, 0, 1), physicsClientId=c)
+        return Sample(
+            index, f"images/{cfg.split}/{name}.png", width, height, box, visible, truncated,
+            None if negative else round(distance, 3),
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------------------------------ poses
+    def _camera_body_pose(self, rng: np.random.Generator) -> np.ndarray:
+        x0, x1, y0, y1 = self.area
+        pos = (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(*self.cfg.camera_height))
+        rpy = (
+            math.radians(rng.uniform(-10, 10)),
+            math.radians(rng.uniform(-10, 10)),
+            rng.uniform(-math.pi, math.pi),
+        )
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(rpy))).reshape(3, 3)
+        T[:3, 3] = pos
+        return T
+
+    def _place_level1(self, rng: np.random.Generator, T_cam: np.ndarray, negative: bool) -> float:
+        cfg, c = self.cfg, self.world.client
+        width, height = self.size
+        if negative:
+            # Out of view: behind the camera, or beyond the far end of the range.
+            d = rng.uniform(1.0, 8.0)
+            direction = T_cam[:3, :3] @ np.array([rng.uniform(-1, 1), rng.uniform(-0.5, 0.5), -1.0])
+        else:
+            m = cfg.frame_margin
+            u = rng.uniform(-m * width, (1 + m) * width)
+            v = rng.uniform(-m * height, (1 + m) * height)
+            ray = np.linalg.solve(self.K, [u, v, 1.0])
+            direction = T_cam[:3, :3] @ (ray / np.linalg.norm(ray))
+            d = rng.uniform(*cfg.distance)
+        point = T_cam[:3, 3] + d * direction / np.linalg.norm(direction)
+        on_ground = point[2] <= self.bottom
+        z = self.bottom if on_ground else min(point[2], cfg.level1_max_height)
+        tilt = 0.0 if on_ground else math.radians(cfg.max_tilt_deg)
+        rpy = (
+            float(np.clip(rng.normal(0, tilt / 2.5), -tilt, tilt)) if tilt else 0.0,
+            float(np.clip(rng.normal(0, tilt / 2.5), -tilt, tilt)) if tilt else 0.0,
+            rng.uniform(-math.pi, math.pi),
+        )
+        pos = (float(point[0]), float(point[1]), float(z))
+        p.resetBasePositionAndOrientation(self.level1, pos, p.getQuaternionFromEuler(rpy), physicsClientId=c)
+        return float(np.linalg.norm(np.subtract(pos, T_cam[:3, 3])))
+
+    def _scenery(self, rng: np.random.Generator, T_cam: np.ndarray) -> None:
+        c = self.world.client
+        floor = [*(rng.uniform(0.25, 0.85) * rng.uniform(0.8, 1.2, 3)).clip(0, 1), 1.0]
+        p.changeVisualShape(self.world.floor_id, -1, rgbaColor=floor, physicsClientId=c)
+        n = int(rng.integers(0, self.cfg.max_distractors + 1))
+        chosen = set(rng.choice(len(self.distractors), size=n, replace=False).tolist()) if n else set()
+        for k, (body, height) in enumerate(self.distractors):
+            if k not in chosen:
+                p.resetBasePositionAndOrientation(body, (300 + k, 300, -50), (0, 0, 0, 1), physicsClientId=c)
+                continue
+            # Somewhere 1-9 m in front of the camera, standing on the floor.
+            ahead = T_cam[:3, 2] * (1, 1, 0)
+            ahead /= np.linalg.norm(ahead) + 1e-9
+            side = np.array([-ahead[1], ahead[0], 0.0])
+            xy = T_cam[:3, 3] + ahead * rng.uniform(1.0, 9.0) + side * rng.uniform(-4.0, 4.0)
+            q = p.getQuaternionFromEuler((0, 0, rng.uniform(0, math.pi)))
+            p.resetBasePositionAndOrientation(
+                body, (float(xy[0]), float(xy[1]), height / 2), q, physicsClientId=c
+            )
+            p.changeVisualShape(body, -1, rgbaColor=[*rng.uniform(0.05, 0.95, 3), 1.0], physicsClientId=c)
+
+
+def _worker(args: tuple[DatasetConfig, str, list[int]]) -> list[dict[str, Any]]:
+    cfg, out, indices = args
+    renderer = _Renderer(cfg)
+    try:
+        return [asdict(renderer.sample(i, Path(out))) for i in indices]
+    finally:
+        renderer.close()
+
+
+def _chunks(n: int, size: int) -> Iterator[list[int]]:
+    for start in range(0, n, size):
+        yield list(range(start, min(n, start + size)))
+
+
+def generate(
+    cfg: DatasetConfig, out_dir: str | Path, workers: int = 1, progress: bool = True
+) -> dict[str, Any]:
+    """Render ``cfg.n_images`` labelled images into ``out_dir`` (see the module docstring).
+
+    Returns a summary (counts of positives, negatives, truncated boxes, and box-size quantiles in pixels).
+    """
+    out = Path(out_dir)
+    for sub in ("images", "labels"):
+        (out / sub / cfg.split).mkdir(parents=True, exist_ok=True)
+    (out / "annotations").mkdir(parents=True, exist_ok=True)
+    jobs = [(cfg, str(out), chunk) for chunk in _chunks(cfg.n_images, 25)]
+    samples: list[dict[str, Any]] = []
+    bar = tqdm(total=cfg.n_images, desc=f"dataset {cfg.split}", unit="img", disable=not progress)
+    if workers <= 1:
+        for job in jobs:
+            samples += _worker(job)
+            bar.update(len(job[2]))
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            for chunk in pool.imap_unordered(_worker, jobs):
+                samples += chunk
+                bar.update(len(chunk))
+    bar.close()
+    samples.sort(key=lambda s: s["index"])
+    _write_coco(out / "annotations" / f"{cfg.split}.json", samples, cfg)
+    _write_data_yaml(out, cfg.split)
+    boxes = np.array([s["box"] for s in samples if s["box"] is not None]).reshape(-1, 4)
+    return {
+        "out_dir": str(out),
+        "split": cfg.split,
+        "images": len(samples),
+        "positives": int(len(boxes)),
+        "negatives": int(len(samples) - len(boxes)),
+        "truncated": int(sum(s["truncated"] for s in samples)),
+        "box_height_px_quantiles": (
+            {q: round(float(np.quantile(boxes[:, 3], q / 100)), 1) for q in (5, 50, 95)} if len(boxes) else {}
+        ),
+    }
+
+
+def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -> None:
+    images, annotations = [], []
+    for s in samples:
+        images.append({"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"]})
+        if s["box"] is not None:
+            x, y, w, h = s["box"]
+            annotations.append(
+                {
+                    "id": len(annotations) + 1,
+                    "image_id": s["index"],
+                    "category_id": 1,
+                    # COCO's convention: pixel i covers [i, i + 1), bbox = [x_min, y_min, w, h].
+                    "bbox": [x - (w - 1) / 2, y - (h - 1) / 2, w, h],
+                    "area": w * h,
+                    "iscrowd": 0,
+                    "attributes": {"truncated": s["truncated"], "visible_px": s["visible_px"],
+                                   "distance_m": s["distance_m"]},
+                }
+            )  # fmt: skip
+    coco = {
+        "info": {"description": "marl_land synthetic Level I dataset", "config": asdict(cfg)},
+        "images": images,
+        "annotations": annotations,
+        "categories": [{"id": 1, "name": CLASS_NAMES[0]}],
+    }
+    path.write_text(json.dumps(coco), encoding="utf-8")
+
+
+def _write_data_yaml(out: Path, split: str) -> None:
+    """The YOLO data file, listing every split generated so far."""
+    splits = sorted(q.name for q in (out / "images").iterdir() if q.is_dir())
+    lines = [f"path: {out.resolve()}"] + [f"{s}: images/{s}" for s in splits]
+    lines += ["names:", *(f"  {i}: {n}" for i, n in enumerate(CLASS_NAMES))]
+    (out / "data.yaml").write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -1,0 +1,78 @@
+"""The synthetic detector dataset: geometric labels, both formats, determinism across workers."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from marl_land.detection.dataset import DatasetConfig, generate
+
+CFG = DatasetConfig(n_images=12, seed=5, split="val", negative_fraction=0.25)
+
+
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds1")
+    return out, generate(CFG, out, workers=1, progress=False)
+
+
+def test_writes_yolo_and_coco_labels_that_agree(one_worker):
+    out, summary = one_worker
+    assert summary["images"] == 12 and summary["positives"] + summary["negatives"] == 12
+    assert summary["positives"] >= 6 and summary["negatives"] >= 1
+    coco = json.loads((out / "annotations" / "val.json").read_text())
+    by_image = {a["image_id"]: a for a in coco["annotations"]}
+    assert len(coco["images"]) == 12 and len(by_image) == summary["positives"]
+    for img in coco["images"]:
+        W, H = img["width"], img["height"]
+        image = cv2.imread(str(out / img["file_name"]))
+        assert image.shape == (H, W, 3)
+        lines = (out / "labels" / "val" / f"{img['id']:06d}.txt").read_text().split()
+        if img["id"] not in by_image:
+            assert lines == []
+            continue
+        cls, cx, cy, w, h = map(float, lines)
+        assert cls == 0
+        x0, y0, bw, bh = by_image[img["id"]]["bbox"]  # COCO: top-left, pixel i covers [i, i+1)
+        assert bw >= 4 and bh >= 4  # the stated small-instance rule
+        # YOLO centre (normalised, pixel centres at integers) <-> COCO corner
+        np.testing.assert_allclose([cx * W, cy * H], [x0 + (bw - 1) / 2, y0 + (bh - 1) / 2], atol=1e-3)
+        np.testing.assert_allclose([w * W, h * H], [bw, bh], atol=1e-3)
+        assert x0 >= 0 and x0 + bw <= W and y0 >= 0 and y0 + bh <= H
+    assert (out / "data.yaml").read_text().count("val: images/val") == 1
+
+
+def test_boxes_shrink_with_distance_as_the_geometry_demands(one_worker):
+    out, _ = one_worker
+    coco = json.loads((out / "annotations" / "val.json").read_text())
+    sizes = [a["bbox"][3] for a in coco["annotations"]]
+    distances = [a["attributes"]["distance_m"] for a in coco["annotations"]]
+    assert all(0.5 * 0.8 <= d <= 6.0 * 1.2 for d in distances)
+    # Farther instances are smaller: box height and distance are strongly anti-correlated.
+    assert np.corrcoef(np.log(sizes), np.log(distances))[0, 1] < -0.6
+
+
+def test_same_images_and_labels_with_two_workers(one_worker, tmp_path):
+    out1, s1 = one_worker
+    s2 = generate(CFG, tmp_path, workers=2, progress=False)
+    assert {k: v for k, v in s1.items() if k != "out_dir"} == {k: v for k, v in s2.items() if k != "out_dir"}
+    for i in range(CFG.n_images):
+        name = f"{i:06d}"
+        a = (out1 / "labels" / "val" / f"{name}.txt").read_text()
+        assert a == (tmp_path / "labels" / "val" / f"{name}.txt").read_text()
+        img1 = cv2.imread(str(out1 / "images" / "val" / f"{name}.png"))
+        img2 = cv2.imread(str(tmp_path / "images" / "val" / f"{name}.png"))
+        np.testing.assert_array_equal(img1, img2)
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"n_images": 0}, "n_images"), ({"negative_fraction": 1.5}, "negative_fraction"),
+     ({"distance": (3.0, 1.0)}, "distance"), ({"split": "../x"}, "split")],
+)  # fmt: skip
+def test_bad_config_names_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        DatasetConfig(**kwargs)
