@@ -115,6 +115,20 @@ def _cmd_detector_dataset(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detector_train(args: argparse.Namespace) -> int:
+    from marl_land.detection.train import load_train_config, train
+
+    path = assets.resolve("agents", args.config)
+    cfg = load_train_config(path)
+    if not Path(cfg.data_dir).is_dir():
+        raise ValueError(
+            f"{path}: data_dir: dataset not found: {cfg.data_dir} (make it: marl-land detector dataset)"
+        )
+    result = train(cfg, resume=args.resume, max_epochs=args.epochs, progress=not args.json)
+    _print(result, args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="marl-land",
@@ -162,6 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--world", default="paper_lab")
     ds.add_argument("--json", action="store_true")
     ds.set_defaults(func=_cmd_detector_dataset)
+    tr = det_sub.add_parser("train", help="train YOLOv4-tiny on a generated dataset (checkpoints, resume)")
+    tr.add_argument("--config", default="detector_train", help="training config name or path")
+    tr.add_argument("--resume", action="store_true", help="continue from <checkpoint_dir>/last.pt")
+    tr.add_argument("--epochs", type=int, help="stop after this many epochs (the schedule keeps its length)")
+    tr.add_argument("--json", action="store_true")
+    tr.set_defaults(func=_cmd_detector_train)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

@@ -1,0 +1,531 @@
+"""Training of Level II's YOLOv4-tiny detector of Level I on a dataset from :mod:`.dataset`.
+
+Layout read (as :func:`marl_land.detection.dataset.generate` writes it): ``images/<split>/NNNNNN.png``
+(ordinary PNG, ``cv2.imread`` gives BGR) and ``labels/<split>/NNNNNN.txt`` with YOLO rows
+``cls cx cy w h`` normalised to the image size.
+
+Pipeline: letterbox to ``input_size x input_size`` (aspect kept, grey 114 padding), optional HSV jitter,
+random scale / translate (one affine, fused with the letterbox) and horizontal flip; boxes follow, are
+clipped to the image and dropped below 2 px. Optimiser: AdamW (no weight decay on BN and biases), linear
+warm-up then cosine decay per iteration, YOLOv5-style weight EMA. Every epoch writes ``last.pt``; the best
+validation mAP50 (EMA weights) writes ``best.pt``. Checkpoints hold only tensors and plain Python values, so
+``torch.load(path, weights_only=True)`` reads them.
+
+Augmentation randomness is a function of ``(seed, epoch, index)`` and the shuffle of ``(seed, epoch)``,
+so ``resume=True`` continues exactly where an uninterrupted run would be.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from torch import nn
+from torch.utils.data import DataLoader, Dataset
+
+from marl_land.config import _format_error, read_yaml
+from marl_land.detection.metrics import map50, map50_95, precision_recall_at
+from marl_land.detection.nms import nms
+from marl_land.detection.yolo import YoloLoss, YoloV4Tiny, YoloV4TinyConfig, decode, kmeans_anchors
+
+__all__ = [
+    "ModelEMA",
+    "TrainConfig",
+    "YoloDataset",
+    "collate",
+    "evaluate",
+    "letterbox",
+    "letterbox_boxes",
+    "load_train_config",
+    "train",
+]
+
+PAD_VALUE = 114
+MIN_BOX_PX = 2.0
+
+
+class TrainConfig(BaseModel):
+    """Training hyper-parameters (``agents/detector_train.yaml``). Unknown keys are an error."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    data_dir: str
+    train_split: str = "train"
+    val_split: str = "val"
+    input_size: int = Field(320, gt=0, multiple_of=32)
+    width: float = Field(0.5, gt=0)
+    num_classes: int = Field(1, ge=1)
+    epochs: int = Field(100, ge=1)
+    batch_size: int = Field(16, ge=1)
+    lr: float = Field(1e-3, gt=0)
+    lr_final_factor: float = Field(0.05, ge=0, le=1)
+    """Cosine decay ends at ``lr * lr_final_factor``."""
+    weight_decay: float = Field(5e-4, ge=0)
+    warmup_epochs: float = Field(3.0, ge=0)
+    ema_decay: float = Field(0.9999, ge=0, lt=1)
+    ema_tau: float = Field(2000.0, gt=0)
+    """EMA ramp: ``decay * (1 - exp(-updates / tau))`` (YOLOv5)."""
+    hsv_h: float = Field(0.015, ge=0, le=0.5)
+    hsv_s: float = Field(0.7, ge=0, le=1)
+    hsv_v: float = Field(0.4, ge=0, le=1)
+    flip_lr: float = Field(0.5, ge=0, le=1)
+    scale: float = Field(0.3, ge=0, lt=1)
+    """Random zoom factor in ``[1 - scale, 1 + scale]``."""
+    translate: float = Field(0.1, ge=0, le=0.5)
+    """Random shift up to ``translate * input_size`` each way."""
+    anchors: Literal["kmeans"] | list[tuple[float, float]] = "kmeans"
+    seed: int = 0
+    num_workers: int = Field(2, ge=0)
+    num_threads: int = Field(2, ge=1)
+    device: str = "auto"
+    """``auto`` (CUDA when available), ``cpu`` or ``cuda[:N]``."""
+    val_every: int = Field(1, ge=1)
+    checkpoint_dir: str = "runs/detector"
+
+    @field_validator("anchors")
+    @classmethod
+    def _six_anchors(cls, v: Any) -> Any:
+        if v != "kmeans" and (len(v) != 6 or any(w <= 0 or h <= 0 for w, h in v)):
+            raise ValueError("anchors must be 'kmeans' or six positive [w, h] pairs")
+        return v
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<train config>") -> TrainConfig:
+        """Validate a mapping; any problem -> one ``ValueError`` line naming ``source`` and the field."""
+        try:
+            return cls.model_validate(data)
+        except ValidationError as err:
+            raise ValueError(_format_error(source, err)) from None
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Load a :class:`TrainConfig` from YAML (relative paths inside stay relative to the working dir)."""
+    return TrainConfig.from_dict(read_yaml(Path(path)), str(path))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Geometry
+
+
+def letterbox(image: np.ndarray, size: int) -> tuple[np.ndarray, float, tuple[int, int]]:
+    """Resize ``image`` (H, W, 3) into ``size x size`` keeping its aspect, padding with grey 114.
+
+    Returns ``(out, ratio, (pad_x, pad_y))``: a pixel ``(x, y)`` of the input lands at
+    ``(x * ratio + pad_x, y * ratio + pad_y)``.
+    """
+    h, w = image.shape[:2]
+    ratio = min(size / w, size / h)
+    nw, nh = int(round(w * ratio)), int(round(h * ratio))
+    pad_x, pad_y = (size - nw) // 2, (size - nh) // 2
+    out = np.full((size, size, image.shape[2]), PAD_VALUE, dtype=image.dtype)
+    interp = cv2.INTER_AREA if ratio < 1 else cv2.INTER_LINEAR
+    out[pad_y : pad_y + nh, pad_x : pad_x + nw] = cv2.resize(image, (nw, nh), interpolation=interp)
+    return out, ratio, (pad_x, pad_y)
+
+
+def letterbox_boxes(boxes: np.ndarray, ratio: float, pad: tuple[float, float]) -> np.ndarray:
+    """Map ``(N, 4)`` centre-format ``[x, y, w, h]`` input pixels through :func:`letterbox`'s transform."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4).copy()
+    b[:, :4] *= ratio
+    b[:, 0] += pad[0]
+    b[:, 1] += pad[1]
+    return b
+
+
+def _clip_boxes(boxes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Clip centre-format boxes to ``[0, size]``; returns them and the mask of those >= 2 px each way."""
+    x1 = np.clip(boxes[:, 0] - boxes[:, 2] / 2, 0, size)
+    y1 = np.clip(boxes[:, 1] - boxes[:, 3] / 2, 0, size)
+    x2 = np.clip(boxes[:, 0] + boxes[:, 2] / 2, 0, size)
+    y2 = np.clip(boxes[:, 1] + boxes[:, 3] / 2, 0, size)
+    out = np.stack([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1], 1)
+    return out, (out[:, 2] >= MIN_BOX_PX) & (out[:, 3] >= MIN_BOX_PX)
+
+
+def _hsv_jitter(bgr: np.ndarray, gains: tuple[float, float, float], rng: np.random.Generator) -> np.ndarray:
+    """YOLOv5's HSV augmentation on a uint8 BGR image (multiplicative gains, hue wraps at 180)."""
+    r = rng.uniform(-1, 1, 3) * np.asarray(gains) + 1
+    hue, sat, val = cv2.split(cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV))
+    x = np.arange(256, dtype=np.float64)
+    lut_h = ((x * r[0]) % 180).astype(np.uint8)
+    lut_s = np.clip(x * r[1], 0, 255).astype(np.uint8)
+    lut_v = np.clip(x * r[2], 0, 255).astype(np.uint8)
+    hsv = cv2.merge((cv2.LUT(hue, lut_h), cv2.LUT(sat, lut_s), cv2.LUT(val, lut_v)))
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Dataset
+
+
+def read_labels(path: Path) -> np.ndarray:
+    """``(M, 5)`` float64 YOLO rows ``[cls, cx, cy, w, h]`` (normalised); empty file -> ``(0, 5)``."""
+    if not path.exists():
+        return np.zeros((0, 5))
+    rows = [line.split() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+
+
+class YoloDataset(Dataset):
+    """One split of a YOLO-layout dataset, letterboxed to ``input_size``.
+
+    ``ds[i]`` is ``(image, targets)``: a float32 ``(3, S, S)`` RGB tensor in ``[0, 1]`` and a float32
+    ``(M, 5)`` tensor ``[cls, x, y, w, h]`` in input pixels. With ``augment`` the randomness is drawn from
+    ``(seed, epoch, i)``; set :attr:`epoch` before each epoch.
+    """
+
+    def __init__(
+        self, root: str | Path, split: str, config: TrainConfig, augment: bool = False, seed: int = 0
+    ) -> None:
+        self.root = Path(root)
+        self.images = sorted((self.root / "images" / split).glob("*.png"))
+        if not self.images:
+            raise ValueError(f"{self.root / 'images' / split}: no .png images")
+        self.label_paths = [self.root / "labels" / split / f"{p.stem}.txt" for p in self.images]
+        self.size = config.input_size
+        self.cfg = config
+        self.augment = augment
+        self.seed = seed
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def labels_pixels(self, index: int, image_wh: tuple[int, int]) -> np.ndarray:
+        """Labels of ``index`` as ``(M, 5)`` ``[cls, x, y, w, h]`` in original image pixels."""
+        lab = read_labels(self.label_paths[index])
+        w, h = image_wh
+        lab[:, 1:5] *= np.array([w, h, w, h], dtype=np.float64)
+        return lab
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        bgr = cv2.imread(str(self.images[index]), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise OSError(f"cannot read {self.images[index]}")
+        h, w = bgr.shape[:2]
+        lab = self.labels_pixels(index, (w, h))
+        cls, boxes = lab[:, :1], lab[:, 1:5]
+        s = self.size
+        if not self.augment:
+            img, ratio, pad = letterbox(bgr, s)
+            boxes = letterbox_boxes(boxes, ratio, pad)
+        else:
+            cfg = self.cfg
+            rng = np.random.default_rng([self.seed, self.epoch, index])
+            if cfg.hsv_h or cfg.hsv_s or cfg.hsv_v:
+                bgr = _hsv_jitter(bgr, (cfg.hsv_h, cfg.hsv_s, cfg.hsv_v), rng)
+            ratio = min(s / w, s / h)
+            pad_x, pad_y = (s - int(round(w * ratio))) // 2, (s - int(round(h * ratio))) // 2
+            zoom = rng.uniform(1 - cfg.scale, 1 + cfg.scale)
+            tx, ty = rng.uniform(-cfg.translate, cfg.translate, 2) * s
+            # letterbox, then zoom about the output centre, then shift: one affine map.
+            a = ratio * zoom
+            bx = (pad_x - s / 2) * zoom + s / 2 + tx
+            by = (pad_y - s / 2) * zoom + s / 2 + ty
+            m = np.array([[a, 0, bx], [0, a, by]], dtype=np.float64)
+            img = cv2.warpAffine(
+                bgr, m, (s, s), flags=cv2.INTER_LINEAR, borderValue=(PAD_VALUE, PAD_VALUE, PAD_VALUE)
+            )
+            boxes = boxes.copy()
+            boxes[:, :4] *= a
+            boxes[:, 0] += bx
+            boxes[:, 1] += by
+            if rng.random() < cfg.flip_lr:
+                img = img[:, ::-1]
+                boxes[:, 0] = s - boxes[:, 0]
+        if len(boxes):
+            boxes, keep = _clip_boxes(boxes, s)
+            boxes, cls = boxes[keep], cls[keep]
+        rgb = np.ascontiguousarray(img[:, :, ::-1])
+        tensor = torch.from_numpy(rgb).permute(2, 0, 1).float().div_(255.0)
+        targets = torch.from_numpy(np.concatenate([cls, boxes], 1).astype(np.float32)).reshape(-1, 5)
+        return tensor, targets
+
+
+def collate(batch: list[tuple[torch.Tensor, torch.Tensor]]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """Stack images; keep targets as a list of ``(M_i, 5)`` tensors (what :class:`YoloLoss` takes)."""
+    return torch.stack([b[0] for b in batch]), [b[1] for b in batch]
+
+
+def kmeans_from_labels(ds: YoloDataset, seed: int = 0) -> list[list[float]] | None:
+    """Six anchors (pixels at the input size) by :func:`kmeans_anchors` over the split's letterboxed boxes.
+
+    All images are assumed to share the first one's size (the generator writes one size). ``None`` when the
+    split holds fewer than six boxes.
+    """
+    first = cv2.imread(str(ds.images[0]), cv2.IMREAD_COLOR)
+    h, w = first.shape[:2]
+    ratio = min(ds.size / w, ds.size / h)
+    wh = [ds.labels_pixels(i, (w, h))[:, 3:5] * ratio for i in range(len(ds))]
+    wh_all = np.concatenate(wh) if wh else np.zeros((0, 2))
+    wh_all = wh_all[(wh_all > 0).all(1)]
+    if len(wh_all) < 6:
+        return None
+    return kmeans_anchors(wh_all, 6, seed=seed).tolist()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# EMA / optimiser / schedule
+
+
+class ModelEMA:
+    """Exponential moving average of a model's state (YOLOv5's ``ModelEMA``).
+
+    ``decay(updates) = decay * (1 - exp(-updates / tau))``: the average follows the raw weights closely at
+    first, then ever more slowly. Float buffers (BN statistics) are averaged too.
+    """
+
+    def __init__(self, model: nn.Module, decay: float = 0.9999, tau: float = 2000.0, updates: int = 0):
+        self.ema = copy.deepcopy(model).eval()
+        for p in self.ema.parameters():
+            p.requires_grad_(False)
+        self.decay, self.tau, self.updates = decay, tau, updates
+
+    def current_decay(self) -> float:
+        return self.decay * (1.0 - math.exp(-self.updates / self.tau))
+
+    @torch.no_grad()
+    def update(self, model: nn.Module) -> None:
+        self.updates += 1
+        d = self.current_decay()
+        msd = model.state_dict()
+        for k, v in self.ema.state_dict().items():
+            if v.dtype.is_floating_point:
+                v.mul_(d).add_(msd[k].detach(), alpha=1.0 - d)
+            else:
+                v.copy_(msd[k])
+
+
+def _optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+    """AdamW; weight decay on conv weights only (not on BN parameters or biases)."""
+    decay, no_decay = [], []
+    for module in model.modules():
+        for name, p in module.named_parameters(recurse=False):
+            (decay if isinstance(module, nn.Conv2d) and name == "weight" else no_decay).append(p)
+    return torch.optim.AdamW(
+        [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+        lr=cfg.lr,
+        betas=(0.937, 0.999),
+    )
+
+
+def _lr_lambda(cfg: TrainConfig, steps_per_epoch: int):
+    total = cfg.epochs * steps_per_epoch
+    warm = int(round(cfg.warmup_epochs * steps_per_epoch))
+    lrf = cfg.lr_final_factor
+
+    def f(step: int) -> float:
+        if step < warm:
+            return (step + 1) / warm
+        t = (step - warm) / max(1, total - warm)
+        return lrf + (1.0 - lrf) * 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
+
+    return f
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Evaluation
+
+
+@torch.no_grad()
+def evaluate(
+    model: nn.Module, loader: DataLoader, model_cfg: YoloV4TinyConfig, device: torch.device
+) -> dict[str, float]:
+    """mAP50 / mAP50-95 (low-threshold NMS 0.001 / 0.6) and precision / recall at the paper's operating
+    point (NMS 0.5 / 0.4, conf > 0.5, IoU 0.5) on ``loader`` (no augmentation)."""
+    model.eval()
+    low: list[tuple[np.ndarray, np.ndarray]] = []
+    paper: list[tuple[np.ndarray, np.ndarray]] = []
+    gts: list[np.ndarray] = []
+    for images, targets in loader:
+        out = decode(model(images.to(device)), model_cfg).float().cpu()
+        for det, tgt in zip(out, targets, strict=True):
+            scores = det[:, 4] * det[:, 5:].max(1).values
+            cand = torch.nonzero(scores > 0.001).flatten()
+            if len(cand) > 3000:
+                cand = cand[torch.topk(scores[cand], 3000).indices]
+            boxes, sc = det[cand, :4].numpy(), scores[cand].numpy()
+            k = nms(boxes, sc, 0.001, 0.6)[:300]
+            low.append((boxes[k], sc[k]))
+            k = nms(boxes, sc, 0.5, 0.4)
+            paper.append((boxes[k], sc[k]))
+            gts.append(tgt[:, 1:5].numpy())
+    pr = precision_recall_at(paper, gts, conf=0.5, iou=0.5)
+    return {
+        "map50": map50(low, gts),
+        "map50_95": map50_95(low, gts),
+        "precision": pr.precision,
+        "recall": pr.recall,
+    }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Training
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _loader(ds: YoloDataset, cfg: TrainConfig, order: list[int] | None) -> DataLoader:
+    return DataLoader(
+        ds,
+        batch_size=cfg.batch_size,
+        sampler=order,
+        shuffle=False,
+        num_workers=cfg.num_workers,
+        collate_fn=collate,
+        drop_last=False,
+        pin_memory=torch.cuda.is_available(),
+    )
+
+
+def _finite(x: float) -> float:
+    return x if math.isfinite(x) else -1.0
+
+
+def train(
+    config: TrainConfig, resume: bool = False, max_epochs: int | None = None, progress: bool = True
+) -> dict[str, Any]:
+    """Train (or, with ``resume``, continue from ``<checkpoint_dir>/last.pt``) the detector.
+
+    ``max_epochs`` stops once that many epochs (counted from the start of training) are done, without
+    changing the LR schedule (which always spans ``config.epochs``).
+
+    Returns ``{"metrics", "best_map50", "epoch", "last", "best", "anchors", "history"}``: the latest
+    validation metrics, the best mAP50 so far, the number of completed epochs and the checkpoint paths.
+    """
+    cfg = config
+    torch.set_num_threads(cfg.num_threads)
+    device = _device(cfg.device)
+    ckpt_dir = Path(cfg.checkpoint_dir)
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    last_path, best_path = ckpt_dir / "last.pt", ckpt_dir / "best.pt"
+
+    train_ds = YoloDataset(cfg.data_dir, cfg.train_split, cfg, augment=True, seed=cfg.seed)
+    val_ds = YoloDataset(cfg.data_dir, cfg.val_split, cfg, augment=False)
+    state: dict[str, Any] | None = None
+    if resume:
+        if not last_path.exists():
+            raise ValueError(f"resume: {last_path} does not exist")
+        state = torch.load(last_path, map_location="cpu", weights_only=True)
+        anchors = state["anchors"]
+    elif cfg.anchors == "kmeans":
+        anchors = kmeans_from_labels(train_ds, cfg.seed)
+    else:
+        anchors = [list(a) for a in cfg.anchors]
+
+    model_cfg = YoloV4TinyConfig(
+        num_classes=cfg.num_classes,
+        input_size=cfg.input_size,
+        width=cfg.width,
+        anchors=None if anchors is None else tuple(tuple(a) for a in anchors),
+    )
+    anchors = [list(a) for a in model_cfg.anchors]
+    torch.manual_seed(cfg.seed)
+    model = YoloV4Tiny(model_cfg).to(device)
+    loss_fn = YoloLoss(model_cfg)
+    optimizer = _optimizer(model, cfg)
+    steps_per_epoch = math.ceil(len(train_ds) / cfg.batch_size)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _lr_lambda(cfg, steps_per_epoch))
+    ema = ModelEMA(model, cfg.ema_decay, cfg.ema_tau)
+    start_epoch, best_map, history = 0, -1.0, []
+    metrics: dict[str, float] = {}
+    if state is not None:
+        model.load_state_dict(state["train_model"])
+        ema.ema.load_state_dict(state["model"])
+        ema.updates = int(state["ema_updates"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        start_epoch, best_map = int(state["epoch"]), float(state["best_map50"])
+        history, metrics = list(state["history"]), dict(state["metrics"])
+
+    val_loader = _loader(val_ds, cfg, None)
+    end_epoch = cfg.epochs if max_epochs is None else min(cfg.epochs, max_epochs)
+    config_dict = cfg.model_dump(mode="json")
+    for epoch in range(start_epoch, end_epoch):
+        model.train()
+        train_ds.epoch = epoch
+        g = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch)
+        order = torch.randperm(len(train_ds), generator=g).tolist()
+        loader = _loader(train_ds, cfg, order)
+        it: Any = loader
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(loader, desc=f"epoch {epoch + 1}/{cfg.epochs}", leave=False)
+        sums = {"loss": 0.0, "box": 0.0, "obj": 0.0, "cls": 0.0}
+        t0 = time.perf_counter()
+        for images, targets in it:
+            images = images.to(device, non_blocking=True)
+            loss, parts = loss_fn(model(images), targets)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            optimizer.step()
+            scheduler.step()
+            ema.update(model)
+            sums["loss"] += float(loss.detach())
+            for k in ("box", "obj", "cls"):
+                sums[k] += parts[k]
+            if progress:
+                it.set_postfix(
+                    box=f"{parts['box']:.3f}",
+                    obj=f"{parts['obj']:.3f}",
+                    cls=f"{parts['cls']:.3f}",
+                    lr=f"{scheduler.get_last_lr()[0]:.2e}",
+                )
+        n = max(1, len(loader))
+        record: dict[str, Any] = {"epoch": epoch + 1, "seconds": time.perf_counter() - t0}
+        record.update({f"train_{k}": v / n for k, v in sums.items()})
+        is_best = False
+        if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == end_epoch:
+            metrics = evaluate(ema.ema, val_loader, model_cfg, device)
+            record.update(metrics)
+            if _finite(metrics["map50"]) > best_map or not best_path.exists():
+                best_map, is_best = max(best_map, _finite(metrics["map50"])), True
+        history.append(record)
+        if progress:
+            shown = {k: round(v, 4) for k, v in record.items() if isinstance(v, float)}
+            print(f"epoch {epoch + 1}/{cfg.epochs}: {shown}", flush=True)
+        ckpt = {
+            "model": ema.ema.state_dict(),
+            "train_model": model.state_dict(),
+            "ema_updates": ema.updates,
+            "optimizer": optimizer.state_dict(),
+            "scheduler": scheduler.state_dict(),
+            "epoch": epoch + 1,
+            "config": config_dict,
+            "model_config": {
+                "num_classes": model_cfg.num_classes,
+                "input_size": model_cfg.input_size,
+                "width": model_cfg.width,
+            },
+            "anchors": anchors,
+            "metrics": dict(metrics),
+            "best_map50": best_map,
+            "history": history,
+        }
+        tmp = last_path.with_suffix(".tmp")
+        torch.save(ckpt, tmp)
+        tmp.replace(last_path)
+        if is_best:
+            torch.save(ckpt, best_path)
+    return {
+        "metrics": metrics,
+        "best_map50": best_map,
+        "epoch": end_epoch if end_epoch > start_epoch else start_epoch,
+        "last": str(last_path),
+        "best": str(best_path),
+        "anchors": anchors,
+        "history": history,
+    }
