@@ -9,10 +9,8 @@ from marl_land.detection.boxes import box_area, box_iou, xywh_to_xyxy, xyxy_to_x
 from marl_land.detection.metrics import average_precision, map50, map50_95, pr_curve, precision_recall_at
 from marl_land.detection.nms import nms
 
-# The contract's `Detector` (DESIGN.md: `marl_land.detection.Detector.load(path=None)`) is re-exported here
-# once its module lands; the YOLO model module is deliberately not imported yet (it pulls in torch).
-
 __all__ = [
+    "Detector",
     "average_precision",
     "box_area",
     "box_iou",
@@ -24,3 +22,13 @@ __all__ = [
     "xywh_to_xyxy",
     "xyxy_to_xywh",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # `Detector` (DESIGN.md: `marl_land.detection.Detector.load(path=None)`) is imported on first use, so
+    # that NMS and the metrics do not pull in torch.
+    if name == "Detector":
+        from marl_land.detection.detector import Detector
+
+        return Detector
+    raise AttributeError(f"module 'marl_land.detection' has no attribute {name!r}")

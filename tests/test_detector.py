@@ -1,0 +1,74 @@
+"""The inference runtime: loading checkpoints, input checks, the call's output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from marl_land.detection import Detector
+from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig
+
+ANCHORS = [[10, 14], [23, 27], [37, 58], [81, 82], [135, 169], [200, 200]]
+
+
+def _checkpoint(path, num_classes=1, width=0.25, input_size=128, anchors=ANCHORS, model_classes=None):
+    cfg = YoloV4TinyConfig(
+        num_classes=model_classes or num_classes, input_size=input_size, width=width,
+        anchors=tuple(tuple(map(float, a)) for a in anchors),
+    )  # fmt: skip
+    torch.manual_seed(0)
+    model = YoloV4Tiny(cfg)
+    ckpt = {
+        "model": model.state_dict(),
+        "model_config": {"num_classes": num_classes, "input_size": input_size, "width": width},
+        "anchors": anchors,
+    }
+    torch.save(ckpt, path)
+    return path
+
+
+def test_loads_a_checkpoint_and_returns_boxes_in_image_pixels(tmp_path):
+    det = Detector.load(_checkpoint(tmp_path / "w.pt"), conf_threshold=0.0)
+    image = np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8)
+    out = det(image)
+    assert out, "with no confidence threshold an untrained net still proposes boxes"
+    for box, conf in out:
+        assert box.shape == (4,) and 0.0 <= conf <= 1.0
+        assert -60 < box[0] < 180 and -45 < box[1] < 135  # centres near the image, not the 128 px input
+    confs = [c for _, c in out]
+    assert confs == sorted(confs, reverse=True)
+
+
+def test_paper_thresholds_by_default(tmp_path):
+    det = Detector.load(_checkpoint(tmp_path / "w.pt"))
+    assert (det.conf_threshold, det.iou_threshold) == (0.5, 0.4)
+    image = np.zeros((90, 120, 3), np.uint8)
+    assert all(conf > 0.5 for _, conf in det(image))
+
+
+def test_bad_weights_files_name_the_problem(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        Detector.load(tmp_path / "missing.pt")
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="junk.pt: not a loadable weights file"):
+        Detector.load(junk)
+    torch.save({"weights": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="not a marl_land detector checkpoint"):
+        Detector.load(tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="do not fit"):  # says 1 class, weights for 3
+        Detector.load(_checkpoint(tmp_path / "c.pt", num_classes=1, model_classes=3))
+    with pytest.raises(ValueError, match="anchors"):
+        Detector.load(_checkpoint(tmp_path / "a.pt", anchors=ANCHORS[:5]))
+
+
+@pytest.mark.parametrize(
+    "image, what",
+    [(np.zeros((90, 120, 3), np.float32), "uint8"), (np.zeros((90, 120), np.uint8), "RGB"),
+     (np.zeros((4, 120, 3), np.uint8), "RGB")],
+)  # fmt: skip
+def test_bad_images_name_the_problem(tmp_path, image, what):
+    det = Detector.load(_checkpoint(tmp_path / "w.pt"))
+    with pytest.raises(ValueError, match=what):
+        det(image)
