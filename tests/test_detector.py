@@ -72,3 +72,28 @@ def test_bad_images_name_the_problem(tmp_path, image, what):
     det = Detector.load(_checkpoint(tmp_path / "w.pt"))
     with pytest.raises(ValueError, match=what):
         det(image)
+
+
+def test_shipped_weights_find_level1_in_a_rendered_frame():
+    import pybullet as p
+
+    from marl_land.detection.boxes import box_iou
+    from marl_land.sim.world import World
+
+    det = Detector.load()  # agents/weights/level1_yolov4tiny.pt
+    with World("paper_lab") as world:
+        l1, l2 = world.drones["level_1"], world.drones["level_2"]
+        quat = p.getQuaternionFromEuler((0, 0, np.pi / 2))
+        p.resetBasePositionAndOrientation(l2.body_id, (0.6, 1.5, 1.0), quat, physicsClientId=world.client)
+        p.resetBasePositionAndOrientation(
+            l1.body_id, (0.8, 4.0, 1.3), (0, 0, 0, 1), physicsClientId=world.client
+        )
+        l2.read_state()
+        cam = world.cameras["level_2"]
+        image, mask = cam.render_with_mask(world.T_world_body("level_2"), world.lighting)
+    ys, xs = np.nonzero(mask == l1.body_id)
+    truth = np.array([[(xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2, np.ptp(xs) + 1, np.ptp(ys) + 1]])
+    found = det(image)
+    assert len(found) == 1  # one drone, one box after the paper's NMS
+    box, conf = found[0]
+    assert conf > 0.5 and box_iou(box[None], truth)[0, 0] > 0.7

@@ -125,7 +125,8 @@ def test_ciou_identical_boxes_is_one():
 @given(a=box_strategy, b=box_strategy)
 def test_ciou_never_above_iou(a, b):
     c = float(ciou(torch.tensor(a, dtype=torch.float64), torch.tensor(b, dtype=torch.float64)))
-    assert -1.0 - 1e-9 <= c <= _iou(a, b) + 1e-9
+    # rho^2/c^2 < 1 and, with IoU = 0, alpha * v = v^2 / (1 + v) <= 1/2: CIoU lies in (-1.5, IoU].
+    assert -1.5 - 1e-9 <= c <= _iou(a, b) + 1e-9
 
 
 def test_ciou_hand_computed():

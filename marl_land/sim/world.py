@@ -39,6 +39,7 @@ from marl_land.sim.camera import (
     Camera,
     ImageEffects,
     Intrinsics,
+    Lighting,
     forget_client,
     look_at,
     pose_matrix,
@@ -147,6 +148,9 @@ class World:
             )
         self.gusts = aero.Gusts(phys.wind.gust_std, phys.wind.gust_time_constant, self.rng)
         self.time = 0.0
+        # An explicit light, inside the range the detector's synthetic data is drawn from (PyBullet's
+        # implicit default light lies outside it, and the detector then misses Level I more often).
+        self.lighting = Lighting()
         self.events: list[dict[str, Any]] = []
         self._in_contact = dict.fromkeys(DRONES, False)
         self._drones_touching = False
@@ -342,8 +346,8 @@ class World:
         return pose_matrix(quad.position, quad.quaternion)
 
     def render_camera(self, name: str) -> np.ndarray:
-        """Render a drone's own camera (uint8, HxWx3 RGB or HxW grayscale)."""
-        return self.cameras[name].render(self.T_world_body(name))
+        """Render a drone's own camera (uint8, HxWx3 RGB or HxW grayscale) under :attr:`lighting`."""
+        return self.cameras[name].render(self.T_world_body(name), self.lighting)
 
     def render_overview(
         self,
