@@ -61,7 +61,8 @@ def _vector(name: str, value: Sequence[float], n: int) -> np.ndarray:
     return v
 
 
-def _matrix(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+def finite_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` with finite entries; else a ValueError naming ``name``."""
     try:
         M = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -101,7 +102,7 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     Ranges: roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]. At pitch = +-pi/2 (gimbal lock) roll and
     yaw are not separable: roll is returned as 0 and yaw carries the whole rotation about z.
     """
-    M = _matrix("R", R, (3, 3))
+    M = finite_array("R", R, (3, 3))
     sp = -M[2, 0]
     if abs(sp) >= 1.0 - 1e-12:
         # Only yaw - roll (pitch +pi/2) or yaw + roll (pitch -pi/2) is defined; put it all in yaw.
@@ -131,7 +132,7 @@ def quaternion_to_matrix(q: Sequence[float]) -> np.ndarray:
 
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     """Angle (radians, in [0, pi]) of the rotation taking ``R_a`` to ``R_b`` (both 3x3)."""
-    a, b = _matrix("R_a", R_a, (3, 3)), _matrix("R_b", R_b, (3, 3))
+    a, b = finite_array("R_a", R_a, (3, 3)), finite_array("R_b", R_b, (3, 3))
     # The arctan2 form keeps full precision near 0 and pi, where arccos of the trace does not.
     D = a.T @ b
     sin_part = 0.5 * np.linalg.norm([D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]])
@@ -143,7 +144,7 @@ def pose(R: np.ndarray, t: Sequence[float]) -> np.ndarray:
     """4x4 homogeneous transform ``T_a_b`` from the rotation ``R`` (3x3, b -> a) and translation ``t``
     (origin of b in a, metres)."""
     T = np.eye(4)
-    T[:3, :3] = _matrix("R", R, (3, 3))
+    T[:3, :3] = finite_array("R", R, (3, 3))
     T[:3, 3] = _vector("t", t, 3)
     return T
 
@@ -151,7 +152,7 @@ def pose(R: np.ndarray, t: Sequence[float]) -> np.ndarray:
 def invert_pose(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4x4 transform (``T_b_a`` from ``T_a_b``), using ``R^T`` rather than a general
     matrix inverse so that the result stays exactly rigid."""
-    M = _matrix("T", T, (4, 4))
+    M = finite_array("T", T, (4, 4))
     inv = np.eye(4)
     inv[:3, :3] = M[:3, :3].T
     inv[:3, 3] = -M[:3, :3].T @ M[:3, 3]

@@ -28,7 +28,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from marl_land.geometry import invert_pose, matrix_to_rpy, pose, rotation_angle, tag_corners_local
+from marl_land.geometry import (
+    finite_array,
+    invert_pose,
+    matrix_to_rpy,
+    pose,
+    rotation_angle,
+    tag_corners_local,
+)
 
 __all__ = ["NO_FIX", "Localizer", "PoseFix"]
 
@@ -115,16 +122,6 @@ class PoseFix:
 NO_FIX: PoseFix = PoseFix.failure("no fix yet")
 
 
-def _array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of numbers of shape {shape}") from None
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite array of shape {shape}, got shape {a.shape}")
-    return a
-
-
 def _square_frame(tag_id: int, corners: np.ndarray) -> tuple[float, np.ndarray]:
     """Edge length and ``T_world_tag`` of a tag from its 4 world corners (documented order)."""
     size = float(np.linalg.norm(corners[1] - corners[0]))
@@ -173,7 +170,7 @@ class Localizer:
         ransac_confidence: float = 0.999,
         max_rmse_px: float | None = 5.0,
     ) -> None:
-        self.K = _array("K", K, (3, 3))
+        self.K = finite_array("K", K, (3, 3))
         if not (self.K[0, 0] > 0 and self.K[1, 1] > 0 and np.allclose(self.K[2], [0.0, 0.0, 1.0])):
             raise ValueError("K must be a camera matrix: fx, fy > 0 and last row 0 0 1")
         if dist is None:
@@ -183,7 +180,7 @@ class Localizer:
             if d.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
                 raise ValueError(f"dist must be 4, 5, 8, 12 or 14 finite coefficients, got {d.size}")
             self.dist = d
-        T = _array("T_body_camera", T_body_camera, (4, 4))
+        T = finite_array("T_body_camera", T_body_camera, (4, 4))
         R = T[:3, :3]
         if not (np.allclose(T[3], [0, 0, 0, 1]) and np.allclose(R.T @ R, np.eye(3), atol=1e-6)):
             raise ValueError(
@@ -200,7 +197,7 @@ class Localizer:
         for tag_id, corners in tag_map.items():
             if isinstance(tag_id, bool) or not isinstance(tag_id, (int, np.integer)):
                 raise ValueError(f"tag_map keys must be integer tag ids, got {tag_id!r}")
-            c = _array(f"tag_map[{tag_id}]", corners, (4, 3))
+            c = finite_array(f"tag_map[{tag_id}]", corners, (4, 3))
             self.tag_map[int(tag_id)] = c
             self._squares[int(tag_id)] = _square_frame(int(tag_id), c)
         if isinstance(min_tags, bool) or not isinstance(min_tags, (int, np.integer)) or min_tags < 1:
@@ -293,7 +290,7 @@ class Localizer:
                 raise ValueError(
                     f"detections[{k}] must have an integer id and corners, got {type(d).__name__}"
                 )
-            out.append((int(tag_id), _array(f"detections[{k}].corners", corners, (4, 2))))
+            out.append((int(tag_id), finite_array(f"detections[{k}].corners", corners, (4, 2))))
         return out
 
     def _fix(
