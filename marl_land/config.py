@@ -238,6 +238,90 @@ class WorldSpec(_Spec):
         return self
 
 
+# -------------------------------------------------------------------------------------------- scenario
+def _as_range(value: object) -> object:
+    """A scalar ``v`` means the fixed range ``[v, v]``."""
+    return (value, value) if isinstance(value, int | float) and not isinstance(value, bool) else value
+
+
+class _Range(_Spec):
+    """Base of specs whose fields are uniform ranges ``[low, high]`` (a scalar fixes the value)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scalars(cls, data: object) -> object:
+        if isinstance(data, dict):
+            return {k: _as_range(v) for k, v in data.items()}
+        return data
+
+    @model_validator(mode="after")
+    def _ordered(self) -> _Range:
+        for name, value in self:
+            if isinstance(value, tuple) and len(value) == 2 and value[0] > value[1]:
+                raise ValueError(f"{name}: low {value[0]} exceeds high {value[1]}")
+        return self
+
+
+NonNegRange = tuple[NonNegFloat, NonNegFloat]
+
+
+class StartJitterSpec(_Range):
+    """Random offset of a drone's start from the world file's start pose, drawn per episode."""
+
+    radius: NonNegRange = (0.0, 0.0)
+    """Horizontal distance from the nominal start, m (direction uniform)."""
+    yaw: NonNegRange = (0.0, 0.0)
+    """Magnitude of the heading offset, rad (sign random)."""
+
+
+class ScenarioSpec(_Range):
+    """What varies from episode to episode (each ``[low, high]`` drawn uniformly per episode; a scalar is
+    fixed). Applied by the environment on :meth:`reset`; the world file gives the nominal scene."""
+
+    level1_takeoff_delay: NonNegRange = (0.0, 0.0)
+    """Level I's motors are held off (its actions ignored) this long after the start, s."""
+    start_jitter: dict[Literal["level_1", "level_2"], StartJitterSpec] = {}
+    wind_speed: NonNegRange = (0.0, 0.0)
+    """Steady horizontal wind added to the world's, m/s, from a uniformly random direction."""
+    gust_std: NonNegRange | None = None
+    """Gust strength, m/s; ``None`` keeps the world's."""
+    image_noise_std: NonNegRange | None = None
+    """Pixel noise of both cameras, grey levels; ``None`` keeps the world's camera effects."""
+    image_latency: NonNegRange = (0.0, 0.0)
+    """Delay of both image streams (capture to delivery), s."""
+    camera_rate_hz: dict[Literal["level_1", "level_2"], Annotated[float, Field(gt=0, le=240)]] = {}
+    """Override of a camera's frame rate, Hz."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scalars(cls, data: object) -> object:
+        if isinstance(data, dict):  # only the range fields take scalars; the dicts stay as they are
+            keys = ("level1_takeoff_delay", "wind_speed", "gust_std", "image_noise_std", "image_latency")
+            return {k: _as_range(v) if k in keys else v for k, v in data.items()}
+        return data
+
+
+class RewardSpec(_Spec):
+    """Reward weights of the landing environment (see :mod:`marl_land.env.landing` for the terms)."""
+
+    progress: FiniteFloat = 1.0
+    """Per metre of 3D distance gained towards the own landing site."""
+    landed_on_target: FiniteFloat = 10.0
+    landed_off_target: FiniteFloat = -2.0
+    crash: FiniteFloat = -10.0
+    """Crash or leaving the arena."""
+    contact: FiniteFloat = -5.0
+    """Each new contact between the two drones (both get it)."""
+    intrusion: FiniteFloat = -1.0
+    """Per second Level II spends inside Level I's safety cylinder while Level I is airborne."""
+    time: FiniteFloat = -0.05
+    """Per second, until the drone is down."""
+    safety_radius: PositiveFloat = 0.6
+    """Horizontal radius of Level I's safety cylinder, m (its span 0.38 m plus a downwash margin)."""
+    safety_above: NonNegFloat = 0.5
+    """The cylinder reaches from the ground to this far above Level I, m (its downwash acts below it)."""
+
+
 # ---------------------------------------------------------------------------------------------- agents
 class AgentSpec(_Spec):
     """An agent file: which policy flies which role, with which parameters.
@@ -269,10 +353,12 @@ class AgentSpec(_Spec):
 # ---------------------------------------------------------------------------------------------- loading
 def _format_error(source: str, err: ValidationError, prefix: str = "") -> str:
     first = err.errors()[0]
-    loc = prefix + ".".join(str(part) for part in first["loc"]) or "(top level)"
+    loc = ".".join(str(part) for part in first["loc"])
     msg = first["msg"].removeprefix("Value error, ")
     more = f" (+{err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    return f"{source}: {loc}: {msg}{more}"
+    # Cross-field checks (model validators) have no location: their messages name the fields themselves.
+    where = f"{prefix}{loc}: " if loc else prefix.rstrip(".") + ": " if prefix else ""
+    return f"{source}: {where}{msg}{more}"
 
 
 def read_yaml(path: Path) -> dict:

@@ -4,8 +4,10 @@
 key                shape, dtype     meaning
 =================  ===============  =================================================================
 ``"image"``        (H, W, C) uint8  the drone's own camera at its render size (C = 1 mono, 3 RGB),
-                                    rendered at the camera's ``rate_hz`` and held in between
-``"image_stamp"``  (1,) float32     simulated time at which the held image was captured, s
+                                    captured at the camera's ``rate_hz``, delivered ``latency`` s later
+                                    and held until the next one arrives
+``"image_stamp"``  (1,) float32     simulated time at which the held image was *captured*, s (a policy
+                                    sees a new frame when it changes)
 ``"imu"``          (9,) float32     body-frame velocity (FLU, m/s), roll, pitch, yaw (rad, ENU),
                                     body rates (rad/s)
 ``"height"``       (1,) float32     downward range sensor (ToF): lowest collider to the surface
@@ -15,18 +17,33 @@ key                shape, dtype     meaning
 The velocity in ``"imu"`` is what the Tello's state stream (``vgx, vgy, vgz``) and the QDrone's estimator
 report; it is ideal here (no noise or bias yet). Nothing else -- no position, no other drone's state --
 reaches a policy.
+
+Each captured frame also records, as ground truth for evaluation only, the tight box of another drone's
+visible pixels in it (:attr:`Sensors.frame_box`): from the renderer's segmentation mask, so occlusion and
+truncation are exact, with the detector dataset's rule (at least 4 px wide and high and 16 visible pixels,
+else ``None``). With rendering off (``render=False``, for fast learning) images are black and the box is the
+projection of the other drone's collision bounds, clipped to the image.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
+import pybullet as p
 from gymnasium import spaces
 
+from marl_land.sim.camera import project_points
 from marl_land.sim.world import RANGE_MAX, World
 
 IMU_SIZE = 9
+MIN_BOX_PX = 4
+"""A true box narrower or lower than this (pixels) counts as not in view (the dataset's rule)."""
+MIN_VISIBLE_PX = 16
+"""Fewer visible pixels of the drone than this count as not in view (the dataset's rule)."""
+
+Box = tuple[float, float, float, float]
 
 
 def observation_space(world: World, name: str) -> spaces.Dict:
@@ -43,35 +60,112 @@ def observation_space(world: World, name: str) -> spaces.Dict:
     )
 
 
+def mask_box(mask: np.ndarray, body_id: int) -> Box | None:
+    """Tight ``[x, y, w, h]`` box (centre, pixels) of the pixels of ``body_id`` in a segmentation mask."""
+    ys, xs = np.nonzero(mask == body_id)
+    if xs.size < MIN_VISIBLE_PX:
+        return None
+    u0, u1, v0, v1 = int(xs.min()), int(xs.max()), int(ys.min()), int(ys.max())
+    w, h = u1 - u0 + 1, v1 - v0 + 1
+    if w < MIN_BOX_PX or h < MIN_BOX_PX:
+        return None
+    # Pixel centres at integers: a box covering pixels u0..u1 spans u0 - 0.5 .. u1 + 0.5.
+    return ((u0 + u1) / 2, (v0 + v1) / 2, float(w), float(h))
+
+
+def projected_box(world: World, camera: str, target: str) -> Box | None:
+    """Box of ``target``'s collision bounds projected into ``camera``'s image, clipped to it; ``None``
+    when any corner is behind the camera or the clipped box is under :data:`MIN_BOX_PX`."""
+    lo, hi = p.getAABB(world.drones[target].body_id, physicsClientId=world.client)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    cam = world.cameras[camera]
+    intr = cam.render_intrinsics
+    uv = project_points(intr.K, cam.T_world_camera(world.T_world_body(camera)), corners)
+    if np.isnan(uv).any():
+        return None
+    u0, v0 = np.clip(uv.min(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
+    u1, v1 = np.clip(uv.max(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
+    if u1 - u0 < MIN_BOX_PX or v1 - v0 < MIN_BOX_PX:
+        return None
+    return (float(u0 + u1) / 2, float(v0 + v1) / 2, float(u1 - u0), float(v1 - v0))
+
+
 class Sensors:
-    """The sensor suite of one drone: renders its camera at the camera's rate and reads IMU and height.
+    """The sensor suite of one drone: captures its camera at the camera's rate, reads IMU and height.
 
     Args:
         world: the simulated world (ground truth stays inside this class).
         name: ``"level_1"`` or ``"level_2"``.
+        latency: delay between capturing a frame and delivering it, s (the video link and decoding). Until
+            the first frame is due, the first captured frame is delivered.
+        render: render the camera; ``False`` delivers black frames on the same schedule (fast, for
+            learning from non-image features).
+        track: another drone whose true box is recorded with each frame (:attr:`frame_box`), or ``None``.
     """
 
-    def __init__(self, world: World, name: str) -> None:
+    def __init__(
+        self,
+        world: World,
+        name: str,
+        latency: float = 0.0,
+        render: bool = True,
+        track: str | None = None,
+    ) -> None:
+        if not (math.isfinite(latency) and latency >= 0.0):
+            raise ValueError(f"latency must be a finite number >= 0 s, got {latency!r}")
         self.world = world
         self.name = name
+        self.latency = float(latency)
+        self.render = bool(render)
+        self.track = track
         self.period = 1.0 / world.spec.drones[name].camera.rate_hz
+        space = observation_space(world, name)["image"]
+        self._black = np.zeros(space.shape, np.uint8)
         self.reset()
 
     def reset(self) -> None:
-        """Forget the held frame; the next :meth:`observe` renders a new one."""
-        self._image: np.ndarray | None = None
-        self._stamp = 0.0
+        """Forget all frames; the next :meth:`observe` captures a new one."""
+        # (stamp, image, true box of `track`) of frames captured and not yet superseded at delivery.
+        self._frames: deque[tuple[float, np.ndarray, Box | None]] = deque()
         self._next_frame = -math.inf
 
+    def _capture(self) -> None:
+        world, name = self.world, self.name
+        box: Box | None = None
+        if self.render:
+            cam = world.cameras[name]
+            if self.track is None:
+                image = cam.render(world.T_world_body(name), world.lighting)
+            else:
+                image, mask = cam.render_with_mask(world.T_world_body(name), world.lighting)
+                box = mask_box(mask, world.drones[self.track].body_id)
+            image = image[:, :, None] if image.ndim == 2 else image
+        else:
+            image = self._black
+            if self.track is not None:
+                box = projected_box(world, name, self.track)
+        self._frames.append((world.time, image, box))
+
+    def _delivered(self) -> tuple[float, np.ndarray, Box | None]:
+        """The newest frame captured at least ``latency`` ago (older ones are dropped)."""
+        cutoff = self.world.time - self.latency + 1e-9
+        while len(self._frames) > 1 and self._frames[1][0] <= cutoff:
+            self._frames.popleft()
+        return self._frames[0]
+
+    @property
+    def frame_box(self) -> Box | None:
+        """Ground truth: the tracked drone's box in the image last delivered (``None``: not in view)."""
+        return self._delivered()[2] if self._frames else None
+
     def observe(self) -> dict[str, np.ndarray]:
-        """The drone's observation now (renders a frame if one is due)."""
+        """The drone's observation now (captures a frame if one is due)."""
         world, name = self.world, self.name
         # A small tolerance: control ticks do not fall exactly on frame times in floating point.
         if world.time >= self._next_frame - 1e-9:
-            image = world.render_camera(name)
-            self._image = image[:, :, None] if image.ndim == 2 else image
-            self._stamp = world.time
+            self._capture()
             self._next_frame = max(self._next_frame + self.period, world.time)
+        stamp, image, _ = self._delivered()
         quad = world.drones[name]
         r = quad.rotation_matrix
         v_body = r.T @ np.asarray(quad.velocity)
@@ -81,10 +175,9 @@ class Sensors:
         yaw = math.atan2(r[1, 0], r[0, 0])
         imu = np.array([*v_body, roll, pitch, yaw, *rates], dtype=np.float32)
         height = np.array([world.bottom_clearance(name)], dtype=np.float32)
-        assert self._image is not None
         return {
-            "image": self._image,
-            "image_stamp": np.array([self._stamp], dtype=np.float32),
+            "image": image,
+            "image_stamp": np.array([stamp], dtype=np.float32),
             "imu": imu,
             "height": height,
         }

@@ -340,6 +340,11 @@ class World:
         zone = self.spec.zone
         return math.dist((x, y), zone.position[:2]) <= zone.radius
 
+    @property
+    def drones_touching(self) -> bool:
+        """Whether the two drones touched at the last contact check (after the last physics step)."""
+        return self._drones_touching
+
     def T_world_body(self, name: str) -> np.ndarray:
         """Ground-truth pose of a drone's body frame, 4x4."""
         quad = self.drones[name]

@@ -1,0 +1,442 @@
+"""The two-drone landing scene of the paper as a PettingZoo environment.
+
+Level I (heavy, high priority) lands on the pad with AprilTag 6; Level II (light, low priority) lands in
+its zone beside the pad, which it must not do while Level I is still coming down. No communication: each
+agent observes only its own sensors (:mod:`marl_land.env.sensors`); the ground truth is in ``infos``.
+
+====================  ==========================================================================
+Import                ``from marl_land import parallel_env, env``
+Agents                ``["level_1", "level_2"]``; ``env.unwrapped.priority = {level_1: 1, level_2: 2}``
+Parallel API          yes (``parallel_env``); AEC through ``parallel_to_aec`` (``env``)
+Action shape          ``(4,)`` float32 in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]``
+                      (1.0 = 100 cm/s right / forward / up, 100 deg/s yaw); out-of-range values clip
+Observation           ``Dict``: ``"image"`` level_1 (240, 320, 1) uint8 mono down camera, level_2
+                      (360, 480, 3) uint8 RGB front camera (at the world file's render sizes);
+                      ``"image_stamp"`` (1,) capture time s; ``"imu"`` (9,) float32 body velocity
+                      m/s, roll/pitch/yaw rad, body rates rad/s; ``"height"`` (1,) float32 m.
+                      With ``oracle_bbox=True`` level_2 also gets ``"oracle_bbox"`` (PRIVILEGED).
+Step                  one control period (``physics.control_hz``, 48 Hz: 1/48 s)
+====================  ==========================================================================
+
+Dynamics: both drones start resting on the ground (motors off). An ``ud`` command above 0.2 starts the
+motors and takes off; centred sticks hold position (the firmware's vision positioning); touch-down is
+physical: descend until contact, and the firmware cuts the motors (:mod:`marl_land.sim.quadrotor`). A drone
+that has flown and rests with its motors off has *landed*. An agent without an action in a step gets zeros
+(it hovers, or stays down).
+
+Rewards (weights: :class:`~marl_land.config.RewardSpec`, the ``reward`` argument):
+
+* ``progress`` x the decrease of the 3D distance from the drone to its own landing site (level_1: the pad's
+  tag, level_2: its zone's centre), m, every step (potential-based, so it does not change the optimum);
+* ``landed_on_target`` / ``landed_off_target`` once, on landing inside / outside its own site;
+* ``crash`` once, on a crash (tilt beyond 90 deg, hard impact) or on leaving the arena;
+* ``contact`` to both agents on each new contact between the drones;
+* ``intrusion`` per second level_2 is inside level_1's *safety cylinder* while level_1 is airborne: within
+  ``safety_radius`` horizontally and below level_1's height + ``safety_above`` (its downwash column);
+* ``time`` per second until the drone is down.
+
+Termination: landed (after having flown higher than 0.1 m), crashed, or out of the arena
+(``flight_area`` widened by 2 m, or higher than 6 m).
+Truncation: ``max_cycles`` steps. A terminated agent leaves ``env.agents``; its drone stays where it is.
+
+``infos[agent]`` (ground truth for evaluation; never given to policies; ``"privileged": True`` marks it):
+``"time"`` s; ``"pose"`` ``{"position": xyz m, "quaternion": xyzw}``; ``"velocity"`` m/s (world);
+``"mode"`` firmware mode; ``"camera"`` ``{"K": 3x3 as rendered, "T_world_camera": 4x4, "stamp": s}`` of the
+delivered image; ``"landed"``, ``"crashed"``, ``"on_target"``, ``"out_of_bounds"``, ``"contact_with_other"``
+(touching now); ``"separation"`` ``{"xyz", "xy"}`` m to the other drone; ``"other_airborne"``;
+``"events"``: the world events of this step (take-off, landed, contact, crash; :mod:`marl_land.sim.world`);
+``"reward_terms"``; for ``level_2`` also ``"level_1_bbox"`` (level_1's true ``[x, y, w, h]`` in the image
+level_2 observes, from the segmentation mask, ``None`` out of view), ``"in_safety_cylinder"`` and the
+episode's ``"scenario"`` as drawn.
+
+Arguments (all keyword): ``world`` (name, path or :class:`~marl_land.config.WorldSpec`, default
+``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, Level I
+take-off delay, wind, gusts, image noise and latency, camera rates), ``reward``
+(:class:`~marl_land.config.RewardSpec` or mapping), ``max_cycles`` (default 4320: 90 s), ``render_mode``
+(``None``, ``"rgb_array"``: an overview frame; ``"human"``: the PyBullet GUI, opened on the first
+:meth:`render`), ``render_cameras`` (``False``: black images, for learning from other features; about 30x
+faster), ``oracle_bbox`` (add level_1's true box to level_2's observation), ``agents`` (role -> agent file,
+kept for the runner and single-agent view; it does not change the scene).
+
+Version history: v0 -- first release.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec, wrappers
+
+from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
+from marl_land.env.sensors import Box, Sensors, observation_space
+from marl_land.sim.world import DRONES, World
+
+ARENA_MARGIN = 2.0
+"""A drone farther than this outside the world's ``flight_area`` is out of the arena, m."""
+ARENA_CEILING = 6.0
+"""A drone higher than this is out of the arena, m."""
+FLOWN_CLEARANCE = 0.1
+"""A drone has flown (and can then land) once its height sensor read more than this while flying, m."""
+OTHER = {"level_1": "level_2", "level_2": "level_1"}
+
+
+def _spec(value: object, model: type, what: str) -> Any:
+    if value is None:
+        return model()
+    if isinstance(value, model):
+        return value
+    if isinstance(value, Mapping):
+        from pydantic import ValidationError
+
+        from marl_land.config import _format_error
+
+        try:
+            return model.model_validate(dict(value))
+        except ValidationError as err:
+            raise ValueError(_format_error(what, err)) from None
+    raise ValueError(f"{what}: expected a mapping or {model.__name__}, got {type(value).__name__}")
+
+
+def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    lo, hi = bounds
+    return float(lo) if lo == hi else float(rng.uniform(lo, hi))
+
+
+def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Generator) -> dict[str, Any]:
+    """Draw one episode's scenario: concrete values for every range of ``scenario``."""
+    drawn: dict[str, Any] = {"level1_takeoff_delay": _uniform(rng, scenario.level1_takeoff_delay)}
+    starts = {}
+    for name in DRONES:
+        start = world.drones[name].start
+        jitter = scenario.start_jitter.get(name)
+        x, y, z = start.position
+        yaw = start.yaw
+        if jitter is not None:
+            r, a = _uniform(rng, jitter.radius), rng.uniform(-math.pi, math.pi)
+            x, y = x + r * math.cos(a), y + r * math.sin(a)
+            yaw += _uniform(rng, jitter.yaw) * (1.0 if rng.uniform() < 0.5 else -1.0)
+        starts[name] = {"position": [x, y, z], "yaw": yaw}
+    drawn["starts"] = starts
+    speed, heading = _uniform(rng, scenario.wind_speed), rng.uniform(-math.pi, math.pi)
+    w = world.physics.wind.steady
+    drawn["wind"] = [w[0] + speed * math.cos(heading), w[1] + speed * math.sin(heading), w[2]]
+    drawn["gust_std"] = (
+        world.physics.wind.gust_std if scenario.gust_std is None else _uniform(rng, scenario.gust_std)
+    )
+    drawn["image_noise_std"] = (
+        None if scenario.image_noise_std is None else _uniform(rng, scenario.image_noise_std)
+    )
+    drawn["image_latency"] = _uniform(rng, scenario.image_latency)
+    drawn["world_seed"] = int(rng.integers(2**31))
+    return drawn
+
+
+def apply_scenario(world: WorldSpec, scenario: ScenarioSpec, drawn: Mapping[str, Any]) -> WorldSpec:
+    """The world spec of one episode: starts, wind, camera noise and rates replaced by the drawn values."""
+    drones = {}
+    for name, drone in world.drones.items():
+        start = drone.start.model_copy(
+            update={
+                "position": tuple(drawn["starts"][name]["position"]),
+                "yaw": drawn["starts"][name]["yaw"],
+            }
+        )
+        camera = drone.camera
+        if drawn["image_noise_std"] is not None:
+            camera = camera.model_copy(
+                update={"effects": camera.effects.model_copy(update={"noise_std": drawn["image_noise_std"]})}
+            )
+        if name in scenario.camera_rate_hz:
+            camera = camera.model_copy(update={"rate_hz": scenario.camera_rate_hz[name]})
+        drones[name] = drone.model_copy(update={"start": start, "camera": camera})
+    wind = world.physics.wind.model_copy(
+        update={"steady": tuple(drawn["wind"]), "gust_std": drawn["gust_std"]}
+    )
+    physics = world.physics.model_copy(update={"wind": wind})
+    return world.model_copy(update={"drones": drones, "physics": physics})
+
+
+class LandingEnv(ParallelEnv, EzPickle):
+    """Two drones, one pad and one zone, no communication. See the module docstring for the spaces,
+    rewards, terminations, ``infos`` and arguments."""
+
+    metadata = {
+        "render_modes": ["human", "rgb_array"],
+        "name": "marl_land_landing_v0",
+        "is_parallelizable": True,
+        "render_fps": 30,
+    }
+
+    def __init__(
+        self,
+        world: str | Path | WorldSpec = "paper_lab",
+        scenario: ScenarioSpec | Mapping[str, Any] | None = None,
+        reward: RewardSpec | Mapping[str, Any] | None = None,
+        max_cycles: int = 4320,
+        render_mode: str | None = None,
+        render_cameras: bool = True,
+        oracle_bbox: bool = False,
+        agents: Mapping[str, str] | None = None,
+    ) -> None:
+        EzPickle.__init__(
+            self, world, scenario, reward, max_cycles, render_mode, render_cameras, oracle_bbox, agents
+        )
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f"render_mode: expected None, 'human' or 'rgb_array', got {render_mode!r}")
+        if not isinstance(max_cycles, int) or isinstance(max_cycles, bool) or max_cycles < 1:
+            raise ValueError(f"max_cycles: expected a positive integer, got {max_cycles!r}")
+        self.world_spec = world if isinstance(world, WorldSpec) else load_world(world)
+        self.scenario = _spec(scenario, ScenarioSpec, "scenario")
+        self.reward_spec = _spec(reward, RewardSpec, "reward")
+        self.max_cycles = max_cycles
+        self.render_mode = render_mode
+        self.render_cameras = bool(render_cameras)
+        self.oracle_bbox = bool(oracle_bbox)
+        self.agent_files = dict(agents or {})
+        """Role -> agent file this env was built for (the runner builds the policies from them)."""
+        self.possible_agents = list(DRONES)
+        self.agents: list[str] = []
+        self.priority = {"level_1": 1, "level_2": 2}
+        # Spaces do not depend on the episode (cameras and rates only change the content).
+        with World(self.world_spec) as probe:
+            self.control_dt = probe.control_dt
+            self._obs_spaces = {name: observation_space(probe, name) for name in DRONES}
+        if self.oracle_bbox:
+            self._obs_spaces["level_2"] = spaces.Dict(
+                {
+                    **self._obs_spaces["level_2"].spaces,
+                    "oracle_bbox": spaces.Box(-np.inf, np.inf, (5,), np.float32),
+                }
+            )
+        self._action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self._action_spaces = {name: self._action_space for name in DRONES}
+        self.np_random = np.random.default_rng()
+        self.sim: World | None = None
+        self._viewer: World | None = None
+
+    # ------------------------------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Dict:
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._action_spaces[agent]
+
+    # ------------------------------------------------------------------------------------------- reset
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, Any]]]:
+        """Start an episode: draw the scenario, build the world afresh (so an episode depends only on its
+        seed), and return the first observations and infos. ``options`` is unused."""
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.drawn = draw_scenario(self.world_spec, self.scenario, self.np_random)
+        if self.sim is not None:
+            self.sim.close()
+        self.episode_world = apply_scenario(self.world_spec, self.scenario, self.drawn)
+        self.sim = World(self.episode_world, seed=self.drawn["world_seed"])
+        latency = self.drawn["image_latency"]
+        self.sensors = {
+            "level_1": Sensors(self.sim, "level_1", latency, self.render_cameras),
+            "level_2": Sensors(self.sim, "level_2", latency, self.render_cameras, track="level_1"),
+        }
+        self.agents = list(self.possible_agents)
+        self.num_cycles = 0
+        self._events_seen = 0
+        self._flown = dict.fromkeys(DRONES, False)
+        self._distance = {name: self._site_distance(name) for name in DRONES}
+        observations = {name: self._observe(name) for name in self.agents}
+        infos = {name: self._info(name, [], {}) for name in self.agents}
+        return observations, infos
+
+    # -------------------------------------------------------------------------------------------- step
+    def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Advance one control period with each live agent's action (missing: zeros)."""
+        if self.sim is None or not self.agents:
+            raise RuntimeError("step() called before reset() or after the episode ended; call reset()")
+        sim, rs = self.sim, self.reward_spec
+        commands: dict[str, np.ndarray] = {}
+        for name in self.agents:
+            a = actions.get(name)
+            if a is None:
+                continue
+            a = np.asarray(a, dtype=np.float64).reshape(-1)
+            if a.shape != (4,) or not np.isfinite(a).all():
+                raise ValueError(f"action of {name}: expected 4 finite numbers, got {actions[name]!r}")
+            commands[name] = np.clip(a, -1.0, 1.0)
+        if sim.time < self.drawn["level1_takeoff_delay"]:
+            commands.pop("level_1", None)  # motors held off: the mission has not started for Level I
+        sim.step(commands)
+        self.num_cycles += 1
+        events = sim.events[self._events_seen :]
+        self._events_seen = len(sim.events)
+        contact = any(e["type"] == "contact" for e in events)
+        dt = sim.control_dt
+        rewards, terminations, truncations, infos, observations = {}, {}, {}, {}, {}
+        for name in self.agents:
+            quad = sim.drones[name]
+            # Landing counts only after a real flight: motors spun up and cut again on the spot is no landing.
+            if not self._flown[name] and quad.mode == "flying":
+                self._flown[name] = sim.bottom_clearance(name) > FLOWN_CLEARANCE
+            terms: dict[str, float] = {}
+            distance = self._site_distance(name)
+            terms["progress"] = rs.progress * (self._distance[name] - distance)
+            self._distance[name] = distance
+            landed = self._flown[name] and quad.mode in ("landed", "off")
+            crashed = quad.mode == "crashed"
+            out = self._out_of_bounds(name)
+            if landed:
+                terms["landed"] = rs.landed_on_target if sim.on_target(name) else rs.landed_off_target
+            if crashed or out:
+                terms["crash"] = rs.crash
+            if contact:
+                terms["contact"] = rs.contact
+            if name == "level_2" and self._in_safety_cylinder():
+                terms["intrusion"] = rs.intrusion * dt
+            terms["time"] = rs.time * dt
+            rewards[name] = float(sum(terms.values()))
+            terminations[name] = bool(landed or crashed or out)
+            truncations[name] = self.num_cycles >= self.max_cycles and not terminations[name]
+            observations[name] = self._observe(name)
+            infos[name] = self._info(name, events, terms)
+        self.agents = [n for n in self.agents if not (terminations[n] or truncations[n])]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    # ------------------------------------------------------------------------------------ observations
+    def _observe(self, name: str) -> dict[str, np.ndarray]:
+        obs = self.sensors[name].observe()
+        if self.oracle_bbox and name == "level_2":
+            box = self.sensors[name].frame_box
+            obs["oracle_bbox"] = np.array([*box, 1.0] if box else [0, 0, 0, 0, 0.0], np.float32)
+        return obs
+
+    def _site_distance(self, name: str) -> float:
+        assert self.sim is not None
+        spec = self.episode_world
+        site = spec.pad.position if name == "level_1" else spec.zone.position
+        top = spec.pad.thickness if name == "level_1" else 0.0
+        x, y, z = self.sim.drones[name].position
+        return math.dist((x, y, z - self.sim.drones[name].airframe.bottom), (site[0], site[1], site[2] + top))
+
+    def _out_of_bounds(self, name: str) -> bool:
+        assert self.sim is not None
+        x, y, z = self.sim.drones[name].position
+        area = self.episode_world.flight_area
+        if z > ARENA_CEILING:
+            return True
+        if area is None:
+            return False
+        x0, x1, y0, y1 = area
+        m = ARENA_MARGIN
+        return not (x0 - m <= x <= x1 + m and y0 - m <= y <= y1 + m)
+
+    def _in_safety_cylinder(self) -> bool:
+        assert self.sim is not None
+        l1, l2 = self.sim.drones["level_1"], self.sim.drones["level_2"]
+        if l1.mode != "flying":
+            return False
+        (x1, y1, z1), (x2, y2, z2) = l1.position, l2.position
+        rs = self.reward_spec
+        return math.hypot(x2 - x1, y2 - y1) < rs.safety_radius and z2 < z1 + rs.safety_above
+
+    def _info(self, name: str, events: list[dict[str, Any]], terms: dict[str, float]) -> dict[str, Any]:
+        sim = self.sim
+        assert sim is not None
+        quad, other = sim.drones[name], sim.drones[OTHER[name]]
+        cam = sim.cameras[name]
+        sensors = self.sensors[name]
+        stamp = float(sensors._delivered()[0]) if sensors._frames else sim.time
+        touching = sim.drones_touching
+        (x, y, z), (ox, oy, oz) = quad.position, other.position
+        info: dict[str, Any] = {
+            "privileged": True,
+            "time": round(sim.time, 9),
+            "pose": {"position": np.array(quad.position), "quaternion": np.array(quad.quaternion)},
+            "velocity": np.array(quad.velocity),
+            "mode": quad.mode,
+            "camera": {
+                "K": cam.render_intrinsics.K,
+                "T_world_camera": cam.T_world_camera(sim.T_world_body(name)),
+                "stamp": stamp,
+            },
+            "landed": bool(self._flown[name] and quad.mode in ("landed", "off")),
+            "crashed": quad.mode == "crashed",
+            "on_target": sim.on_target(name),
+            "out_of_bounds": self._out_of_bounds(name),
+            "contact_with_other": touching,
+            "separation": {"xyz": math.dist((x, y, z), (ox, oy, oz)), "xy": math.hypot(x - ox, y - oy)},
+            "other_airborne": other.mode == "flying",
+            "events": [dict(e) for e in events],
+            "reward_terms": dict(terms),
+        }
+        if name == "level_2":
+            box: Box | None = sensors.frame_box
+            info["level_1_bbox"] = None if box is None else list(box)
+            info["in_safety_cylinder"] = self._in_safety_cylinder()
+            info["scenario"] = self.drawn
+        return info
+
+    # ------------------------------------------------------------------------------------------ render
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: an overview frame (480x640x3 uint8) of both drones, the pad, zone and tags.
+        ``"human"``: show the scene in the PyBullet GUI (opened on the first call)."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() called with render_mode=None; pass render_mode='rgb_array'", stacklevel=2)
+            return None
+        if self.sim is None:
+            raise RuntimeError("render() called before reset()")
+        if self.render_mode == "rgb_array":
+            return self.sim.render_overview()
+        self._show()
+        return None
+
+    def _show(self) -> None:
+        """Mirror the drones' poses into a GUI copy of the scene (never stepped: physics stays headless)."""
+        assert self.sim is not None
+        if self._viewer is None:
+            if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+                raise RuntimeError(
+                    "render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array'"
+                )
+            self._viewer = World(self.episode_world, gui=True)
+        for name in DRONES:
+            quad, ghost = self.sim.drones[name], self._viewer.drones[name]
+            p.resetBasePositionAndOrientation(
+                ghost.body_id, quad.position, quad.quaternion, physicsClientId=self._viewer.client
+            )
+
+    def close(self) -> None:
+        """Disconnect the PyBullet clients (idempotent)."""
+        for world in (self.sim, self._viewer):
+            if world is not None:
+                world.close()
+        self.sim = self._viewer = None
+        self.agents = []
+
+
+def parallel_env(**kwargs: Any) -> LandingEnv:
+    """The landing scene as a PettingZoo ``ParallelEnv`` (arguments: see the module docstring)."""
+    return LandingEnv(**kwargs)
+
+
+def env(**kwargs: Any) -> Any:
+    """The landing scene as a PettingZoo AEC env (``parallel_to_aec`` with the usual wrappers)."""
+    aec = parallel_to_aec(LandingEnv(**kwargs))
+    aec = wrappers.ClipOutOfBoundsWrapper(aec)
+    return wrappers.OrderEnforcingWrapper(aec)
+
+
+raw_env = LandingEnv

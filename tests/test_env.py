@@ -1,0 +1,192 @@
+"""The PettingZoo landing environment: API conformance, determinism, contracts of DESIGN.md."""
+
+from __future__ import annotations
+
+import pickle
+
+import cloudpickle
+import numpy as np
+import pytest
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+    seed_test,
+)
+
+import marl_land
+from marl_land.env import landing
+from marl_land.env.sensors import projected_box
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning:pettingzoo")
+
+HOVER_UP = np.array([0.0, 0.0, 0.6, 0.0], np.float32)
+
+
+def test_parallel_api() -> None:
+    parallel_api_test(marl_land.parallel_env(render_cameras=False), num_cycles=300)
+
+
+def test_aec_api() -> None:
+    api_test(marl_land.env(render_cameras=False), num_cycles=60)
+
+
+def test_parallel_seed_with_rendered_images() -> None:
+    parallel_seed_test(lambda: marl_land.parallel_env(scenario={"image_noise_std": [0, 4]}), num_cycles=30)
+
+
+def test_aec_seed() -> None:
+    seed_test(
+        lambda: marl_land.env(scenario={"start_jitter": {"level_1": {"radius": [0, 0.3]}}}), num_cycles=15
+    )
+
+
+def test_max_cycles() -> None:
+    max_cycles_test(landing)
+
+
+def test_render_rgb_array_and_deferred_gui(monkeypatch: pytest.MonkeyPatch) -> None:
+    shown: list[int] = []
+    # No display here: the GUI mirror is replaced; what is tested is that "human" builds, steps and renders
+    # through the same path without opening anything before render() is first called.
+    monkeypatch.setattr(landing.LandingEnv, "_show", lambda self: shown.append(1))
+    render_test(lambda render_mode=None: marl_land.env(render_mode=render_mode, render_cameras=False))
+    assert shown  # human mode rendered (each step and each render() call)
+    env = marl_land.parallel_env(render_mode="rgb_array", render_cameras=False)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 5
+    env.close()
+
+
+def test_human_mode_builds_headless_and_fails_clearly_on_render(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    env = marl_land.parallel_env(render_mode="human", render_cameras=False)
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="needs a display"):
+        env.render()
+    env.close()
+
+
+def test_cloudpickle_round_trip() -> None:
+    env = marl_land.parallel_env(render_cameras=False, max_cycles=50, scenario={"level1_takeoff_delay": 1.0})
+    env.reset(seed=3)
+    clone = pickle.loads(cloudpickle.dumps(env))
+    env.close()
+    obs, _ = clone.reset(seed=3)
+    assert clone.max_cycles == 50 and clone.scenario.level1_takeoff_delay == (1.0, 1.0)
+    assert set(obs) == {"level_1", "level_2"}
+    clone.close()
+
+
+def test_contracts_spaces_priority_and_infos() -> None:
+    env = marl_land.parallel_env()
+    obs, infos = env.reset(seed=0)
+    assert env.unwrapped.priority == {"level_1": 1, "level_2": 2}
+    assert env.possible_agents == ["level_1", "level_2"]
+    assert obs["level_1"]["image"].shape == (240, 320, 1)
+    assert obs["level_2"]["image"].shape == (360, 480, 3)
+    for name in env.agents:
+        assert env.action_space(name).shape == (4,) and env.action_space(name).dtype == np.float32
+        assert env.observation_space(name).contains(obs[name])
+        info = infos[name]
+        assert info["privileged"] is True
+        assert info["camera"]["K"].shape == (3, 3) and info["camera"]["T_world_camera"].shape == (4, 4)
+        assert {"pose", "velocity", "landed", "crashed", "contact_with_other"} <= set(info)
+    assert "level_1_bbox" in infos["level_2"] and "level_1_bbox" not in infos["level_1"]
+    # No ground truth in observations: only the sensor keys.
+    assert set(obs["level_2"]) == {"image", "image_stamp", "imu", "height"}
+    env.close()
+
+
+def test_drones_stay_down_with_zero_commands_and_take_off_on_up() -> None:
+    env = marl_land.parallel_env(render_cameras=False)
+    env.reset(seed=0)
+    z0 = env.unwrapped.sim.drones["level_1"].position[2]
+    for _ in range(48):
+        env.step({"level_1": np.zeros(4, np.float32), "level_2": HOVER_UP})
+    l1, l2 = env.unwrapped.sim.drones["level_1"], env.unwrapped.sim.drones["level_2"]
+    assert l1.mode == "landed" and abs(l1.position[2] - z0) < 0.005
+    assert l2.mode == "flying" and l2.position[2] > 0.3
+    env.close()
+
+
+def test_level1_takeoff_delay_holds_its_motors() -> None:
+    env = marl_land.parallel_env(render_cameras=False, scenario={"level1_takeoff_delay": 0.5})
+    env.reset(seed=0)
+    for _ in range(20):  # 0.42 s < 0.5 s
+        env.step({"level_1": HOVER_UP})
+    assert env.unwrapped.sim.drones["level_1"].mode == "landed"
+    events = []
+    for _ in range(10):
+        _, _, _, _, infos = env.step({"level_1": HOVER_UP})
+        events += infos["level_1"]["events"]
+    assert env.unwrapped.sim.drones["level_1"].mode == "flying"
+    assert [e["time"] >= 0.5 for e in events if e["type"] == "takeoff" and e["drone"] == "level_1"] == [True]
+    env.close()
+
+
+def test_landing_terminates_with_reward_and_agent_leaves() -> None:
+    env = marl_land.parallel_env(render_cameras=False)
+    env.reset(seed=0)
+    for _ in range(40):
+        env.step({"level_2": HOVER_UP})
+    down = np.array([0.0, 0.0, -0.5, 0.0], np.float32)
+    for _ in range(400):
+        _, rewards, terms, _, infos = env.step({"level_2": down})
+        if terms.get("level_2"):
+            break
+    assert terms["level_2"] and infos["level_2"]["landed"]
+    assert rewards["level_2"] < 0  # landed off its zone (it took off from its start)
+    assert infos["level_2"]["reward_terms"]["landed"] == env.unwrapped.reward_spec.landed_off_target
+    assert env.agents == ["level_1"]
+    env.close()
+
+
+def test_true_box_of_level1_matches_mask_when_in_view() -> None:
+    # Level I placed in front of Level II's camera: its true box is in the info and inside the image.
+    env = marl_land.parallel_env(scenario={"start_jitter": {}}, oracle_bbox=True)
+    world = env.unwrapped.world_spec
+    drones = dict(world.drones)
+    start = drones["level_1"].start.model_copy(update={"position": (0.6, 3.1, 0.0)})
+    drones["level_1"] = drones["level_1"].model_copy(update={"start": start})
+    env = marl_land.parallel_env(world=world.model_copy(update={"drones": drones}), oracle_bbox=True)
+    obs, infos = env.reset(seed=0)
+    box = infos["level_2"]["level_1_bbox"]
+    assert box is not None
+    x, y, w, h = box
+    assert 0 < x < 480 and 0 < y < 360 and 8 < w < 120 and 4 < h < 80
+    # The visible pixels lie inside the projection of Level I's collision bounds (a looser box).
+    px, py, pw, ph = projected_box(env.unwrapped.sim, "level_2", "level_1")
+    assert px - pw / 2 - 1 <= x - w / 2 and x + w / 2 <= px + pw / 2 + 1
+    assert py - ph / 2 - 1 <= y - h / 2 and y + h / 2 <= py + ph / 2 + 1
+    np.testing.assert_allclose(obs["level_2"]["oracle_bbox"], [*box, 1.0], rtol=1e-6)
+    assert env.observation_space("level_2").contains(obs["level_2"])
+    env.close()
+
+
+def test_image_latency_delivers_older_frames() -> None:
+    env = marl_land.parallel_env(render_cameras=False, scenario={"image_latency": 0.2})
+    env.reset(seed=0)
+    for _ in range(48):
+        obs, *_ = env.step({})
+    now = env.unwrapped.sim.time
+    stamp = float(obs["level_2"]["image_stamp"][0])
+    assert 0.2 - 1e-6 <= now - stamp < 0.2 + 1 / 30 + 1e-6
+    env.close()
+
+
+def test_bad_arguments_are_one_line_errors() -> None:
+    with pytest.raises(ValueError, match=r"scenario: wind_speed"):
+        marl_land.parallel_env(scenario={"wind_speed": [3, 1]})
+    with pytest.raises(ValueError, match="render_mode"):
+        marl_land.parallel_env(render_mode="video")
+    with pytest.raises(ValueError, match="max_cycles"):
+        marl_land.parallel_env(max_cycles=0)
+    env = marl_land.parallel_env(render_cameras=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action of level_2"):
+        env.step({"level_2": np.array([0.0, np.nan, 0.0, 0.0])})
+    env.close()
