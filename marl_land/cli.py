@@ -72,7 +72,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.what == "render":
         from marl_land.bench import render
 
-        result = render.run(args.world, frames=args.frames)
+        result = render.run(args.world, frames=args.frames or 20)
+    elif args.what == "detector":
+        from marl_land.bench import detector
+
+        result = detector.run(frames=args.frames or 100, world=args.world)
     else:
         from marl_land.bench import control
 
@@ -129,6 +133,24 @@ def _cmd_detector_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detector_eval(args: argparse.Namespace) -> int:
+    from marl_land.detection.detector import Detector
+    from marl_land.detection.evaluate import evaluate_detector
+
+    detector = Detector.load(args.weights, backend=args.backend)
+    result = evaluate_detector(detector, args.data, args.split, plot=args.plot, progress=not args.json)
+    result["weights"] = str(args.weights or "shipped")
+    _print(result, args.json)
+    return 0
+
+
+def _cmd_detector_export(args: argparse.Namespace) -> int:
+    from marl_land.detection.export import export_onnx
+
+    _print(export_onnx(args.weights, args.out), args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="marl-land",
@@ -145,11 +167,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["physics", "render", "control", "perception"])
+    bench.add_argument("what", choices=["physics", "render", "control", "perception", "detector"])
     bench.add_argument("--world", default="paper_lab")
     bench.add_argument("--seconds", type=float, default=4.0, help="physics: simulated seconds per repeat")
     bench.add_argument("--repeats", type=int, default=5, help="physics: repeats (median reported)")
-    bench.add_argument("--frames", type=int, default=20, help="render: frames per camera")
+    bench.add_argument(
+        "--frames", type=int, help="render: frames per camera (default 20); detector: calls per backend (100)"
+    )
     bench.add_argument("--views", type=int, default=200, help="perception: rendered Level II views for PnP")
     bench.add_argument("--episodes", type=int, default=50, help="perception: randomised Level I landings")
     bench.add_argument("--seed", type=int, default=0, help="perception: seed of the random views and starts")
@@ -165,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--json", action="store_true")
     cal.set_defaults(func=_cmd_calibrate)
 
-    det = sub.add_parser("detector", help="the Level I detector: synthetic dataset (training follows)")
+    det = sub.add_parser("detector", help="the Level I detector: synthetic dataset, training, eval, export")
     det_sub = det.add_subparsers(dest="detector_command", required=True, metavar="ACTION")
     ds = det_sub.add_parser("dataset", help="render auto-labelled images (YOLO txt + COCO json)")
     ds.add_argument("--out", required=True, help="dataset directory (images/, labels/, annotations/)")
@@ -182,6 +206,19 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--epochs", type=int, help="stop after this many epochs (the schedule keeps its length)")
     tr.add_argument("--json", action="store_true")
     tr.set_defaults(func=_cmd_detector_train)
+    ev = det_sub.add_parser("eval", help="mAP, precision / recall at the paper's operating point, PR curve")
+    ev.add_argument("--data", default="data/level1_v1", help="dataset directory (default: data/level1_v1)")
+    ev.add_argument("--split", default="test", help="split to evaluate (default: test, held out)")
+    ev.add_argument("--weights", help="checkpoint (.pt) or, with --backend onnx, .onnx (default: shipped)")
+    ev.add_argument("--backend", choices=["torch", "onnx"], default="torch", help="forward pass runtime")
+    ev.add_argument("--plot", default="runs/detector/pr_curve.png", help="PR-curve PNG to write")
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(func=_cmd_detector_eval)
+    ex = det_sub.add_parser("export", help="export the network to ONNX (for --backend onnx)")
+    ex.add_argument("--weights", help="checkpoint to export (default: the shipped weights)")
+    ex.add_argument("--out", help="ONNX file (default: beside the weights, same stem, .onnx)")
+    ex.add_argument("--json", action="store_true")
+    ex.set_defaults(func=_cmd_detector_export)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

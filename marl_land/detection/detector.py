@@ -6,13 +6,23 @@ calling the detector on an RGB uint8 image returns ``[(box, confidence), ...]`` 
 ``[x, y, w, h]`` (centre, pixels of the given image) and ``confidence = objectness * class score``,
 after ``nms(conf_threshold=0.5, iou_threshold=0.4)`` (the paper's values, configurable).
 
-One call: letterbox to the network's input size (as in training), forward (torch, eval mode, no grad),
-decode, map back to image pixels, NMS.
+One call: letterbox to the network's input size (as in training), forward, decode, map back to image
+pixels, NMS. Two backends run the forward: ``"torch"`` (the checkpoint's ``nn.Module``, eval mode, no grad)
+and ``"onnx"`` (ONNX Runtime on the ``.onnx`` file that ``marl-land detector export`` writes beside the
+weights; see :mod:`marl_land.detection.export`). Everything else -- preprocessing, decode, NMS -- is the
+same code for both, so the backends differ only by the forward's float rounding.
+
+The ``.onnx`` file records the SHA-256 of the checkpoint file it was exported from and the network's
+configuration (input size, classes, width, anchors) in its ``metadata_props``. Loading it beside a
+checkpoint whose hash differs is an error (re-export), so a stale export is never run silently.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -25,12 +35,104 @@ from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig, decode
 SHIPPED_WEIGHTS = "weights/level1_yolov4tiny.pt"
 """The shipped weights, relative to ``agents/``."""
 
+Backend = Literal["torch", "onnx"]
+BACKENDS: tuple[Backend, ...] = ("torch", "onnx")
+
+ONNX_INPUT = "images"
+"""Name of the ONNX graph's input: ``(1, 3, S, S)`` float32 RGB in ``[0, 1]``."""
+ONNX_OUTPUTS = ("out32", "out16")
+"""Names of the ONNX graph's outputs: the raw head maps of :meth:`YoloV4Tiny.forward`, stride 32 first."""
+META_SHA256 = "marl_land.checkpoint_sha256"
+META_CONFIG = "marl_land.model_config"
+META_EPOCH = "marl_land.checkpoint_epoch"
+ONNX_THREADS = 2
+"""ONNX Runtime intra-op threads: the 2 cores of the CI / development machines."""
+
+
+def resolve_weights(path: str | Path | None) -> Path:
+    """The checkpoint file ``path`` names, or the shipped one when None (not checked for existence)."""
+    return Path(path) if path is not None else assets.data_dir("agents") / SHIPPED_WEIGHTS
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes (identifies the checkpoint an ONNX file was exported from)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def config_to_json(config: YoloV4TinyConfig) -> str:
+    """What the ONNX metadata keeps of a network configuration (enough to decode its outputs)."""
+    return json.dumps(
+        {
+            "num_classes": config.num_classes,
+            "input_size": config.input_size,
+            "width": config.width,
+            "anchors": [list(a) for a in config.anchors],
+        }
+    )
+
+
+def preprocess(image: np.ndarray, size: int) -> tuple[np.ndarray, float, tuple[int, int]]:
+    """Letterbox an RGB uint8 ``(H, W, 3)`` image for the network (shared by both backends).
+
+    Returns ``(x, ratio, (pad_x, pad_y))``: ``x`` a C-contiguous float32 ``(1, 3, size, size)`` array in
+    ``[0, 1]``, and :func:`~marl_land.detection.train.letterbox`'s transform (input pixel ``(u, v)`` lands
+    at ``(u * ratio + pad_x, v * ratio + pad_y)``).
+    """
+    boxed, ratio, pad = letterbox(image, size)
+    x = np.ascontiguousarray(boxed.transpose(2, 0, 1)[None], dtype=np.float32)
+    x /= np.float32(255.0)
+    return x, ratio, pad
+
+
+def _require_onnxruntime() -> Any:
+    """The ``onnxruntime`` module, or the ValueError that says how to install it."""
+    try:
+        import onnxruntime
+    except ImportError:
+        raise ValueError("backend 'onnx' needs onnxruntime: pip install marl_land[onnx]") from None
+    return onnxruntime
+
+
+class OnnxForward:
+    """The network's forward in ONNX Runtime: ``(1, 3, S, S)`` float32 -> the two raw head maps (numpy).
+
+    CPU provider, ``ONNX_THREADS`` intra-op threads without spin-waiting, sequential execution (one small
+    graph: parallel branches would only add scheduling overhead on two cores).
+    """
+
+    def __init__(self, file: Path) -> None:
+        ort = _require_onnxruntime()
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = ONNX_THREADS
+        options.inter_op_num_threads = 1
+        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        # No busy-waiting between calls: on two cores a spinning pool steals the CPU that rendering, physics
+        # or torch (its own pool) need next; measured no slower per call for this network.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        try:
+            self.session = ort.InferenceSession(str(file), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own Fail / InvalidProtobuf / ... types
+            raise ValueError(f"{file}: not a loadable ONNX model: {type(exc).__name__}: {exc}") from None
+        self.file = file
+        self.metadata: dict[str, str] = dict(self.session.get_modelmeta().custom_metadata_map)
+        inputs = self.session.get_inputs()
+        self.input_shape = tuple(inputs[0].shape)
+        if [i.name for i in inputs] != [ONNX_INPUT]:
+            raise ValueError(f"{file}: expected one input {ONNX_INPUT!r}, got {[i.name for i in inputs]}")
+
+    def __call__(self, x: np.ndarray) -> list[np.ndarray]:
+        return self.session.run(list(ONNX_OUTPUTS), {ONNX_INPUT: x})
+
 
 class Detector:
     """YOLOv4-tiny detector of Level I with the paper's NMS.
 
     Args:
-        model: the network (its weights loaded).
+        model: the network (its weights loaded) for the torch backend, or an :class:`OnnxForward`.
         config: its configuration (input size, anchors, classes).
         conf_threshold, iou_threshold: the NMS of the paper (0.5, 0.4).
         max_candidates: top-scoring raw boxes kept before NMS (bounds its cost on noisy frames).
@@ -38,29 +140,47 @@ class Detector:
 
     def __init__(
         self,
-        model: YoloV4Tiny,
+        model: YoloV4Tiny | OnnxForward,
         config: YoloV4TinyConfig,
         conf_threshold: float = 0.5,
         iou_threshold: float = 0.4,
         max_candidates: int = 300,
     ) -> None:
-        self.model = model.eval()
+        self.backend: Backend = "onnx" if isinstance(model, OnnxForward) else "torch"
+        self.model = model.eval() if isinstance(model, torch.nn.Module) else model
         self.config = config
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
         self.max_candidates = max_candidates
 
     @classmethod
-    def load(cls, path: str | Path | None = None, **kwargs: float) -> Detector:
+    def load(cls, path: str | Path | None = None, backend: Backend = "torch", **kwargs: float) -> Detector:
         """Load a training checkpoint (``best.pt`` / ``last.pt``) or the shipped weights.
+
+        With ``backend="onnx"`` the forward runs in ONNX Runtime on the ``.onnx`` file beside the
+        checkpoint (same stem), or on ``path`` itself when it ends in ``.onnx`` (then a checkpoint of the
+        same stem beside it, if any, is checked against it too).
 
         Raises:
             ValueError: missing file, not a marl_land checkpoint, or weights that do not fit the network
-                described in it (class count, anchors, width) -- naming the file and the problem.
+                described in it (class count, anchors, width) -- naming the file and the problem; for
+                ``"onnx"`` also: onnxruntime not installed, no ``.onnx`` file (run
+                ``marl-land detector export``), or one exported from another checkpoint (re-export).
         """
-        file = Path(path) if path is not None else assets.data_dir("agents") / SHIPPED_WEIGHTS
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown detector backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        file = resolve_weights(path)
+        if backend == "onnx":
+            return cls._load_onnx(file, explicit=path is not None, **kwargs)
+        if file.suffix == ".onnx":
+            raise ValueError(f"{file}: an ONNX file needs backend='onnx'")
+        model, config = cls._load_checkpoint(file, explicit=path is not None)
+        return cls(model, config, **kwargs)
+
+    @staticmethod
+    def _load_checkpoint(file: Path, explicit: bool) -> tuple[YoloV4Tiny, YoloV4TinyConfig]:
         if not file.is_file():
-            hint = "" if path is not None else " (none ship yet: train with `marl-land detector train`)"
+            hint = "" if explicit else " (none ship yet: train with `marl-land detector train`)"
             raise ValueError(f"detector weights not found: {file}{hint}")
         try:
             ckpt = torch.load(file, map_location="cpu", weights_only=True)
@@ -70,35 +190,73 @@ class Detector:
             raise ValueError(
                 f"{file}: not a marl_land detector checkpoint (needs model, model_config, anchors)"
             )
-        mc = ckpt["model_config"]
-        anchors = ckpt["anchors"]
-        if len(anchors) != 6 or any(len(a) != 2 or min(a) <= 0 for a in anchors):
-            raise ValueError(f"{file}: anchors must be six positive (w, h) pairs, got {anchors!r}")
-        config = YoloV4TinyConfig(
-            num_classes=int(mc["num_classes"]),
-            input_size=int(mc["input_size"]),
-            width=float(mc["width"]),
-            anchors=tuple(tuple(float(v) for v in a) for a in anchors),
-        )
+        config = _config_from(ckpt["model_config"], ckpt["anchors"], file)
         model = YoloV4Tiny(config)
         try:
             model.load_state_dict(ckpt["model"])
         except RuntimeError as exc:
             first = str(exc).strip().splitlines()[1:2] or [str(exc)]
             raise ValueError(f"{file}: weights do not fit the network in it: {first[0].strip()}") from None
-        return cls(model, config, **kwargs)
+        return model, config
 
-    @torch.no_grad()
-    def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """Kept detections of an RGB uint8 image (H, W, 3): ``[(box [x, y, w, h] pixels, confidence)]``."""
+    @classmethod
+    def _load_onnx(cls, file: Path, explicit: bool, **kwargs: float) -> Detector:
+        if file.suffix == ".onnx":
+            onnx_file, weights = file, file.with_suffix(".pt")
+            check = weights.is_file()  # a bare .onnx (deployment without the checkpoint) is trusted
+        else:
+            if not file.is_file():
+                hint = "" if explicit else " (none ship yet: train with `marl-land detector train`)"
+                raise ValueError(f"detector weights not found: {file}{hint}")
+            onnx_file, weights, check = file.with_suffix(".onnx"), file, True
+        # A missing runtime is reported first: exporting a file would not help without it.
+        _require_onnxruntime()
+        if not onnx_file.is_file():
+            raise ValueError(
+                f"ONNX model not found: {onnx_file} (make it: marl-land detector export --weights {weights})"
+            )
+        forward = OnnxForward(onnx_file)
+        meta = forward.metadata
+        if META_SHA256 not in meta or META_CONFIG not in meta:
+            raise ValueError(
+                f"{onnx_file}: no marl_land metadata (not written by `marl-land detector export`): "
+                f"re-export with `marl-land detector export --weights {weights}`"
+            )
+        if check:
+            digest = file_sha256(weights)
+            if digest != meta[META_SHA256]:
+                raise ValueError(
+                    f"{onnx_file} was exported from another checkpoint than {weights} (sha256 "
+                    f"{meta[META_SHA256][:12]}... != {digest[:12]}...): re-export with "
+                    f"`marl-land detector export --weights {weights}`"
+                )
+        mc = json.loads(meta[META_CONFIG])
+        config = _config_from(mc, mc["anchors"], onnx_file)
+        s = config.input_size
+        if forward.input_shape != (1, 3, s, s):
+            raise ValueError(f"{onnx_file}: input shape {forward.input_shape} != (1, 3, {s}, {s})")
+        return cls(forward, config, **kwargs)
+
+    def _check_image(self, image: np.ndarray) -> None:
         if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
             raise ValueError(f"image must be a uint8 numpy array, got {getattr(image, 'dtype', type(image))}")
         if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 8:
             raise ValueError(f"image must be RGB of shape (H, W, 3) with H, W >= 8, got {image.shape}")
-        size = self.config.input_size
-        boxed, ratio, (pad_x, pad_y) = letterbox(image, size)
-        x = torch.from_numpy(np.ascontiguousarray(boxed.transpose(2, 0, 1))).float().div_(255.0)[None]
-        det = decode(self.model(x), self.config)[0]
+
+    @torch.no_grad()
+    def candidates(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Raw boxes of an RGB uint8 image before NMS: the ``max_candidates`` highest-scoring ones.
+
+        Returns ``(boxes, scores)``: float64 ``(K, 4)`` ``[x, y, w, h]`` in the image's pixels and ``(K,)``
+        confidences (objectness * class score), in decreasing score order.
+        """
+        self._check_image(image)
+        x, ratio, (pad_x, pad_y) = preprocess(image, self.config.input_size)
+        if isinstance(self.model, OnnxForward):
+            raw = [torch.from_numpy(r) for r in self.model(x)]
+        else:
+            raw = self.model(torch.from_numpy(x))
+        det = decode(raw, self.config)[0]
         scores = det[:, 4] * det[:, 5:].max(1).values
         keep = torch.topk(scores, min(self.max_candidates, scores.numel())).indices
         boxes = det[keep, :4].double().numpy()
@@ -107,5 +265,22 @@ class Detector:
         boxes[:, 0] = (boxes[:, 0] - pad_x) / ratio
         boxes[:, 1] = (boxes[:, 1] - pad_y) / ratio
         boxes[:, 2:] /= ratio
-        kept = nms(boxes, scores_np, self.conf_threshold, self.iou_threshold)
-        return [(boxes[i].astype(np.float32), float(scores_np[i])) for i in kept]
+        return boxes, scores_np
+
+    def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """Kept detections of an RGB uint8 image (H, W, 3): ``[(box [x, y, w, h] pixels, confidence)]``."""
+        boxes, scores = self.candidates(image)
+        kept = nms(boxes, scores, self.conf_threshold, self.iou_threshold)
+        return [(boxes[i].astype(np.float32), float(scores[i])) for i in kept]
+
+
+def _config_from(mc: dict[str, Any], anchors: Any, file: Path) -> YoloV4TinyConfig:
+    """Network configuration from a checkpoint's (or ONNX metadata's) ``model_config`` and anchors."""
+    if len(anchors) != 6 or any(len(a) != 2 or min(a) <= 0 for a in anchors):
+        raise ValueError(f"{file}: anchors must be six positive (w, h) pairs, got {anchors!r}")
+    return YoloV4TinyConfig(
+        num_classes=int(mc["num_classes"]),
+        input_size=int(mc["input_size"]),
+        width=float(mc["width"]),
+        anchors=tuple(tuple(float(v) for v in a) for a in anchors),
+    )

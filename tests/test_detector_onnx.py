@@ -1,0 +1,142 @@
+"""ONNX export and the ``"onnx"`` backend of the detector (skipped without onnxruntime / onnx / onnxscript,
+except the errors that a missing runtime or export must give)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from marl_land import assets
+from marl_land.cli import main
+from marl_land.detection import Detector
+from marl_land.detection.detector import SHIPPED_WEIGHTS
+from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig
+
+
+def _checkpoint(path):
+    """A small random-weight checkpoint (not the shipped one), in train.py's format."""
+    cfg = YoloV4TinyConfig(input_size=128, width=0.25)
+    torch.manual_seed(0)
+    torch.save(
+        {
+            "model": YoloV4Tiny(cfg).state_dict(),
+            "model_config": {"num_classes": 1, "input_size": 128, "width": 0.25},
+            "anchors": [list(a) for a in cfg.anchors],
+        },
+        path,
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """A copy of the shipped weights and its ONNX export beside it (same stem)."""
+    for module in ("onnxruntime", "onnx", "onnxscript"):
+        pytest.importorskip(module)
+    from marl_land.detection.export import export_onnx
+
+    folder = tmp_path_factory.mktemp("onnx")
+    weights = folder / "level1.pt"
+    shutil.copy(assets.data_dir("agents") / SHIPPED_WEIGHTS, weights)
+    info = export_onnx(weights)
+    return weights, info
+
+
+@pytest.fixture(scope="module")
+def rendered_frame():
+    """Level II's camera view with Level I about 2.5 m ahead (as test_detector's shipped-weights test)."""
+    import pybullet as p
+
+    from marl_land.sim.world import World
+
+    with World("paper_lab") as world:
+        l1, l2 = world.drones["level_1"], world.drones["level_2"]
+        quat = p.getQuaternionFromEuler((0, 0, np.pi / 2))
+        p.resetBasePositionAndOrientation(l2.body_id, (0.6, 1.5, 1.0), quat, physicsClientId=world.client)
+        p.resetBasePositionAndOrientation(
+            l1.body_id, (0.8, 4.0, 1.3), (0, 0, 0, 1), physicsClientId=world.client
+        )
+        l2.read_state()
+        return world.render_camera("level_2")
+
+
+def test_export_writes_onnx_beside_the_weights_and_matches_torch(exported):
+    weights, info = exported
+    onnx_file = weights.with_suffix(".onnx")
+    assert info["onnx"] == str(onnx_file) and onnx_file.is_file()
+    assert info["input_shape"] == [1, 3, 320, 320]
+    assert info["max_abs_diff"] is not None and info["max_abs_diff"] < 1e-4
+
+
+def test_raw_outputs_match_torch_on_a_frame(exported, rendered_frame):
+    from marl_land.detection.detector import preprocess
+
+    weights, _ = exported
+    ref, onnx_det = Detector.load(weights), Detector.load(weights, backend="onnx")
+    assert onnx_det.backend == "onnx" and ref.backend == "torch"
+    x, _, _ = preprocess(rendered_frame, 320)
+    with torch.no_grad():
+        expected = [t.numpy() for t in ref.model(torch.from_numpy(x))]
+    got = onnx_det.model(x)
+    assert [g.shape for g in got] == [(1, 18, 10, 10), (1, 18, 20, 20)]
+    for a, b in zip(expected, got, strict=True):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-4)
+
+
+def test_onnx_backend_finds_the_same_boxes_as_torch(exported, rendered_frame):
+    weights, _ = exported
+    found_torch = Detector.load(weights)(rendered_frame)
+    for source in (weights, weights.with_suffix(".onnx")):  # beside the weights, or the .onnx itself
+        found_onnx = Detector.load(source, backend="onnx")(rendered_frame)
+        assert len(found_onnx) == len(found_torch) == 1  # one drone in view
+        (box_o, conf_o), (box_t, conf_t) = found_onnx[0], found_torch[0]
+        np.testing.assert_allclose(box_o, box_t, atol=0.5)
+        assert conf_o == pytest.approx(conf_t, abs=1e-4)
+
+
+def test_onnx_from_another_checkpoint_is_refused(exported, tmp_path):
+    weights, _ = exported
+    other = _checkpoint(tmp_path / "other.pt")  # different weights, a stale .onnx copied beside them
+    shutil.copy(weights.with_suffix(".onnx"), tmp_path / "other.onnx")
+    with pytest.raises(ValueError, match=r"another checkpoint.*re-export with `marl-land detector export"):
+        Detector.load(other, backend="onnx")
+    # The same holds when the .onnx is named directly and its checkpoint sits beside it.
+    with pytest.raises(ValueError, match="another checkpoint"):
+        Detector.load(tmp_path / "other.onnx", backend="onnx")
+
+
+def test_cli_export_json(exported, tmp_path, capsys):
+    weights, _ = exported
+    out = tmp_path / "sub" / "x.onnx"
+    rc = main(["detector", "export", "--weights", str(weights), "--out", str(out), "--json"])
+    stdout, _ = capsys.readouterr()
+    assert rc == 0
+    info = json.loads(stdout)  # nothing else on stdout: the exporter's progress lines are silenced
+    assert info["onnx"] == str(out) and out.is_file() and info["max_abs_diff"] < 1e-4
+
+
+# ------------------------------------------------------------------ errors that need no onnxruntime
+def test_missing_onnx_file_says_to_export(tmp_path):
+    pytest.importorskip("onnxruntime")
+    weights = _checkpoint(tmp_path / "w.pt")
+    with pytest.raises(ValueError, match=r"w\.onnx.*marl-land detector export"):
+        Detector.load(weights, backend="onnx")
+
+
+def test_missing_onnxruntime_says_how_to_install(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "onnxruntime", None)  # `import onnxruntime` now raises ImportError
+    weights = _checkpoint(tmp_path / "w.pt")
+    with pytest.raises(ValueError, match=r"backend 'onnx' needs onnxruntime: pip install marl_land\[onnx\]"):
+        Detector.load(weights, backend="onnx")
+
+
+def test_unknown_backend_and_onnx_file_with_torch_backend(tmp_path):
+    with pytest.raises(ValueError, match="unknown detector backend 'tensorrt'"):
+        Detector.load(backend="tensorrt")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="needs backend='onnx'"):
+        Detector.load(tmp_path / "w.onnx")
