@@ -1,0 +1,50 @@
+# Level II (Tello) with a 3D track of Level I (the paper's future work): hover on the first detection
+# as the paper does, but move on only when a Kalman-filtered estimate of Level I -- from the box's
+# bottom centre back-projected through Level II's own PnP pose (ground plane when low, box size when
+# high) -- rests on its pad: within pad_radius, still and down for rest_time. A lost track keeps it waiting.
+# Parameters: marl_land.policies.tracking_lander.TrackingLanderParams (SI units: m, m/s, s; pixel values
+# at 720 px image height, scaled to the rendered height).
+policy: tracking_lander
+role: level_2
+calibration: calibration/paper_lab_level_2.yaml
+params:
+  # -- detection (the paper's detector and NMS)
+  detector: yolo            # yolo or oracle (privileged true box: evaluation only)
+  weights: null             # detector weights relative to agents/ (null: the shipped weights)
+  conf_threshold: 0.5       # NMS confidence threshold
+  iou_threshold: 0.4        # NMS IoU threshold
+  # -- gating: boxes not measured (they still start the wait)
+  min_confidence: 0.6       # below this confidence
+  min_box_px: 16.0          # px at 720p: narrower or lower than this
+  border_margin_px: 4.0     # px at 720p: this close to the left/right border: cut, not measured;
+                            #   to the bottom border: measured by its size only
+  gate_chi2: 16.3           # squared Mahalanobis gate against the track (99.9 % in 3-D)
+  # -- measurement model
+  level1_width: 0.39        # m: Level I's width across the line of sight, as its boxes show it
+  footprint_offset: 0.0     # m: bottom-edge point to Level I's centre along the line of sight
+  size_rel_std: 0.15        # relative depth error of the size cue
+  ground_std: 0.05          # m: depth error of the ground-plane cue
+  pixel_std: 6.0            # px at 720p: box-edge noise across the line of sight
+  # -- filter and decision
+  accel_std: 0.5            # m/s^2: white-acceleration process noise of the constant-velocity model
+  coast_time: 0.2           # s without an accepted measurement: coasting, the rest timer pauses
+  lost_timeout: 1.0         # s without an accepted measurement: track lost (keep waiting)
+  pad_radius: 0.3           # m: Level I is on its pad within this of the pad centre (half the pad)
+  rest_speed: 0.1           # m/s: still below this (estimate and its std)
+  rest_height: 0.1          # m: gear height below which it is down
+  rest_time: 1.5            # s: on the pad, still and down this long -> landed
+  command_hold: 1.0         # s each velocity command is held (as the paper's Level II)
+  # -- flight
+  cruise_height: 0.7        # m (height sensor): low enough to keep Level I in view down to its pad
+  takeoff_delay: 3.0        # s on the ground first: Level I, airborne first, is in view when Level II
+                            #   starts its transit (the zone lies 90 deg to the right of the pad seen
+                            #   from near it, so a late sighting would never come)
+  climb_speed: 0.5          # m/s
+  cruise_gain: 0.5          # 1/s: velocity per metre to the zone (0.5 x 1 s hold: halves the error per command)
+  cruise_speed: 0.3         # m/s saturation
+  arrive_tolerance: 0.08    # m from the zone centre: start the landing
+  land_speed: 0.2           # m/s descent (the firmware cuts the motors on contact below 0.25 m/s)
+  heading_gain: 1.0         # 1/s: yaw rate per radian off facing the tag board
+  fix_gain: 0.5             # weight of each PnP fix against dead reckoning
+  min_tags: 2               # board tags in view for a PnP fix
+  tag_backend: pupil        # pupil (AprilTag 3) or opencv (aruco)

@@ -1,0 +1,45 @@
+"""Decision code: observation in, normalised ``rc`` action out (:class:`~marl_land.policies.base.Policy`).
+
+Policies never import the simulator or the environment (DESIGN.md); each is built from its agent file's
+parameters and its role's static spec (``marl_land.env.specs.build_policy`` does both by ``policy:``
+name).
+
+=====================  ========  ==============================================================
+agent ``policy:``      role      class
+=====================  ========  ==============================================================
+``tag_follower``       level_1   :class:`~marl_land.policies.tag_follower.TagFollower`
+``paper_lander``       level_2   :class:`~marl_land.policies.paper_lander.PaperLander` (the paper)
+``tracking_lander``    level_2   :class:`~marl_land.policies.tracking_lander.TrackingLander`
+``no_avoidance``       level_2   :class:`~marl_land.policies.no_avoidance.NoAvoidanceLander`
+=====================  ========  ==============================================================
+
+The classes are imported on first use, so ``import marl_land.policies`` stays light (no OpenCV, no
+torch: the YOLO detector is loaded only when a detecting lander sees its first frame).
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+
+from marl_land.policies.base import Policy
+
+_LAZY = {
+    "TagFollower": "marl_land.policies.tag_follower",
+    "TagFollowerParams": "marl_land.policies.tag_follower",
+    "TagFollowerSpec": "marl_land.policies.tag_follower",
+    "LanderSpec": "marl_land.policies.lander",
+    "PaperLander": "marl_land.policies.paper_lander",
+    "PaperLanderParams": "marl_land.policies.paper_lander",
+    "TrackingLander": "marl_land.policies.tracking_lander",
+    "TrackingLanderParams": "marl_land.policies.tracking_lander",
+    "NoAvoidanceLander": "marl_land.policies.no_avoidance",
+    "NoAvoidanceParams": "marl_land.policies.no_avoidance",
+}
+
+__all__ = ["Policy", *sorted(_LAZY)]
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'marl_land.policies' has no attribute {name!r}")

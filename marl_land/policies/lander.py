@@ -1,0 +1,482 @@
+"""What the Level II landers share: self-localisation, flying to the zone, landing, and seeing Level I.
+
+Level II (the Tello) knows, before the flight, only its :class:`LanderSpec`: calibrated intrinsics, the
+camera mount, the board tags' world corners, its take-off point, its landing zone and Level I's pad. At
+run time it sees its observation (:mod:`marl_land.env.sensors`: front-camera ``"image"`` with its
+``"image_stamp"``, ``"imu"``, ``"height"``). The machinery here is what every Level II policy needs:
+
+* **Self-localisation** (the paper's Section II-A): on each new frame the board tags (ids 0-5 in the
+  paper lab) are detected and the drone's pose is solved from their corners
+  (:class:`~marl_land.perception.pnp.Localizer`, SQPnP over all visible tags). Between fixes, and when
+  no fix comes (too few tags in view, e.g. low near the zone), the position is dead-reckoned from the
+  IMU's body velocity rotated by its attitude. A fix is blended into x, y with ``fix_gain`` (a
+  complementary filter: PnP is drift-free, dead reckoning is smooth). The height is the range
+  sensor's (the lab floor is flat) plus the sensor-to-body-origin offset that PnP measures on the
+  ground before take-off. Attitude is the IMU's.
+* **Flying**: a world-frame velocity P-controller with saturation towards a target ``(x, y)``, rotated
+  into the heading frame for the ``rc`` command (``lr`` = right, ``fb`` = forward; 1.0 = 100 cm/s),
+  plus a heading hold facing the tag board (the yaw that looks along minus the tags' normal). The
+  height is left to the firmware: the ``ud`` stick is centred in flight, so it holds the altitude the
+  take-off ended at (as the Tello's downward vision system does), and the paper forwards only x, y.
+* **Command hold** (``command_hold``): a cruise command, once sent, is held this long before the next
+  is computed (the paper's compensation for the detector's latency). Arrival at the target is checked
+  only when a new command is due.
+* **Take-off** (after ``takeoff_delay``) to ``cruise_height`` by the height sensor; **landing** by
+  descending with the horizontal sticks centred (position hold) until the firmware cuts the motors on
+  contact; the policy calls itself landed after :data:`TOUCHDOWN_CONFIRM` s on the surface (height ~0,
+  no vertical speed), as :class:`~marl_land.policies.tag_follower.TagFollower` does.
+* **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
+  paper's NMS (confidence 0.5, IoU 0.4) on each new frame, or, with ``detector: oracle``, Level I's TRUE
+  box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
+
+Frames: world ENU (z up), metres, seconds, radians; body FLU; camera OpenCV (x right, y down,
+z forward); boxes ``[x, y, w, h]`` with ``(x, y)`` the centre, image pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from marl_land import assets
+from marl_land.geometry import pose, rpy_to_matrix
+from marl_land.perception.apriltag import TagDetector
+from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
+from marl_land.policies.tag_follower import TOUCHDOWN_CONFIRM
+
+__all__ = [
+    "ORACLE_KEY",
+    "AvoidingLander",
+    "RC_SPEED",
+    "RC_YAW_RATE",
+    "DetectFn",
+    "Detection",
+    "DetectingLanderParams",
+    "Lander",
+    "LanderParams",
+    "LanderSpec",
+    "State",
+    "board_heading",
+]
+
+RC_SPEED = 1.0
+"""Horizontal and vertical speed of a full ``rc`` stick, m/s (Tello SDK: 100 = 100 cm/s)."""
+RC_YAW_RATE = math.radians(100.0)
+"""Yaw rate of a full ``rc`` yaw stick, rad/s (Tello SDK: 100 = 100 deg/s, positive clockwise)."""
+TOUCHDOWN_HEIGHT = 0.01
+"""Height-sensor reading (m) under which the drone counts as resting on the surface."""
+TOUCHDOWN_SPEED = 0.05
+"""Vertical speed (m/s) under which a drone on the surface counts as resting."""
+
+ORACLE_KEY = "oracle_bbox"
+"""PRIVILEGED observation key for ``detector: oracle``: float32 (5,) ``[x, y, w, h, visible]``, Level I's
+TRUE box in this drone's current image (pixels, centre form) and 1.0 if it is in view, else 0.0 (the
+box is then ignored). Ground truth that a real drone never has: it exists to separate detector errors
+from decision errors when evaluating a rule. The environment provides it only when built with
+``oracle_bbox=True``."""
+
+Detection = tuple[np.ndarray, float]
+"""One kept detection: ``(box [x, y, w, h] pixels, confidence)``."""
+DetectFn = Callable[[np.ndarray], list[Detection]]
+"""A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
+
+State = Literal["takeoff", "normal", "waiting", "moving", "landing", "landed"]
+
+
+@dataclass(frozen=True)
+class LanderSpec:
+    """What Level II knows before the flight (calibration and the mission plan, nothing from the sim).
+
+    Attributes:
+        K: calibrated camera matrix of the images it receives (render resolution), pixels.
+        dist: calibrated distortion coefficients (OpenCV order).
+        T_body_camera: 4x4 pose of the camera's optical frame in the body frame (the mount), m.
+        tag_map: ``{id: (4, 3) world corners}`` of the board tags (0-5 in the paper lab), m, in the order
+            of :func:`marl_land.geometry.tag_corners_local`.
+        home: take-off point (body origin), world frame, m; dead reckoning starts here.
+        zone: centre ``(x, y)`` of its own landing zone, world frame, m.
+        pad: centre ``(x, y)`` of Level I's pad, world frame, m.
+        control_dt: period at which :meth:`Lander.act` is called, s.
+        image_size: ``(width, height)`` of the images it receives, pixels.
+        flight_area: ``(x_min, x_max, y_min, y_max)`` geofence, world frame, m; targets are kept inside.
+        sigma_scale: rendered image height / 720: pixel thresholds that the paper states for the
+            Tello's 720p video are multiplied by it (150 px at 720p is 75 px at 360p).
+    """
+
+    K: np.ndarray
+    dist: np.ndarray
+    T_body_camera: np.ndarray
+    tag_map: Mapping[int, np.ndarray]
+    home: tuple[float, float, float]
+    zone: tuple[float, float]
+    pad: tuple[float, float]
+    control_dt: float
+    image_size: tuple[int, int]
+    flight_area: tuple[float, float, float, float] | None = None
+    sigma_scale: float = 1.0
+
+
+class LanderParams(BaseModel):
+    """Flight parameters every Level II lander has (agent file ``params``). SI units."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    cruise_height: float = Field(0.7, gt=0.2, le=3.0)
+    """Take-off and transit height above the surface below, m (height sensor)."""
+    takeoff_delay: float = Field(0.0, ge=0.0)
+    """Time on the ground before taking off, s (scenario timing: when Level II starts)."""
+    climb_speed: float = Field(0.5, gt=0.2, le=1.0)
+    """Take-off climb speed, m/s (above the firmware's 0.2 take-off threshold)."""
+    cruise_gain: float = Field(0.5, gt=0.0)
+    """Horizontal velocity per metre of error to the target, 1/s. With ``command_hold`` T, ``gain * T``
+    below 1 approaches without overshoot (each held command closes that fraction of the error)."""
+    cruise_speed: float = Field(0.3, gt=0.0, le=1.0)
+    """Saturation of the horizontal velocity command, m/s."""
+    arrive_tolerance: float = Field(0.08, gt=0.0)
+    """Distance from the target at which the transit ends (and the landing starts), m."""
+    land_speed: float = Field(0.2, gt=0.0, le=0.24)
+    """Descent speed, m/s; below the firmware's 0.25 m/s touch-down limit, so contact cuts the motors."""
+    heading_gain: float = Field(1.0, ge=0.0)
+    """Yaw rate per radian of heading error from facing the board, 1/s (0: no heading hold)."""
+    command_hold: float = Field(1.0, ge=0.0)
+    """A cruise command, once sent, is held this long before the next one is computed, s (the paper's
+    1 s compensation for detector latency; 0: recompute every control period)."""
+    fix_gain: float = Field(0.5, gt=0.0, le=1.0)
+    """Weight of a new PnP fix against the dead-reckoned position (1: take the fix as is)."""
+    min_tags: int = Field(2, ge=1, le=6)
+    """Fewest board tags in view for a PnP fix (two or more avoid the one-tag flip ambiguity)."""
+    tag_backend: Literal["pupil", "opencv"] = "pupil"
+    """AprilTag detector (see :class:`~marl_land.perception.apriltag.TagDetector`)."""
+
+
+class DetectingLanderParams(LanderParams):
+    """A lander that looks for Level I: the detector and its NMS."""
+
+    detector: Literal["yolo", "oracle"] = "yolo"
+    """``yolo``: the trained YOLOv4-tiny on each new frame. ``oracle``: Level I's TRUE box from the
+    PRIVILEGED observation key ``oracle_bbox`` (evaluation only: isolates decision errors)."""
+    weights: str | None = None
+    """Detector weights, relative to ``agents/`` or absolute; None: the shipped weights."""
+    conf_threshold: float = Field(0.5, ge=0.0, lt=1.0)
+    """NMS confidence threshold (the paper: 0.5)."""
+    iou_threshold: float = Field(0.4, gt=0.0, le=1.0)
+    """NMS IoU threshold (the paper: 0.4)."""
+
+
+def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
+    """Yaw (rad, ENU) that faces the tag board: looking along minus the tags' mean outward normal."""
+    normal = np.zeros(3)
+    for c in tag_map.values():
+        c = np.asarray(c, dtype=float)
+        n = np.cross(c[1] - c[0], c[3] - c[0])  # tag x cross tag y: out of the printed side
+        normal += n / np.linalg.norm(n)
+    if math.hypot(normal[0], normal[1]) < 1e-6:
+        raise ValueError("the board tags lie flat: there is no horizontal direction facing them")
+    return math.atan2(-normal[1], -normal[0])
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _saturate(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
+
+
+class Lander:
+    """Base of the Level II policies (see the module docstring); subclasses implement :meth:`_step`.
+
+    Implements :class:`~marl_land.policies.base.Policy`. ``act`` senses (pose update, new-frame check),
+    then ``_step`` picks the command for the current :attr:`state`.
+
+    Args:
+        spec: the static spec.
+        params: flight (and, for detecting landers, detector) parameters.
+        detector: a callable image -> ``[(box, confidence)]`` replacing the YOLO detector (tests,
+            other detectors); by default :meth:`Detector.load` is called on first use.
+    """
+
+    privileged_keys: tuple[str, ...] = ()
+    """Observation keys beyond the sensors' that this policy needs (the env must be built to add them)."""
+
+    def __init__(self, spec: LanderSpec, params: LanderParams, detector: DetectFn | None = None) -> None:
+        self.spec = spec
+        self.params = params
+        self._detector = detector
+        if isinstance(params, DetectingLanderParams) and params.detector == "oracle":
+            self.privileged_keys = (ORACLE_KEY,)
+        self.tag_detector = TagDetector(backend=params.tag_backend)
+        min_tags = min(params.min_tags, len(spec.tag_map))
+        self.localizer = Localizer(spec.K, spec.dist, spec.T_body_camera, spec.tag_map, min_tags=min_tags)
+        self.heading = board_heading(spec.tag_map)
+        self._hold_ticks = max(1, round(params.command_hold / spec.control_dt))
+        self._delay_ticks = round(params.takeoff_delay / spec.control_dt)
+        self.debug: dict[str, Any] = {}
+        self.reset()
+
+    # ---------------------------------------------------------------------------------------- protocol
+    def reset(self, seed: int | None = None) -> None:
+        """Back on the ground at home with no fix, no detections and no decision (no randomness)."""
+        self.state: State = "takeoff"
+        self.tick = 0
+        self.position = np.array(self.spec.home, dtype=float)  # fused estimate, world frame, m
+        self.velocity = np.zeros(3)  # world frame, m/s (IMU)
+        self.rotation = np.eye(3)  # body -> world (IMU attitude)
+        self.yaw = 0.0
+        self.height = 0.0
+        self.fix: PoseFix = NO_FIX
+        self.fixes = 0
+        self.last_fix_time: float | None = None
+        self._ground_z_sum, self._ground_fixes = 0.0, 0
+        self.boxes: list[Detection] = []
+        self.decision_time: float | None = None
+        self._last_stamp: float | None = None
+        self._held: np.ndarray | None = None
+        self._hold_until = 0
+        self._down_for = 0.0
+        self.debug = {"state": self.state}
+
+    @property
+    def time(self) -> float:
+        """Time of the current observation since :meth:`reset`, s."""
+        return self.tick * self.spec.control_dt
+
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        new_frame = self._sense(observation)
+        rc = self._step(observation, new_frame)
+        self.debug = {
+            "state": self.state,
+            "position_estimate": self.position.round(3).tolist(),
+            "yaw": round(self.yaw, 4),
+            "fix_age": None if self.last_fix_time is None else round(self.time - self.last_fix_time, 3),
+            "boxes": [(b.round(1).tolist(), round(c, 3)) for b, c in self.boxes],
+            "decision_time": self.decision_time,
+            **self._debug_extra(),
+        }
+        self.tick += 1
+        return np.clip(rc, -1.0, 1.0).astype(np.float32)
+
+    # ------------------------------------------------------------------------------------------ hooks
+    def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
+        """The ``rc`` command for this tick (may change :attr:`state`)."""
+        raise NotImplementedError
+
+    def _debug_extra(self) -> dict[str, Any]:
+        return {}
+
+    # ---------------------------------------------------------------------------------------- sensing
+    def _sense(self, observation: Mapping[str, np.ndarray]) -> bool:
+        """Dead-reckon, then re-fix from the board tags if the frame is new. Returns whether it is."""
+        imu = np.asarray(observation["imu"], dtype=float)
+        self.height = float(observation["height"][0])
+        self.rotation = rpy_to_matrix(imu[3:6])
+        self.yaw = float(imu[5])
+        self.velocity = self.rotation @ imu[0:3]
+        if self.tick > 0:  # the velocity now stands for the last control period's
+            self.position += self.velocity * self.spec.control_dt
+        new_frame = self._refix(observation)
+        # Height from the range sensor over the lab's flat floor: PnP's z degrades by up to ~0.14 m when
+        # Level I hides some of the tags, the sensor does not. The offset from the sensor's zero (the
+        # airframe's bottom) to the body origin is PnP's, averaged on the ground before take-off.
+        offset = self._ground_z_sum / self._ground_fixes if self._ground_fixes else 0.0
+        self.position[2] = self.height + offset
+        return new_frame
+
+    def _refix(self, observation: Mapping[str, np.ndarray]) -> bool:
+        """A PnP fix from the board tags if the frame is new (blended into x, y). Returns whether it is."""
+        stamp = float(observation["image_stamp"][0])
+        if stamp == self._last_stamp:
+            return False
+        self._last_stamp = stamp
+        image = observation["image"]
+        tags = self.tag_detector.detect(image[:, :, 0] if image.shape[2] == 1 else image)
+        fix = self.localizer.locate(tags, prior=self.fix if self.fix.ok else None)
+        if fix.ok:
+            gain = 1.0 if self.fixes == 0 else self.params.fix_gain
+            self.position[:2] += gain * (np.asarray(fix.position[:2]) - self.position[:2])
+            self.fix = fix
+            self.fixes += 1
+            self.last_fix_time = self.time
+            if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
+                self._ground_z_sum += float(fix.position[2]) - self.height
+                self._ground_fixes += 1
+        return True
+
+    @property
+    def T_world_camera(self) -> np.ndarray:
+        """Camera pose from the fused position and the IMU attitude, 4x4 (world <- OpenCV camera)."""
+        return pose(self.rotation, self.position) @ self.spec.T_body_camera
+
+    # ---------------------------------------------------------------------------------------- detection
+    def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
+        """Level I's kept detections in the current frame (computed once per new frame, then reused).
+
+        With ``detector: yolo`` the detector runs on the image (NMS inside it); with ``detector: oracle``
+        the PRIVILEGED :data:`ORACLE_KEY` is read instead: one detection of confidence 1.0 when Level I is
+        in view, none otherwise.
+
+        Raises:
+            ValueError: ``detector: oracle`` and the observation has no ``oracle_bbox``.
+        """
+        if not new_frame:
+            return self.boxes
+        params = self.params
+        assert isinstance(params, DetectingLanderParams)
+        if params.detector == "oracle":
+            if ORACLE_KEY not in observation:
+                raise ValueError(
+                    f"detector: oracle needs the env built with oracle_bbox=True (the observation has no "
+                    f"{ORACLE_KEY!r} key; it has {sorted(observation)})"
+                )
+            o = np.asarray(observation[ORACLE_KEY], dtype=float).ravel()
+            if o.shape != (5,):
+                raise ValueError(f"{ORACLE_KEY} must be [x, y, w, h, visible], got shape {o.shape}")
+            self.boxes = [(o[:4].astype(np.float32), 1.0)] if o[4] > 0.5 else []
+        else:
+            image = observation["image"]
+            if image.shape[2] == 1:  # the detector was trained on RGB
+                image = np.repeat(image, 3, axis=2)
+            dets = self._load_detector()(image)
+            # Highest confidence first: the rules use the best box when NMS keeps several.
+            self.boxes = sorted(
+                ((np.asarray(b, dtype=np.float32), float(c)) for b, c in dets), key=lambda d: -d[1]
+            )
+        return self.boxes
+
+    def _load_detector(self) -> DetectFn:
+        if self._detector is None:
+            from marl_land.detection import Detector  # torch: imported only when a detector is needed
+
+            params = self.params
+            assert isinstance(params, DetectingLanderParams)
+            path: Path | None = None
+            if params.weights is not None:
+                path = Path(params.weights).expanduser()
+                if not path.is_absolute():
+                    path = assets.data_dir("agents") / path
+            self._detector = Detector.load(
+                path, conf_threshold=params.conf_threshold, iou_threshold=params.iou_threshold
+            )
+        return self._detector
+
+    # ------------------------------------------------------------------------------------------ flying
+    def _takeoff(self) -> np.ndarray:
+        """Wait ``takeoff_delay`` on the ground, then climb to ``cruise_height``; then state ``normal``."""
+        p = self.params
+        if self.tick < self._delay_ticks:
+            return np.zeros(4)
+        err = p.cruise_height - self.height
+        if abs(err) < 0.03 and abs(self.velocity[2]) < 0.1:
+            self.state = "normal"
+            self._release_hold()
+            return np.zeros(4)
+        # Slow down near the top: with the stick centred the firmware holds where it comes to rest.
+        vz = float(np.clip(2.0 * err, -p.climb_speed, p.climb_speed))
+        if self.height < 0.05:
+            vz = max(vz, p.climb_speed)  # above the firmware's take-off threshold until airborne
+        return np.array([0.0, 0.0, vz / RC_SPEED, 0.0])
+
+    def _cruise(self, target: Sequence[float]) -> np.ndarray | None:
+        """The held velocity command towards ``target`` (x, y), or None once within arrive_tolerance.
+
+        A new command is computed only when the last one has been held for ``command_hold``; arrival is
+        checked then too.
+        """
+        if self._held is not None and self.tick < self._hold_until:
+            return self._held
+        p = self.params
+        err = self._inside_area(target) - self.position[:2]
+        if float(np.linalg.norm(err)) < p.arrive_tolerance:
+            self._release_hold()
+            return None
+        v = _saturate(p.cruise_gain * err, p.cruise_speed)
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        forward, left = c * v[0] + s * v[1], -s * v[0] + c * v[1]
+        # Tello yaw stick: positive turns clockwise, i.e. negative about ENU z.
+        yaw_rate = p.heading_gain * _wrap(self.heading - self.yaw)
+        rc = np.array([-left / RC_SPEED, forward / RC_SPEED, 0.0, -yaw_rate / RC_YAW_RATE])
+        self._held = np.clip(rc, -1.0, 1.0)
+        self._hold_until = self.tick + self._hold_ticks
+        return self._held
+
+    def _release_hold(self) -> None:
+        """Forget the held command: the next :meth:`_cruise` computes a new one at once."""
+        self._held = None
+
+    def _land(self) -> np.ndarray:
+        """Descend with the horizontal sticks centred until touch-down is confirmed (state ``landed``)."""
+        dt = self.spec.control_dt
+        # Keep pushing down on contact: the firmware cuts the motors only while asked to descend.
+        resting = self.height < TOUCHDOWN_HEIGHT and abs(self.velocity[2]) < TOUCHDOWN_SPEED
+        self._down_for = self._down_for + dt if resting else 0.0
+        if self._down_for >= TOUCHDOWN_CONFIRM:
+            self.state = "landed"
+            return np.zeros(4)
+        return np.array([0.0, 0.0, -self.params.land_speed / RC_SPEED, 0.0])
+
+    def _inside_area(self, xy: Sequence[float]) -> np.ndarray:
+        """``xy`` moved to the nearest point of the flight area (unchanged without one)."""
+        q = np.asarray(xy, dtype=float)
+        if self.spec.flight_area is None:
+            return q
+        x0, x1, y0, y1 = self.spec.flight_area
+        return np.clip(q, (x0, y0), (x1, y1))
+
+
+class AvoidingLander(Lander):
+    """A Level II lander that waits for Level I: the state machine the paper's rule and its successors share.
+
+    ``takeoff -> normal --(a kept detection)--> waiting --(Level I judged landed)--> moving -> landing ->
+    landed``, and ``normal -> landing`` when the zone is reached without a detection. While no decision
+    is made (normal, waiting, and a landing begun without one) :meth:`detect` runs on each new frame and
+    a detection outside waiting switches to it, sending ``rc`` zeros at once (hover). In waiting the
+    command is exactly zero every control period. After the decision the detector is no longer run.
+    Subclasses say what a detection means (:meth:`_perceive`) and when Level I has landed
+    (:meth:`_level1_landed`).
+    """
+
+    params: DetectingLanderParams
+
+    def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
+        looking = self.decision_time is None and self.state in ("normal", "waiting", "landing")
+        if looking:
+            self._perceive(self.detect(observation, new_frame), new_frame)
+        else:
+            self.boxes = []
+        if self.state == "takeoff":
+            return self._takeoff()
+        if looking and self.state != "waiting" and self.boxes:
+            self.state = "waiting"  # the paper's State 1: 0 cm/s at once
+            self._release_hold()
+            self._start_waiting()
+            return np.zeros(4)
+        if self.state == "waiting":
+            if not self._level1_landed():
+                return np.zeros(4)
+            self.state = "moving"  # the paper's State 2
+            self.decision_time = self.time
+        if self.state in ("normal", "moving"):
+            rc = self._cruise(self.spec.zone)
+            if rc is not None:
+                return rc
+            self.state = "landing"
+        if self.state == "landing":
+            return self._land()
+        return np.zeros(4)  # landed
+
+    def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
+        """Digest this tick's detections (``new_frame``: they are from a frame not seen before)."""
+
+    def _start_waiting(self) -> None:
+        """Called on the switch to waiting (after :meth:`_perceive` of the detection that caused it)."""
+
+    def _level1_landed(self) -> bool:
+        """While waiting, once per control period: has Level I landed?"""
+        raise NotImplementedError

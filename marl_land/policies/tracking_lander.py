@@ -1,0 +1,313 @@
+"""Level II with a 3D track of Level I: it moves on only once Level I rests on its pad.
+
+The paper's future work ("validate the prediction of object movement ... compensate the bounding boxes
+that contain low confidence scores"). The state machine is the paper's
+(:class:`~marl_land.policies.lander.AvoidingLander`: hover on the first detection, move on when Level I
+is judged landed); what changes is the judgement. Instead of a jump of the box centre, each box becomes a
+3D position of Level I, filtered over time, and "landed" means *at rest on the pad*:
+
+1. **Gating** of the boxes: below ``min_confidence``, smaller than ``min_box_px``, or cut by the left or
+   right image border (their width and centre are then not Level I's) they are not measured (any kept
+   detection still starts the wait: hovering on a doubtful box is the safe side); one cut by the bottom
+   border is measured by its size only (its bottom edge is not Level I's). With a track,
+   the box nearest the prediction is used and a measurement farther than the ``gate_chi2`` Mahalanobis
+   gate is rejected as an outlier (a false positive elsewhere, a box jumping between objects).
+2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose (PnP/IMU,
+   :mod:`marl_land.policies.lander`). The bottom edge, not the centre, because it is the image of Level
+   I's lowest part -- its landing gear -- which lies ON the ground plane exactly when it matters (landed),
+   so the ray-plane intersection is then a real point; the box centre is the image of no particular
+   point (half the drone's height above its feet, shifting with the view). Two range cues along that ray:
+
+   * *size*: range = ``level1_width`` / the angle the box subtends (Level I's known width). Right at any
+     height, but coarse: the apparent width changes by some 15 % with Level I's heading and the view.
+   * *ground plane*: where the ray meets z = 0. Precise (about 1 cm per pixel at 1.5 m from 0.7 m up),
+     but only when Level I is on the ground: with its gear at height g the point lies
+     ``g * range / (camera height - g)`` too far, at zero height.
+
+   They are fused by inverse variance, the ground cue's variance including that error for the gear
+   height the size cue gives: on the ground the ground cue dominates, a metre up the size cue does, and
+   the hand-over is smooth. A box whose bottom reaches the image border gets the size cue only. The
+   measurement noise is anisotropic: ``pixel_std`` across the ray, the fused range error along it.
+3. **A constant-velocity Kalman filter** (state ``[x, y, z, vx, vy, vz]``, world frame; white
+   acceleration of ``accel_std``), predicted every control period and updated on each new frame with a
+   gated measurement. Written out with numpy: a 6-state linear filter is some 30 lines, and no Kalman
+   library is a dependency here (SciPy / filterpy are not installed; OpenCV's ``cv2.KalmanFilter`` has
+   no gating or per-update noise without as much glue).
+4. **The decision**: Level I has landed when its estimate is within ``pad_radius`` of the pad centre,
+   its speed below ``rest_speed`` (and the filter sure of that: velocity std below it too) and its gear
+   height below ``rest_height``, all continuously for ``rest_time``. Without an accepted measurement for
+   ``coast_time`` the track coasts on its prediction and the rest timer pauses; after ``lost_timeout``
+   it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
+   lost (or coasting) track; a new track starts from the next good box.
+
+Pixel parameters are given at 720 px image height (like the paper's sigma) and scaled by the spec's
+``sigma_scale``. Parameters: ``agents/level2_tracking.yaml`` (:class:`TrackingLanderParams`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from marl_land.policies.lander import AvoidingLander, DetectFn, DetectingLanderParams, Detection, LanderSpec
+
+__all__ = ["ConstantVelocityKF", "TrackingLander", "TrackingLanderParams"]
+
+
+class TrackingLanderParams(DetectingLanderParams):
+    """The tracking rule (``agents/level2_tracking.yaml``). SI units; pixels at 720 px image height."""
+
+    min_confidence: float = Field(0.6, ge=0.0, le=1.0)
+    """Boxes below this confidence are not measured (they still start the wait)."""
+    min_box_px: float = Field(16.0, ge=0.0)
+    """Boxes narrower or lower than this are not measured, px at 720p."""
+    border_margin_px: float = Field(4.0, ge=0.0)
+    """Boxes within this of the left or right border are cut (not measured); of the bottom border, measured
+    by size only. Px at 720p."""
+    level1_width: float = Field(0.39, gt=0.0)
+    """Level I's width across the line of sight as its detected boxes show it, m (0.34-0.46 m over the
+    paper flight's views; its span is 0.376 m side-on, 0.458 m diagonally)."""
+    footprint_offset: float = Field(0.0, ge=0.0)
+    """Added along the horizontal line of sight to the bottom-edge point to reach Level I's centre, m.
+    The bottom edge is the near side of Level I's lowest part; in the paper lab's views from about
+    Level I's height its ray passes within 3 cm of the gear's centre, hence 0."""
+    size_rel_std: float = Field(0.15, gt=0.0)
+    """Relative depth error of the size cue."""
+    ground_std: float = Field(0.05, gt=0.0)
+    """Depth error of the ground-plane cue, m."""
+    pixel_std: float = Field(6.0, gt=0.0)
+    """Box-edge noise across the line of sight, px at 720p."""
+    accel_std: float = Field(0.5, gt=0.0)
+    """Process noise of the constant-velocity model: white acceleration, m/s^2."""
+    gate_chi2: float = Field(16.3, gt=0.0)
+    """Mahalanobis gate on a measurement, squared (16.3: 99.9 % of a 3-D Gaussian)."""
+    coast_time: float = Field(0.2, gt=0.0)
+    """Time without an accepted measurement after which the track coasts on its prediction: the rest
+    timer pauses (a prediction is no evidence that Level I is still at rest), s."""
+    lost_timeout: float = Field(1.0, gt=0.0)
+    """Time without an accepted measurement after which the track is lost and dropped, s."""
+    pad_radius: float = Field(0.3, gt=0.0)
+    """Level I counts as on its pad within this horizontal distance of the pad centre, m."""
+    rest_speed: float = Field(0.1, gt=0.0)
+    """Speed under which Level I counts as still, m/s."""
+    rest_height: float = Field(0.1, gt=0.0)
+    """Gear height under which Level I counts as down, m."""
+    rest_time: float = Field(1.5, ge=0.0)
+    """How long Level I must be still, down and on its pad before Level II moves, s."""
+
+
+class ConstantVelocityKF:
+    """Linear Kalman filter on ``[x, y, z, vx, vy, vz]`` (m, m/s) with white-acceleration process noise.
+
+    Args:
+        accel_std: process noise, m/s^2.
+        initial_speed_std: velocity uncertainty of a new track, m/s.
+    """
+
+    def __init__(self, accel_std: float, initial_speed_std: float = 1.0) -> None:
+        self.accel_std = accel_std
+        self.initial_speed_std = initial_speed_std
+        self.x = np.zeros(6)
+        self.P = np.eye(6)
+        self.initialised = False
+
+    def start(self, z: np.ndarray, R: np.ndarray) -> None:
+        """A new track at position ``z`` (3,) with covariance ``R`` (3, 3), at rest but unsure of it."""
+        self.x = np.concatenate([z, np.zeros(3)])
+        self.P = np.zeros((6, 6))
+        self.P[:3, :3] = R
+        self.P[3:, 3:] = np.eye(3) * self.initial_speed_std**2
+        self.initialised = True
+
+    def predict(self, dt: float) -> None:
+        F = np.eye(6)
+        F[:3, 3:] = np.eye(3) * dt
+        q = self.accel_std**2
+        Q = np.zeros((6, 6))
+        Q[:3, :3] = np.eye(3) * q * dt**4 / 4
+        Q[:3, 3:] = Q[3:, :3] = np.eye(3) * q * dt**3 / 2
+        Q[3:, 3:] = np.eye(3) * q * dt**2
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + Q
+
+    def mahalanobis2(self, z: np.ndarray, R: np.ndarray) -> float:
+        """Squared Mahalanobis distance of a position measurement from the prediction."""
+        y = z - self.x[:3]
+        return float(y @ np.linalg.solve(self.P[:3, :3] + R, y))
+
+    def update(self, z: np.ndarray, R: np.ndarray) -> None:
+        S = self.P[:3, :3] + R
+        K = np.linalg.solve(S, self.P[:3, :]).T  # P H^T S^-1, with H = [I 0] and S symmetric
+        self.x = self.x + K @ (z - self.x[:3])
+        self.P = self.P - K @ self.P[:3, :]
+        self.P = 0.5 * (self.P + self.P.T)  # keep it symmetric against round-off
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[:3]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[3:]
+
+    @property
+    def speed_std(self) -> float:
+        """Largest standard deviation of a velocity component, m/s."""
+        return float(math.sqrt(max(np.diag(self.P)[3:])))
+
+
+class TrackingLander(AvoidingLander):
+    """Level II with a Kalman track of Level I (module docstring). Implements
+    :class:`~marl_land.policies.base.Policy`.
+
+    Args:
+        spec: Level II's static spec.
+        params: the rule's parameters.
+        detector: replaces the YOLO detector (image -> ``[(box, confidence)]``); tests inject one.
+    """
+
+    params: TrackingLanderParams
+
+    def __init__(
+        self, spec: LanderSpec, params: TrackingLanderParams | None = None, detector: DetectFn | None = None
+    ) -> None:
+        super().__init__(spec, params or TrackingLanderParams(), detector)
+        self.kf = ConstantVelocityKF(self.params.accel_std)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.kf = ConstantVelocityKF(self.params.accel_std)
+        self.last_update = -math.inf
+        self.rest_for = 0.0
+        self.rejected = 0
+        self.track_status = "none"
+        self.measurement: np.ndarray | None = None
+        self.ground_weight = 0.0
+
+    # ------------------------------------------------------------------------------------ measurement
+    def measure(self, box: np.ndarray, bottom_cut: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+        """Level I's position (world, m; z = its gear height) and covariance from one box.
+
+        Args:
+            box: ``[x, y, w, h]``, pixels.
+            bottom_cut: the box reaches the bottom border, so its bottom edge is not Level I's: the
+                ground-plane cue is not used.
+
+        Returns:
+            ``(position (3,), covariance (3, 3))``, or None for a degenerate box.
+        """
+        p, K = self.params, self.spec.K
+        x, y, w, h = (float(v) for v in box)
+        bottom = y + h / 2.0
+        pix = np.array([[[x, bottom]], [[x - w / 2.0, bottom]], [[x + w / 2.0, bottom]]])
+        norm = cv2.undistortPoints(pix, K, self.spec.dist).reshape(3, 2)
+        T = self.T_world_camera
+        rays = T[:3, :3] @ np.column_stack([norm, np.ones(3)]).T  # world directions, columns
+        rays /= np.linalg.norm(rays, axis=0)
+        ray, origin = rays[:, 0], T[:3, 3]
+        # Size cue: the angle the box subtends is Level I's width over its range (off-axis too, unlike
+        # the pixel width over depth).
+        angle = math.acos(float(np.clip(rays[:, 1] @ rays[:, 2], -1.0, 1.0)))
+        if angle < 1e-6:
+            return None
+        range_size = p.level1_width / angle
+        std_size = p.size_rel_std * range_size
+        gear_size = origin[2] + range_size * ray[2]
+        # Ground cue: where the bottom ray meets z = 0. If the gear is really at height g, that point lies
+        # g * range / (camera height - g) too far: an error that the size cue's gear height bounds.
+        weight = 0.0
+        rng = range_size
+        if not bottom_cut and ray[2] < -1e-6:
+            range_ground = -origin[2] / ray[2]
+            bias = max(gear_size, 0.0) * range_ground / max(origin[2] - max(gear_size, 0.0), 1e-3)
+            var_ground = p.ground_std**2 + bias**2
+            weight = std_size**2 / (std_size**2 + var_ground)  # inverse-variance weights
+            rng = weight * range_ground + (1.0 - weight) * range_size
+            std_along = math.sqrt(1.0 / (1.0 / std_size**2 + 1.0 / var_ground))
+        else:
+            std_along = std_size
+        point = origin + rng * ray
+        horizontal = np.array([ray[0], ray[1], 0.0])
+        if p.footprint_offset > 0.0 and np.linalg.norm(horizontal) > 1e-9:
+            point += p.footprint_offset * horizontal / np.linalg.norm(horizontal)
+        across = rng * p.pixel_std * self.spec.sigma_scale / float(K[0, 0])
+        R = np.eye(3) * across**2 + (std_along**2 - across**2) * np.outer(ray, ray)
+        self.ground_weight = weight
+        return point, R
+
+    def _usable(self, box: np.ndarray, confidence: float) -> bool:
+        """The gate on a box before it is measured: confidence, size, width not cut by a side border."""
+        p, s = self.params, self.spec.sigma_scale
+        x, _, w, h = (float(v) for v in box)
+        margin = p.border_margin_px * s
+        return (
+            confidence >= p.min_confidence
+            and min(w, h) >= p.min_box_px * s
+            and x - w / 2.0 > margin
+            and x + w / 2.0 < self.spec.image_size[0] - 1 - margin
+        )
+
+    def _bottom_cut(self, box: np.ndarray) -> bool:
+        _, y, _, h = (float(v) for v in box)
+        margin = self.params.border_margin_px * self.spec.sigma_scale
+        return y + h / 2.0 >= self.spec.image_size[1] - 1 - margin
+
+    # ------------------------------------------------------------------------------------------ hooks
+    def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
+        p = self.params
+        if self.kf.initialised:
+            self.kf.predict(self.spec.control_dt)
+            if self.time - self.last_update > p.lost_timeout:
+                self.kf.initialised = False  # lost: drop it, start afresh from the next good box
+                self.track_status = "lost"
+        if not new_frame:
+            return
+        usable = [b for b, c in boxes if self._usable(b, c)]
+        candidates = [m for b in usable if (m := self.measure(b, self._bottom_cut(b))) is not None]
+        if not candidates:
+            self.measurement = None
+            return
+        if not self.kf.initialised:
+            self.measurement, R = candidates[0]  # the most confident usable box
+            self.kf.start(self.measurement, R)
+            self.last_update = self.time
+            self.track_status = "tracking"
+            return
+        d2, (z, R) = min(((self.kf.mahalanobis2(z, R), (z, R)) for z, R in candidates), key=lambda t: t[0])
+        self.measurement = z
+        if d2 > p.gate_chi2:
+            self.rejected += 1  # an outlier: the prediction stands
+            return
+        self.kf.update(z, R)
+        self.last_update = self.time
+
+    def _level1_landed(self) -> bool:
+        p, kf = self.params, self.kf
+        if kf.initialised and self.time - self.last_update > p.coast_time:
+            return False  # coasting: the rest timer pauses
+        at_rest = (
+            kf.initialised
+            and math.dist(kf.position[:2], self.spec.pad) < p.pad_radius
+            and float(np.linalg.norm(kf.velocity)) < p.rest_speed
+            and kf.speed_std < p.rest_speed
+            and kf.position[2] < p.rest_height
+        )
+        self.rest_for = self.rest_for + self.spec.control_dt if at_rest else 0.0
+        return self.rest_for >= p.rest_time - 1e-9
+
+    def _debug_extra(self) -> dict[str, Any]:
+        kf = self.kf
+        return {
+            "track": self.track_status if kf.initialised or self.track_status == "lost" else "none",
+            "level1_position": kf.position.round(3).tolist() if kf.initialised else None,
+            "level1_velocity": kf.velocity.round(3).tolist() if kf.initialised else None,
+            "level1_speed_std": round(kf.speed_std, 3) if kf.initialised else None,
+            "measurement": None if self.measurement is None else self.measurement.round(3).tolist(),
+            "ground_weight": round(self.ground_weight, 3),
+            "rest_for": round(self.rest_for, 3),
+            "rejected": self.rejected,
+        }

@@ -1,0 +1,477 @@
+"""Level II's policies: the paper's rule, the tracking rule, no avoidance, and building them from agent files.
+
+Unit tests feed synthetic observations (blank images, scripted IMU and height) and a fake detector
+returning scripted boxes; one integration test flies both drones in the paper lab with the real detector.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from marl_land.config import load_agent, load_world, validate_params
+from marl_land.env.specs import build_policy, lander_spec, tag_follower_spec
+from marl_land.geometry import pose, rpy_to_matrix
+from marl_land.policies.base import Policy
+from marl_land.policies.lander import ORACLE_KEY, LanderSpec, board_heading
+from marl_land.policies.no_avoidance import NoAvoidanceLander
+from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
+from marl_land.policies.tag_follower import TagFollower
+from marl_land.policies.tracking_lander import ConstantVelocityKF, TrackingLander, TrackingLanderParams
+
+DT = 1.0 / 48.0
+CAMERA_PERIOD = 1.0 / 30.0
+HOVER = (0.6, 1.5, 0.7)  # Level II hovering at its start, facing the board (+y)
+
+
+@pytest.fixture(scope="module")
+def world():
+    return load_world("paper_lab")
+
+
+@pytest.fixture(scope="module")
+def spec(world) -> LanderSpec:
+    # Level II already at its hover point: blank synthetic images give no PnP fix, so the position
+    # estimate is the home point plus dead reckoning.
+    return dataclasses.replace(lander_spec(load_agent("level2_paper_rule"), world, DT), home=HOVER)
+
+
+class ScriptedDetector:
+    """A fake detector: returns ``self.boxes`` (a list of (box, confidence)) and counts its calls."""
+
+    def __init__(self) -> None:
+        self.boxes: list[tuple[np.ndarray, float]] = []
+        self.calls = 0
+
+    def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        assert image.dtype == np.uint8 and image.shape == (360, 480, 3)
+        self.calls += 1
+        return [(np.asarray(b, dtype=np.float32), c) for b, c in self.boxes]
+
+
+class Feed:
+    """Synthetic observations at the control rate, with a new frame every camera period."""
+
+    def __init__(self, height: float = HOVER[2], yaw: float = math.pi / 2) -> None:
+        self.tick = 0
+        self.height = height
+        self.velocity_body = np.zeros(3)
+        self.yaw = yaw
+        self.image = np.zeros((360, 480, 3), np.uint8)
+        self.extra: dict[str, np.ndarray] = {}
+
+    def __call__(self) -> dict[str, np.ndarray]:
+        t = self.tick * DT
+        stamp = math.floor(t / CAMERA_PERIOD + 1e-9) * CAMERA_PERIOD
+        self.tick += 1
+        imu = np.array([*self.velocity_body, 0.0, 0.0, self.yaw, 0.0, 0.0, 0.0], np.float32)
+        return {
+            "image": self.image,
+            "image_stamp": np.array([stamp], np.float32),
+            "imu": imu,
+            "height": np.array([self.height], np.float32),
+            **self.extra,
+        }
+
+
+def paper(spec: LanderSpec, **params: object) -> tuple[PaperLander, ScriptedDetector]:
+    detector = ScriptedDetector()
+    return PaperLander(spec, PaperLanderParams(**params), detector=detector), detector
+
+
+def fly(policy: Policy, feed: Feed, seconds: float) -> list[np.ndarray]:
+    return [policy.act(feed()) for _ in range(round(seconds / DT))]
+
+
+def until_state(policy: PaperLander, feed: Feed, state: str) -> np.ndarray:
+    """Act until ``policy`` reaches ``state`` (a new frame comes within two control periods)."""
+    for _ in range(3):
+        action = policy.act(feed())
+        if policy.state == state:
+            return action
+    raise AssertionError(f"still {policy.state!r}, expected {state!r}")
+
+
+# ------------------------------------------------------------------------------------------- the paper
+def test_paper_lander_waits_on_the_first_detection_and_sends_exact_zeros(spec):
+    lander, det = paper(spec)
+    feed = Feed()
+    actions = fly(lander, feed, 0.5)
+    assert lander.state == "normal"  # at cruise height from the start: straight to normal flight
+    assert actions[-1][1] > 0.1  # flying forward (world +y) towards the zone
+    det.boxes = [((200.0, 150.0, 60.0, 40.0), 0.9)]
+    first = until_state(lander, feed, "waiting")
+    assert lander.debug["state"] == "waiting"
+    assert np.array_equal(first, np.zeros(4, np.float32))
+    # Waiting: exactly zeros every control period while the box barely moves (f well below sigma).
+    waiting = []
+    for k in range(5 * 48):
+        det.boxes = [((200.0 + 0.1 * k, 150.0 + 0.1 * k, 60.0, 40.0), 0.9)]
+        waiting.append(lander.act(feed()))
+    assert lander.state == "waiting"
+    assert all(np.array_equal(a, np.zeros(4, np.float32)) for a in waiting)
+    assert lander.debug["boxes"] and lander.debug["box_centre"] is not None
+    assert lander.debug["f"] is not None and lander.debug["f"] < lander.sigma_px
+    assert lander.debug["sigma_px"] == pytest.approx(75.0)  # 150 px at 720p on 360-px images
+
+
+def test_paper_lander_moves_only_when_the_box_jumps_by_more_than_sigma_between_samples(spec):
+    lander, det = paper(spec, dt=1.0, sigma=150.0)
+    sigma_px = 150.0 * spec.sigma_scale
+    feed = Feed()
+    fly(lander, feed, 0.2)
+    det.boxes = [((100.0, 100.0, 50.0, 40.0), 0.9)]
+    until_state(lander, feed, "waiting")
+    start = feed.tick  # the wait began on the tick before: the first sample
+
+    def centre_at(seconds: float) -> None:
+        while (feed.tick - start) * DT < seconds - 1e-9:
+            lander.act(feed())
+
+    # Sample k (every dt = 1 s) sees the box 0.95 sigma further down than sample k-1: f <= sigma.
+    for k in range(1, 4):
+        det.boxes = [((100.0, 100.0 + 0.95 * sigma_px * k, 50.0, 40.0), 0.9)]
+        centre_at(k + 0.5)
+        assert lander.state == "waiting", f"switched at f = {lander.f} <= sigma {sigma_px}"
+        assert lander.f == pytest.approx(0.95 * sigma_px, abs=1e-3)
+    # Then it jumps by 1.05 sigma (x and y together) in one sample interval: State 2.
+    y3 = 100.0 + 0.95 * sigma_px * 3
+    jump = 1.05 * sigma_px / math.sqrt(2)
+    det.boxes = [((100.0 + jump, y3 + jump, 50.0, 40.0), 0.9)]
+    centre_at(4.0 + 2 * DT)
+    assert lander.state == "moving"
+    assert lander.f == pytest.approx(1.05 * sigma_px, abs=1e-3)
+    assert lander.decision_time == pytest.approx((start - 1 + 4 * 48) * DT)  # at the 5th sample
+    assert lander.debug["decision_time"] == lander.decision_time
+    action = lander.act(feed())
+    assert not np.array_equal(action, np.zeros(4, np.float32))  # flying to the zone at once
+
+
+def test_paper_lander_keeps_waiting_across_samples_without_a_box(spec):
+    lander, det = paper(spec, dt=1.0)
+    feed = Feed()
+    fly(lander, feed, 0.2)
+    det.boxes = [((100.0, 100.0, 50.0, 40.0), 0.9)]
+    until_state(lander, feed, "waiting")
+    det.boxes = []  # Level I missed at the next sample ...
+    fly(lander, feed, 1.0)
+    det.boxes = [((100.0, 300.0, 50.0, 40.0), 0.9)]  # ... and far away at the one after
+    fly(lander, feed, 1.0)
+    assert lander.state == "waiting"  # a sample without a box breaks the pair: no f(t)
+    fly(lander, feed, 4.0)  # the same box at every later sample: f = 0
+    assert lander.state == "waiting" and lander.f == pytest.approx(0.0)
+    det.boxes = []
+    actions = fly(lander, feed, 10.0)  # Level I out of view for good: it hovers on
+    assert lander.state == "waiting"
+    assert all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
+
+
+def test_paper_lander_holds_each_velocity_command_for_command_hold(spec):
+    lander, _ = paper(spec, command_hold=1.0)
+    feed = Feed()
+    feed.velocity_body = np.array([0.3, 0.0, 0.0])  # moving forward: the dead-reckoned error shrinks
+    actions = fly(lander, feed, 3.0)
+    assert lander.state == "normal"
+    changes = [k for k in range(1, len(actions)) if not np.array_equal(actions[k], actions[k - 1])]
+    # Takeoff ends on the first tick (already at cruise height); from then on one command per 48 ticks.
+    assert changes[:2] == [1, 49]
+    assert changes == list(range(1, len(actions), 48))
+    eager, _ = paper(spec, command_hold=0.0)
+    feed = Feed()
+    feed.velocity_body = np.array([0.3, 0.0, 0.0])
+    actions = fly(eager, feed, 0.5)
+    assert all(not np.array_equal(actions[k], actions[k - 1]) for k in range(2, len(actions)))
+
+
+def test_paper_lander_detector_runs_once_per_new_frame_and_is_off_after_the_decision(spec):
+    lander, det = paper(spec)
+    feed = Feed()
+    fly(lander, feed, 1.0)  # 48 control periods, 30 frames; takeoff (first tick) does not detect
+    assert det.calls == 30 - 1
+    lander.state, lander.decision_time = "moving", 1.0
+    calls = det.calls
+    fly(lander, feed, 1.0)
+    assert det.calls == calls
+
+
+def test_paper_lander_takes_off_after_its_delay_and_lands_on_contact(spec):
+    lander, _ = paper(spec, takeoff_delay=0.5, cruise_height=0.7)
+    feed = Feed(height=0.0)
+    on_ground = fly(lander, feed, 0.5)
+    assert all(np.array_equal(a, np.zeros(4, np.float32)) for a in on_ground)
+    climb = lander.act(feed())
+    assert lander.state == "takeoff" and climb[2] > 0.2  # above the firmware's take-off threshold
+    lander.state = "landing"
+    descend = lander.act(feed())
+    assert descend[2] < 0 and np.allclose(descend[[0, 1, 3]], 0)  # straight down, position hold
+    fly(lander, feed, 0.6)  # height 0, no vertical speed: touch-down confirmed after 0.5 s
+    assert lander.state == "landed"
+    assert np.array_equal(lander.act(feed()), np.zeros(4, np.float32))
+
+
+def test_oracle_mode_reads_the_privileged_box_and_needs_it(spec):
+    oracle = PaperLander(spec, PaperLanderParams(detector="oracle"))
+    assert oracle.privileged_keys == (ORACLE_KEY,)
+    assert PaperLander(spec, PaperLanderParams()).privileged_keys == ()
+    feed = Feed()
+    feed.extra[ORACLE_KEY] = np.array([120.0, 90.0, 50.0, 30.0, 0.0], np.float32)  # not in view
+    fly(oracle, feed, 0.5)
+    assert oracle.state == "normal" and oracle.debug["boxes"] == []
+    feed.extra[ORACLE_KEY] = np.array([120.0, 90.0, 50.0, 30.0, 1.0], np.float32)
+    until_state(oracle, feed, "waiting")
+    assert oracle.debug["boxes"] == [([120.0, 90.0, 50.0, 30.0], 1.0)]
+    blind = PaperLander(spec, PaperLanderParams(detector="oracle"))
+    with pytest.raises(ValueError, match=r"detector: oracle needs the env built with oracle_bbox=True"):
+        fly(blind, Feed(), 0.2)  # the first new frame in normal flight
+
+
+def test_board_heading_faces_the_tags(spec):
+    assert board_heading(spec.tag_map) == pytest.approx(math.pi / 2)  # the board is at +y
+
+
+def test_no_avoidance_flies_to_the_zone_and_runs_no_detector(spec):
+    lander = NoAvoidanceLander(spec)
+    assert isinstance(lander, Policy) and lander.privileged_keys == ()
+    feed = Feed()
+    action = fly(lander, feed, 0.5)[-1]
+    assert lander.state == "normal" and action[1] > 0.1
+    assert lander._detector is None  # never loaded
+
+
+# -------------------------------------------------------------------------------------------- tracking
+def camera_pose(spec: LanderSpec) -> np.ndarray:
+    return pose(rpy_to_matrix([0.0, 0.0, math.pi / 2]), HOVER) @ spec.T_body_camera
+
+
+def box_of(spec: LanderSpec, gear: np.ndarray, width: float = 0.39) -> np.ndarray:
+    """The ideal (pinhole) box of Level I seen from :data:`HOVER`: its bottom centre is the image of the
+    ``gear`` point (world, m) and its bottom corners' rays subtend the angle of ``width`` at its range."""
+    T_cw = np.linalg.inv(camera_pose(spec))
+    pc = T_cw[:3, :3] @ gear + T_cw[:3, 3]
+    u, v, _ = spec.K @ (pc / pc[2])
+    angle = 2.0 * math.atan(width / 2.0 / np.linalg.norm(pc))
+    K_inv = np.linalg.inv(spec.K)
+
+    def subtended(w: float) -> float:
+        a, b = K_inv @ [u - w / 2, v, 1.0], K_inv @ [u + w / 2, v, 1.0]
+        return math.acos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
+
+    lo, hi = 0.0, 480.0
+    for _ in range(60):  # bisection: the pixel width that subtends exactly that angle
+        lo, hi = ((lo + hi) / 2, hi) if subtended((lo + hi) / 2) < angle else (lo, (lo + hi) / 2)
+    w = (lo + hi) / 2
+    h = 0.5 * w
+    return np.array([u, v - h / 2, w, h])
+
+
+def tracker(spec: LanderSpec, **params: object) -> tuple[TrackingLander, ScriptedDetector]:
+    detector = ScriptedDetector()
+    # The test's spec has no distortion: the synthetic boxes are ideal pinhole projections.
+    flat = dataclasses.replace(spec, dist=np.zeros(5))
+    return TrackingLander(flat, TrackingLanderParams(**params), detector=detector), detector
+
+
+def test_measurement_back_projects_the_box_bottom_onto_the_ground_or_by_size(spec):
+    lander, _ = tracker(spec)
+    lander.act(Feed()())
+    on_pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    point, R = lander.measure(box_of(lander.spec, on_pad))
+    assert np.linalg.norm(point - on_pad) < 0.02  # the ground cue dominates on the ground
+    assert lander.ground_weight > 0.9
+    assert np.all(np.linalg.eigvalsh(R) > 0)
+    airborne = np.array([spec.pad[0], spec.pad[1], 1.0])
+    point, _ = lander.measure(box_of(lander.spec, airborne))
+    assert np.linalg.norm(point - airborne) < 0.05  # the size cue up high
+    assert lander.ground_weight < 0.05
+    wide = box_of(lander.spec, airborne, width=0.39 * 1.15)  # a box 15 % too wide: 15 % too near
+    point, _ = lander.measure(wide)
+    assert 0.5 < point[2] < 1.2  # still clearly airborne, not mistaken for landed
+
+
+def test_kalman_estimate_converges_on_a_static_target_and_then_decides(spec):
+    rng = np.random.default_rng(0)
+    lander, det = tracker(spec, rest_time=1.5)
+    feed = Feed()
+    target = np.array([spec.pad[0] + 0.05, spec.pad[1] - 0.05, 0.0])
+    clean = box_of(lander.spec, target)
+    times = []
+    for _ in range(round(6.0 / DT)):
+        noisy = clean + np.concatenate([rng.normal(0, 1.0, 2), rng.normal(0, 1.5, 2)])
+        det.boxes = [(noisy, 0.95)]
+        lander.act(feed())
+        times.append(lander.time)
+        if lander.state == "moving":
+            break
+    kf = lander.kf
+    assert np.linalg.norm(kf.position - target) < 0.05
+    assert np.linalg.norm(kf.velocity) < 0.05
+    assert lander.state == "moving" and lander.debug["track"] == "tracking"
+    # The rest check needs the filter to be sure the target is still: not before rest_time after the
+    # first sight (the first tick only took off).
+    assert lander.decision_time >= 1.5 and lander.decision_time < 4.0
+
+
+def test_tracking_does_not_decide_while_the_target_descends_onto_the_pad(spec):
+    lander, det = tracker(spec)
+    feed = Feed()
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    landed_at = 4.0
+    decided = None
+    while feed.tick * DT < 9.0:
+        t = feed.tick * DT
+        gear = pad + np.array([0.0, 0.0, max(0.0, 1.2 - 0.3 * t)])  # 0.3 m/s down, on the pad at 4 s
+        det.boxes = [(box_of(lander.spec, gear), 0.95)]
+        lander.act(feed())
+        if decided is None and lander.state == "moving":
+            decided = lander.time
+    assert decided is not None
+    assert decided >= landed_at + lander.params.rest_time  # only once it has been still long enough
+
+
+def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
+    lander, det = tracker(spec, lost_timeout=1.0)
+    feed = Feed()
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    good = box_of(lander.spec, pad)
+    det.boxes = [(good, 0.95)]
+    fly(lander, feed, 1.0)  # a track on the pad, not yet long enough to decide
+    assert lander.state == "waiting" and lander.debug["track"] == "tracking"
+    det.boxes = []
+    actions = fly(lander, feed, 5.0)
+    assert lander.state == "waiting" and lander.debug["track"] == "lost"
+    assert all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
+    # Low-confidence boxes and boxes cut by the side border start no track.
+    cut = good.copy()
+    cut[0] = cut[2] / 2.0  # touching the left border
+    det.boxes = [(good, 0.55), (cut, 0.95)]
+    fly(lander, feed, 4.0)
+    assert lander.state == "waiting" and lander.debug["track"] == "lost"
+
+
+def test_tracking_gates_an_outlier_box(spec):
+    lander, det = tracker(spec)
+    feed = Feed()
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 1.0)
+    before = lander.kf.position.copy()
+    far = np.array([0.9, 3.8, 0.0])  # in view, 0.9 m from the track
+    det.boxes = [(box_of(lander.spec, far), 0.99)]  # one false positive elsewhere
+    lander.act(feed())
+    lander.act(feed())
+    assert lander.rejected >= 1
+    assert np.linalg.norm(lander.kf.position - before) < 0.02
+
+
+def test_constant_velocity_kf_follows_a_moving_target():
+    kf = ConstantVelocityKF(accel_std=0.5)
+    R = np.eye(3) * 0.02**2
+    kf.start(np.zeros(3), R)
+    rng = np.random.default_rng(1)
+    v = np.array([0.3, -0.2, 0.0])
+    for k in range(1, 150):
+        kf.predict(0.02)
+        kf.update(v * 0.02 * k + rng.normal(0, 0.02, 3), R)
+    assert np.allclose(kf.velocity, v, atol=0.05)
+    assert np.allclose(kf.P, kf.P.T)
+
+
+# ------------------------------------------------------------------------------------- building policies
+def test_build_policy_builds_every_shipped_agent(world):
+    expected = {
+        "level1_tag_follower": (TagFollower, ()),
+        "level2_paper_rule": (PaperLander, ()),
+        "level2_paper_oracle": (PaperLander, (ORACLE_KEY,)),
+        "level2_tracking": (TrackingLander, ()),
+        "level2_no_avoidance": (NoAvoidanceLander, ()),
+    }
+    for name, (cls, privileged) in expected.items():
+        policy = build_policy(load_agent(name), world, DT)
+        assert type(policy) is cls and isinstance(policy, Policy)
+        assert getattr(policy, "privileged_keys", ()) == privileged
+    assert validate_params(PaperLanderParams, load_agent("level2_paper_rule")).sigma == 150.0
+
+
+def test_build_policy_errors_name_the_file(world):
+    agent = load_agent("level2_paper_rule")
+    unknown = agent.model_copy(update={"policy": "x", "source": "a.yaml"})
+    with pytest.raises(ValueError, match=r"^a\.yaml: policy: unknown policy 'x' \(known: no_avoidance, "):
+        build_policy(unknown, world, DT)
+    wrong_role = agent.model_copy(update={"role": "level_1", "source": "b.yaml"})
+    with pytest.raises(ValueError, match=r"^b\.yaml: role: policy 'paper_lander' flies level_2, not level_1"):
+        build_policy(wrong_role, world, DT)
+    bad = agent.model_copy(update={"params": {**agent.params, "sigma": -1}, "source": "c.yaml"})
+    with pytest.raises(ValueError, match=r"^c\.yaml: params\.sigma: "):
+        build_policy(bad, world, DT)
+
+
+def test_policies_import_light():
+    code = (
+        "import sys, marl_land.policies, marl_land.env.specs as s, marl_land.config as c;"
+        "w = c.load_world('paper_lab');"
+        "s.build_policy(c.load_agent('level2_paper_rule'), w, 1/48);"
+        "print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+# ----------------------------------------------------------------------------------------- integration
+@pytest.fixture
+def one_torch_thread():
+    # On a 2-core machine busy with other work, torch's default 2 threads slow a 320-px forward ~25x.
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thread):
+    from marl_land.env.sensors import Sensors
+    from marl_land.sim.world import World
+
+    t0 = time.perf_counter()
+    with World(world) as sim:
+        level1 = TagFollower(tag_follower_spec(load_agent("level1_tag_follower"), world, sim.control_dt))
+        level2 = build_policy(load_agent("level2_paper_rule"), world, sim.control_dt)
+        assert isinstance(level2, PaperLander)
+        sensors = {name: Sensors(sim, name) for name in ("level_1", "level_2")}
+        states: list[tuple[float, str]] = []
+        while sim.time < 40.0:
+            actions = {"level_1": level1.act(sensors["level_1"].observe())}
+            actions["level_2"] = level2.act(sensors["level_2"].observe())
+            sim.step(actions)
+            if not states or states[-1][1] != level2.state:
+                states.append((round(sim.time, 2), level2.state))
+            if level2.state == "landed" and level1.phase == "landed":
+                break
+        landed = {e["drone"]: e for e in sim.events if e["type"] == "landed"}
+        crashed = [e for e in sim.events if e["type"] in ("crash", "contact")]
+    wall = time.perf_counter() - t0
+    sequence = [s for _, s in states]
+    error = {
+        name: math.dist(landed[name]["position"][:2], site)
+        for name, site in (("level_1", world.pad.position[:2]), ("level_2", world.zone.position[:2]))
+        if name in landed
+    }
+    print(f"\nLevel II states (s): {states}; Level I landed at {landed.get('level_1', {}).get('time')}")
+    print(f"decision: f = {level2.f} px > sigma = {level2.sigma_px} px at {level2.decision_time} s")
+    print(f"landing errors (m): {error}; wall {wall:.1f} s for {sim.time:.1f} s simulated")
+    assert sequence == ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
+    assert level2.f is not None and level2.f > level2.sigma_px
+    assert not crashed
+    assert landed["level_1"]["on_target"] and landed["level_1"]["surface"] == "pad"
+    assert landed["level_2"]["on_target"]
+    assert error["level_1"] < 0.05 and error["level_2"] < 0.1
+    # Level II lands after Level I, and it waited (hovered) for at least one sample interval.
+    waited = dict((s, t) for t, s in states)
+    assert landed["level_2"]["time"] > landed["level_1"]["time"]
+    assert waited["moving"] - waited["waiting"] >= level2.params.dt - 1e-6
