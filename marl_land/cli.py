@@ -112,7 +112,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 def _cmd_detector_dataset(args: argparse.Namespace) -> int:
     from marl_land.detection.dataset import DatasetConfig, generate
 
-    cfg = DatasetConfig(n_images=args.images, seed=args.seed, split=args.split, world=args.world)
+    cfg = DatasetConfig(
+        n_images=args.images,
+        seed=args.seed,
+        split=args.split,
+        world=args.world,
+        mission_fraction=args.mission_fraction,
+    )
     out = Path(args.out)
     summary = generate(cfg, out, workers=args.workers, progress=not args.json)
     _print(summary, args.json)
@@ -193,6 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     det_sub = det.add_subparsers(dest="detector_command", required=True, metavar="ACTION")
     ds = det_sub.add_parser("dataset", help="render auto-labelled images (YOLO txt + COCO json)")
     ds.add_argument("--out", required=True, help="dataset directory (images/, labels/, annotations/)")
+    ds.add_argument(
+        "--mission-fraction",
+        type=float,
+        default=0.35,
+        help="positives posed as in the mission: Level I on/over its pad seen from Level II's side "
+        "(default: 0.35; 0 reproduces data/level1_v1)",
+    )
     ds.add_argument("--images", type=int, default=5000, help="number of images (default: 5000)")
     ds.add_argument("--split", default="train", help="split name (default: train)")
     ds.add_argument("--seed", type=int, default=0, help="image i depends only on (seed, i)")
@@ -219,6 +232,10 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", help="ONNX file (default: beside the weights, same stem, .onnx)")
     ex.add_argument("--json", action="store_true")
     ex.set_defaults(func=_cmd_detector_export)
+
+    from marl_land.runner.command import add_parser as add_run
+
+    add_run(sub)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

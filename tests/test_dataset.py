@@ -76,3 +76,22 @@ def test_same_images_and_labels_with_two_workers(one_worker, tmp_path):
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         DatasetConfig(**kwargs)
+
+
+def test_mission_frames_show_level1_at_its_pad_and_leave_other_frames_unchanged(one_worker, tmp_path):
+    out, summary = one_worker
+    cfg = DatasetConfig(**{**CFG.__dict__, "mission_fraction": 1.0, "negative_fraction": 0.0})
+    mission = generate(cfg, tmp_path / "m", workers=1, progress=False)
+    assert mission["positives"] == cfg.n_images  # every mission frame is a positive
+    coco = json.loads((tmp_path / "m" / "annotations" / f"{cfg.split}.json").read_text())
+    assert len(coco["annotations"]) == cfg.n_images
+
+    def labels(root):
+        return [p.read_text() for p in sorted((root / "labels" / CFG.split).glob("*.txt"))]
+
+    assert labels(tmp_path / "m") != labels(out)
+    # mission_fraction = 0 (the default) draws nothing from the mission stream: the same dataset as before.
+    generate(
+        DatasetConfig(**{**CFG.__dict__, "mission_fraction": 0.0}), tmp_path / "z", workers=1, progress=False
+    )
+    assert labels(tmp_path / "z") == labels(out)

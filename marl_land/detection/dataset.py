@@ -66,12 +66,18 @@ class DatasetConfig:
     frame_margin: float = 0.10
     """Level I's image position is drawn up to this fraction beyond the frame (partly out-of-frame views)."""
     max_distractors: int = 6
+    mission_fraction: float = 0.0
+    """Fraction of positive frames posed as in the landing mission: Level I on or above its pad, seen by a
+    level camera 0.8-4 m away on the start side, as Level II sees it while waiting (drawn from a separate
+    random stream, so ``0`` reproduces datasets made before the option existed)."""
     min_box_px: int = 4
     min_visible_px: int = 16
 
     def __post_init__(self) -> None:
         if self.n_images < 1:
             raise ValueError(f"n_images must be >= 1, got {self.n_images}")
+        if not 0.0 <= self.mission_fraction <= 1.0:
+            raise ValueError(f"mission_fraction must be in [0, 1], got {self.mission_fraction}")
         if not 0.0 <= self.negative_fraction <= 1.0:
             raise ValueError(f"negative_fraction must be in [0, 1], got {self.negative_fraction}")
         if not 0 < self.distance[0] < self.distance[1]:
@@ -135,6 +141,8 @@ class _Renderer:
     def sample(self, index: int, out_dir: Path) -> Sample:
         cfg, c = self.cfg, self.world.client
         rng = np.random.default_rng([cfg.seed, index])
+        mission_rng = np.random.default_rng([cfg.seed, index, 1])
+        mission = mission_rng.uniform() < cfg.mission_fraction
         T_body = self._camera_body_pose(rng)
         T_cam = self.camera.T_world_camera(T_body)
         self._scenery(rng, T_cam)
@@ -145,8 +153,12 @@ class _Renderer:
             specular=float(rng.uniform(0.0, 0.2)),
         )
         negative = rng.uniform() < cfg.negative_fraction
+        mission = mission and not negative
         for _ in range(50):
-            distance = self._place_level1(rng, T_cam, negative)
+            if mission:
+                T_body, distance = self._mission_pose(mission_rng)
+            else:
+                distance = self._place_level1(rng, T_cam, negative)
             image, seg = self.camera.render_with_mask(T_body, lighting)
             ys, xs = np.nonzero(seg == self.level1)
             if negative and xs.size == 0:
@@ -195,6 +207,33 @@ class _Renderer:
         T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(rpy))).reshape(3, 3)
         T[:3, 3] = pos
         return T
+
+    def _mission_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        """Level I on or over its pad and a level camera looking roughly at it from the start side, as
+        Level II sees it while waiting; returns the camera's body pose and the distance, m."""
+        c = self.world.client
+        pad = self.world.spec.pad
+        xy = np.asarray(pad.position[:2]) + np.clip(rng.normal(0.0, 0.12, 2), -0.3, 0.3)
+        if rng.uniform() < 0.4:  # resting on the pad, motors off
+            z, tilt = pad.position[2] + pad.thickness + self.bottom, 0.0
+        else:
+            z, tilt = pad.position[2] + pad.thickness + self.bottom + rng.uniform(0.02, 1.8), math.radians(8)
+        rpy = (rng.normal(0, tilt / 2.5) if tilt else 0.0, rng.normal(0, tilt / 2.5) if tilt else 0.0,
+               rng.uniform(-math.pi, math.pi))  # fmt: skip
+        target = np.array([xy[0], xy[1], z])
+        p.resetBasePositionAndOrientation(
+            self.level1, tuple(target), p.getQuaternionFromEuler(rpy), physicsClientId=c
+        )
+        # The camera: 0.8-4 m away, from the start side (bearing within 60 deg of -y), 0.3-1.8 m up, level
+        # to within a few degrees, heading at Level I give or take 35 deg (anywhere across the frame).
+        d, bearing = rng.uniform(0.8, 4.0), -math.pi / 2 + rng.uniform(-math.pi / 3, math.pi / 3)
+        cam = np.array([xy[0] + d * math.cos(bearing), xy[1] + d * math.sin(bearing), rng.uniform(0.3, 1.8)])
+        yaw = math.atan2(target[1] - cam[1], target[0] - cam[0]) + rng.uniform(-0.6, 0.6)
+        cam_rpy = (math.radians(rng.uniform(-5, 5)), math.radians(rng.uniform(-8, 8)), yaw)
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(cam_rpy))).reshape(3, 3)
+        T[:3, 3] = cam
+        return T, float(np.linalg.norm(target - cam))
 
     def _place_level1(self, rng: np.random.Generator, T_cam: np.ndarray, negative: bool) -> float:
         cfg, c = self.cfg, self.world.client

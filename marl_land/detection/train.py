@@ -88,6 +88,9 @@ class TrainConfig(BaseModel):
     """``auto`` (CUDA when available), ``cpu`` or ``cuda[:N]``."""
     val_every: int = Field(1, ge=1)
     checkpoint_dir: str = "runs/detector"
+    init_weights: str | None = None
+    """Fine-tune: start from this checkpoint's (EMA) weights and keep its anchors (relative to the working
+    directory); ``None`` trains from scratch."""
 
     @field_validator("anchors")
     @classmethod
@@ -419,6 +422,12 @@ def train(
             raise ValueError(f"resume: {last_path} does not exist")
         state = torch.load(last_path, map_location="cpu", weights_only=True)
         anchors = state["anchors"]
+    elif cfg.init_weights is not None:
+        init_path = Path(cfg.init_weights)
+        if not init_path.is_file():
+            raise ValueError(f"init_weights: file not found: {init_path}")
+        init = torch.load(init_path, map_location="cpu", weights_only=True)
+        anchors = init["anchors"]
     elif cfg.anchors == "kmeans":
         anchors = kmeans_from_labels(train_ds, cfg.seed)
     else:
@@ -433,6 +442,8 @@ def train(
     anchors = [list(a) for a in model_cfg.anchors]
     torch.manual_seed(cfg.seed)
     model = YoloV4Tiny(model_cfg).to(device)
+    if state is None and cfg.init_weights is not None:
+        model.load_state_dict(init["model"])
     loss_fn = YoloLoss(model_cfg)
     optimizer = _optimizer(model, cfg)
     steps_per_epoch = math.ceil(len(train_ds) / cfg.batch_size)
