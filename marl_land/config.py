@@ -417,3 +417,120 @@ def validate_params(model: type[BaseModel], agent: AgentSpec) -> BaseModel:
         return model.model_validate(agent.params)
     except ValidationError as err:
         raise ValueError(_format_error(agent.source or "<agent>", err, prefix="params.")) from None
+
+
+# ----------------------------------------------------------------------------------------- experiments
+class EnvOptionsSpec(_Spec):
+    """Environment options of an experiment (see :mod:`marl_land.env.landing`)."""
+
+    render_cameras: bool = True
+    reward: RewardSpec = RewardSpec()
+
+
+class ExperimentSpec(_Spec):
+    """An experiment file: a world, an agent per role, the scenario, episodes and seed.
+
+    ``agents.level_2`` may list several agent files: each is a *policy* of the experiment, flown on the
+    same episodes (same seeds, same scenarios). ``sweep`` maps ``"<role>.<param>"`` to a list of values;
+    every combination is a cell, crossed with the Level II agents. ``params`` fixes agent parameters for
+    all episodes (same ``"<role>.<param>"`` keys as the sweep, or nested ``{role: {param: value}}``).
+    """
+
+    name: str = ""
+    """Defaults to the file's stem."""
+    description: str = ""
+    world: str = "paper_lab"
+    agents: dict[Literal["level_1", "level_2"], str | list[str]]
+    episodes: Annotated[int, Field(ge=1, le=100_000)] = 1
+    seed: Annotated[int, Field(ge=0)] = 0
+    """Episode ``i`` is seeded with ``seed + i`` for every policy and sweep cell."""
+    max_time: Annotated[float, Field(gt=0, le=3600)] = 90.0
+    """Simulated seconds before an episode is truncated."""
+    scenario: ScenarioSpec = ScenarioSpec()
+    params: dict[str, object] = {}
+    sweep: dict[str, list[FiniteFloat | int | str | bool]] = {}
+    env: EnvOptionsSpec = EnvOptionsSpec()
+    video: bool = True
+    """Write an MP4 of episode 0 of each policy (overview beside Level II's annotated camera)."""
+    video_fps: Annotated[float, Field(gt=0, le=60)] = 10.0
+    paper_timeline: bool = False
+    """Set the paper's flight timeline (Level I seen at 11 s, landing decided at 37 s) beside episode 0's."""
+    notes: str = ""
+    """Text added under the timeline in ``summary.md`` (e.g. where and why the run differs from the paper)."""
+
+    @field_validator("params", mode="after")
+    @classmethod
+    def _flatten(cls, params: dict[str, object]) -> dict[str, object]:
+        flat: dict[str, object] = {}
+        for key, value in params.items():
+            if key in ("level_1", "level_2") and isinstance(value, dict):
+                flat.update({f"{key}.{k}": v for k, v in value.items()})
+            else:
+                flat[key] = value
+        for key in flat:
+            _role_param(key)
+        return flat
+
+    @field_validator("sweep", mode="after")
+    @classmethod
+    def _sweep_keys(cls, sweep: dict[str, list[object]]) -> dict[str, list[object]]:
+        for key, values in sweep.items():
+            _role_param(key)
+            if not values:
+                raise ValueError(f"{key}: needs at least one value")
+        return sweep
+
+    @model_validator(mode="after")
+    def _roles(self) -> ExperimentSpec:
+        missing = {"level_1", "level_2"} - set(self.agents)
+        if missing:
+            raise ValueError(f"agents: missing {sorted(missing)}")
+        if isinstance(self.agents["level_1"], list):
+            raise ValueError("agents.level_1: one agent file (only level_2 may list several)")
+        return self
+
+    @property
+    def level2_agents(self) -> list[str]:
+        a = self.agents["level_2"]
+        return list(a) if isinstance(a, list) else [a]
+
+
+def _role_param(key: str) -> tuple[str, str]:
+    role, _, param = key.partition(".")
+    if role not in ("level_1", "level_2") or not param:
+        raise ValueError(f"{key!r}: expected '<level_1|level_2>.<parameter>'")
+    return role, param
+
+
+def parse_experiment(data: dict, source: str = "<experiment>", name: str = "") -> ExperimentSpec:
+    """Validate an already-parsed experiment mapping (``source`` names it in errors)."""
+    try:
+        spec = ExperimentSpec.model_validate(data)
+    except ValidationError as err:
+        raise ValueError(_format_error(source, err)) from None
+    return spec if spec.name else spec.model_copy(update={"name": name or "experiment"})
+
+
+def load_experiment(name_or_path: str | Path) -> tuple[ExperimentSpec, Path]:
+    """Load an experiment by shipped name (``"paper"``) or by path, validated, with its file; the world and
+    agent files it names are checked to exist and validate too.
+
+    Raises:
+        ValueError: one line naming the file and the field path of the first problem.
+    """
+    path = assets.resolve("experiments", name_or_path)
+    spec = parse_experiment(read_yaml(path), str(path), name=path.stem)
+    for field, ref in [("world", spec.world)]:
+        try:
+            load_world(ref)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {field}: {exc}") from None
+    roles = [("level_1", spec.agents["level_1"])] + [("level_2", a) for a in spec.level2_agents]
+    for role, ref in roles:
+        try:
+            agent = load_agent(ref)
+        except ValueError as exc:
+            raise ValueError(f"{path}: agents.{role}: {exc}") from None
+        if agent.role != role:
+            raise ValueError(f"{path}: agents.{role}: {agent.source} is an agent for {agent.role}")
+    return spec, path

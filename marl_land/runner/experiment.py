@@ -1,0 +1,115 @@
+"""An experiment resolved into what its episodes need: the world, the agents of each variant, the seeds.
+
+A *variant* is one Level II agent file crossed with one cell of the sweep grid; every variant flies the
+same episodes (episode ``i`` seeded ``seed + i``), so variants differ only in what is being compared.
+The resolved form is self-contained (world and agent files embedded): it is what ``config.yaml`` stores,
+so ``--resume`` replays exactly what was started even if the files changed since.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from marl_land.config import (
+    AgentSpec,
+    ExperimentSpec,
+    WorldSpec,
+    load_agent,
+    load_world,
+    parse_world,
+)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One policy configuration of an experiment.
+
+    Attributes:
+        name: unique, readable: the Level II agent's name, plus ``[param=value, ...]`` for a sweep cell.
+        policy: name of the Level II agent file (what summaries group by).
+        agents: the agent spec per role, with the experiment's parameter overrides applied.
+        cell: the sweep values of this variant (``{"level_2.sigma_px": 150, ...}``).
+    """
+
+    name: str
+    policy: str
+    agents: dict[str, AgentSpec]
+    cell: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """An experiment with its world and agents loaded."""
+
+    spec: ExperimentSpec
+    world: WorldSpec
+    variants: list[Variant]
+    source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved configuration (written as ``config.yaml``)."""
+        return {
+            "experiment": self.spec.model_dump(mode="json"),
+            "source": self.source,
+            "world": self.world.model_dump(mode="json"),
+            "agents": {
+                v.name: {r: a.model_dump(mode="json") for r, a in v.agents.items()} for v in self.variants
+            },
+            "variants": [{"name": v.name, "policy": v.policy, "cell": v.cell} for v in self.variants],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "config.yaml") -> Resolved:
+        """Rebuild from :meth:`to_dict`'s output (``--resume``)."""
+        try:
+            spec = ExperimentSpec.model_validate(data["experiment"])
+            world = parse_world(data["world"], f"{source}: world")
+            variants = [
+                Variant(
+                    v["name"],
+                    v["policy"],
+                    {r: AgentSpec.model_validate(a) for r, a in data["agents"][v["name"]].items()},
+                    dict(v["cell"]),
+                )
+                for v in data["variants"]
+            ]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{source}: not a marl_land run configuration (missing {exc})") from None
+        except Exception as exc:  # pydantic errors of an edited file
+            raise ValueError(f"{source}: invalid run configuration: {str(exc).splitlines()[0]}") from None
+        return cls(spec, world, variants, data.get("source", source))
+
+
+def _with_params(agent: AgentSpec, params: dict[str, Any]) -> AgentSpec:
+    return agent.model_copy(update={"params": {**agent.params, **params}}) if params else agent
+
+
+def resolve(spec: ExperimentSpec, source: str | Path = "<experiment>") -> Resolved:
+    """Load the experiment's world and agents and expand its Level II agents x sweep cells."""
+    world = load_world(spec.world)
+    level1 = load_agent(spec.agents["level_1"])  # type: ignore[arg-type]
+    keys = list(spec.sweep)
+    cells = [dict(zip(keys, values, strict=True)) for values in itertools.product(*spec.sweep.values())]
+    variants = []
+    for ref in spec.level2_agents:
+        level2 = load_agent(ref)
+        policy = Path(ref).stem
+        for cell in cells:
+            overrides: dict[str, dict[str, Any]] = {"level_1": {}, "level_2": {}}
+            for key, value in {**spec.params, **cell}.items():
+                role, _, param = key.partition(".")
+                overrides[role][param] = value
+            label = ", ".join(f"{k.split('.', 1)[1]}={v}" for k, v in cell.items())
+            variants.append(
+                Variant(
+                    f"{policy}[{label}]" if label else policy,
+                    policy,
+                    {"level_1": _with_params(level1, overrides["level_1"]),
+                     "level_2": _with_params(level2, overrides["level_2"])},
+                    cell,
+                )
+            )  # fmt: skip
+    return Resolved(spec, world, variants, str(source))

@@ -1,0 +1,314 @@
+"""The report of a run: per-policy rates with Wilson 95 % intervals, plots of episode 0, the summary dict.
+
+``summary.md`` / ``summary.csv`` hold one row per variant (policy x sweep cell). Rates are over episodes
+(``success_rate``, ``collision_rate`` = any drone-drone contact, ``premature_rate`` = Level II decided before
+Level I's touch-down, ``level{1,2}_on_target_rate``) with Wilson score intervals (they stay inside [0, 1]
+and behave at 0 and N successes, unlike the normal approximation); other metrics are means over the
+episodes where they are defined (e.g. a landing time only where the drone landed).
+
+Plots (``plots/``, episode 0 of each variant): Level II's x, y velocity with its states shaded (the paper's
+Fig. 8), f(t) against sigma, the box centre's track in Level II's image, top-down paths of both drones, and
+their separation over time.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marl_land.runner.experiment import Resolved
+
+PAPER_TIMELINE = {"level2_sees_level1_s": 11.0, "decision_at_s": 37.0}
+"""The paper's flight (Section III, Fig. 8): Level I detected after 11 s; "landed" decided at 37 s."""
+Z95 = 1.959963984540054
+
+STATE_COLOURS = {
+    "takeoff": "#dddddd",
+    "normal": "#e8f1fb",
+    "waiting": "#fde2b8",
+    "moving": "#cdeccd",
+    "landing": "#d9d2f0",
+    "landed": "#eeeeee",
+}
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (``(nan, nan)`` for ``n = 0``)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _mean(values: list[Any]) -> float | None:
+    xs = [float(v) for v in values if v is not None]
+    return round(sum(xs) / len(xs), 4) if xs else None
+
+
+def _rate(flags: list[bool]) -> dict[str, Any]:
+    k, n = sum(bool(f) for f in flags), len(flags)
+    lo, hi = wilson(k, n)
+    return {"rate": round(k / n, 4) if n else None, "ci95": [round(lo, 4), round(hi, 4)], "k": k, "n": n}
+
+
+def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-variant figures of a list of episode metrics (the ``policies`` map of the JSON output)."""
+    out: dict[str, Any] = {}
+    names = list(dict.fromkeys(e["variant"] for e in sorted(episodes, key=lambda e: e["episode"])))
+    for name in names:
+        eps = sorted((e for e in episodes if e["variant"] == name), key=lambda e: e["episode"])
+        success = _rate([e["success"] for e in eps])
+        collision = _rate([e["contact"] for e in eps])
+        premature = _rate([e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps])
+        l1 = _rate([e["level1_on_target"] for e in eps])
+        l2 = _rate([e["level2_on_target"] for e in eps])
+        det = {k: sum(e["detector"][k] for e in eps) for k in ("frames", "hits", "misses", "false_positives")}
+        truth = det["hits"] + det["misses"]
+        both = [
+            max(e["level1_landed_at_s"], e["level2_landed_at_s"])
+            if e["level1_landed_at_s"] is not None and e["level2_landed_at_s"] is not None
+            else None
+            for e in eps
+        ]
+        out[name] = {
+            "policy": eps[0]["policy"],
+            "cell": eps[0]["cell"],
+            "episodes": len(eps),
+            "success_rate": success["rate"],
+            "success_ci95": success["ci95"],
+            "collision_rate": collision["rate"],
+            "collision_ci95": collision["ci95"],
+            "premature_rate": premature["rate"],
+            "premature_ci95": premature["ci95"],
+            "level1_on_target_rate": l1["rate"],
+            "level2_on_target_rate": l2["rate"],
+            "min_separation_m": _mean([e["min_separation_m"] for e in eps]),
+            "min_separation_worst_m": min(
+                (e["min_separation_m"] for e in eps if e["min_separation_m"] is not None), default=None
+            ),
+            "decision_latency_s": _mean([e["decision_latency_s"] for e in eps]),
+            "level1_landed_at_s": _mean([e["level1_landed_at_s"] for e in eps]),
+            "level2_landed_at_s": _mean([e["level2_landed_at_s"] for e in eps]),
+            "both_landed_at_s": _mean(both),
+            "level2_waiting_s": _mean([e["level2_waiting_s"] for e in eps]),
+            "intrusion_s": _mean([e["intrusion_s"] for e in eps]),
+            "level1_landing_error_m": _mean([e["level1_landing_error_m"] for e in eps]),
+            "level2_landing_error_m": _mean([e["level2_landing_error_m"] for e in eps]),
+            "detector_recall": round(det["hits"] / truth, 4) if truth else None,
+            "detector_false_positives_per_frame": round(det["false_positives"] / det["frames"], 4)
+            if det["frames"]
+            else None,
+        }
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def _timeline(ep: dict[str, Any]) -> dict[str, float | None]:
+    return {
+        "level2_sees_level1_s": ep["level2_sees_level1_s"],
+        "decision_at_s": ep["decision_at_s"],
+        "level1_landed_at_s": ep["level1_landed_at_s"],
+        "level2_landed_at_s": ep["level2_landed_at_s"],
+    }
+
+
+def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict."""
+    policies = summarise(episodes)
+    columns = [
+        "success_rate", "collision_rate", "premature_rate", "min_separation_m", "decision_latency_s",
+        "level1_landed_at_s", "level2_landed_at_s", "level2_waiting_s", "intrusion_s", "detector_recall",
+    ]  # fmt: skip
+    with open(run_dir / "summary.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["variant", "episodes", *columns, "success_ci95_low", "success_ci95_high"])
+        for name, row in policies.items():
+            writer.writerow([name, row["episodes"], *(row[c] for c in columns), *row["success_ci95"]])
+    spec = resolved.spec
+    lines = [f"# {spec.name}", ""]
+    if spec.description:
+        lines += [spec.description.strip(), ""]
+    lines += [
+        f"World `{spec.world}`, {spec.episodes} episode(s) per variant, "
+        f"seeds {spec.seed}..{spec.seed + spec.episodes - 1} (identical across variants). "
+        "Rates with Wilson 95 % intervals; times in s from the start.",
+        "",
+        "| variant | episodes | success | collision | premature | min sep. (m) | decision latency (s) "
+        "| L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |",
+        "| --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+
+    def rate(row: dict[str, Any], key: str) -> str:
+        lo, hi = row[f"{key}_ci95"]
+        return f"{_fmt(row[f'{key}_rate'])} [{_fmt(lo)}, {_fmt(hi)}]"
+
+    for name, row in policies.items():
+        lines.append(
+            f"| {name} | {row['episodes']} | {rate(row, 'success')} | {rate(row, 'collision')} | "
+            f"{rate(row, 'premature')} | {_fmt(row['min_separation_m'])} | "
+            f"{_fmt(row['decision_latency_s'])} | "
+            f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
+            f"{_fmt(row['level2_waiting_s'])} | {_fmt(row['detector_recall'])} |"
+        )
+    firsts = {e["variant"]: e for e in episodes if e["episode"] == 0}
+    if firsts:
+        lines += ["", "## Timeline of episode 0", ""]
+        lines += ["| variant | sees Level I | decides landed | L1 touch-down | L2 touch-down |"]
+        lines += ["| --- | ---: | ---: | ---: | ---: |"]
+        if spec.paper_timeline:
+            p = PAPER_TIMELINE
+            lines.append(
+                f"| the paper (real flight) | {p['level2_sees_level1_s']} | {p['decision_at_s']} | - | - |"
+            )
+        for name, ep in firsts.items():
+            tl = _timeline(ep)
+            lines.append(
+                f"| {name} | {_fmt(tl['level2_sees_level1_s'])} | {_fmt(tl['decision_at_s'])} | "
+                f"{_fmt(tl['level1_landed_at_s'])} | {_fmt(tl['level2_landed_at_s'])} |"
+            )
+        if spec.paper_timeline and spec.notes:
+            lines += ["", spec.notes.strip()]
+    plots = _plots(resolved, run_dir, firsts)
+    if plots:
+        lines += ["", "## Plots (episode 0)", ""] + [f"![{p.stem}](plots/{p.name})" for p in plots]
+    (run_dir / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return {
+        "experiment": spec.name,
+        "episodes": len(episodes),
+        "output_dir": str(run_dir),
+        "policies": policies,
+    }
+
+
+def _load_trajectory(run_dir: Path, variant: str) -> dict[str, np.ndarray] | None:
+    from marl_land.runner.run import _slug
+
+    path = run_dir / "trajectories" / f"{_slug(variant)}__0000.npz"
+    if not path.is_file():
+        return None
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _shade_states(ax: Any, t: np.ndarray, states: np.ndarray, names: np.ndarray) -> None:
+    if len(t) == 0:
+        return
+    start = 0
+    seen: set[str] = set()
+    for i in range(1, len(t) + 1):
+        if i == len(t) or states[i] != states[start]:
+            name = str(names[states[start]])
+            ax.axvspan(
+                t[start], t[min(i, len(t) - 1)], color=STATE_COLOURS.get(name, "#f4f4f4"), lw=0,
+                label=name if name not in seen else None, zorder=0,
+            )  # fmt: skip
+            seen.add(name)
+            start = i
+
+
+def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]]) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marl_land.runner.run import _slug
+
+    out = run_dir / "plots"
+    out.mkdir(exist_ok=True)
+    written: list[Path] = []
+    world = resolved.world
+    for name, ep in firsts.items():
+        tr = _load_trajectory(run_dir, name)
+        if tr is None or len(tr["t"]) == 0:
+            continue
+        slug = _slug(name)
+        t, names, states = tr["t"], tr["level2_state_names"], tr["level2_state"]
+
+        fig, ax = plt.subplots(figsize=(8, 3.6))
+        _shade_states(ax, t, states, names)
+        v = tr["level2_velocity"] * 100.0
+        ax.plot(t, v[:, 0], label="x velocity", color="tab:blue")
+        ax.plot(t, v[:, 1], label="y velocity", color="tab:red")
+        ax.set(xlabel="time (s)", ylabel="cm/s", title=f"Level II x, y velocity (world) - {name}")
+        ax.legend(loc="upper right", fontsize=8, ncol=2)
+        fig.tight_layout()
+        written.append(out / f"{slug}__velocity.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+
+        f = tr["f_px"]
+        if np.isfinite(f).any():
+            fig, ax = plt.subplots(figsize=(8, 3.2))
+            _shade_states(ax, t, states, names)
+            ax.plot(t, f, ".", ms=3, color="k", label="f(t)")
+            ax.set(xlabel="time (s)", ylabel="px (rendered image)", title=f"f(t) - {name}")
+            if ep.get("sigma_px"):
+                ax.axhline(ep["sigma_px"], color="tab:red", ls="--", label="sigma")
+            ax.legend(loc="upper right", fontsize=8)
+            fig.tight_layout()
+            written.append(out / f"{slug}__f.png")
+            fig.savefig(written[-1], dpi=120)
+            plt.close(fig)
+
+        box, truth = tr["box"], tr["true_box"]
+        if np.isfinite(box).any() or np.isfinite(truth).any():
+            w, h = (
+                world.drones["level_2"].camera.render_resolution or world.drones["level_2"].camera.resolution
+            )
+            fig, ax = plt.subplots(figsize=(5.5, 4.2))
+            ax.plot(truth[:, 0], truth[:, 1], color="0.6", lw=1, label="true box centre")
+            sc = ax.scatter(box[:, 0], box[:, 1], c=t, s=6, cmap="viridis", label="detected (after NMS)")
+            fig.colorbar(sc, ax=ax, label="time (s)")
+            ax.set(xlim=(0, w), ylim=(h, 0), xlabel="x (px)", ylabel="y (px)", aspect="equal",
+                   title="Level I box centre in Level II's image")  # fmt: skip
+            ax.legend(loc="lower left", fontsize=8)
+            fig.tight_layout()
+            written.append(out / f"{slug}__box_track.png")
+            fig.savefig(written[-1], dpi=120)
+            plt.close(fig)
+
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        p1, p2 = tr["level1_position"], tr["level2_position"]
+        pad, zone = world.pad, world.zone
+        ax.add_patch(plt.Rectangle((pad.position[0] - pad.size[0] / 2, pad.position[1] - pad.size[1] / 2),
+                                   *pad.size, color="0.85", label="pad (tag 6)"))  # fmt: skip
+        ax.add_patch(plt.Circle(zone.position[:2], zone.radius, color="#9bb7e0", label="zone"))
+        ax.plot(p1[:, 0], p1[:, 1], color="tab:orange", label="Level I")
+        ax.plot(p2[:, 0], p2[:, 1], color="tab:blue", label="Level II")
+        for tag in world.tags:
+            ax.plot(tag.position[0], tag.position[1], "ks", ms=4)
+        ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title="top-down paths (tags: squares)")
+        ax.legend(loc="lower right", fontsize=8)
+        fig.tight_layout()
+        written.append(out / f"{slug}__paths.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+
+        fig, ax = plt.subplots(figsize=(8, 3))
+        _shade_states(ax, t, states, names)
+        ax.plot(t, tr["separation_m"], color="k", label="3D separation")
+        air = tr["level1_airborne"].astype(bool)
+        ax.fill_between(t, 0, tr["separation_m"].max() * 1.05, where=air, color="tab:orange", alpha=0.12,
+                        label="Level I airborne")  # fmt: skip
+        ax.set(xlabel="time (s)", ylabel="m", title=f"separation of the drones - {name}", ylim=(0, None))
+        ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        written.append(out / f"{slug}__separation.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+    return written

@@ -1,0 +1,235 @@
+"""Run an experiment: every (variant, episode) once, in parallel, resumable, then the report.
+
+Outputs in the run directory (DESIGN.md "Run outputs"): ``config.yaml`` (the fully resolved experiment),
+``episodes.jsonl`` (one complete JSON line per finished episode, appended with one ``write`` + ``fsync``),
+``trajectories/<variant>__<episode>.npz``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
+``videos/*.mp4``.
+
+Interrupts: Ctrl-C or SIGTERM stops the pool, keeps every finished line and exits; ``--resume RUN_DIR``
+re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and runs only what is
+missing. Each episode depends only on its variant and seed, so results do not depend on ``--workers``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing as mp
+import os
+import re
+import signal
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from marl_land.runner.experiment import Resolved, Variant
+
+EPISODES_FILE = "episodes.jsonl"
+CONFIG_FILE = "config.yaml"
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", name).strip("_")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def read_episodes(run_dir: Path, repair: bool = False) -> list[dict[str, Any]]:
+    """The finished episodes of a run. With ``repair``, a torn last line (no newline: the process died
+    while writing it) is cut off the file so that appending continues cleanly."""
+    path = run_dir / EPISODES_FILE
+    if not path.is_file():
+        return []
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        if repair:
+            with open(path, "r+b") as f:
+                f.truncate(cut)
+        data = data[:cut]
+    out = []
+    for number, line in enumerate(data.decode("utf-8").splitlines(), 1):
+        if line.strip():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}: line {number}: not JSON ({exc.msg})") from None
+    return out
+
+
+def _append(path: Path, record: dict[str, Any]) -> None:
+    line = (json.dumps(_jsonable(record), sort_keys=True) + "\n").encode("utf-8")
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line)  # one write of a whole line: readers never see half of it
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _work(args: tuple[dict[str, Any], str, int, bool, str]) -> dict[str, Any]:
+    """Process-pool task: one episode; saves its trajectory (and video) and returns its metrics."""
+    resolved_dict, variant_name, index, video, run_dir = args
+    from marl_land.runner.episode import run_episode
+
+    resolved = Resolved.from_dict(resolved_dict)
+    variant = next(v for v in resolved.variants if v.name == variant_name)
+    result = run_episode(resolved, variant, index, record_video=video)
+    out = Path(run_dir)
+    stem = f"{_slug(variant.name)}__{index:04d}"
+    traj = out / "trajectories"
+    traj.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(traj / f"{stem}.npz", **result["trajectory"])
+    if video and result["frames"]:
+        import imageio.v2 as imageio
+
+        (out / "videos").mkdir(exist_ok=True)
+        fps = resolved.spec.video_fps
+        with imageio.get_writer(out / "videos" / f"{stem}.mp4", fps=fps, macro_block_size=2) as writer:
+            for frame in result["frames"]:
+                writer.append_data(frame)
+    return result["metrics"]
+
+
+class _Stop(Exception):
+    """SIGTERM, raised in the main process to stop like Ctrl-C."""
+
+
+def run_experiment(
+    resolved: Resolved | None,
+    run_dir: Path,
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    on_episode: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
+
+    Args:
+        resolved: the experiment with its world and agents (``None`` with ``resume``).
+        run_dir: the run directory (created; must be empty of another run unless ``resume``).
+        workers: episodes flown at once (processes); 1 runs in this process.
+        resume: continue a run in ``run_dir`` (its ``config.yaml`` is used, not ``resolved``).
+        progress: show a progress bar on a terminal (one line per episode otherwise).
+        on_episode: called with each finished episode's metrics (after its line is written).
+
+    Raises:
+        KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
+    """
+    from marl_land.runner.report import write_report
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config_path = run_dir / CONFIG_FILE
+    if resume:
+        if not config_path.is_file():
+            raise ValueError(f"{run_dir}: not a run directory (no {CONFIG_FILE}); nothing to resume")
+        resolved = Resolved.from_dict(
+            yaml.safe_load(config_path.read_text(encoding="utf-8")), str(config_path)
+        )
+    elif resolved is None:
+        raise ValueError("run_experiment: an experiment is needed unless resuming")
+    elif config_path.exists() or (run_dir / EPISODES_FILE).exists():
+        raise ValueError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
+    else:
+        tmp = config_path.with_suffix(".tmp")
+        tmp.write_text(yaml.safe_dump(resolved.to_dict(), sort_keys=False), encoding="utf-8")
+        tmp.replace(config_path)
+    done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir, repair=True)}
+    spec = resolved.spec
+    todo = [(v, i) for v in resolved.variants for i in range(spec.episodes) if (v.name, i) not in done]
+    total = len(resolved.variants) * spec.episodes
+    episodes_path = run_dir / EPISODES_FILE
+    tty = progress and sys.stderr.isatty()
+
+    def finished(metrics: dict[str, Any]) -> None:
+        _append(episodes_path, metrics)
+        n = len(done) + 1
+        done.add((metrics["variant"], metrics["episode"]))
+        if progress and not tty:
+            print(
+                f"episode {n}/{total}: {metrics['variant']} #{metrics['episode']} seed {metrics['seed']}: "
+                f"success={metrics['success']} contact={metrics['contact']} "
+                f"decision_latency_s={metrics['decision_latency_s']} ({metrics['wall_time_s']} s)",
+                file=sys.stderr,
+                flush=True,
+            )
+        if on_episode is not None:
+            on_episode(metrics)
+
+    def stop(signum: int, frame: object) -> None:
+        raise _Stop
+
+    previous = signal.signal(signal.SIGTERM, stop) if _main_thread() else None
+    bar = None
+    if tty and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=total - len(todo), unit="episode", desc=spec.name)
+    try:
+        tasks = [(resolved, v, i, spec.video and i == 0) for v, i in todo]
+        if workers <= 1:
+            for res, v, i, video in tasks:
+                finished(_work((res.to_dict(), v.name, i, video, str(run_dir))))
+                if bar is not None:
+                    bar.update()
+        else:
+            _run_pool(tasks, run_dir, workers, finished, bar)
+    except (KeyboardInterrupt, _Stop):
+        raise KeyboardInterrupt(f"{len(done)}/{total} episodes saved in {run_dir}") from None
+    finally:
+        if bar is not None:
+            bar.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    return write_report(resolved, run_dir, read_episodes(run_dir))
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _run_pool(
+    tasks: list[tuple[Resolved, Variant, int, bool]],
+    run_dir: Path,
+    workers: int,
+    finished: Callable[[dict[str, Any]], None],
+    bar: Any,
+) -> None:
+    # spawn: a fresh interpreter per worker (no PyBullet client or torch thread pool inherited by fork).
+    ctx = mp.get_context("spawn")
+    config = tasks[0][0].to_dict() if tasks else {}
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    try:
+        futures = [pool.submit(_work, (config, v.name, i, video, str(run_dir))) for _, v, i, video in tasks]
+        for future in cf.as_completed(futures):
+            finished(future.result())
+            if bar is not None:
+                bar.update()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        raise
+    pool.shutdown()
+
+
+def _ignore_sigint() -> None:
+    # Workers leave Ctrl-C to the main process, which stops the pool and keeps what finished.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -1,0 +1,105 @@
+"""The experiment runner: outputs, resume, determinism, worker independence, CLI errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from marl_land.cli import main
+from marl_land.config import load_experiment
+from marl_land.runner.experiment import resolve
+from marl_land.runner.run import EPISODES_FILE, read_episodes, run_experiment
+
+NONDETERMINISTIC = {"wall_time_s"}
+
+
+def _quick(tmp_path: Path, **overrides: object) -> Path:
+    """A short headless experiment: no rendering, 3 s episodes (runner mechanics, not flight quality)."""
+    spec = {
+        "name": "quick",
+        "world": "paper_lab",
+        "agents": {"level_1": "level1_tag_follower", "level_2": "level2_no_avoidance"},
+        "episodes": 3,
+        "seed": 7,
+        "max_time": 3.0,
+        "scenario": {"start_jitter": {"level_2": {"radius": [0, 0.3]}}, "wind_speed": [0, 0.5]},
+        "env": {"render_cameras": False},
+        "video": False,
+        **overrides,
+    }
+    path = tmp_path / "quick.yaml"
+    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
+    return path
+
+
+def _metrics(run_dir: Path) -> list[dict]:
+    eps = sorted(read_episodes(run_dir), key=lambda e: (e["variant"], e["episode"]))
+    return [{k: v for k, v in e.items() if k not in NONDETERMINISTIC} for e in eps]
+
+
+def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path) -> None:
+    spec, path = load_experiment(_quick(tmp_path))
+    run_dir = tmp_path / "run"
+
+    def interrupt(_: dict) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(resolve(spec, path), run_dir, on_episode=interrupt, progress=False)
+    assert len(read_episodes(run_dir)) == 1
+    # A torn line, as if the process died while writing the second one.
+    with open(run_dir / EPISODES_FILE, "a", encoding="utf-8") as f:
+        f.write('{"variant": "level2_no_avoidance", "episo')
+    summary = run_experiment(None, run_dir, resume=True, progress=False)
+    lines = (run_dir / EPISODES_FILE).read_text(encoding="utf-8").splitlines()
+    assert len(lines) == 3 and summary["episodes"] == 3
+    assert sorted(json.loads(line)["episode"] for line in lines) == [0, 1, 2]
+    with pytest.raises(ValueError, match="already holds a run"):
+        run_experiment(resolve(spec, path), run_dir, progress=False)
+
+
+def test_same_seed_same_metrics_and_independent_of_workers(tmp_path: Path) -> None:
+    spec, path = load_experiment(_quick(tmp_path))
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_experiment(resolve(spec, path), a, progress=False)
+    run_experiment(resolve(spec, path), b, workers=2, progress=False)
+    ma, mb = _metrics(a), _metrics(b)
+    assert len(ma) == 3 and ma == mb
+    # Different episodes differ (the scenario is drawn per seed).
+    assert ma[0]["scenario"] != ma[1]["scenario"]
+
+
+def test_cli_run_writes_every_output_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _quick(tmp_path, episodes=1, video=True, video_fps=4.0)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["episodes"] == 1 and summary["output_dir"] == str(out)
+    row = summary["policies"]["level2_no_avoidance"]
+    for key in ("success_rate", "collision_rate", "min_separation_m", "decision_latency_s",
+                "level1_landed_at_s", "level2_landed_at_s", "level2_waiting_s"):  # fmt: skip
+        assert key in row
+    for name in ("config.yaml", "episodes.jsonl", "summary.md", "summary.csv"):
+        assert (out / name).is_file(), name
+    assert list((out / "trajectories").glob("*.npz"))
+    assert list((out / "videos").glob("*.mp4"))[0].stat().st_size > 1000
+    assert {p.name.split("__")[1] for p in (out / "plots").glob("*.png")} >= {"velocity.png", "paths.png"}
+
+
+def test_cli_bad_experiment_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = _quick(tmp_path, episodes=0)
+    assert main(["run", str(bad), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "episodes" in err and str(bad) in err
+    assert not (tmp_path / "x").exists()
+    bad = _quick(tmp_path, agents={"level_1": "level1_tag_follower", "level_2": "level2_nope"})
+    assert main(["run", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "agents.level_2" in err and "level2_nope" in err
+    assert main(["run", "no_such_experiment"]) == 2
+    assert "available:" in capsys.readouterr().err
+    assert main(["run", "--resume", str(tmp_path / "nothing")]) == 2
+    assert "not a run directory" in capsys.readouterr().err
