@@ -73,6 +73,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from marl_land.bench import render
 
         result = render.run(args.world, frames=args.frames or 20)
+    elif args.what == "env":
+        from marl_land.bench import env as env_bench
+
+        result = env_bench.run(args.experiment, seconds=args.seconds, repeats=min(args.repeats, 3))
     elif args.what == "detector":
         from marl_land.bench import detector
 
@@ -173,9 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["physics", "render", "control", "perception", "detector"])
+    bench.add_argument("what", choices=["physics", "render", "control", "perception", "detector", "env"])
     bench.add_argument("--world", default="paper_lab")
-    bench.add_argument("--seconds", type=float, default=4.0, help="physics: simulated seconds per repeat")
+    bench.add_argument(
+        "--seconds", type=float, default=4.0, help="physics, env: simulated seconds per repeat (stepping)"
+    )
+    bench.add_argument("--experiment", default="paper", help="env: the experiment whose episode is timed")
     bench.add_argument("--repeats", type=int, default=5, help="physics: repeats (median reported)")
     bench.add_argument(
         "--frames", type=int, help="render: frames per camera (default 20); detector: calls per backend (100)"

@@ -1,30 +1,96 @@
-"""``marl-land run``: an experiment file in, a run directory of results, plots and a video out."""
+"""``marl-land run`` and ``marl-land replay``: experiment files in, run directories out, CI exit codes.
+
+Exit codes: 0 done (and every expectation holds), 1 an expectation failed, 2 a usage or file error,
+130 interrupted (finished episodes are kept; ``--resume`` finishes the rest).
+
+Options also read from the environment when not given (so CI jobs can set them once):
+``MARL_LAND_WORKERS``, ``MARL_LAND_EPISODES``, ``MARL_LAND_SEED``, ``MARL_LAND_OUT``, ``MARL_LAND_JUNIT``,
+``MARL_LAND_CHECK=1``, ``MARL_LAND_NO_VIDEO=1``, ``MARL_LAND_EXPECT`` (rules separated by ``;``).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``run`` on the CLI's sub-parsers."""
+    """Register ``run`` and ``replay`` on the CLI's sub-parsers."""
     run = sub.add_parser(
         "run",
         help="run an experiment (episodes -> episodes.jsonl, summary, plots, video)",
-        description="Run the episodes of an experiment file through the PettingZoo parallel API.",
+        description="Run the episodes of an experiment file through the PettingZoo parallel API. "
+        "Options not given are read from MARL_LAND_* environment variables (see the docs).",
     )
     run.add_argument("experiment", nargs="?", help="experiment name (marl-land experiments) or path")
     run.add_argument("--episodes", type=int, help="override the file's number of episodes")
     run.add_argument("--seed", type=int, help="override the file's base seed (episode i uses seed + i)")
-    run.add_argument("--workers", type=int, default=1, help="episodes flown at once, one process each")
+    run.add_argument("--workers", type=int, help="episodes flown at once, one process each (default 1)")
     run.add_argument("--out", help="run directory (default: runs/<experiment>/<timestamp>/)")
     run.add_argument("--resume", metavar="RUN_DIR", help="finish an interrupted run in RUN_DIR")
     run.add_argument("--no-video", action="store_true", help="skip the MP4 of episode 0")
+    run.add_argument("--check", action="store_true", help="check the expectations; exit 1 if one fails")
+    run.add_argument(
+        "--expect", action="append", default=[], metavar="RULE",
+        help="add an expectation, e.g. 'collision_rate<=0' or 'level2_tracking:premature_rate==0'",
+    )  # fmt: skip
+    run.add_argument("--junit", metavar="PATH", help="write a JUnit XML report of expectations and failures")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.set_defaults(func=cmd_run)
+
+    rep = sub.add_parser(
+        "replay",
+        help="re-run one recorded episode of a run (same config and seed) with video and plots",
+    )
+    rep.add_argument("run_dir", help="a run directory (holds config.yaml and episodes.jsonl)")
+    rep.add_argument("--episode", type=int, required=True, help="episode index (episodes.jsonl 'episode')")
+    rep.add_argument("--variant", help="variant or Level II agent name (default: the run's first)")
+    rep.add_argument("--out", help="output directory (default: RUN_DIR/replay/<variant>__<episode>/)")
+    rep.add_argument("--json", action="store_true")
+    rep.set_defaults(func=cmd_replay)
+
+
+def _env_int(name: str, minimum: int) -> int | None:
+    raw = os.environ.get(name)
+    if raw is None or raw == "":
+        return None
+    try:
+        value = int(raw)
+    except ValueError:
+        value = minimum - 1
+    if value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {raw!r}")
+    return value
+
+
+def _env_flag(name: str) -> bool:
+    raw = os.environ.get(name, "").strip().lower()
+    if raw in ("", "0", "false", "no"):
+        return False
+    if raw in ("1", "true", "yes"):
+        return True
+    raise ValueError(f"{name}: expected 1/0 (true/false), got {raw!r}")
+
+
+def _from_env(args: argparse.Namespace) -> None:
+    """Fill options not given on the command line from ``MARL_LAND_*``."""
+    if args.workers is None:
+        args.workers = _env_int("MARL_LAND_WORKERS", 1) or 1
+    if args.episodes is None:
+        args.episodes = _env_int("MARL_LAND_EPISODES", 1)
+    if args.seed is None:
+        args.seed = _env_int("MARL_LAND_SEED", 0)
+    args.out = args.out or os.environ.get("MARL_LAND_OUT") or None
+    args.junit = args.junit or os.environ.get("MARL_LAND_JUNIT") or None
+    args.check = args.check or _env_flag("MARL_LAND_CHECK")
+    args.no_video = args.no_video or _env_flag("MARL_LAND_NO_VIDEO")
+    extra = [r for r in os.environ.get("MARL_LAND_EXPECT", "").split(";") if r.strip()]
+    args.expect = [*args.expect, *extra]
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
@@ -40,14 +106,17 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from marl_land.config import ExperimentSpec, _format_error, load_experiment
+    from marl_land.runner import expect as ex
     from marl_land.runner.experiment import resolve
     from marl_land.runner.run import run_experiment
 
+    _from_env(args)
     if args.workers < 1:
         raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    rules = [ex.parse_rule(r) for r in args.expect]
     if args.resume:
-        if args.experiment or _overrides(args):
-            raise ValueError("--resume RUN_DIR takes no experiment, --episodes, --seed or --no-video")
+        if args.experiment or args.episodes is not None or args.seed is not None:
+            raise ValueError("--resume RUN_DIR takes no experiment, --episodes or --seed")
         run_dir = Path(args.resume)
         resolved = None
     else:
@@ -73,6 +142,30 @@ def cmd_run(args: argparse.Namespace) -> int:
         hint = f"finish with: marl-land run --resume {run_dir}"
         print(f"marl-land: interrupted: {exc}; {hint}", file=sys.stderr)
         return 130
+    return _report(args, summary, run_dir, rules)
+
+
+def _report(args: argparse.Namespace, summary: dict[str, Any], run_dir: Path, rules: list[Any]) -> int:
+    import yaml
+
+    from marl_land.runner import expect as ex
+    from marl_land.runner.run import CONFIG_FILE, read_episodes
+
+    stored = yaml.safe_load((run_dir / CONFIG_FILE).read_text(encoding="utf-8"))
+    expectations = ex.parse_block(stored["experiment"].get("expect") or {}) + rules
+    if args.check and not expectations:
+        raise ValueError("--check: the experiment has no expect: block and no --expect was given")
+    outcomes = ex.check(expectations, summary["policies"]) if expectations else []
+    if outcomes:
+        summary["expectations"] = [
+            {"policy": o.policy, "expectation": str(o.expectation), "actual": o.actual, "passed": o.passed}
+            for o in outcomes
+        ]
+        summary["passed"] = all(o.passed for o in outcomes)
+    if args.junit:
+        from marl_land.runner.junit import write_junit
+
+        write_junit(Path(args.junit), summary["experiment"], outcomes, read_episodes(run_dir), run_dir)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -84,4 +177,28 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"decision latency {row['decision_latency_s']} s"
             )
         print(f"  report: {run_dir / 'summary.md'}")
-    return 0
+        if outcomes:
+            print(ex.table(outcomes))
+        if args.junit:
+            print(f"  junit: {args.junit}")
+    return 0 if all(o.passed for o in outcomes) else 1
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from marl_land.runner.replay import replay
+
+    result = replay(Path(args.run_dir), args.episode, args.variant, Path(args.out) if args.out else None)
+    if args.json:
+        print(json.dumps(result, indent=2, default=str))
+    else:
+        m = result["metrics"]
+        print(f"replayed {result['variant']} episode {result['episode']} (seed {m['seed']}): outputs in "
+              f"{result['output_dir']}")  # fmt: skip
+        print(f"  success {m['success']} contact {m['contact']} decision latency {m['decision_latency_s']} s")
+        if not result["recorded"]:
+            print("  (no recorded line for this episode to compare with)")
+        elif result["matches"]:
+            print("  metrics match the recorded episode")
+        else:
+            print(f"  metrics DIFFER from the recorded episode: {', '.join(result['differences'])}")
+    return 0 if result["matches"] or not result["recorded"] else 1

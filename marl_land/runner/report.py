@@ -6,9 +6,9 @@ Level I's touch-down, ``level{1,2}_on_target_rate``) with Wilson score intervals
 and behave at 0 and N successes, unlike the normal approximation); other metrics are means over the
 episodes where they are defined (e.g. a landing time only where the drone landed).
 
-Plots (``plots/``, episode 0 of each variant): Level II's x, y velocity with its states shaded (the paper's
-Fig. 8), f(t) against sigma, the box centre's track in Level II's image, top-down paths of both drones, and
-their separation over time.
+Plots (``plots/``, the first episode of each variant): Level II's x, y velocity with its states shaded (the
+paper's Fig. 8), f(t) against sigma, the box centre's track in Level II's image, top-down paths of both
+drones, and their separation over time.
 """
 
 from __future__ import annotations
@@ -94,6 +94,9 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
                 (e["min_separation_m"] for e in eps if e["min_separation_m"] is not None), default=None
             ),
             "decision_latency_s": _mean([e["decision_latency_s"] for e in eps]),
+            "decision_latency_min_s": min(
+                (e["decision_latency_s"] for e in eps if e["decision_latency_s"] is not None), default=None
+            ),
             "level1_landed_at_s": _mean([e["level1_landed_at_s"] for e in eps]),
             "level2_landed_at_s": _mean([e["level2_landed_at_s"] for e in eps]),
             "both_landed_at_s": _mean(both),
@@ -164,9 +167,12 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
             f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
             f"{_fmt(row['level2_waiting_s'])} | {_fmt(row['detector_recall'])} |"
         )
-    firsts = {e["variant"]: e for e in episodes if e["episode"] == 0}
+    # The first episode of each variant (episode 0 in a run; the replayed one in a replay).
+    firsts: dict[str, dict[str, Any]] = {}
+    for e in sorted(episodes, key=lambda e: e["episode"]):
+        firsts.setdefault(e["variant"], e)
     if firsts:
-        lines += ["", "## Timeline of episode 0", ""]
+        lines += ["", f"## Timeline of episode {min(e['episode'] for e in firsts.values())}", ""]
         lines += ["| variant | sees Level I | decides landed | L1 touch-down | L2 touch-down |"]
         lines += ["| --- | ---: | ---: | ---: | ---: |"]
         if spec.paper_timeline:
@@ -184,7 +190,8 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
             lines += ["", spec.notes.strip()]
     plots = _plots(resolved, run_dir, firsts)
     if plots:
-        lines += ["", "## Plots (episode 0)", ""] + [f"![{p.stem}](plots/{p.name})" for p in plots]
+        lines += ["", "## Plots (first episode of each variant)", ""]
+        lines += [f"![{p.stem}](plots/{p.name})" for p in plots]
     (run_dir / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return {
         "experiment": spec.name,
@@ -194,10 +201,10 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     }
 
 
-def _load_trajectory(run_dir: Path, variant: str) -> dict[str, np.ndarray] | None:
+def _load_trajectory(run_dir: Path, variant: str, episode: int) -> dict[str, np.ndarray] | None:
     from marl_land.runner.run import _slug
 
-    path = run_dir / "trajectories" / f"{_slug(variant)}__0000.npz"
+    path = run_dir / "trajectories" / f"{_slug(variant)}__{episode:04d}.npz"
     if not path.is_file():
         return None
     with np.load(path, allow_pickle=False) as data:
@@ -233,7 +240,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
     written: list[Path] = []
     world = resolved.world
     for name, ep in firsts.items():
-        tr = _load_trajectory(run_dir, name)
+        tr = _load_trajectory(run_dir, name, ep["episode"])
         if tr is None or len(tr["t"]) == 0:
             continue
         slug = _slug(name)

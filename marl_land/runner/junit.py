@@ -1,0 +1,60 @@
+"""JUnit XML for CI systems (GitHub Actions, GitLab, Jenkins show it natively).
+
+One ``testsuite`` per run: a test case per checked expectation (classname ``expect.<policy>``) and one per
+failed episode (classname ``episode.<policy>``, named with its index and seed, with the command that
+replays it). Written with :mod:`xml.etree.ElementTree` from the standard library.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+from marl_land.runner.expect import Outcome
+
+
+def episode_failure(ep: dict[str, Any]) -> str | None:
+    """Why an episode failed (``None``: it succeeded)."""
+    if ep["success"]:
+        return None
+    why = []
+    if ep["contact"]:
+        why.append("drone-drone contact")
+    for d in ("level1", "level2"):
+        if ep[f"{d}_crashed"]:
+            why.append(f"{d} crashed or left the arena")
+        elif not ep[f"{d}_landed"]:
+            why.append(f"{d} did not land within the episode")
+        elif not ep[f"{d}_on_target"]:
+            why.append(f"{d} landed off its target")
+    return "; ".join(why) or "not successful"
+
+
+def write_junit(
+    path: Path, suite: str, outcomes: list[Outcome], episodes: list[dict[str, Any]], run_dir: Path
+) -> None:
+    """Write the report to ``path`` (parents created)."""
+    failed_eps = [(ep, why) for ep in episodes if (why := episode_failure(ep))]
+    failures = sum(not o.passed for o in outcomes) + len(failed_eps)
+    root = ET.Element("testsuites", name="marl_land", tests=str(len(outcomes) + len(failed_eps)),
+                      failures=str(failures))  # fmt: skip
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(len(outcomes) + len(failed_eps)),
+                       failures=str(failures), errors="0", skipped="0")  # fmt: skip
+    for o in outcomes:
+        case = ET.SubElement(
+            ts, "testcase", classname=f"expect.{o.policy}", name=str(o.expectation), time="0"
+        )
+        if not o.passed:
+            actual = "not measured" if o.actual is None else f"{o.actual:.6g}"
+            msg = f"{o.expectation.metric} = {actual}, expected {o.expectation.op} {o.expectation.value:g}"
+            ET.SubElement(case, "failure", message=msg, type="ExpectationFailed").text = msg
+    for ep, why in sorted(failed_eps, key=lambda x: (x[0]["variant"], x[0]["episode"])):
+        name = f"episode {ep['episode']} (seed {ep['seed']})"
+        case = ET.SubElement(ts, "testcase", classname=f"episode.{ep['variant']}", name=name,
+                             time=str(ep.get("wall_time_s", 0)))  # fmt: skip
+        replay = f"marl-land replay {run_dir} --episode {ep['episode']} --variant '{ep['variant']}'"
+        ET.SubElement(case, "failure", message=why, type="EpisodeFailed").text = f"{why}\nreplay: {replay}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
