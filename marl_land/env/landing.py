@@ -63,6 +63,7 @@ Version history: v0 -- first release.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import sys
@@ -366,7 +367,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             "velocity": np.array(quad.velocity),
             "mode": quad.mode,
             "camera": {
-                "K": cam.render_intrinsics.K,
+                "K": cam.render_intrinsics.K.copy(),
                 "T_world_camera": cam.T_world_camera(sim.T_world_body(name)),
                 "stamp": stamp,
             },
@@ -384,7 +385,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             box: Box | None = sensors.frame_box
             info["level_1_bbox"] = None if box is None else list(box)
             info["in_safety_cylinder"] = self._in_safety_cylinder()
-            info["scenario"] = self.drawn
+            info["scenario"] = copy.deepcopy(self.drawn)
         return info
 
     # ------------------------------------------------------------------------------------------ render

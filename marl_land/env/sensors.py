@@ -176,7 +176,7 @@ class Sensors:
         imu = np.array([*v_body, roll, pitch, yaw, *rates], dtype=np.float32)
         height = np.array([world.bottom_clearance(name)], dtype=np.float32)
         return {
-            "image": image,
+            "image": image.copy(),  # a held frame is returned again: callers may keep or edit each one
             "image_stamp": np.array([stamp], dtype=np.float32),
             "imu": imu,
             "height": height,
