@@ -103,3 +103,15 @@ def test_cli_bad_experiment_is_one_line_exit_2(tmp_path: Path, capsys: pytest.Ca
     assert "available:" in capsys.readouterr().err
     assert main(["run", "--resume", str(tmp_path / "nothing")]) == 2
     assert "not a run directory" in capsys.readouterr().err
+
+
+def test_compare_adds_plots_and_a_reading(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    agents = {"level_1": "level1_tag_follower", "level_2": ["level2_no_avoidance", "level2_paper_oracle"]}
+    path = _quick(tmp_path, episodes=1, agents=agents)
+    out = tmp_path / "cmp"
+    assert main(["compare", str(path), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert list(summary["policies"]) == ["level2_no_avoidance", "level2_paper_oracle"]
+    assert "no policy succeeded" in summary["reading"]  # 3 s episodes: nothing lands
+    assert (out / "plots" / "compare__success_rate.png").is_file()
+    assert "## Comparison" in (out / "summary.md").read_text(encoding="utf-8")

@@ -1,4 +1,4 @@
-"""``marl-land run`` and ``marl-land replay``: experiment files in, run directories out, CI exit codes.
+"""``marl-land run``, ``compare`` and ``replay``: experiment files in, run directories out, CI exit codes.
 
 Exit codes: 0 done (and every expectation holds), 1 an expectation failed, 2 a usage or file error,
 130 interrupted (finished episodes are kept; ``--resume`` finishes the rest).
@@ -19,14 +19,7 @@ from pathlib import Path
 from typing import Any
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``run`` and ``replay`` on the CLI's sub-parsers."""
-    run = sub.add_parser(
-        "run",
-        help="run an experiment (episodes -> episodes.jsonl, summary, plots, video)",
-        description="Run the episodes of an experiment file through the PettingZoo parallel API. "
-        "Options not given are read from MARL_LAND_* environment variables (see the docs).",
-    )
+def _run_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("experiment", nargs="?", help="experiment name (marl-land experiments) or path")
     run.add_argument("--episodes", type=int, help="override the file's number of episodes")
     run.add_argument("--seed", type=int, help="override the file's base seed (episode i uses seed + i)")
@@ -41,7 +34,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     run.add_argument("--junit", metavar="PATH", help="write a JUnit XML report of expectations and failures")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
-    run.set_defaults(func=cmd_run)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``run``, ``compare`` and ``replay`` on the CLI's sub-parsers."""
+    run = sub.add_parser(
+        "run",
+        help="run an experiment (episodes -> episodes.jsonl, summary, plots, video)",
+        description="Run the episodes of an experiment file through the PettingZoo parallel API. "
+        "Options not given are read from MARL_LAND_* environment variables (see the docs).",
+    )
+    _run_arguments(run)
+    run.set_defaults(func=cmd_run, compare=False)
+    cmp = sub.add_parser(
+        "compare",
+        help="run an experiment with several Level II policies and compare them (plots, reading)",
+        description="Like run, plus a bar/box plot per metric and a written reading in summary.md.",
+    )
+    _run_arguments(cmp)
+    cmp.set_defaults(func=cmd_run, compare=True)
 
     rep = sub.add_parser(
         "replay",
@@ -142,6 +153,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         hint = f"finish with: marl-land run --resume {run_dir}"
         print(f"marl-land: interrupted: {exc}; {hint}", file=sys.stderr)
         return 130
+    if args.compare:
+        from marl_land.runner.compare import write_comparison
+        from marl_land.runner.run import read_episodes
+
+        write_comparison(run_dir, summary, read_episodes(run_dir))
     return _report(args, summary, run_dir, rules)
 
 
