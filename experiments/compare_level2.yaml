@@ -12,8 +12,12 @@ agents:
 episodes: 100
 seed: 1000
 max_time: 90.0
+params:
+  # Level I's descent and Level II's start as in `paper` (see experiments/paper.yaml).
+  level_1: {descent_speed: 0.1, final_height: 0.45, final_speed: 1.0}
+  level_2: {takeoff_delay: 6.0}
 scenario:
-  level1_takeoff_delay: [0.0, 8.0]       # s: when Level I starts relative to Level II
+  level1_takeoff_delay: [0.0, 3.0]       # s: when Level I starts relative to Level II
   start_jitter:
     level_1: {radius: [0.0, 0.3], yaw: [0.0, 0.3]}
     level_2: {radius: [0.0, 0.2], yaw: [0.0, 0.1]}

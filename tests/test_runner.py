@@ -115,3 +115,17 @@ def test_compare_adds_plots_and_a_reading(tmp_path: Path, capsys: pytest.Capture
     assert "no policy succeeded" in summary["reading"]  # 3 s episodes: nothing lands
     assert (out / "plots" / "compare__success_rate.png").is_file()
     assert "## Comparison" in (out / "summary.md").read_text(encoding="utf-8")
+
+
+def test_every_shipped_experiment_validates_and_resolves() -> None:
+    from marl_land import assets
+
+    names = assets.available("experiments")
+    assert {"paper", "ci_smoke", "sigma_sweep", "robustness", "compare_level2"} <= set(names)
+    for name in names:
+        spec, path = load_experiment(name)
+        resolved = resolve(spec, path)
+        cells = 1
+        for values in spec.sweep.values():
+            cells *= len(values)
+        assert len(resolved.variants) == len(spec.level2_agents) * cells, name
