@@ -79,7 +79,9 @@ def _level2_state(debug: dict[str, Any]) -> str:
     return str(debug.get("state", debug.get("phase", "n/a")))
 
 
-def _annotated_camera(obs: dict[str, np.ndarray], debug: dict[str, Any], sigma: float | None) -> np.ndarray:
+def _annotated_camera(
+    obs: dict[str, np.ndarray], debug: dict[str, Any], sigma: float | None, t: float
+) -> np.ndarray:
     import cv2
 
     img = np.ascontiguousarray(obs["image"]).copy()
@@ -92,7 +94,7 @@ def _annotated_camera(obs: dict[str, np.ndarray], debug: dict[str, Any], sigma: 
         )
         cv2.putText(img, f"{conf:.2f}", (int(x - w / 2), int(y - h / 2) - 4), 0, 0.45, (255, 40, 40), 1)
     f = debug.get("f")
-    lines = [f"state: {_level2_state(debug)}"]
+    lines = [f"t = {t:5.1f} s   state: {_level2_state(debug)}"]
     if f is not None:
         lines.append(f"f(t) = {f:.0f} px" + (f" (sigma {sigma:.0f})" if sigma else ""))
     for i, text in enumerate(lines):
@@ -185,7 +187,7 @@ def run_episode(
                     det["false_positives"] += len(kept) - int(matched)
             if record_video and t + 1e-9 >= next_frame_t:
                 next_frame_t += 1.0 / spec.video_fps
-                frames.append(_video_frame(env.render(), _annotated_camera(obs["level_2"], dbg2, sigma)))
+                frames.append(_video_frame(env.render(), _annotated_camera(obs["level_2"], dbg2, sigma, t)))
             log.t.append(t)
             for role in ("level_1", "level_2"):
                 log.pos[role].append(list(last_info[role]["pose"]["position"]))
