@@ -29,8 +29,8 @@ scale: 0.3
 translate: 0.1
 anchors: kmeans        # unused: init_weights brings its anchors
 seed: 0
-num_workers: 2
-num_threads: 2
+num_workers: 1           # 1 data worker and 1 thread: the run shared the 2 cores with other jobs,
+num_threads: 1           # where 2 threads oversubscribed them (10x slower steps); 2 + 2 when alone
 device: auto
 val_every: 1
 checkpoint_dir: runs/detector_v2

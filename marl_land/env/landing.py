@@ -292,7 +292,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             distance = self._site_distance(name)
             terms["progress"] = rs.progress * (self._distance[name] - distance)
             self._distance[name] = distance
-            landed = self._flown[name] and quad.mode in ("landed", "off")
+            landed = self._flown[name] and quad.mode == "landed"
             crashed = quad.mode == "crashed"
             out = self._out_of_bounds(name)
             if landed:
@@ -357,7 +357,8 @@ class LandingEnv(ParallelEnv, EzPickle):
         quad, other = sim.drones[name], sim.drones[OTHER[name]]
         cam = sim.cameras[name]
         sensors = self.sensors[name]
-        stamp = float(sensors._delivered()[0]) if sensors._frames else sim.time
+        stamp = sensors.frame_stamp
+        stamp = sim.time if stamp is None else float(stamp)
         touching = sim.drones_touching
         (x, y, z), (ox, oy, oz) = quad.position, other.position
         info: dict[str, Any] = {
@@ -371,7 +372,7 @@ class LandingEnv(ParallelEnv, EzPickle):
                 "T_world_camera": cam.T_world_camera(sim.T_world_body(name)),
                 "stamp": stamp,
             },
-            "landed": bool(self._flown[name] and quad.mode in ("landed", "off")),
+            "landed": bool(self._flown[name] and quad.mode == "landed"),
             "crashed": quad.mode == "crashed",
             "on_target": sim.on_target(name),
             "out_of_bounds": self._out_of_bounds(name),

@@ -154,6 +154,11 @@ class Sensors:
         return self._frames[0]
 
     @property
+    def frame_stamp(self) -> float | None:
+        """Capture time of the image last delivered, s (``None`` before the first)."""
+        return self._delivered()[0] if self._frames else None
+
+    @property
     def frame_box(self) -> Box | None:
         """Ground truth: the tracked drone's box in the image last delivered (``None``: not in view)."""
         return self._delivered()[2] if self._frames else None

@@ -18,6 +18,7 @@ from marl_land.geometry import camera_mount, tag_map
 from marl_land.perception.calibration import Calibration
 from marl_land.policies.base import Policy
 from marl_land.policies.lander import LanderSpec
+from marl_land.policies.learned import LearnedLander, LearnedLanderParams
 from marl_land.policies.no_avoidance import NoAvoidanceLander, NoAvoidanceParams
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
 from marl_land.policies.tag_follower import TagFollower, TagFollowerParams, TagFollowerSpec
@@ -108,6 +109,7 @@ POLICIES: dict[str, tuple[str, Callable[[AgentSpec, WorldSpec, float], Policy]]]
     "paper_lander": ("level_2", _lander(PaperLander, PaperLanderParams)),
     "tracking_lander": ("level_2", _lander(TrackingLander, TrackingLanderParams)),
     "no_avoidance": ("level_2", _lander(NoAvoidanceLander, NoAvoidanceParams)),
+    "learned_lander": ("level_2", _lander(LearnedLander, LearnedLanderParams)),
 }
 """Agent files' ``policy:`` names -> (the role the policy flies, its builder)."""
 

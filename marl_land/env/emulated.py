@@ -1,0 +1,489 @@
+"""A fast Gymnasium training env for the learned Level II: no rendering, perception EMULATED from truth.
+
+TRAINING ONLY, and PRIVILEGED by construction: the learned policy is always *evaluated* through the real
+rendered pipeline (``marl-land run`` with ``agents/level2_ppo.yaml``). This env stands in for rendering,
+AprilTag PnP and the YOLO detector so that PPO gets ~100x more experience per CPU second.
+
+* The scene is :class:`~marl_land.env.landing.LandingEnv` with ``render_cameras=False`` (same physics,
+  firmware, scenario draws, rewards and ``infos``); the scenario defaults to ``compare_level2``'s
+  randomisation (Level I take-off delay 0-8 s, start jitter, wind to 0.5 m/s, image latency 0-0.1 s).
+* **Level I** flies a SCRIPTED ground-truth mission (:class:`ScriptedLevel1`, reading its true pose from
+  ``infos``, as :mod:`marl_land.scripted` does for demos): take off to a random cruise height, transit to a
+  random point near the pad at a random speed, hover a random time, descend at a random speed, then a final
+  drop at a random speed from a random height, and land. The ranges cover the tag follower's parameters
+  (``agents/level1_tag_follower.yaml``) and the experiments' overrides.
+* **Level II** is an :class:`EmulatedLander`: the :class:`~marl_land.policies.learned.LearnedLander` itself
+  (IMU dead reckoning, range-sensor height, fusion, take-off, touch-down, action -> ``rc`` conversion, the
+  :class:`~marl_land.policies.learned.FeatureBuilder` observation, the state labels) with two overrides:
+  a PnP fix is the TRUE position plus an error, and the detections are Level I's TRUE box in the delivered
+  frame (``projected_box`` of its collision bounds, delayed by the scenario's image latency like the frame)
+  passed through the detector error model. Both models are :class:`PerceptionErrors`.
+
+Observation: the feature vector (:data:`~marl_land.policies.learned.FEATURE_NAMES`, float32, clipped to
++-10). Action: ``Box(-1, 1, (3,))``, the learned lander's velocity action; one env step is one decision
+period (``command_hold`` of the agent file, control ticks in between are simulated with the held command;
+before the first decision the take-off is flown). Reward: the sum over the period of the landing env's
+``level_2`` reward, with the weights of :data:`TRAIN_REWARD` (shaping, see there), plus :data:`EARLY_LANDING`
+when Level II touches down before Level I has. The episode ends when
+Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
+``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
+
+Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt``,
+Level I's tag follower, Level II the paper rule; on each new Level II frame the detector is run (also after
+the rule's decision) and compared with Level I's true mask box, IoU >= 0.5 a hit):
+
+* Detector: ``python -m marl_land.baseline.fit --experiment <paper.yaml's flight, Level I descent 0.1 m/s,
+  plus start jitter, wind 0-0.5 m/s, image latency 0-0.1 s> --episodes 4 --seed 7200`` -- 4643 airborne
+  frames, 3955 with Level I in view. Miss rate 0.0197 for a box wholly inside the image and >= 20 px high
+  (254 frames), 0.773 when the box touches the image border (3670 frames: mostly Level I landed on the pad
+  at the bottom of the image, where the rule then waits until the time limit), 1.0 under 20 px high (31
+  frames). Hits: centre error mean (5.74, -3.51) px, std (6.29, 4.01) px; relative size error mean
+  (-0.07, +0.196), std (0.104, 0.151); confidence 0.933 +- 0.098. False positives 0.0116 per frame with
+  Level I in view (median height 44.8 px, confidence 0.766), none with it out of view.
+* The emulator's true box is ``projected_box`` (collision bounds), the fit's the segmentation mask's:
+  ``python -m marl_land.baseline.fit --boxes`` (153 frames of a scripted flight, latency 0) gives the
+  projected minus the mask centre (2.39, 3.27) +- (2.66, 2.97) px and the size ratio (1.107, 1.23); the
+  emulator undoes the mean offset and ratio before applying the detector error.
+* PnP (the three fits pooled, 12 episodes, 7986 airborne frames: the detector fit above and 2 x 4 episodes
+  of ``compare_level2``'s scenario, seeds 7000-7003 and 7100-7103, ``--rows`` summarises the saved records):
+  a new frame gives a fix with probability 0.967 at height >= 0.3 m and 0.379 below (the board leaves the
+  view low down); fix error mean (0.0, -0.0086) m, per-episode mean std (0.0032, 0.0041) m, within-episode
+  std (0.0096, 0.0092) m, z std 0.0161 m; the fused estimate's error RMS 0.0163 m, max 0.108 m.
+* Image latency is the scenario's (the delivered frame and its true box are both delayed); the detector's
+  compute time costs no simulated time in the real pipeline either.
+
+Frames: world ENU (z up), metres, seconds, radians; boxes ``[x, y, w, h]`` centre form, pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec, load_agent, load_experiment, validate_params
+from marl_land.env.landing import LandingEnv
+from marl_land.env.specs import lander_spec
+from marl_land.policies.lander import TOUCHDOWN_HEIGHT, Detection
+from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
+from marl_land.scripted import waypoint_rc, yaw_of
+
+__all__ = [
+    "FIT",
+    "TRAIN_REWARD",
+    "EmulatedLander",
+    "EmulatedLandingEnv",
+    "PerceptionErrors",
+    "ScriptedLevel1",
+]
+
+OBS_LIMIT = 10.0
+"""The features are clipped to +- this (they are O(1) by construction)."""
+
+
+@dataclass(frozen=True)
+class PerceptionErrors:
+    """Error model of Level II's perception (pixels at the rendered 480x360, metres, probabilities per frame).
+
+    Attributes:
+        fix_rate_high: probability that a new frame gives a PnP fix with the height sensor >= 0.3 m.
+        fix_rate_low: the same below 0.3 m (fewer board tags in view low down).
+        fix_bias_mean: mean x, y error of a fix over all episodes, m (the calibration's systematic error).
+        fix_bias_std: std of a per-episode constant x, y offset of every fix around that mean, m.
+        fix_noise_std: std of each fix's x, y error around that offset, m.
+        fix_noise_z_std: std of each fix's z error, m (only the on-ground height offset uses it).
+        miss_rate: probability that Level I in view, wholly inside the image, gives no kept box (IoU >= 0.5).
+        miss_rate_edge: the same when its box touches the image border (Level I partly out of view, e.g.
+            landed on the pad at the bottom of the image).
+        miss_rate_small: the same when its true box is under ``small_box_px`` high.
+        small_box_px: see ``miss_rate_small``.
+        centre_bias: mean of the kept box's centre minus the true centre, ``(x, y)`` px.
+        centre_std: std of that error, ``(x, y)`` px.
+        size_bias: mean relative error of the width and height, ``(w, h)``.
+        size_std: std of the relative width and height errors.
+        conf_mean: mean confidence of a hit; conf_std its std (clipped to (conf_threshold, 1)).
+        fp_rate: false-positive boxes per frame with Level I in view (Poisson mean; none were measured with
+            Level I out of view): placed within one box size of Level I's box (poorly localised detections).
+        fp_height_px: median height of a false positive, px (width the same).
+        fp_conf: mean confidence of a false positive.
+        truth_centre_offset: the emulator's true box (``projected_box``: the collision bounds' corners) minus
+            the mask box the detector errors were measured against, centre ``(x, y)`` px.
+        truth_size_ratio: ``projected_box`` over the mask box, ``(w, h)``.
+    """
+
+    fix_rate_high: float
+    fix_rate_low: float
+    fix_bias_mean: tuple[float, float]
+    fix_bias_std: float
+    fix_noise_std: float
+    fix_noise_z_std: float
+    miss_rate: float
+    miss_rate_edge: float
+    miss_rate_small: float
+    small_box_px: float
+    centre_bias: tuple[float, float]
+    centre_std: tuple[float, float]
+    size_bias: tuple[float, float]
+    size_std: tuple[float, float]
+    conf_mean: float
+    conf_std: float
+    fp_rate: float
+    fp_height_px: float
+    fp_conf: float
+    truth_centre_offset: tuple[float, float]
+    truth_size_ratio: tuple[float, float]
+
+
+FIT = PerceptionErrors(
+    fix_rate_high=0.967,
+    fix_rate_low=0.379,
+    fix_bias_mean=(0.0, -0.0086),
+    fix_bias_std=0.0037,
+    fix_noise_std=0.0094,
+    fix_noise_z_std=0.0161,
+    miss_rate=0.0197,
+    miss_rate_edge=0.773,
+    miss_rate_small=1.0,
+    small_box_px=20.0,
+    centre_bias=(5.74, -3.51),
+    centre_std=(6.29, 4.01),
+    size_bias=(-0.07, 0.196),
+    size_std=(0.104, 0.151),
+    conf_mean=0.933,
+    conf_std=0.098,
+    fp_rate=0.0116,
+    fp_height_px=44.8,
+    fp_conf=0.766,
+    truth_centre_offset=(2.39, 3.27),
+    truth_size_ratio=(1.107, 1.23),
+)
+"""The error model fitted to the real pipeline (module docstring)."""
+
+TRAIN_REWARD = RewardSpec(safety_radius=1.0, intrusion=-2.0, contact=-20.0)
+"""Training reward weights (shaping through the landing env's ``reward=``): the default weights except a
+safety cylinder of 1.0 m radius (the default 0.6 m is Level I's span plus a downwash margin; the zone is
+0.75 m from the pad, so at 0.6 m Level II could sit in its zone below a descending Level I unpenalised, which
+is what the paper's rule exists to avoid), twice the intrusion cost per second and four times the contact
+cost. ``progress`` stays potential-based (waiting costs only the ``time`` term)."""
+
+EARLY_LANDING = -10.0
+"""Training reward added by this env (not a landing-env term): once, when Level II touches down before Level I
+has landed. Without it a landed Level II leaves the episode and with it the intrusion cost, so landing in
+the zone beside a descending Level I would pay -- the very event the paper's rule waits to avoid."""
+
+
+class ScriptedLevel1:
+    """Level I's PRIVILEGED training mission: ground-truth waypoint flying (see the module docstring).
+
+    Each :meth:`reset` draws: cruise height U(0.8, 1.6) m, transit speed U(0.2, 0.6) m/s, aim point the pad
+    centre + N(0, 0.04) m per axis, hover U(0, 3) s, descent speed U(0.1, 0.35) m/s, final-drop height
+    U(0.3, 0.5) m and speed U(0.3, 1.0) m/s.
+    """
+
+    def __init__(self, pad: tuple[float, float]) -> None:
+        self.pad = np.asarray(pad, dtype=float)
+        self.reset(np.random.default_rng(0))
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Draw a new mission; phase ``takeoff``."""
+        self.cruise = float(rng.uniform(0.8, 1.6))
+        self.speed = float(rng.uniform(0.2, 0.6))
+        self.aim = self.pad + np.clip(rng.normal(0.0, 0.04, 2), -0.1, 0.1)
+        self.hover = float(rng.uniform(0.0, 3.0))
+        self.descent = float(rng.uniform(0.1, 0.35))
+        self.final_height = float(rng.uniform(0.3, 0.5))
+        self.final_speed = float(rng.uniform(0.3, 1.0))
+        self.phase = "takeoff"
+        self._hover_until = math.inf
+
+    def rc(self, info: Mapping[str, Any], height: float) -> np.ndarray:
+        """The ``rc`` command from Level I's true ``info`` (pose, time) and its height sensor, m."""
+        pos = np.asarray(info["pose"]["position"], dtype=float)
+        yaw = yaw_of(tuple(info["pose"]["quaternion"]))
+        t = float(info["time"])
+        target = np.array([self.aim[0], self.aim[1], pos[2] + (self.cruise - height)])
+        if self.phase == "takeoff":
+            rc = waypoint_rc(pos, yaw, [pos[0], pos[1], target[2]], gain=1.5, max_rc=0.5)
+            rc[2] = max(rc[2], 0.5) if height < 0.05 else rc[2]  # above the firmware's take-off threshold
+            if abs(self.cruise - height) < 0.05:
+                self.phase = "transit"
+            return rc
+        if self.phase == "transit":
+            rc = waypoint_rc(pos, yaw, target, gain=1.2, max_rc=self.speed)
+            if math.hypot(*(self.aim - pos[:2])) < 0.05:
+                self.phase, self._hover_until = "hover", t + self.hover
+            return rc
+        rc = waypoint_rc(pos, yaw, target, gain=1.2, max_rc=0.3)
+        if self.phase == "hover":
+            if t >= self._hover_until:
+                self.phase = "descend"
+            return rc
+        if self.phase == "descend" and height < self.final_height:
+            self.phase = "final"
+        rc[2] = -(self.descent if self.phase == "descend" else self.final_speed)
+        return rc
+
+
+class EmulatedLander(LearnedLander):
+    """The learned lander with emulated PnP fixes and detections (module docstring). PRIVILEGED: the env
+    sets :attr:`truth_position` (its true body position, m) and :attr:`truth_box` (Level I's true box in the
+    delivered frame, px, or None) before each :meth:`observe`.
+
+    Args:
+        errors: the error model.
+        rng: the random generator of the errors (the env reseeds it each episode).
+    """
+
+    def __init__(self, *args: Any, errors: PerceptionErrors, rng: np.random.Generator, **kwargs: Any) -> None:
+        self.errors = errors
+        self.rng = rng
+        self.truth_position = np.zeros(3)
+        self.truth_box: tuple[float, float, float, float] | None = None
+        super().__init__(*args, **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        e = self.errors
+        self._bias = np.asarray(e.fix_bias_mean) + self.rng.normal(0.0, e.fix_bias_std, 2)  # this episode's
+
+    def _refix(self, observation: Mapping[str, np.ndarray]) -> bool:
+        stamp = float(observation["image_stamp"][0])
+        if stamp == self._last_stamp:
+            return False
+        self._last_stamp = stamp
+        e, rng = self.errors, self.rng
+        rate = e.fix_rate_high if self.height >= 0.3 else e.fix_rate_low
+        if rng.uniform() < rate:
+            fix = self.truth_position.copy()
+            fix[:2] += self._bias + rng.normal(0.0, e.fix_noise_std, 2)
+            fix[2] += rng.normal(0.0, e.fix_noise_z_std)
+            gain = 1.0 if self.fixes == 0 else self.params.fix_gain
+            self.position[:2] += gain * (fix[:2] - self.position[:2])
+            self.fixes += 1
+            self.last_fix_time = self.time
+            if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
+                self._ground_z_sum += float(fix[2]) - self.height
+                self._ground_fixes += 1
+        return True
+
+    def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
+        if not new_frame:
+            return self.boxes
+        e, rng = self.errors, self.rng
+        width, height = self.spec.image_size
+        dets: list[Detection] = []
+        tb = self.truth_box
+        if tb is not None:
+            if tb[3] / e.truth_size_ratio[1] < e.small_box_px:
+                miss = e.miss_rate_small
+            else:
+                miss = e.miss_rate_edge if _at_edge(tb, (width, height)) else e.miss_rate
+            if rng.uniform() >= miss:
+                # The mask box from the projected one, then the detector's error against the mask box.
+                mx, my = tb[0] - e.truth_centre_offset[0], tb[1] - e.truth_centre_offset[1]
+                mw, mh = tb[2] / e.truth_size_ratio[0], tb[3] / e.truth_size_ratio[1]
+                cx = mx + e.centre_bias[0] + rng.normal(0.0, e.centre_std[0])
+                cy = my + e.centre_bias[1] + rng.normal(0.0, e.centre_std[1])
+                w = mw * max(0.2, 1.0 + e.size_bias[0] + rng.normal(0.0, e.size_std[0]))
+                h = mh * max(0.2, 1.0 + e.size_bias[1] + rng.normal(0.0, e.size_std[1]))
+                conf = float(np.clip(rng.normal(e.conf_mean, e.conf_std), self.params.conf_threshold, 1.0))
+                dets.append((np.array([cx, cy, w, h], np.float32), conf))
+        for _ in range(int(rng.poisson(e.fp_rate)) if tb is not None else 0):
+            s = e.fp_height_px * float(rng.uniform(0.5, 1.5))
+            cx, cy = tb[0] + rng.uniform(-1, 1) * tb[2], tb[1] + rng.uniform(-1, 1) * tb[3]
+            box = np.array([np.clip(cx, 0, width), np.clip(cy, 0, height), s, s], np.float32)
+            conf = float(np.clip(rng.normal(e.fp_conf, 0.05), self.params.conf_threshold, 1.0))
+            dets.append((box, conf))
+        self.boxes = sorted(dets, key=lambda d: -d[1])
+        return self.boxes
+
+
+def _at_edge(box: tuple[float, float, float, float], image_size: tuple[int, int]) -> bool:
+    """Whether a clipped box touches the image border (within 1 px), as ``marl_land.baseline.fit.at_edge``."""
+    w, h = image_size
+    x, y, bw, bh = box
+    return x - bw / 2 < 1.0 or x + bw / 2 > w - 2.0 or y - bh / 2 < 1.0 or y + bh / 2 > h - 2.0
+
+
+@dataclass
+class _Episode:
+    """Bookkeeping of one episode for :meth:`EmulatedLandingEnv.summary`."""
+
+    l1_landed_at: float | None = None
+    l2_landed_at: float | None = None
+    contact: bool = False
+    intrusion_s: float = 0.0
+    events: list[str] = field(default_factory=list)
+
+
+class EmulatedLandingEnv(gym.Env):
+    """The emulated Level II training env (module docstring).
+
+    Args:
+        agent: Level II's agent file (name or path; ``policy: learned_lander``): its params (decision
+            period, speeds, sampling) and calibration define the features and actions.
+        world: world name or path.
+        scenario: episode randomisation (mapping or :class:`ScenarioSpec`); None: ``compare_level2``'s.
+        reward: reward weights (mapping or :class:`RewardSpec`); None: :data:`TRAIN_REWARD`.
+        max_time: episode limit, s.
+        errors: the perception error model; None: :data:`FIT`.
+        early_landing: reward when Level II touches down before Level I has landed (:data:`EARLY_LANDING`).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        agent: str | Path | AgentSpec = "level2_ppo",
+        world: str | Path = "paper_lab",
+        scenario: ScenarioSpec | Mapping[str, Any] | None = None,
+        reward: RewardSpec | Mapping[str, Any] | None = None,
+        max_time: float = 60.0,
+        errors: PerceptionErrors | None = None,
+        early_landing: float = EARLY_LANDING,
+    ) -> None:
+        agent_spec = agent if isinstance(agent, AgentSpec) else load_agent(agent)
+        if agent_spec.policy != "learned_lander":
+            raise ValueError(
+                f"{agent_spec.source}: policy: expected learned_lander, got {agent_spec.policy!r}"
+            )
+        params = validate_params(LearnedLanderParams, agent_spec)
+        assert isinstance(params, LearnedLanderParams)
+        if scenario is None:
+            scenario = load_experiment("compare_level2")[0].scenario
+        self.env = LandingEnv(
+            world=world,
+            scenario=scenario,
+            reward=TRAIN_REWARD if reward is None else reward,
+            max_cycles=4320,  # replaced per episode below
+            render_cameras=False,
+        )
+        self.control_dt = self.env.control_dt
+        self.env.max_cycles = max(1, round(max_time / self.control_dt))
+        self.max_time = float(max_time)
+        self.early_landing = float(early_landing)
+        spec = lander_spec(agent_spec, self.env.world_spec, self.control_dt)
+        self._err_rng = np.random.default_rng(0)
+        self.lander = EmulatedLander(spec, params, errors=errors or FIT, rng=self._err_rng, policy=_no_policy)
+        self.level1 = ScriptedLevel1(spec.pad)
+        n = len(FEATURE_NAMES)
+        self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (n,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self._obs: dict[str, dict[str, np.ndarray]] | None = None
+        self._info: dict[str, dict[str, Any]] = {}
+        self._ep = _Episode()
+
+    # --------------------------------------------------------------------------------------- gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(2**31))
+        obs, infos = self.env.reset(seed=episode_seed)
+        self._err_rng.bit_generator.state = np.random.default_rng(episode_seed + 1).bit_generator.state
+        self.level1.reset(self._err_rng)
+        self.lander.reset(episode_seed)
+        self._obs, self._info, self._ep = obs, dict(infos), _Episode()
+        features, _, done, _ = self._advance(None)
+        assert not done, "the episode ended during the take-off"
+        return features, {"time": float(self._info["level_2"]["time"])}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._obs is None:
+            raise RuntimeError("step() called before reset()")
+        features, reward, terminated, truncated = self._advance(np.asarray(action, dtype=np.float32))
+        info: dict[str, Any] = {"time": float(self._info["level_2"]["time"]), "state": self.lander.state}
+        if terminated or truncated:
+            info["episode_summary"] = self.summary()
+            self._obs = None
+        return features, reward, terminated, truncated, info
+
+    # -------------------------------------------------------------------------------------- stepping
+    def _advance(self, action: np.ndarray | None) -> tuple[np.ndarray, float, bool, bool]:
+        """Apply ``action`` (at a due tick), then simulate until the next decision is due or the end."""
+        assert self._obs is not None
+        total, lander = 0.0, self.lander
+        while True:
+            if action is None and self._observe_level2():
+                return self._features(), total, False, False
+            rc2 = lander.command(action)
+            action = None
+            actions = {"level_2": rc2}
+            if "level_1" in self.env.agents:
+                height1 = float(self._obs["level_1"]["height"][0])
+                actions["level_1"] = self.level1.rc(self._info["level_1"], height1).astype(np.float32)
+            obs, rewards, terms, truncs, infos = self.env.step(actions)
+            self._obs = {**self._obs, **obs}
+            self._info.update(infos)
+            self._book(infos)
+            total += float(rewards["level_2"])
+            if terms["level_2"] and infos["level_2"]["landed"] and self._ep.l1_landed_at is None:
+                total += self.early_landing
+            if terms["level_2"] or truncs["level_2"]:
+                return self._features(), total, bool(terms["level_2"]), bool(truncs["level_2"])
+
+    def _observe_level2(self) -> bool:
+        assert self._obs is not None
+        info = self._info["level_2"]
+        self.lander.truth_position = np.asarray(info["pose"]["position"], dtype=float)
+        box = info["level_1_bbox"]
+        self.lander.truth_box = None if box is None else tuple(box)
+        return self.lander.observe(self._obs["level_2"])
+
+    def _features(self) -> np.ndarray:
+        return np.clip(self.lander.features, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
+
+    def _book(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
+        ep = self._ep
+        for name, info in infos.items():
+            for e in info["events"]:
+                if e["type"] == "contact":
+                    ep.contact = True
+                if e["type"] == "landed" and e["drone"] == name:
+                    if name == "level_1" and ep.l1_landed_at is None:
+                        ep.l1_landed_at = float(e["time"])
+                    if name == "level_2" and ep.l2_landed_at is None:
+                        ep.l2_landed_at = float(e["time"])
+        if infos["level_2"].get("in_safety_cylinder"):
+            ep.intrusion_s += self.control_dt
+
+    def summary(self) -> dict[str, Any]:
+        """The episode's outcome: ``success`` (both landed on target, no contact, no crash), ``collision``
+        (a contact between the drones), ``premature`` (Level II decided -- moved after waiting -- before
+        Level I touched down), ``level2_first`` (Level II touched down while Level I was airborne),
+        ``waited``, times in s, ``intrusion_s`` (time in the training reward's safety cylinder)."""
+        i1, i2 = self._info["level_1"], self._info["level_2"]
+        ep = self._ep
+        decision = self.lander.decision_time
+        l1_down = ep.l1_landed_at if i1["landed"] else None
+        crashed = bool(i1["crashed"] or i1["out_of_bounds"] or i2["crashed"] or i2["out_of_bounds"])
+        return {
+            "success": bool(i1["landed"] and i1["on_target"] and i2["landed"] and i2["on_target"])
+            and not ep.contact
+            and not crashed,
+            "collision": ep.contact,
+            "crashed": crashed,
+            "level1_landed": bool(i1["landed"]),
+            "level2_landed": bool(i2["landed"]),
+            "level2_on_target": bool(i2["landed"] and i2["on_target"]),
+            "waited": self.lander._waited,
+            "decision_s": decision,
+            "premature": decision is not None and (l1_down is None or decision < l1_down),
+            "level2_first": ep.l2_landed_at is not None and (l1_down is None or ep.l2_landed_at < l1_down),
+            "level1_landed_s": l1_down,
+            "level2_landed_s": ep.l2_landed_at,
+            "intrusion_s": round(ep.intrusion_s, 3),
+            "time_s": float(i2["time"]),
+        }
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _no_policy(features: np.ndarray) -> np.ndarray:
+    raise RuntimeError("the emulated env's lander acts only on the actions passed to step()")
