@@ -1,7 +1,7 @@
 # Training of Level II's YOLOv4-tiny detector of Level I (marl_land.detection.train.TrainConfig).
 # Paths are relative to the working directory (the checkout's root). Make the data, then train:
-#   marl-land detector dataset --out data/level1_v1 --images 4000 --split train --seed 0
-#   marl-land detector dataset --out data/level1_v1 --images 600 --split val --seed 1
+#   marl-land detector dataset --out data/level1_v1 --images 4000 --split train --seed 0 --mission-fraction 0
+#   marl-land detector dataset --out data/level1_v1 --images 600 --split val --seed 1 --mission-fraction 0
 #   marl-land detector train [--resume]
 data_dir: data/level1_v1
 train_split: train

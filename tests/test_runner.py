@@ -129,3 +129,19 @@ def test_every_shipped_experiment_validates_and_resolves() -> None:
         for values in spec.sweep.values():
             cells *= len(values)
         assert len(resolved.variants) == len(spec.level2_agents) * cells, name
+
+
+def test_ci_smoke_flies_end_to_end_and_meets_its_expectations(tmp_path: Path) -> None:
+    # The shipped smoke experiment: both cameras, AprilTags + PnP, the shipped detector, both policies.
+    out = tmp_path / "ci_smoke"
+    junit = tmp_path / "junit.xml"
+    assert main(["run", "ci_smoke", "--check", "--out", str(out), "--junit", str(junit)]) == 0
+    (episode,) = read_episodes(out)
+    assert episode["success"] and not episode["contact"]
+    assert episode["decision_latency_s"] >= 0  # the paper's rule decided after Level I's touch-down
+    assert episode["level2_sees_level1_s"] < episode["decision_at_s"]
+    for name in ("config.yaml", "summary.md", "summary.csv"):
+        assert (out / name).is_file()
+    assert list((out / "videos").glob("*.mp4")) and list((out / "trajectories").glob("*.npz"))
+    assert len(list((out / "plots").glob("*.png"))) >= 4
+    assert junit.is_file()

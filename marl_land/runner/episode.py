@@ -13,7 +13,8 @@ dicts, for their decisions) to score the episode; nothing flows back. Per-episod
 * ``level2_sees_level1_s``: Level II's policy first switched to ``waiting`` (it detected Level I);
 * ``decision_at_s``: when Level II's policy decided Level I had landed (first switch to ``moving``);
   ``decision_latency_s`` = that minus Level I's true touch-down (negative: a premature, unsafe decision);
-* ``detector``: over Level II's new frames, ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
+* ``detector``: over Level II's new frames while its policy looks for Level I (states ``normal`` and
+  ``waiting``), ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
   ``misses`` (true box, no such box), ``false_positives`` (kept boxes matching no true box), ``frames``.
 """
 
@@ -163,6 +164,7 @@ def run_episode(
         frames: list[np.ndarray] = []
         next_frame_t = 0.0
         sigma = None
+        last_f = None
         while env.agents:
             actions = {a: policies[a].act(obs[a]) for a in env.agents}
             t = float(last_info["level_2"]["time"])
@@ -176,7 +178,8 @@ def run_episode(
                 if seen_at is None and state == "waiting":
                     seen_at = t
                 stamp = float(obs["level_2"]["image_stamp"][0])
-                if stamp != last_stamp and detects:
+                # The rules run the detector only until they decide (normal flight and waiting).
+                if stamp != last_stamp and detects and state in ("normal", "waiting"):
                     last_stamp = stamp
                     truth = last_info["level_2"]["level_1_bbox"]
                     kept = [b for b, _ in dbg2["boxes"] or []]
@@ -193,8 +196,10 @@ def run_episode(
                 log.pos[role].append(list(last_info[role]["pose"]["position"]))
                 log.vel[role].append(list(last_info[role]["velocity"]))
             log.state.append(state)
+            # f(t) where a sample computed a new value (the debug dict holds the last one in between).
             f = dbg2.get("f")
-            log.f.append(math.nan if f is None else float(f))
+            log.f.append(math.nan if f is None or f == last_f else float(f))
+            last_f = f
             boxes = dbg2.get("boxes") or []
             log.box.append(list(boxes[0][0]) if boxes else [math.nan] * 4)
             truth = last_info["level_2"]["level_1_bbox"]

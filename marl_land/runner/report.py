@@ -262,8 +262,8 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
         if np.isfinite(f).any():
             fig, ax = plt.subplots(figsize=(8, 3.2))
             _shade_states(ax, t, states, names)
-            ax.plot(t, f, ".", ms=3, color="k", label="f(t)")
-            ax.set(xlabel="time (s)", ylabel="px (rendered image)", title=f"f(t) - {name}")
+            ax.plot(t, f, "o", ms=4, color="k", label="f(t) at each sample")
+            ax.set(xlabel="time (s)", ylabel="px (rendered image)", title=f"f(t) - {name}", ylim=(0, None))
             if ep.get("sigma_px"):
                 ax.axhline(ep["sigma_px"], color="tab:red", ls="--", label="sigma")
             ax.legend(loc="upper right", fontsize=8)
