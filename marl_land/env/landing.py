@@ -46,8 +46,8 @@ delivered image; ``"landed"``, ``"crashed"``, ``"on_target"``, ``"out_of_bounds"
 (touching now); ``"separation"`` ``{"xyz", "xy"}`` m to the other drone; ``"other_airborne"``;
 ``"events"``: the world events of this step (take-off, landed, contact, crash; :mod:`marl_land.sim.world`);
 ``"reward_terms"``; for ``level_2`` also ``"level_1_bbox"`` (level_1's true ``[x, y, w, h]`` in the image
-level_2 observes, from the segmentation mask, ``None`` out of view), ``"in_safety_cylinder"`` and the
-episode's ``"scenario"`` as drawn.
+level_2 observes, from the segmentation mask, ``None`` out of view), ``"in_safety_cylinder"`` and, at
+reset and in the step that ends its episode, the episode's ``"scenario"`` as drawn.
 
 Arguments (all keyword): ``world`` (name, path or :class:`~marl_land.config.WorldSpec`, default
 ``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, Level I
@@ -251,6 +251,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             "level_2": Sensors(self.sim, "level_2", latency, self.render_cameras, track="level_1"),
         }
         self.agents = list(self.possible_agents)
+        self._ending_now: set[str] = set()
         self.num_cycles = 0
         self._events_seen = 0
         self._flown = dict.fromkeys(DRONES, False)
@@ -307,6 +308,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             rewards[name] = float(sum(terms.values()))
             terminations[name] = bool(landed or crashed or out)
             truncations[name] = self.num_cycles >= self.max_cycles and not terminations[name]
+            self._ending_now = {name} if terminations[name] or truncations[name] else set()
             observations[name] = self._observe(name)
             infos[name] = self._info(name, events, terms)
         self.agents = [n for n in self.agents if not (terminations[n] or truncations[n])]
@@ -351,6 +353,10 @@ class LandingEnv(ParallelEnv, EzPickle):
         rs = self.reward_spec
         return math.hypot(x2 - x1, y2 - y1) < rs.safety_radius and z2 < z1 + rs.safety_above
 
+    def _ending(self, name: str) -> bool:
+        """Whether this step ends ``name``'s episode (set by :meth:`step` before the infos are built)."""
+        return name in self._ending_now
+
     def _info(self, name: str, events: list[dict[str, Any]], terms: dict[str, float]) -> dict[str, Any]:
         sim = self.sim
         assert sim is not None
@@ -369,7 +375,8 @@ class LandingEnv(ParallelEnv, EzPickle):
             "mode": quad.mode,
             "camera": {
                 "K": cam.render_intrinsics.K.copy(),
-                "T_world_camera": cam.T_world_camera(sim.T_world_body(name)),
+                # Composed directly: both poses are rigid by construction (the checked path costs ~0.2 ms).
+                "T_world_camera": sim.T_world_body(name) @ cam.T_body_camera,
                 "stamp": stamp,
             },
             "landed": bool(self._flown[name] and quad.mode == "landed"),
@@ -386,7 +393,8 @@ class LandingEnv(ParallelEnv, EzPickle):
             box: Box | None = sensors.frame_box
             info["level_1_bbox"] = None if box is None else list(box)
             info["in_safety_cylinder"] = self._in_safety_cylinder()
-            info["scenario"] = copy.deepcopy(self.drawn)
+            if not self.sim.time or name not in self.agents or self._ending(name):
+                info["scenario"] = copy.deepcopy(self.drawn)  # at reset and at the episode's end only
         return info
 
     # ------------------------------------------------------------------------------------------ render

@@ -80,7 +80,7 @@ def projected_box(world: World, camera: str, target: str) -> Box | None:
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     cam = world.cameras[camera]
     intr = cam.render_intrinsics
-    uv = project_points(intr.K, cam.T_world_camera(world.T_world_body(camera)), corners)
+    uv = project_points(intr.K, world.T_world_body(camera) @ cam.T_body_camera, corners)
     if np.isnan(uv).any():
         return None
     u0, v0 = np.clip(uv.min(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
