@@ -240,9 +240,11 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--json", action="store_true")
     ex.set_defaults(func=_cmd_detector_export)
 
+    from marl_land.baseline.command import add_parser as add_baseline
     from marl_land.runner.command import add_parser as add_run
 
     add_run(sub)
+    add_baseline(sub)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")

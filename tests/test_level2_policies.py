@@ -401,7 +401,9 @@ def test_build_policy_builds_every_shipped_agent(world):
 def test_build_policy_errors_name_the_file(world):
     agent = load_agent("level2_paper_rule")
     unknown = agent.model_copy(update={"policy": "x", "source": "a.yaml"})
-    with pytest.raises(ValueError, match=r"^a\.yaml: policy: unknown policy 'x' \(known: no_avoidance, "):
+    with pytest.raises(
+        ValueError, match=r"^a\.yaml: policy: unknown policy 'x' \(known: learned_lander, no_avoidance, "
+    ):
         build_policy(unknown, world, DT)
     wrong_role = agent.model_copy(update={"role": "level_1", "source": "b.yaml"})
     with pytest.raises(ValueError, match=r"^b\.yaml: role: policy 'paper_lander' flies level_2, not level_1"):

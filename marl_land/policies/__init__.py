@@ -11,6 +11,7 @@ agent ``policy:``      role      class
 ``paper_lander``       level_2   :class:`~marl_land.policies.paper_lander.PaperLander` (the paper)
 ``tracking_lander``    level_2   :class:`~marl_land.policies.tracking_lander.TrackingLander`
 ``no_avoidance``       level_2   :class:`~marl_land.policies.no_avoidance.NoAvoidanceLander`
+``learned_lander``     level_2   :class:`~marl_land.policies.learned.LearnedLander` (PPO, SB3)
 =====================  ========  ==============================================================
 
 The classes are imported on first use, so ``import marl_land.policies`` stays light (no OpenCV, no
@@ -34,6 +35,9 @@ _LAZY = {
     "TrackingLanderParams": "marl_land.policies.tracking_lander",
     "NoAvoidanceLander": "marl_land.policies.no_avoidance",
     "NoAvoidanceParams": "marl_land.policies.no_avoidance",
+    "LearnedLander": "marl_land.policies.learned",
+    "LearnedLanderParams": "marl_land.policies.learned",
+    "FeatureBuilder": "marl_land.policies.learned",
 }
 
 __all__ = ["Policy", *sorted(_LAZY)]

@@ -63,6 +63,7 @@ __all__ = [
     "LanderSpec",
     "State",
     "board_heading",
+    "velocity_rc",
 ]
 
 RC_SPEED = 1.0
@@ -179,6 +180,24 @@ def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
     if math.hypot(normal[0], normal[1]) < 1e-6:
         raise ValueError("the board tags lie flat: there is no horizontal direction facing them")
     return math.atan2(-normal[1], -normal[0])
+
+
+def velocity_rc(velocity: Sequence[float], yaw: float, heading: float, heading_gain: float) -> np.ndarray:
+    """The ``rc`` command ``[lr, fb, ud, yaw]`` (clipped to [-1, 1]) for a world velocity, heading held.
+
+    Args:
+        velocity: ``(vx, vy, vz)`` set-point, world frame (ENU), m/s.
+        yaw: the drone's current heading, rad (ENU, from the IMU).
+        heading: heading to hold, rad (ENU).
+        heading_gain: yaw rate per radian of heading error, 1/s.
+    """
+    vx, vy, vz = (float(v) for v in velocity)
+    c, s = math.cos(yaw), math.sin(yaw)
+    forward, left = c * vx + s * vy, -s * vx + c * vy  # world -> heading frame (FLU)
+    # Tello yaw stick: positive turns clockwise, i.e. negative about ENU z.
+    yaw_rate = heading_gain * _wrap(heading - yaw)
+    rc = np.array([-left / RC_SPEED, forward / RC_SPEED, vz / RC_SPEED, -yaw_rate / RC_YAW_RATE])
+    return np.clip(rc, -1.0, 1.0)
 
 
 def _wrap(angle: float) -> float:
@@ -397,12 +416,7 @@ class Lander:
             self._release_hold()
             return None
         v = _saturate(p.cruise_gain * err, p.cruise_speed)
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        forward, left = c * v[0] + s * v[1], -s * v[0] + c * v[1]
-        # Tello yaw stick: positive turns clockwise, i.e. negative about ENU z.
-        yaw_rate = p.heading_gain * _wrap(self.heading - self.yaw)
-        rc = np.array([-left / RC_SPEED, forward / RC_SPEED, 0.0, -yaw_rate / RC_YAW_RATE])
-        self._held = np.clip(rc, -1.0, 1.0)
+        self._held = velocity_rc((v[0], v[1], 0.0), self.yaw, self.heading, p.heading_gain)
         self._hold_until = self.tick + self._hold_ticks
         return self._held
 

@@ -1,0 +1,90 @@
+"""``marl-land baseline {train,eval}``: the learned Level II baseline (PPO on the emulated env)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``baseline`` (with ``train`` and ``eval``) on the CLI's sub-parsers."""
+    base = sub.add_parser("baseline", help="the learned Level II baseline: PPO training and evaluation")
+    bsub = base.add_subparsers(dest="baseline_command", required=True, metavar="ACTION")
+    tr = bsub.add_parser(
+        "train",
+        help="train PPO (SB3) on the emulated Level II env (checkpoints, eval, CSV logs)",
+        description="Train the learned Level II policy with PPO on the emulated training env "
+        "(marl_land.env.emulated). Logs are CSV (TensorBoard too if it is installed).",
+    )
+    tr.add_argument("--config", help="training config or agent file (default: agents/level2_ppo_train.yaml)")
+    tr.add_argument("--timesteps", type=int, help="override total_timesteps")
+    tr.add_argument("--time-limit", type=float, help="override time_limit_s (wall-clock cap, s)")
+    tr.add_argument("--out-dir", help="override out_dir")
+    tr.add_argument("--seed", type=int, help="override seed")
+    tr.add_argument("--json", action="store_true", help="print the training figures as JSON")
+    tr.set_defaults(func=_cmd_train)
+    ev = bsub.add_parser(
+        "eval",
+        help="fly the trained policy in the emulated env: success / collision / premature rates",
+        description="Evaluate the learned policy in the emulated env (the real, rendered evaluation is "
+        "`marl-land run` with agents/level2_ppo.yaml).",
+    )
+    ev.add_argument("--agent", default="level2_ppo", help="agent file (name or path; default level2_ppo)")
+    ev.add_argument("--model", help="SB3 zip (default: the agent file's params.model)")
+    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--seed", type=int, default=50_000, help="episode i uses seed + i")
+    ev.add_argument("--per-episode", action="store_true", help="include each episode's outcome")
+    ev.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ev.set_defaults(func=_cmd_eval)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from marl_land.baseline.train import TrainConfig, load_train_config, train
+    from marl_land.config import _format_error
+
+    config, path = load_train_config(args.config)
+    updates: dict[str, Any] = {
+        k: v
+        for k, v in {
+            "total_timesteps": args.timesteps,
+            "time_limit_s": args.time_limit,
+            "out_dir": args.out_dir,
+            "seed": args.seed,
+        }.items()
+        if v is not None
+    }
+    if updates:
+        try:
+            config = TrainConfig.model_validate({**config.model_dump(), **updates})
+        except ValidationError as err:
+            raise ValueError(_format_error("command line", err)) from None
+    figures = train(config, progress=not args.json)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        print(
+            f"trained {figures['timesteps']} steps in {figures['wall_time_s']} s "
+            f"({figures['steps_per_s']} steps/s); model: {figures['model']} ({figures['chosen']}); "
+            f"logs: {config.out_dir} (from {path})"
+        )
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from marl_land.baseline.train import evaluate
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes: expected a positive integer, got {args.episodes}")
+    out = evaluate(model=args.model, agent=args.agent, episodes=args.episodes, seed=args.seed)
+    if not args.per_episode:
+        out.pop("per_episode")
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key, value in out.items():
+            if key != "per_episode":
+                print(f"{key:24s} {value}")
+    return 0

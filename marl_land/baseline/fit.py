@@ -1,0 +1,274 @@
+"""Measure the real Level II perception errors, to fit the emulator of :mod:`marl_land.env.emulated`.
+
+Flies rendered episodes of an experiment (default ``compare_level2``'s randomised scenarios) with Level I's
+agent file and the paper rule for Level II (the shipped YOLOv4-tiny detector, NMS 0.5 / 0.4, PnP fused with
+the IMU), and on each NEW Level II frame records, against the ground truth in ``infos``:
+
+* the detector's kept boxes (run on every frame, also after the rule's decision, where the rule itself
+  stops detecting) versus Level I's true box (``level_1_bbox``, from the segmentation mask);
+* whether a PnP fix came (the lander's fix counter), the fix's position error, and the fused estimate's
+  error (``position_estimate`` minus the true position), with the true height.
+
+``python -m marl_land.baseline.fit --episodes 3 --json`` prints the figures (:func:`summarise`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+MATCH_IOU = 0.5
+"""A kept box is a hit at this IoU with the true box (as the runner counts)."""
+
+
+def _iou(a: Any, b: Any) -> float:
+    ax0, ay0, ax1, ay1 = a[0] - a[2] / 2, a[1] - a[3] / 2, a[0] + a[2] / 2, a[1] + a[3] / 2
+    bx0, by0, bx1, by1 = b[0] - b[2] / 2, b[1] - b[3] / 2, b[0] + b[2] / 2, b[1] + b[3] / 2
+    iw, ih = max(0.0, min(ax1, bx1) - max(ax0, bx0)), max(0.0, min(ay1, by1) - max(ay0, by0))
+    inter = iw * ih
+    union = a[2] * a[3] + b[2] * b[3] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _cached(cache: dict[str, Any], image: np.ndarray) -> list:
+    return cache["dets"]
+
+
+def record(
+    experiment: str = "compare_level2", episodes: int = 3, seed: int = 7000, max_time: float = 60.0
+) -> list[dict]:
+    """Per-new-frame records of ``episodes`` rendered episodes (seeds ``seed + i``)."""
+    import torch
+
+    from marl_land.config import load_agent, load_experiment
+    from marl_land.detection import Detector
+    from marl_land.env.landing import LandingEnv
+    from marl_land.env.specs import build_policy
+    from marl_land.runner.experiment import resolve
+
+    torch.set_num_threads(1)
+    spec, path = load_experiment(experiment)
+    resolved = resolve(spec, path)
+    variant = resolved.variants[0]
+    agents = dict(variant.agents)
+    agents["level_2"] = load_agent("level2_paper_rule")
+    world = resolved.world
+    control_dt = 1.0 / world.physics.control_hz
+    detector = Detector.load()
+    rows: list[dict] = []
+    for i in range(episodes):
+        pols = {r: build_policy(a, world, control_dt) for r, a in agents.items()}
+        cache: dict[str, Any] = {"dets": []}
+        # The lander reuses the detections computed below for this frame (the detector runs once a frame).
+        pols["level_2"]._detector = functools.partial(_cached, cache)
+        env = LandingEnv(world=world, scenario=spec.scenario, max_cycles=round(max_time / control_dt))
+        obs, infos = env.reset(seed=seed + i)
+        for pol in pols.values():
+            pol.reset(seed + i)
+        last = dict(infos)
+        stamp = None
+        t0 = time.perf_counter()
+        while env.agents and "level_2" in env.agents:
+            o2 = obs["level_2"]
+            new = float(o2["image_stamp"][0]) != stamp
+            if new:
+                stamp = float(o2["image_stamp"][0])
+                cache["dets"] = detector(o2["image"])
+            fixes = pols["level_2"].fixes
+            actions = {a: pols[a].act(obs[a]) for a in env.agents}
+            lander = pols["level_2"]
+            if new:
+                info = last["level_2"]
+                truth = np.asarray(info["pose"]["position"], dtype=float)
+                rows.append(
+                    {
+                        "episode": i,
+                        "t": float(info["time"]),
+                        "true_box": info["level_1_bbox"],
+                        "dets": [(list(map(float, b)), float(c)) for b, c in cache["dets"]],
+                        "fix": lander.fixes > fixes,
+                        "fix_error": (np.asarray(lander.fix.position) - truth).tolist()
+                        if lander.fixes > fixes
+                        else None,
+                        "est_error": (lander.position - truth).tolist(),
+                        "height": float(o2["height"][0]),
+                        "state": lander.state,
+                    }
+                )
+            obs_new, _, _, _, infos = env.step(actions)
+            last.update(infos)
+            obs = {**obs, **obs_new}
+        env.close()
+        print(f"episode {i}: {len([r for r in rows if r['episode'] == i])} frames, "
+              f"{time.perf_counter() - t0:.0f} s wall", flush=True)  # fmt: skip
+    return rows
+
+
+def at_edge(box: Any, image_size: tuple[int, int] = (480, 360)) -> bool:
+    """Whether a (clipped) true box touches the image border (within 1 px): Level I partly out of view."""
+    w, h = image_size
+    x, y, bw, bh = box
+    return x - bw / 2 < 1.0 or x + bw / 2 > w - 2.0 or y - bh / 2 < 1.0 or y + bh / 2 > h - 2.0
+
+
+def summarise(rows: list[dict]) -> dict[str, Any]:
+    """The error figures the emulator uses (pixels at the rendered size, metres)."""
+    airborne = [r for r in rows if r["state"] != "takeoff" or r["height"] > 0.05]
+    with_truth = [r for r in airborne if r["true_box"] is not None]
+    without = [r for r in airborne if r["true_box"] is None]
+    hits, misses, fp, dc, ds, conf, hsize, msize, fp_conf, fp_size = [], 0, 0, [], [], [], [], [], [], []
+    fp_in_view = 0
+    for r in airborne:
+        tb = r["true_box"]
+        matched = None
+        if tb is not None:
+            for b, c in r["dets"]:
+                if _iou(b, tb) >= MATCH_IOU and matched is None:
+                    matched = (b, c)
+        if tb is not None:
+            if matched is None:
+                misses += 1
+                msize.append(tb[3])
+            else:
+                b, c = matched
+                hits.append(1)
+                hsize.append(tb[3])
+                dc.append([b[0] - tb[0], b[1] - tb[1]])
+                ds.append([b[2] / tb[2] - 1.0, b[3] / tb[3] - 1.0])
+                conf.append(c)
+        for b, c in r["dets"]:
+            if matched is None or b is not matched[0]:
+                fp += 1
+                fp_in_view += tb is not None
+                fp_conf.append(c)
+                fp_size.append(b[3])
+    dc_a, ds_a = np.asarray(dc).reshape(-1, 2), np.asarray(ds).reshape(-1, 2)
+    small = [h for h in hsize if h < 20] + [h for h in msize if h < 20]
+    fix_rows = [r for r in airborne if r["fix"]]
+    fe = np.asarray([r["fix_error"][:2] for r in fix_rows]).reshape(-1, 2)
+    ee = np.asarray([r["est_error"][:2] for r in airborne]).reshape(-1, 2)
+    bias = np.asarray(
+        [ee[[r["episode"] == e for r in airborne]].mean(0) for e in {r["episode"] for r in airborne}]
+    )
+    low = [r for r in airborne if r["height"] < 0.3]
+    high = [r for r in airborne if r["height"] >= 0.3]
+    n = max(1, len(with_truth))
+
+    def miss_rate(select: Any) -> tuple[float | None, int]:
+        sel = [r for r in with_truth if select(r["true_box"])]
+        missed = [not any(_iou(b, r["true_box"]) >= MATCH_IOU for b, _ in r["dets"]) for r in sel]
+        return (round(sum(missed) / len(sel), 4) if sel else None), len(sel)
+
+    inside, n_inside = miss_rate(lambda b: not at_edge(b) and b[3] >= 20)
+    edge, n_edge = miss_rate(lambda b: at_edge(b) and b[3] >= 20)
+    return {
+        "episodes": len({r["episode"] for r in rows}),
+        "frames": len(airborne),
+        "frames_with_level1": len(with_truth),
+        "miss_rate": round(misses / n, 4),
+        "miss_rate_inside_image_ge20px": inside,
+        "frames_inside_image_ge20px": n_inside,
+        "miss_rate_at_image_edge_ge20px": edge,
+        "frames_at_image_edge_ge20px": n_edge,
+        "miss_rate_small_box_lt20px": round(sum(1 for h in msize if h < 20) / max(1, len(small)), 4),
+        "false_positives_per_frame": round(fp / max(1, len(airborne)), 4),
+        "false_positives_per_frame_level1_in_view": round(fp_in_view / n, 4),
+        "false_positives_per_frame_level1_out_of_view": round(
+            sum(len(r["dets"]) for r in without) / max(1, len(without)), 4
+        ),
+        "fp_confidence_mean": round(float(np.mean(fp_conf)), 3) if fp_conf else None,
+        "fp_box_height_px_median": round(float(np.median(fp_size)), 1) if fp_size else None,
+        "centre_error_mean_px": np.round(dc_a.mean(0), 2).tolist() if len(dc) else None,
+        "centre_error_std_px": np.round(dc_a.std(0), 2).tolist() if len(dc) else None,
+        "size_error_mean_rel": np.round(ds_a.mean(0), 3).tolist() if len(ds) else None,
+        "size_error_std_rel": np.round(ds_a.std(0), 3).tolist() if len(ds) else None,
+        "hit_confidence_mean": round(float(np.mean(conf)), 3) if conf else None,
+        "hit_confidence_std": round(float(np.std(conf)), 3) if conf else None,
+        "fix_rate_above_0.3m": round(sum(r["fix"] for r in high) / max(1, len(high)), 4),
+        "fix_rate_below_0.3m": round(sum(r["fix"] for r in low) / max(1, len(low)), 4),
+        "fix_error_mean_m": np.round(fe.mean(0), 4).tolist() if len(fe) else None,
+        "fix_error_std_m": np.round(fe.std(0), 4).tolist() if len(fe) else None,
+        "estimate_error_std_m": np.round(ee.std(0), 4).tolist() if len(ee) else None,
+        "estimate_error_rms_m": round(float(np.sqrt((ee**2).sum(1).mean())), 4) if len(ee) else None,
+        "estimate_bias_per_episode_m": np.round(bias, 4).tolist(),
+        "estimate_error_max_m": round(float(np.linalg.norm(ee, axis=1).max()), 4) if len(ee) else None,
+    }
+
+
+def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
+    """The projected collision-bounds box (``projected_box``, the emulator's truth) against the mask box (the
+    fit's truth), over a scripted ground-truth flight with Level I in Level II's view, latency 0."""
+    from marl_land.env.landing import LandingEnv
+    from marl_land.env.sensors import projected_box
+    from marl_land.scripted import waypoint_rc, yaw_of
+
+    env = LandingEnv(render_cameras=True)
+    _, info = env.reset(seed=seed)
+    # Level I: take off, cross in front of Level II to the pad, descend; Level II hovers near its start.
+    legs = {
+        "level_1": [(-1.0, 1.5, 1.2), (0.0, 3.1, 1.2), (0.0, 3.1, 0.3)],
+        "level_2": [(0.6, 1.5, 0.7), (0.6, 1.5, 0.7), (0.6, 1.9, 0.7)],
+    }
+    rows = []
+    for k in range(round(seconds / env.control_dt)):
+        t = info["level_1"]["time"]
+        leg = 0 if t < 4 else 1 if t < 10 else 2
+        actions = {}
+        for n in env.agents:
+            pos = info[n]["pose"]["position"]
+            rc = waypoint_rc(pos, yaw_of(tuple(info[n]["pose"]["quaternion"])), legs[n][leg], max_rc=0.4)
+            if pos[2] < 0.1 and t < 2:
+                rc[2] = 0.5  # above the firmware's take-off threshold
+            actions[n] = rc.astype(np.float32)
+        _, _, _, _, new = env.step(actions)
+        info.update(new)
+        if k % 4 == 0:
+            mask, proj = info["level_2"]["level_1_bbox"], projected_box(env.sim, "level_2", "level_1")
+            if mask is not None and proj is not None:
+                rows.append([*mask, *proj])
+    env.close()
+    a = np.asarray(rows).reshape(-1, 8)
+    d, ratio = a[:, 4:6] - a[:, 0:2], a[:, 6:8] / a[:, 2:4]
+    return {
+        "samples": len(a),
+        "centre_offset_mean_px": np.round(d.mean(0), 2).tolist(),
+        "centre_offset_std_px": np.round(d.std(0), 2).tolist(),
+        "size_ratio_mean": np.round(ratio.mean(0), 3).tolist(),
+        "size_ratio_std": np.round(ratio.std(0), 3).tolist(),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m marl_land.baseline.fit [--experiment NAME] [--episodes N] [--seed S] [--json]``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--experiment", default="compare_level2")
+    ap.add_argument("--episodes", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=7000)
+    ap.add_argument("--max-time", type=float, default=60.0)
+    ap.add_argument("--save", default=None, help="write the per-frame records to this JSON file")
+    ap.add_argument("--boxes", action="store_true", help="only compare the projected and the mask box")
+    ap.add_argument("--rows", default=None, help="summarise records saved with --save instead of flying")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if args.boxes:
+        print(json.dumps(box_model_offsets()))
+        return
+    if args.rows:
+        with open(args.rows, encoding="utf-8") as fh:
+            rows = json.load(fh)
+    else:
+        rows = record(args.experiment, args.episodes, args.seed, args.max_time)
+    if args.save:
+        with open(args.save, "w", encoding="utf-8") as fh:
+            json.dump(rows, fh)
+    out = summarise(rows)
+    print(json.dumps(out, indent=None if args.json else 2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,340 @@
+"""Level II, learned: a PPO network (Stable-Baselines3) flies from the features the rule sees.
+
+The policy sees what the paper's rule sees, and nothing more: :class:`FeatureBuilder` turns the
+:class:`~marl_land.policies.lander.Lander`'s own estimates (PnP position fused with the IMU, IMU velocity
+and attitude, range-sensor height, fix age) and its detections (YOLOv4-tiny + the paper's NMS, or the
+PRIVILEGED oracle box with ``detector: oracle``) into a fixed vector (:data:`FEATURE_NAMES`). The SAME
+builder makes the training observations in :mod:`marl_land.env.emulated`, where the estimates and boxes are
+emulated from ground truth.
+
+The network's action is ``Box(-1, 1, (3,))``: a world-frame (ENU) velocity set-point ``(vx, vy)`` times
+``max_speed`` and ``vz`` times ``land_speed`` (m/s), turned into the ``rc`` command with heading hold by
+:func:`~marl_land.policies.lander.velocity_rc`, the conversion the rules' cruise uses. A command is held
+``command_hold`` s (the decision period) before the next decision. Take-off is the Lander's; once the drone
+touches the surface the Lander's touch-down (descend until the firmware cuts the motors, confirmed after
+:data:`~marl_land.policies.tag_follower.TOUCHDOWN_CONFIRM` s) takes over.
+
+``debug["state"]`` for the runner's metrics: ``takeoff``; ``normal`` (Level I never seen, or seen and
+flown past without stopping); ``waiting`` (Level I seen, commanded horizontal speed under
+:data:`WAIT_SPEED`); ``moving`` (moving again after having waited: the first switch is the decision);
+``landing`` (touching the surface); ``landed``.
+
+Parameters: ``agents/level2_ppo.yaml`` (:class:`LearnedLanderParams`). torch and SB3 are imported when the
+model is first needed, not on import.
+
+Frames: world ENU (z up), metres, seconds, radians; body FLU; boxes ``[x, y, w, h]`` centre form, pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from marl_land import assets
+from marl_land.policies.lander import (
+    TOUCHDOWN_HEIGHT,
+    DetectFn,
+    DetectingLanderParams,
+    Detection,
+    Lander,
+    LanderSpec,
+    _wrap,
+    velocity_rc,
+)
+
+__all__ = ["FEATURE_NAMES", "WAIT_SPEED", "FeatureBuilder", "LearnedLander", "LearnedLanderParams"]
+
+WAIT_SPEED = 0.05
+"""Commanded horizontal speed under which a learned lander that has seen Level I counts as waiting, m/s."""
+
+HISTORY = 3
+"""Box-centre displacements in the feature vector (between the last ``HISTORY + 1`` samples)."""
+
+FIX_AGE_CAP = 5.0
+"""Fix age (s) reported when there has been no fix, or longer ago than this."""
+TIME_CAP = 30.0
+"""Times since an event are clipped to this, s."""
+
+FEATURE_NAMES: tuple[str, ...] = (
+    "zone_dx_m",  # own position minus the zone centre, world x
+    "zone_dy_m",
+    "pad_dx_m",  # own position minus Level I's pad centre, world x
+    "pad_dy_m",
+    "height_m",  # range sensor
+    "yaw_error_rad",  # heading to hold (facing the board) minus the IMU's yaw, wrapped
+    "vx_mps",  # world velocity from the IMU
+    "vy_mps",
+    "vz_mps",
+    "fix_age_s",  # since the last PnP fix, capped at FIX_AGE_CAP (also with no fix yet)
+    "box_visible",  # 1.0 when a kept box is in the current frame, else 0.0 (the box fields are then 0)
+    "box_cx",  # best box centre x / image width - 0.5
+    "box_cy",  # best box centre y / image height - 0.5
+    "box_w",  # width / image width
+    "box_h",  # height / image height
+    "box_conf",
+    *(f"hist{i}_{k}" for i in range(1, HISTORY + 1) for k in ("dx", "dy", "valid")),
+    "seen",  # 1.0 once Level I has been seen in this episode
+    "seen_for_s",  # time since Level I was first seen, s (0 before), clipped to TIME_CAP
+)
+"""The learned policy's observation, in order. ``hist1`` is the latest displacement of the best box's centre
+between two samples ``sample_dt`` apart, ``hist2`` the one before, ...; each ``dx, dy`` divided by the image
+height (so it compares with the paper's sigma / 720) and ``valid`` 1.0 when both samples had a box."""
+
+
+class FeatureBuilder:
+    """The learned policy's observation vector from a Level II's estimates (see :data:`FEATURE_NAMES`).
+
+    Call :meth:`reset` at the episode start and :meth:`update` once per control period; the box-centre
+    history is sampled every ``sample_dt`` s of the ``t`` passed in (the first sample at the first call).
+
+    Args:
+        zone: centre ``(x, y)`` of Level II's landing zone, world frame, m.
+        pad: centre ``(x, y)`` of Level I's pad, world frame, m.
+        heading: yaw to hold (facing the board), rad ENU.
+        image_size: ``(width, height)`` of the images, px.
+        sample_dt: interval of the box-centre samples, s.
+    """
+
+    def __init__(
+        self,
+        zone: tuple[float, float],
+        pad: tuple[float, float],
+        heading: float,
+        image_size: tuple[int, int],
+        sample_dt: float,
+    ) -> None:
+        self.zone = np.asarray(zone, dtype=float)
+        self.pad = np.asarray(pad, dtype=float)
+        self.heading = float(heading)
+        self.width, self.height = (float(v) for v in image_size)
+        self.sample_dt = float(sample_dt)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the box-centre history and the first sighting."""
+        self._samples: list[np.ndarray | None] = []  # newest last; None: that sample had no box
+        self._next_sample = -math.inf
+        self.seen_at: float | None = None
+
+    def update(
+        self,
+        t: float,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        yaw: float,
+        height: float,
+        fix_age: float | None,
+        box: Detection | None,
+    ) -> np.ndarray:
+        """The feature vector, float32 ``(len(FEATURE_NAMES),)``.
+
+        Args:
+            t: time since the episode start, s.
+            position: estimated position, world frame, m (x, y used).
+            velocity: world-frame velocity, m/s.
+            yaw: heading from the IMU, rad ENU.
+            height: range-sensor height, m.
+            fix_age: time since the last PnP fix, s, or None without one.
+            box: the best kept detection ``(box [x, y, w, h] px, confidence)`` of the current frame, or None.
+        """
+        if box is not None and self.seen_at is None:
+            self.seen_at = t
+        if t >= self._next_sample - 1e-9:
+            self._samples.append(None if box is None else np.asarray(box[0][:2], dtype=float))
+            del self._samples[: -(HISTORY + 1)]
+            self._next_sample = (t if self._next_sample == -math.inf else self._next_sample) + self.sample_dt
+        age = FIX_AGE_CAP if fix_age is None else min(float(fix_age), FIX_AGE_CAP)
+        f: list[float] = [
+            *(position[:2] - self.zone),
+            *(position[:2] - self.pad),
+            height,
+            _wrap(self.heading - yaw),
+            *velocity[:3],
+            age,
+        ]
+        if box is None:
+            f += [0.0] * 6
+        else:
+            (x, y, w, h), conf = box[0][:4], box[1]
+            f += [1.0, x / self.width - 0.5, y / self.height - 0.5, w / self.width, h / self.height, conf]
+        s = self._samples
+        for i in range(1, HISTORY + 1):  # displacement i: samples[-i] - samples[-i-1]
+            a = s[-i] if len(s) >= i else None
+            b = s[-i - 1] if len(s) >= i + 1 else None
+            if a is None or b is None:
+                f += [0.0, 0.0, 0.0]
+            else:
+                f += [*((a - b) / self.height), 1.0]
+        seen = self.seen_at is not None
+        f += [float(seen), min(t - self.seen_at, TIME_CAP) if seen else 0.0]
+        return np.asarray(f, dtype=np.float32)
+
+
+class LearnedLanderParams(DetectingLanderParams):
+    """The learned Level II (``agents/level2_ppo.yaml``). SI units; ``command_hold``: the decision period."""
+
+    model: str = "weights/level2_ppo.zip"
+    """The SB3 PPO model, relative to ``agents/`` or absolute."""
+    max_speed: float = Field(0.4, gt=0.0, le=1.0)
+    """Horizontal speed of a full action, m/s."""
+    sample_dt: float = Field(0.5, gt=0.0)
+    """Interval of the box-centre history samples, s."""
+    deterministic: bool = True
+    """Act with the network's mean action (False: sample from it)."""
+
+
+PolicyFn = Callable[[np.ndarray], np.ndarray]
+"""A decision function: feature vector -> action ``(3,)`` in [-1, 1]."""
+
+
+class LearnedLander(Lander):
+    """The learned Level II policy (module docstring). Implements :class:`~marl_land.policies.base.Policy`.
+
+    Args:
+        spec: Level II's static spec.
+        params: the parameters (the model path among them).
+        detector: replaces the YOLO detector (image -> ``[(box, confidence)]``).
+        policy: replaces the SB3 model (features -> action); by default the model is loaded on first use.
+    """
+
+    params: LearnedLanderParams
+
+    def __init__(
+        self,
+        spec: LanderSpec,
+        params: LearnedLanderParams | None = None,
+        detector: DetectFn | None = None,
+        policy: PolicyFn | None = None,
+    ) -> None:
+        params = params or LearnedLanderParams()
+        self.features_builder = FeatureBuilder(
+            spec.zone, spec.pad, 0.0, spec.image_size, params.sample_dt
+        )  # heading set below, once the board is known
+        self._policy = policy
+        super().__init__(spec, params, detector)
+        self.features_builder.heading = self.heading
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.features_builder.reset()
+        self.features = np.zeros(len(FEATURE_NAMES), np.float32)
+        self.action = np.zeros(3, np.float32)
+        self._waited = False
+        self._due = False
+
+    # ------------------------------------------------------------------------------------------ policy
+    def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        due = self.observe(observation)
+        return self.command(self._decide(self.features) if due else None)
+
+    def observe(self, observation: Mapping[str, np.ndarray]) -> bool:
+        """Sense, detect and build :attr:`features`; returns whether a new action is due this tick."""
+        new_frame = self._sense(observation)
+        self.detect(observation, new_frame)
+        best = self.boxes[0] if self.boxes else None
+        fix_age = None if self.last_fix_time is None else self.time - self.last_fix_time
+        self.features = self.features_builder.update(
+            self.time, self.position, self.velocity, self.yaw, self.height, fix_age, best
+        )
+        flying = self.state in ("normal", "waiting", "moving")
+        self._due = flying and (self._held is None or self.tick >= self._hold_until)
+        return self._due
+
+    def command(self, action: np.ndarray | None) -> np.ndarray:
+        """The ``rc`` command for this tick given the network's ``action`` (when one was due; else None)."""
+        if self._due:
+            if action is None:
+                raise ValueError("an action is due this tick (observe() returned True)")
+            self._apply(np.clip(np.asarray(action, dtype=float).reshape(3), -1.0, 1.0))
+        rc = self._flight()
+        self.debug = {
+            "state": self.state,
+            "position_estimate": self.position.round(3).tolist(),
+            "yaw": round(self.yaw, 4),
+            "fix_age": None if self.last_fix_time is None else round(self.time - self.last_fix_time, 3),
+            "boxes": [(b.round(1).tolist(), round(c, 3)) for b, c in self.boxes],
+            "decision_time": self.decision_time,
+            **self._debug_extra(),
+        }
+        self.tick += 1
+        return np.clip(rc, -1.0, 1.0).astype(np.float32)
+
+    def _decide(self, features: np.ndarray) -> np.ndarray:
+        if self._policy is None:
+            self._policy = load_model_policy(self._model_path(), self.params.deterministic)
+        return self._policy(features)
+
+    def _model_path(self) -> Path:
+        path = Path(self.params.model).expanduser()
+        return path if path.is_absolute() else assets.data_dir("agents") / path
+
+    # ------------------------------------------------------------------------------------------ flying
+    def _apply(self, action: np.ndarray) -> None:
+        """Take a new action: set the held command and the state it implies."""
+        p = self.params
+        self.action = action.astype(np.float32)
+        v = np.array([action[0] * p.max_speed, action[1] * p.max_speed, action[2] * p.land_speed])
+        v[:2] = self._keep_inside(v[:2])
+        self._held = velocity_rc(v, self.yaw, self.heading, p.heading_gain)
+        self._hold_until = self.tick + self._hold_ticks
+        if self.features_builder.seen_at is not None:
+            slow = float(np.hypot(v[0], v[1])) < WAIT_SPEED
+            if slow:
+                self.state, self._waited = "waiting", True
+            elif self._waited:
+                self.state = "moving"
+                if self.decision_time is None:
+                    self.decision_time = self.time
+            else:
+                self.state = "normal"
+
+    def _flight(self) -> np.ndarray:
+        if self.state == "takeoff":
+            return self._takeoff()
+        if self.state in ("normal", "waiting", "moving") and self.height < TOUCHDOWN_HEIGHT:
+            self.state = "landing"  # touching the surface: the Lander's touch-down takes over
+        if self.state == "landing":
+            return self._land()
+        if self.state == "landed":
+            return np.zeros(4)
+        assert self._held is not None
+        return self._held
+
+    def _keep_inside(self, v: np.ndarray) -> np.ndarray:
+        """Zero the velocity components that would take the estimate further out of the flight area."""
+        if self.spec.flight_area is None:
+            return v
+        x0, x1, y0, y1 = self.spec.flight_area
+        x, y = self.position[:2]
+        vx = 0.0 if (x <= x0 and v[0] < 0) or (x >= x1 and v[0] > 0) else v[0]
+        vy = 0.0 if (y <= y0 and v[1] < 0) or (y >= y1 and v[1] > 0) else v[1]
+        return np.array([vx, vy])
+
+    def _debug_extra(self) -> dict[str, Any]:
+        return {"action": self.action.round(3).tolist()}
+
+
+def load_model_policy(path: str | Path, deterministic: bool = True) -> PolicyFn:
+    """A decision function from an SB3 PPO zip (torch and SB3 imported here, single-threaded)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"learned lander: no model at {path} (train one: marl-land baseline train)")
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO.load(str(path), device="cpu")
+    expected = (len(FEATURE_NAMES),)
+    if tuple(model.observation_space.shape) != expected:
+        raise ValueError(f"{path}: observation shape {model.observation_space.shape}, expected {expected}")
+
+    def decide(features: np.ndarray) -> np.ndarray:
+        action, _ = model.predict(np.asarray(features, np.float32), deterministic=deterministic)
+        return np.asarray(action, dtype=np.float32).reshape(3)
+
+    return decide
