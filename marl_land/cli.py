@@ -76,7 +76,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.what == "env":
         from marl_land.bench import env as env_bench
 
-        result = env_bench.run(args.experiment, seconds=args.seconds, repeats=min(args.repeats, 3))
+        result = env_bench.run(args.experiment, seconds=args.seconds, repeats=args.repeats)
     elif args.what == "detector":
         from marl_land.bench import detector
 
