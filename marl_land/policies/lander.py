@@ -270,6 +270,10 @@ class Lander:
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         new_frame = self._sense(observation)
         rc = self._step(observation, new_frame)
+        return self._finish_tick(rc)
+
+    def _finish_tick(self, rc: np.ndarray) -> np.ndarray:
+        """Refresh :attr:`debug`, advance the tick and return ``rc`` clipped, as float32."""
         self.debug = {
             "state": self.state,
             "position_estimate": self.position.round(3).tolist(),

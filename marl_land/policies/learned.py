@@ -251,18 +251,7 @@ class LearnedLander(Lander):
             if action is None:
                 raise ValueError("an action is due this tick (observe() returned True)")
             self._apply(np.clip(np.asarray(action, dtype=float).reshape(3), -1.0, 1.0))
-        rc = self._flight()
-        self.debug = {
-            "state": self.state,
-            "position_estimate": self.position.round(3).tolist(),
-            "yaw": round(self.yaw, 4),
-            "fix_age": None if self.last_fix_time is None else round(self.time - self.last_fix_time, 3),
-            "boxes": [(b.round(1).tolist(), round(c, 3)) for b, c in self.boxes],
-            "decision_time": self.decision_time,
-            **self._debug_extra(),
-        }
-        self.tick += 1
-        return np.clip(rc, -1.0, 1.0).astype(np.float32)
+        return self._finish_tick(self._flight())
 
     def _decide(self, features: np.ndarray) -> np.ndarray:
         if self._policy is None:

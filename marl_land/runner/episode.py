@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from marl_land.detection.boxes import box_iou
 from marl_land.runner.experiment import Resolved, Variant
 
 MATCH_IOU = 0.5
@@ -34,12 +35,8 @@ MATCH_IOU = 0.5
 
 
 def _iou(a: Any, b: Any) -> float:
-    ax0, ay0, ax1, ay1 = a[0] - a[2] / 2, a[1] - a[3] / 2, a[0] + a[2] / 2, a[1] + a[3] / 2
-    bx0, by0, bx1, by1 = b[0] - b[2] / 2, b[1] - b[3] / 2, b[0] + b[2] / 2, b[1] + b[3] / 2
-    iw, ih = max(0.0, min(ax1, bx1) - max(ax0, bx0)), max(0.0, min(ay1, by1) - max(ay0, by0))
-    inter = iw * ih
-    union = a[2] * a[3] + b[2] * b[3] - inter
-    return inter / union if union > 0 else 0.0
+    """IoU of two ``[x, y, w, h]`` boxes (the detection package's, for one pair)."""
+    return float(box_iou([a], [b])[0, 0])
 
 
 @dataclass
