@@ -190,3 +190,74 @@ def test_bad_arguments_are_one_line_errors() -> None:
     with pytest.raises(ValueError, match="action of level_2"):
         env.step({"level_2": np.array([0.0, np.nan, 0.0, 0.0])})
     env.close()
+
+
+def _fly(env, policies, seed: int, steps: int, scramble: bool) -> list[np.ndarray]:
+    """Step the env with the policies on observations only; optionally overwrite every info in place."""
+    rng = np.random.default_rng(123)
+    obs, infos = env.reset(seed=seed)
+    for pol in policies.values():
+        pol.reset(seed)
+    actions_log = []
+    for _ in range(steps):
+        if scramble:  # garbage in every ground-truth field: nothing a policy sees may depend on it
+            for info in infos.values():
+                info["pose"]["position"][:] = rng.normal(size=3) * 100
+                info["velocity"][:] = rng.normal(size=3)
+                info["camera"]["K"][:] = rng.normal(size=(3, 3))
+                if "level_1_bbox" in info:
+                    info["level_1_bbox"] = [1.0, 2.0, 3.0, 4.0]
+        actions = {a: policies[a].act(obs[a]) for a in env.agents}
+        actions_log.append(np.concatenate([actions[a] for a in sorted(actions)]))
+        new_obs, _, _, _, infos = env.step(actions)
+        obs = {**obs, **new_obs}
+    return actions_log
+
+
+def test_policies_act_the_same_when_infos_are_scrambled() -> None:
+    from marl_land.config import load_agent
+    from marl_land.env.specs import build_policy
+
+    env = marl_land.parallel_env()
+    world = env.unwrapped.world_spec
+    policies = {
+        "level_1": build_policy(load_agent("level1_tag_follower"), world, env.unwrapped.control_dt),
+        "level_2": build_policy(load_agent("level2_paper_rule"), world, env.unwrapped.control_dt),
+    }
+    clean = _fly(env, policies, seed=5, steps=150, scramble=False)
+    scrambled = _fly(env, policies, seed=5, steps=150, scramble=True)
+    env.close()
+    assert np.abs(np.array(clean)).sum() > 0  # the drones did something (Level I took off)
+    np.testing.assert_array_equal(np.array(clean), np.array(scrambled))
+
+
+def test_no_avoidance_enters_level1s_safety_cylinder() -> None:
+    # Built for it: Level I hovers on Level II's straight path to its zone; no_avoidance flies right under.
+    from marl_land.config import load_agent
+    from marl_land.env.specs import build_policy
+
+    base = marl_land.parallel_env(render_cameras=False).unwrapped.world_spec
+    drones = dict(base.drones)
+    start = drones["level_1"].start.model_copy(update={"position": (0.68, 2.3, 0.0)})
+    drones["level_1"] = drones["level_1"].model_copy(update={"start": start})
+    world = base.model_copy(update={"drones": drones})
+    env = marl_land.parallel_env(world=world, max_cycles=48 * 16)
+    agent = load_agent("level2_no_avoidance").model_copy(update={"params": {"takeoff_delay": 0.0}})
+    lander = build_policy(agent, world, env.unwrapped.control_dt)
+    obs, _ = env.reset(seed=0)
+    lander.reset(0)
+    inside, intrusion = False, 0.0
+    for k in range(48 * 16):
+        # Level I: up for 2.5 s, then centred sticks (the firmware holds it there, ~1.3 m up).
+        up = np.array([0.0, 0.0, 0.5 if k < 120 else 0.0, 0.0], np.float32)
+        actions = {"level_1": up, "level_2": lander.act(obs["level_2"])}
+        obs, rewards, terms, truncs, infos = env.step({a: actions[a] for a in env.agents})
+        if "level_2" not in infos:
+            break
+        inside = inside or infos["level_2"]["in_safety_cylinder"]
+        intrusion += infos["level_2"]["reward_terms"].get("intrusion", 0.0)
+        if terms["level_2"] or truncs["level_2"]:
+            break
+    env.close()
+    assert inside, "no_avoidance should fly under the hovering Level I"
+    assert intrusion < 0  # and the reward charges it for the time inside
