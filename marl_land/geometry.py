@@ -277,3 +277,43 @@ def render_K(spec: CameraSpec) -> tuple[np.ndarray, tuple[int, int]]:
         dtype=np.float64,
     )
     return out, (int(rw), int(rh))
+
+
+def tag_edges_in_view(
+    corners: dict[int, np.ndarray],
+    K: np.ndarray,
+    image_size: tuple[int, int],
+    T_world_camera: np.ndarray,
+    margin_px: float = 1.0,
+) -> dict[int, float]:
+    """The shortest image edge of each tag wholly in view of a pinhole camera (no distortion, no occlusion).
+
+    What a tag detector can at best find in the frame: a tag counts when its four corners lie in front of
+    the camera and at least ``margin_px`` inside the image; its size is its shortest projected edge, px
+    (small or grazing tags fail to decode; callers threshold it).
+
+    Args:
+        corners: ``{id: (4, 3) world corners}`` (e.g. :func:`tag_map`), m.
+        K: 3x3 camera matrix of the image, px.
+        image_size: ``(width, height)``, px.
+        T_world_camera: 4x4 pose of the OpenCV optical frame (x right, y down, z forward) in the world.
+        margin_px: how far inside the image border every corner must be, px.
+
+    Returns:
+        ``{id: shortest edge px}`` of the tags wholly in view (the others are absent).
+    """
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    width, height = image_size
+    out: dict[int, float] = {}
+    for tag_id, c in corners.items():
+        pc = (np.asarray(c, dtype=float) - t) @ R  # world -> camera: R^T (c - t), row-wise
+        if (pc[:, 2] <= 1e-6).any():
+            continue
+        uvw = pc @ np.asarray(K, dtype=float).T
+        uv = uvw[:, :2] / uvw[:, 2:3]
+        if (uv < margin_px - 0.5).any() or (uv[:, 0] > width - 0.5 - margin_px).any():
+            continue
+        if (uv[:, 1] > height - 0.5 - margin_px).any():
+            continue
+        out[int(tag_id)] = float(np.linalg.norm(uv - np.roll(uv, 1, axis=0), axis=1).min())
+    return out

@@ -202,3 +202,27 @@ def test_cli_bad_config_exits_two_with_one_line(tmp_path, capsys):
     assert main(["baseline", "train", "--config", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("marl-land: error: ") and "total_timesteps" in err and "\n" not in err
+
+
+def test_emulated_fixes_follow_the_tags_in_view(spec):
+    """The emulator gives a PnP fix only when the true camera sees the lander's min_tags board tags."""
+    from marl_land.env.emulated import FIT, EmulatedLander
+    from marl_land.geometry import rpy_to_matrix
+
+    lander = EmulatedLander(
+        spec, LearnedLanderParams(), errors=FIT, rng=np.random.default_rng(0), policy=lambda f: np.zeros(3)
+    )
+    lander.reset(0)
+    facing = rpy_to_matrix([0.0, 0.0, math.pi / 2])  # the paper lab's board is at +y
+    lander.truth_rotation = facing
+    lander.truth_position = np.array([0.6, 1.5, 1.1])  # Level II's start, at the board's height
+    assert lander.tags_detectable() == 6
+    lander.truth_position = np.array([0.75, 3.1, 0.1])  # in the zone, low: the board leaves the view
+    assert lander.tags_detectable() < lander.localizer.min_tags
+    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # back to the board
+    lander.truth_position = np.array([0.6, 1.5, 1.1])
+    assert lander.tags_detectable() == 0
+    # Far enough back, the tags shrink under the decoder's limit.
+    lander.truth_rotation = facing
+    lander.truth_position = np.array([0.0, 4.5 - 12.0, 1.1])
+    assert lander.tags_detectable() == 0

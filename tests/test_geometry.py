@@ -259,3 +259,38 @@ def test_geometry_is_numpy_only() -> None:
     # the perception package itself).
     bad = {n for n in _imports(Path(g.__file__)) if n.startswith(("marl_land.sim", "pybullet", "cv2"))}
     assert not bad, f"geometry.py imports {sorted(bad)}"
+
+
+# ------------------------------------------------------------------------------------ tags in view
+def _facing_tag(distance: float, size: float = 0.3) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    """A tag in the plane z = distance of an identity camera (optical axis +z), centred on the axis."""
+    h = size / 2
+    corners = np.array([[-h, h, distance], [h, h, distance], [h, -h, distance], [-h, -h, distance]])
+    return {7: corners}, np.eye(4)
+
+
+K_TEST = np.array([[400.0, 0.0, 239.5], [0.0, 400.0, 179.5], [0.0, 0.0, 1.0]])
+
+
+@FAST
+@given(st.floats(0.5, 20.0), st.floats(0.05, 1.0))
+def test_tag_edges_in_view_is_focal_times_size_over_distance(distance, size) -> None:
+    corners, T = _facing_tag(distance, size)
+    edges = g.tag_edges_in_view(corners, K_TEST, (480, 360), T)
+    expected = 400.0 * size / distance
+    if expected < 355:  # wholly inside the 360 px high image
+        assert edges[7] == pytest.approx(expected, rel=1e-9)
+    else:
+        assert 7 not in edges
+
+
+def test_tag_edges_in_view_drops_tags_behind_cut_or_outside() -> None:
+    corners, T = _facing_tag(2.0)
+    behind = np.diag([1.0, 1.0, -1.0, 1.0])  # turned round (a reflection is enough to put z < 0)
+    assert g.tag_edges_in_view(corners, K_TEST, (480, 360), behind) == {}
+    # Shift the camera so that the tag's right edge lands just past the image's right border.
+    shift = np.eye(4)
+    u_right = 239.5 + 400.0 * 0.15 / 2.0
+    shift[0, 3] = -(480 - 0.5 - u_right + 0.2) * 2.0 / 400.0
+    assert g.tag_edges_in_view(corners, K_TEST, (480, 360), shift) == {}
+    assert 7 in g.tag_edges_in_view(corners, K_TEST, (480, 360), shift, margin_px=-1.0)

@@ -38,9 +38,14 @@ def _cached(cache: dict[str, Any], image: np.ndarray) -> list:
 
 
 def record(
-    experiment: str = "compare_level2", episodes: int = 3, seed: int = 7000, max_time: float = 60.0
+    experiment: str = "compare_level2",
+    episodes: int = 3,
+    seed: int = 7000,
+    max_time: float = 60.0,
+    level2: str = "level2_paper_rule",
 ) -> list[dict]:
-    """Per-new-frame records of ``episodes`` rendered episodes (seeds ``seed + i``)."""
+    """Per-new-frame records of ``episodes`` rendered episodes (seeds ``seed + i``), Level II flown by the
+    agent file ``level2`` (a lander: the fix counter and the estimate are read from it)."""
     import torch
 
     from marl_land.config import load_agent, load_experiment
@@ -54,7 +59,7 @@ def record(
     resolved = resolve(spec, path)
     variant = resolved.variants[0]
     agents = dict(variant.agents)
-    agents["level_2"] = load_agent("level2_paper_rule")
+    agents["level_2"] = load_agent(level2)
     world = resolved.world
     control_dt = 1.0 / world.physics.control_hz
     detector = Detector.load()
@@ -95,6 +100,9 @@ def record(
                         else None,
                         "est_error": (lander.position - truth).tolist(),
                         "height": float(o2["height"][0]),
+                        # The true body pose of the frame's control tick (for the fix-visibility fit).
+                        "position": truth.tolist(),
+                        "quaternion": list(map(float, info["pose"]["quaternion"])),
                         "state": lander.state,
                     }
                 )
@@ -198,6 +206,99 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
     }
 
 
+def fix_visibility(
+    rows: list[dict], agent: str = "level2_paper_rule", world: str = "paper_lab"
+) -> dict[str, Any]:
+    """Fit the emulator's geometric PnP-fix model to the records: a new frame can give a fix when at least
+    the agent's ``min_tags`` board tags are wholly in view with a shortest edge of ``min_edge_px`` or more
+    (:func:`marl_land.geometry.tag_edges_in_view`, the true camera pose, the calibrated intrinsics).
+
+    Every threshold of a 1-px grid is scored by balanced accuracy (fix vs prediction, airborne frames).
+    Ties are common (in the paper lab every tag in view is 20 px or more), so the LARGEST best-scoring
+    threshold is returned: the strictest decoder the records allow, the safe side for other worlds.
+    """
+    from marl_land.config import load_agent, load_world
+    from marl_land.env.specs import lander_spec
+    from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
+
+    agent_spec, world_spec = load_agent(agent), load_world(world)
+    spec = lander_spec(agent_spec, world_spec, 1.0 / world_spec.physics.control_hz)
+    min_tags = min(int(agent_spec.params.get("min_tags", 2)), len(spec.tag_map))
+    airborne = [r for r in rows if (r["state"] != "takeoff" or r["height"] > 0.05) and "position" in r]
+    if not airborne:
+        raise ValueError("no airborne records with the true pose (record them again with this version)")
+    edges = []
+    for r in airborne:
+        T = pose(quaternion_to_matrix(r["quaternion"]), r["position"]) @ spec.T_body_camera
+        edges.append(sorted(tag_edges_in_view(spec.tag_map, spec.K, spec.image_size, T).values()))
+    fix = np.array([bool(r["fix"]) for r in airborne])
+
+    def predicted(min_edge: float) -> np.ndarray:
+        return np.array([sum(e >= min_edge for e in es) >= min_tags for es in edges])
+
+    def score(min_edge: float) -> float:
+        pred = predicted(min_edge)
+        tpr = (fix & pred).sum() / max(1, fix.sum())
+        tnr = (~fix & ~pred).sum() / max(1, (~fix).sum())
+        return float(tpr + tnr) / 2
+
+    grid = [float(x) for x in range(2, 61)]
+    scores = {g: score(g) for g in grid}
+    top = max(scores.values())
+    tied = [g for g in grid if scores[g] == top]
+    best = max(tied)
+    pred = predicted(best)
+    return {
+        "frames": len(airborne),
+        "fix_frames": int(fix.sum()),
+        "min_tags": min_tags,
+        "min_edge_px": best,
+        "min_edge_px_best_range": [min(tied), max(tied)],
+        "balanced_accuracy": round(top, 4),
+        "fix_rate_visible": round(float(fix[pred].mean()), 4) if pred.any() else None,
+        "fix_rate_hidden": round(float(fix[~pred].mean()), 4) if (~pred).any() else None,
+        "frames_visible": int(pred.sum()),
+        "frames_hidden": int((~pred).sum()),
+        "score_by_min_edge_px": {f"{g:g}": round(v, 4) for g, v in scores.items() if v < top},
+    }
+
+
+def tag_decode_sizes(
+    agent: str = "level2_paper_rule", world: str = "paper_lab", distances: tuple[float, ...] | None = None
+) -> list[dict[str, Any]]:
+    """How small a board tag still decodes: Level II's camera rendered facing the board at 1.1 m height,
+    backing away from it; per distance, the shortest tag edge in view (px) and the board tags decoded."""
+    from marl_land.config import load_agent, load_world
+    from marl_land.env.specs import lander_spec
+    from marl_land.geometry import pose, rpy_to_matrix, tag_edges_in_view
+    from marl_land.perception.apriltag import TagDetector
+    from marl_land.policies.lander import board_heading
+    from marl_land.sim.world import World
+
+    agent_spec, world_spec = load_agent(agent), load_world(world)
+    spec = lander_spec(agent_spec, world_spec, 1.0 / world_spec.physics.control_hz)
+    board = np.mean([c.mean(0) for c in spec.tag_map.values()], axis=0)
+    yaw = board_heading(spec.tag_map)  # facing the board, as the landers hold it
+    R, ahead = rpy_to_matrix([0.0, 0.0, yaw]), np.array([np.cos(yaw), np.sin(yaw)])
+    detector = TagDetector(backend=agent_spec.params.get("tag_backend", "pupil"))
+    out = []
+    with World(world_spec, seed=0) as sim:
+        cam = sim.cameras["level_2"]
+        for d in distances or tuple(np.arange(3.0, 12.01, 0.5)):
+            T_body = pose(R, [*(board[:2] - d * ahead), 1.1])
+            found = {t.id for t in detector.detect(cam.render(T_body, sim.lighting))}
+            edges = tag_edges_in_view(spec.tag_map, spec.K, spec.image_size, T_body @ spec.T_body_camera)
+            out.append(
+                {
+                    "distance_m": round(float(d), 2),
+                    "min_edge_px": round(min(edges.values()), 1) if edges else None,
+                    "tags_in_view": len(edges),
+                    "tags_decoded": len(found & set(spec.tag_map)),
+                }
+            )
+    return out
+
+
 def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
     """The projected collision-bounds box (``projected_box``, the emulator's truth) against the mask box (the
     fit's truth), over a scripted ground-truth flight with Level I in Level II's view, latency 0."""
@@ -248,11 +349,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--seed", type=int, default=7000)
     ap.add_argument("--max-time", type=float, default=60.0)
+    ap.add_argument("--level2", default="level2_paper_rule", help="Level II's agent file (a lander)")
     ap.add_argument("--save", default=None, help="write the per-frame records to this JSON file")
     ap.add_argument("--boxes", action="store_true", help="only compare the projected and the mask box")
     ap.add_argument("--rows", default=None, help="summarise records saved with --save instead of flying")
+    ap.add_argument(
+        "--fix-visibility", action="store_true", help="fit the geometric PnP-fix model (with --rows)"
+    )
+    ap.add_argument("--tag-sizes", action="store_true", help="only measure the smallest tag that decodes")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.tag_sizes:
+        print(json.dumps(tag_decode_sizes(), indent=None if args.json else 2))
+        return
     if args.boxes:
         print(json.dumps(box_model_offsets()))
         return
@@ -260,11 +369,11 @@ def main(argv: list[str] | None = None) -> None:
         with open(args.rows, encoding="utf-8") as fh:
             rows = json.load(fh)
     else:
-        rows = record(args.experiment, args.episodes, args.seed, args.max_time)
+        rows = record(args.experiment, args.episodes, args.seed, args.max_time, args.level2)
     if args.save:
         with open(args.save, "w", encoding="utf-8") as fh:
             json.dump(rows, fh)
-    out = summarise(rows)
+    out = fix_visibility(rows) if args.fix_visibility else summarise(rows)
     print(json.dumps(out, indent=None if args.json else 2))
 
 

@@ -28,27 +28,38 @@ when Level II touches down before Level I has. The episode ends when
 Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
 ``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
 
-Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt``,
-Level I's tag follower, Level II the paper rule; on each new Level II frame the detector is run (also after
-the rule's decision) and compared with Level I's true mask box, IoU >= 0.5 a hit):
+Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt``
+(v2), Level I's tag follower; on each new Level II frame the detector is run (also after the rule's
+decision) and compared with Level I's true mask box, IoU >= 0.5 a hit). Records: ``python -m
+marl_land.baseline.fit --episodes 2 --seed 7300 --save rule.json`` and ``--episodes 4 --seed 7302 --save
+rule2.json`` (Level II the paper rule, ``compare_level2``'s scenario), ``--episodes 2 --seed 7400 --level2
+level2_ppo --save ppo.json`` (the learned lander, which flies low and off the rule's path); ``--rows FILE``
+summarises saved records.
 
-* Detector: ``python -m marl_land.baseline.fit --experiment <paper.yaml's flight, Level I descent 0.1 m/s,
-  plus start jitter, wind 0-0.5 m/s, image latency 0-0.1 s> --episodes 4 --seed 7200`` -- 4643 airborne
-  frames, 3955 with Level I in view. Miss rate 0.0197 for a box wholly inside the image and >= 20 px high
-  (254 frames), 0.773 when the box touches the image border (3670 frames: mostly Level I landed on the pad
-  at the bottom of the image, where the rule then waits until the time limit), 1.0 under 20 px high (31
-  frames). Hits: centre error mean (5.74, -3.51) px, std (6.29, 4.01) px; relative size error mean
-  (-0.07, +0.196), std (0.104, 0.151); confidence 0.933 +- 0.098. False positives 0.0116 per frame with
-  Level I in view (median height 44.8 px, confidence 0.766), none with it out of view.
+* Detector (the 6 rule episodes, 4659 airborne frames, 2903 with Level I in view): miss rate 0.0 for a box
+  wholly inside the image and >= 20 px high (2274 frames), 0.0295 when the box touches the image border
+  (576 frames: Level I partly out of view, e.g. landed on its pad at the bottom of the image), 0.868 under
+  20 px high. Hits: centre error mean (1.06, -1.48) px, std (2.69, 1.92) px; relative size error mean
+  (-0.047, -0.016), std (0.061, 0.136); confidence 0.994 +- 0.035. False positives 0.0038 per frame with
+  Level I in view, 0.0017 without (median height 23.8 px, confidence 0.692).
 * The emulator's true box is ``projected_box`` (collision bounds), the fit's the segmentation mask's:
   ``python -m marl_land.baseline.fit --boxes`` (153 frames of a scripted flight, latency 0) gives the
   projected minus the mask centre (2.39, 3.27) +- (2.66, 2.97) px and the size ratio (1.107, 1.23); the
   emulator undoes the mean offset and ratio before applying the detector error.
-* PnP (the three fits pooled, 12 episodes, 7986 airborne frames: the detector fit above and 2 x 4 episodes
-  of ``compare_level2``'s scenario, seeds 7000-7003 and 7100-7103, ``--rows`` summarises the saved records):
-  a new frame gives a fix with probability 0.967 at height >= 0.3 m and 0.379 below (the board leaves the
-  view low down); fix error mean (0.0, -0.0086) m, per-episode mean std (0.0032, 0.0041) m, within-episode
-  std (0.0096, 0.0092) m, z std 0.0161 m; the fused estimate's error RMS 0.0163 m, max 0.108 m.
+* PnP fix AVAILABILITY is geometric: a new frame gives a fix when at least the lander's ``min_tags`` (2)
+  board tags lie wholly in the image of the TRUE camera pose with a shortest edge of 11 px or more.
+  ``python -m marl_land.baseline.fit --rows all.json --fix-visibility`` (all 8 episodes, 7780 airborne
+  frames, 5275 fixes): balanced accuracy 0.998; a fix came on 0.9985 of the frames the model says can give
+  one (5281) and on 0.0008 of the others (2499). The records do not constrain the edge threshold (every
+  tag in view in the lab is 33 px or more: any threshold from 2 to 33 px scores the same), so it is the
+  decoder's limit measured on the renderer: ``python -m marl_land.baseline.fit --tag-sizes`` backs the
+  camera away from the board; all six tags decode down to a 10.9 px edge (9.5 m), four at 10.3 px, two or
+  fewer below 10 px. (The first emulator drew fixes at a fixed rate by height, 0.967 above 0.3 m and 0.379
+  below: a policy trained on it met long fix outages low down in the rendered lab, off the rule's path,
+  and drifted off its zone.)
+* Fix errors (the 6 rule episodes): mean (0.0017, -0.0076) m, std (0.0105, 0.0094) m; per-episode mean
+  of the fused estimate's error std (0.0019, 0.0027) m; z std 0.0161 m (first fit); the fused estimate's
+  error RMS 0.0151 m, max 0.073 m.
 * Image latency is the scenario's (the delivered frame and its true box are both delayed); the detector's
   compute time costs no simulated time in the real pipeline either.
 
@@ -69,6 +80,7 @@ import numpy as np
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec, load_agent, load_experiment, validate_params
 from marl_land.env.landing import LandingEnv
 from marl_land.env.specs import lander_spec
+from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import TOUCHDOWN_HEIGHT, Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
 from marl_land.scripted import waypoint_rc, yaw_of
@@ -91,8 +103,11 @@ class PerceptionErrors:
     """Error model of Level II's perception (pixels at the rendered 480x360, metres, probabilities per frame).
 
     Attributes:
-        fix_rate_high: probability that a new frame gives a PnP fix with the height sensor >= 0.3 m.
-        fix_rate_low: the same below 0.3 m (fewer board tags in view low down).
+        fix_min_edge_px: a board tag is detectable when wholly in view (true camera pose) with a shortest
+            image edge of this many pixels or more (:func:`~marl_land.geometry.tag_edges_in_view`).
+        fix_rate_visible: probability that a new frame gives a PnP fix when at least the lander's
+            ``min_tags`` tags are detectable.
+        fix_rate_hidden: the same when fewer are (the board out of view, too small or cut by the border).
         fix_bias_mean: mean x, y error of a fix over all episodes, m (the calibration's systematic error).
         fix_bias_std: std of a per-episode constant x, y offset of every fix around that mean, m.
         fix_noise_std: std of each fix's x, y error around that offset, m.
@@ -107,8 +122,9 @@ class PerceptionErrors:
         size_bias: mean relative error of the width and height, ``(w, h)``.
         size_std: std of the relative width and height errors.
         conf_mean: mean confidence of a hit; conf_std its std (clipped to (conf_threshold, 1)).
-        fp_rate: false-positive boxes per frame with Level I in view (Poisson mean; none were measured with
-            Level I out of view): placed within one box size of Level I's box (poorly localised detections).
+        fp_rate: false-positive boxes per frame with Level I in view (Poisson mean), placed within one box
+            size of Level I's box (poorly localised detections).
+        fp_rate_out_of_view: the same with Level I out of view, placed anywhere in the image.
         fp_height_px: median height of a false positive, px (width the same).
         fp_conf: mean confidence of a false positive.
         truth_centre_offset: the emulator's true box (``projected_box``: the collision bounds' corners) minus
@@ -116,8 +132,9 @@ class PerceptionErrors:
         truth_size_ratio: ``projected_box`` over the mask box, ``(w, h)``.
     """
 
-    fix_rate_high: float
-    fix_rate_low: float
+    fix_min_edge_px: float
+    fix_rate_visible: float
+    fix_rate_hidden: float
     fix_bias_mean: tuple[float, float]
     fix_bias_std: float
     fix_noise_std: float
@@ -133,6 +150,7 @@ class PerceptionErrors:
     conf_mean: float
     conf_std: float
     fp_rate: float
+    fp_rate_out_of_view: float
     fp_height_px: float
     fp_conf: float
     truth_centre_offset: tuple[float, float]
@@ -140,25 +158,27 @@ class PerceptionErrors:
 
 
 FIT = PerceptionErrors(
-    fix_rate_high=0.967,
-    fix_rate_low=0.379,
-    fix_bias_mean=(0.0, -0.0086),
-    fix_bias_std=0.0037,
-    fix_noise_std=0.0094,
+    fix_min_edge_px=11.0,
+    fix_rate_visible=0.9985,
+    fix_rate_hidden=0.0008,
+    fix_bias_mean=(0.0017, -0.0076),
+    fix_bias_std=0.0024,
+    fix_noise_std=0.0097,
     fix_noise_z_std=0.0161,
-    miss_rate=0.0197,
-    miss_rate_edge=0.773,
-    miss_rate_small=1.0,
+    miss_rate=0.0,
+    miss_rate_edge=0.0295,
+    miss_rate_small=0.868,
     small_box_px=20.0,
-    centre_bias=(5.74, -3.51),
-    centre_std=(6.29, 4.01),
-    size_bias=(-0.07, 0.196),
-    size_std=(0.104, 0.151),
-    conf_mean=0.933,
-    conf_std=0.098,
-    fp_rate=0.0116,
-    fp_height_px=44.8,
-    fp_conf=0.766,
+    centre_bias=(1.06, -1.48),
+    centre_std=(2.69, 1.92),
+    size_bias=(-0.047, -0.016),
+    size_std=(0.061, 0.136),
+    conf_mean=0.994,
+    conf_std=0.035,
+    fp_rate=0.0038,
+    fp_rate_out_of_view=0.0017,
+    fp_height_px=23.8,
+    fp_conf=0.692,
     truth_centre_offset=(2.39, 3.27),
     truth_size_ratio=(1.107, 1.23),
 )
@@ -231,7 +251,8 @@ class ScriptedLevel1:
 
 class EmulatedLander(LearnedLander):
     """The learned lander with emulated PnP fixes and detections (module docstring). PRIVILEGED: the env
-    sets :attr:`truth_position` (its true body position, m) and :attr:`truth_box` (Level I's true box in the
+    sets :attr:`truth_position` (its true body position, m), :attr:`truth_rotation` (its true attitude,
+    world <- body) and :attr:`truth_box` (Level I's true box in the
     delivered frame, px, or None) before each :meth:`observe`.
 
     Args:
@@ -243,6 +264,7 @@ class EmulatedLander(LearnedLander):
         self.errors = errors
         self.rng = rng
         self.truth_position = np.zeros(3)
+        self.truth_rotation = np.eye(3)
         self.truth_box: tuple[float, float, float, float] | None = None
         super().__init__(*args, **kwargs)
 
@@ -257,7 +279,7 @@ class EmulatedLander(LearnedLander):
             return False
         self._last_stamp = stamp
         e, rng = self.errors, self.rng
-        rate = e.fix_rate_high if self.height >= 0.3 else e.fix_rate_low
+        rate = e.fix_rate_visible if self.tags_detectable() >= self.localizer.min_tags else e.fix_rate_hidden
         if rng.uniform() < rate:
             fix = self.truth_position.copy()
             fix[:2] += self._bias + rng.normal(0.0, e.fix_noise_std, 2)
@@ -270,6 +292,12 @@ class EmulatedLander(LearnedLander):
                 self._ground_z_sum += float(fix[2]) - self.height
                 self._ground_fixes += 1
         return True
+
+    def tags_detectable(self) -> int:
+        """PRIVILEGED: the board tags the true camera pose sees wholly, at ``fix_min_edge_px`` or more."""
+        T = pose(self.truth_rotation, self.truth_position) @ self.spec.T_body_camera
+        edges = tag_edges_in_view(self.spec.tag_map, self.spec.K, self.spec.image_size, T)
+        return sum(e >= self.errors.fix_min_edge_px for e in edges.values())
 
     def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
         if not new_frame:
@@ -293,9 +321,12 @@ class EmulatedLander(LearnedLander):
                 h = mh * max(0.2, 1.0 + e.size_bias[1] + rng.normal(0.0, e.size_std[1]))
                 conf = float(np.clip(rng.normal(e.conf_mean, e.conf_std), self.params.conf_threshold, 1.0))
                 dets.append((np.array([cx, cy, w, h], np.float32), conf))
-        for _ in range(int(rng.poisson(e.fp_rate)) if tb is not None else 0):
+        for _ in range(int(rng.poisson(e.fp_rate if tb is not None else e.fp_rate_out_of_view))):
             s = e.fp_height_px * float(rng.uniform(0.5, 1.5))
-            cx, cy = tb[0] + rng.uniform(-1, 1) * tb[2], tb[1] + rng.uniform(-1, 1) * tb[3]
+            if tb is None:
+                cx, cy = rng.uniform(0, width), rng.uniform(0, height)
+            else:
+                cx, cy = tb[0] + rng.uniform(-1, 1) * tb[2], tb[1] + rng.uniform(-1, 1) * tb[3]
             box = np.array([np.clip(cx, 0, width), np.clip(cy, 0, height), s, s], np.float32)
             conf = float(np.clip(rng.normal(e.fp_conf, 0.05), self.params.conf_threshold, 1.0))
             dets.append((box, conf))
@@ -431,6 +462,7 @@ class EmulatedLandingEnv(gym.Env):
         assert self._obs is not None
         info = self._info["level_2"]
         self.lander.truth_position = np.asarray(info["pose"]["position"], dtype=float)
+        self.lander.truth_rotation = quaternion_to_matrix(info["pose"]["quaternion"])
         box = info["level_1_bbox"]
         self.lander.truth_box = None if box is None else tuple(box)
         return self.lander.observe(self._obs["level_2"])
