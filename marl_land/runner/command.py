@@ -5,7 +5,8 @@ Exit codes: 0 done (and every expectation holds), 1 an expectation failed, 2 a u
 
 Options also read from the environment when not given (so CI jobs can set them once):
 ``MARL_LAND_WORKERS``, ``MARL_LAND_EPISODES``, ``MARL_LAND_SEED``, ``MARL_LAND_OUT``, ``MARL_LAND_JUNIT``,
-``MARL_LAND_CHECK=1``, ``MARL_LAND_NO_VIDEO=1``, ``MARL_LAND_EXPECT`` (rules separated by ``;``).
+``MARL_LAND_CHECK=1``, ``MARL_LAND_NO_VIDEO=1``, ``MARL_LAND_EXPECT`` (rules separated by ``;``),
+``MARL_LAND_BACKEND`` (``local`` or ``ray``), ``MARL_LAND_RAY_ADDRESS`` (used only with the ``ray`` backend).
 """
 
 from __future__ import annotations
@@ -18,12 +19,28 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+BACKENDS = ("local", "ray")  # marl_land.runner.run.BACKENDS, not imported: --help stays light
+
 
 def _run_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("experiment", nargs="?", help="experiment name (marl-land experiments) or path")
     run.add_argument("--episodes", type=int, help="override the file's number of episodes")
     run.add_argument("--seed", type=int, help="override the file's base seed (episode i uses seed + i)")
-    run.add_argument("--workers", type=int, help="episodes flown at once, one process each (default 1)")
+    run.add_argument(
+        "--workers", type=int,
+        help="episodes flown at once, one process each (default 1); with --backend ray and no --address, "
+        "the CPUs of the local Ray instance (default: all cores)",
+    )  # fmt: skip
+    run.add_argument(
+        "--backend", choices=BACKENDS,
+        help="local: this machine's processes (default); ray: one Ray task per episode on a cluster or a "
+        'local Ray instance (pip install -e ".[ray]")',
+    )  # fmt: skip
+    run.add_argument(
+        "--address", metavar="ADDR",
+        help="with --backend ray: the cluster's head ('auto', HOST:PORT, ray://HOST:PORT); "
+        "default: start a local Ray instance for the run",
+    )  # fmt: skip
     run.add_argument("--out", help="run directory (default: runs/<experiment>/<timestamp>/)")
     run.add_argument("--resume", metavar="RUN_DIR", help="finish an interrupted run in RUN_DIR")
     run.add_argument("--no-video", action="store_true", help="skip the MP4 of episode 0")
@@ -91,7 +108,15 @@ def _env_flag(name: str) -> bool:
 def _from_env(args: argparse.Namespace) -> None:
     """Fill options not given on the command line from ``MARL_LAND_*``."""
     if args.workers is None:
-        args.workers = _env_int("MARL_LAND_WORKERS", 1) or 1
+        args.workers = _env_int("MARL_LAND_WORKERS", 1)  # still None: the backend's default
+    if args.backend is None:
+        raw = os.environ.get("MARL_LAND_BACKEND", "").strip().lower()
+        if raw and raw not in BACKENDS:
+            raise ValueError(f"MARL_LAND_BACKEND: expected one of {', '.join(BACKENDS)}, got {raw!r}")
+        args.backend = raw or "local"
+    if args.address is None and args.backend == "ray":
+        # Only for ray: a CI job may export the address once for all its runs, local ones included.
+        args.address = os.environ.get("MARL_LAND_RAY_ADDRESS") or None
     if args.episodes is None:
         args.episodes = _env_int("MARL_LAND_EPISODES", 1)
     if args.seed is None:
@@ -122,8 +147,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from marl_land.runner.run import run_experiment
 
     _from_env(args)
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address: a Ray cluster's address, only with --backend ray")
+    if args.backend == "ray":
+        from marl_land.runner.ray_backend import import_ray
+
+        import_ray()  # Ray missing: one error line before any file is read or written
     rules = [ex.parse_rule(r) for r in args.expect]
     if args.resume:
         if args.experiment or args.episodes is not None or args.seed is not None:
@@ -147,7 +178,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_dir = Path(args.out) if args.out else Path("runs") / spec.name / stamp
     try:
         summary = run_experiment(
-            resolved, run_dir, workers=args.workers, resume=bool(args.resume), progress=not args.json
+            resolved,
+            run_dir,
+            workers=args.workers,
+            resume=bool(args.resume),
+            progress=not args.json,
+            backend=args.backend,
+            address=args.address,
         )
     except KeyboardInterrupt as exc:
         hint = f"finish with: marl-land run --resume {run_dir}"

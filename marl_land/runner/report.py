@@ -131,6 +131,10 @@ def _timeline(ep: dict[str, Any]) -> dict[str, float | None]:
 
 def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any]]) -> dict[str, Any]:
     """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict."""
+    # The experiment's variant order, not the order episodes finished in (a pool or Ray finishes them in
+    # any order): the report is the same for every backend and worker count.
+    order = {v.name: k for k, v in enumerate(resolved.variants)}
+    episodes = sorted(episodes, key=lambda e: (order.get(e["variant"], len(order)), e["episode"]))
     policies = summarise(episodes)
     columns = [
         "success_rate", "collision_rate", "premature_rate", "min_separation_m", "decision_latency_s",

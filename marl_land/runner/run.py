@@ -5,14 +5,20 @@ Outputs in the run directory (DESIGN.md "Run outputs"): ``config.yaml`` (the ful
 ``trajectories/<variant>__<episode>.npz``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
 ``videos/*.mp4``.
 
-Interrupts: Ctrl-C or SIGTERM stops the pool, keeps every finished line and exits; ``--resume RUN_DIR``
-re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and runs only what is
-missing. Each episode depends only on its variant and seed, so results do not depend on ``--workers``.
+Backends: ``local`` flies episodes in this process or a process pool (``workers``); ``ray`` spreads them
+as Ray tasks over a cluster (:mod:`marl_land.runner.ray_backend`: the driver writes every file, so the
+nodes need no shared filesystem). Both hand each finished episode to the same code, which appends its line.
+
+Interrupts: Ctrl-C or SIGTERM stops the pool (cancels the Ray tasks), keeps every finished line and exits;
+``--resume RUN_DIR`` re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and
+runs only what is missing. Each episode depends only on its variant and seed, so results depend neither on
+``--workers`` nor on the backend.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import math
 import multiprocessing as mp
@@ -31,6 +37,7 @@ from marl_land.runner.experiment import Resolved, Variant
 
 EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.yaml"
+BACKENDS = ("local", "ray")
 
 
 def _slug(name: str) -> str:
@@ -83,7 +90,7 @@ def _append(path: Path, record: dict[str, Any]) -> None:
 
 
 def _work(args: tuple[dict[str, Any], str, int, bool, str]) -> dict[str, Any]:
-    """Process-pool task: one episode; saves its trajectory (and video) and returns its metrics."""
+    """Process-pool (and Ray) task: one episode; saves its trajectory (and video) and returns its metrics."""
     resolved_dict, variant_name, index, video, run_dir = args
     from marl_land.runner.episode import run_episode
 
@@ -106,34 +113,47 @@ def _work(args: tuple[dict[str, Any], str, int, bool, str]) -> dict[str, Any]:
     return result["metrics"]
 
 
-class _Stop(Exception):
-    """SIGTERM, raised in the main process to stop like Ctrl-C."""
+class _Stop(KeyboardInterrupt):
+    """SIGTERM, raised in the main process to stop like Ctrl-C.
+
+    A ``KeyboardInterrupt``: Ray's blocking calls turn only that, raised by a signal handler, into an
+    interrupt (anything else becomes a ``SystemError``)."""
 
 
 def run_experiment(
     resolved: Resolved | None,
     run_dir: Path,
-    workers: int = 1,
+    workers: int | None = None,
     resume: bool = False,
     progress: bool = True,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
 
     Args:
         resolved: the experiment with its world and agents (``None`` with ``resume``).
         run_dir: the run directory (created; must be empty of another run unless ``resume``).
-        workers: episodes flown at once (processes); 1 runs in this process.
+        workers: ``local``: episodes flown at once (processes; ``None`` or 1 runs in this process).
+            ``ray``: the CPUs of the local Ray instance started for the run (``None``: all cores).
         resume: continue a run in ``run_dir`` (its ``config.yaml`` is used, not ``resolved``).
         progress: show a progress bar on a terminal (one line per episode otherwise).
         on_episode: called with each finished episode's metrics (after its line is written).
+        backend: ``"local"`` or ``"ray"`` (one Ray task per episode, see :mod:`runner.ray_backend`).
+        address: ``ray`` only: the cluster to use (``"auto"``, ``HOST:PORT``); ``None`` starts a local one.
+            An already initialised Ray is used as it is.
 
     Raises:
+        ValueError: a bad argument or run directory, Ray missing or unreachable (before anything is written).
         KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
     """
     from marl_land.runner.report import write_report
 
-    run_dir.mkdir(parents=True, exist_ok=True)
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if address and backend != "ray":
+        raise ValueError("--address: a Ray cluster's address, only with --backend ray")
     config_path = run_dir / CONFIG_FILE
     if resume:
         if not config_path.is_file():
@@ -145,13 +165,43 @@ def run_experiment(
         raise ValueError("run_experiment: an experiment is needed unless resuming")
     elif config_path.exists() or (run_dir / EPISODES_FILE).exists():
         raise ValueError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
-    else:
-        tmp = config_path.with_suffix(".tmp")
+    # Read only: nothing is written before the backend is up (a cluster that cannot be reached leaves the
+    # run directory as it was).
+    done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir)}
+    spec = resolved.spec
+    # Episode-major: the variants advance together, so a run stopped part-way compares them on the same seeds.
+    todo = [(v, i) for i in range(spec.episodes) for v in resolved.variants if (v.name, i) not in done]
+    with contextlib.ExitStack() as stack:
+        if backend == "ray":
+            from marl_land.runner import ray_backend
+
+            ray_backend.import_ray()
+            if todo:
+                stack.enter_context(ray_backend.session(address, workers))
+                if progress:
+                    print(ray_backend.describe(), file=sys.stderr, flush=True)
+        _fly(resolved, run_dir, todo, workers or 1, backend, progress, on_episode, resume)
+    return write_report(resolved, run_dir, read_episodes(run_dir))
+
+
+def _fly(
+    resolved: Resolved,
+    run_dir: Path,
+    todo: list[tuple[Variant, int]],
+    workers: int,
+    backend: str,
+    progress: bool,
+    on_episode: Callable[[dict[str, Any]], None] | None,
+    resume: bool,
+) -> None:
+    """Write the config (a new run), then fly ``todo``, appending each finished episode's line."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        tmp = (run_dir / CONFIG_FILE).with_suffix(".tmp")
         tmp.write_text(yaml.safe_dump(resolved.to_dict(), sort_keys=False), encoding="utf-8")
-        tmp.replace(config_path)
+        tmp.replace(run_dir / CONFIG_FILE)
     done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir, repair=True)}
     spec = resolved.spec
-    todo = [(v, i) for v in resolved.variants for i in range(spec.episodes) if (v.name, i) not in done]
     total = len(resolved.variants) * spec.episodes
     episodes_path = run_dir / EPISODES_FILE
     tty = progress and sys.stderr.isatty()
@@ -182,7 +232,14 @@ def run_experiment(
         bar = tqdm(total=total, initial=total - len(todo), unit="episode", desc=spec.name)
     try:
         tasks = [(resolved, v, i, spec.video and i == 0) for v, i in todo]
-        if workers <= 1:
+        if backend == "ray":
+            from marl_land.runner import ray_backend
+
+            config = resolved.to_dict()
+            ray_backend.run_tasks(
+                config, [(v.name, i, video) for _, v, i, video in tasks], run_dir, finished, bar
+            )
+        elif workers <= 1:
             for res, v, i, video in tasks:
                 finished(_work((res.to_dict(), v.name, i, video, str(run_dir))))
                 if bar is not None:
@@ -196,7 +253,6 @@ def run_experiment(
             bar.close()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-    return write_report(resolved, run_dir, read_episodes(run_dir))
 
 
 def _main_thread() -> bool:
