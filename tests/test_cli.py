@@ -155,6 +155,17 @@ def test_bench_render_json(capsys):
         assert result[name]["size"] == "{}x{}".format(*spec.drones[name].camera.render_resolution)
 
 
+def test_bench_env_render_ceiling_is_the_cameras_budget():
+    from marl_land.bench.env import _render_costs
+
+    costs = _render_costs("paper_lab", frames=2)
+    spec = load_world("paper_lab")
+    budget = sum(spec.drones[n].camera.rate_hz * costs["render_ms"][n] / 1000 for n in ("level_1", "level_2"))
+    assert costs["render_s_per_sim_s"] == pytest.approx(budget, abs=1e-3)
+    assert costs["realtime_factor_render_ceiling"] == pytest.approx(1 / budget, rel=0.02)
+    assert costs["render_size"]["level_2"] == list(spec.drones["level_2"].camera.render_resolution)
+
+
 # ------------------------------------------------------------------------------------------------ demo
 def _demo(out_dir: Path) -> dict:
     buf = io.StringIO()
