@@ -147,9 +147,10 @@ def _cmd_detector_eval(args: argparse.Namespace) -> int:
     from marl_land.detection.detector import Detector
     from marl_land.detection.evaluate import evaluate_detector
 
-    detector = Detector.load(args.weights, backend=args.backend)
+    detector = Detector.load(args.weights, backend=args.backend, input_size=args.input_size)
     result = evaluate_detector(detector, args.data, args.split, plot=args.plot, progress=not args.json)
     result["weights"] = str(args.weights or "shipped")
+    result["input_size"] = detector.config.input_size
     _print(result, args.json)
     return 0
 
@@ -231,6 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--split", default="test", help="split to evaluate (default: test, held out)")
     ev.add_argument("--weights", help="checkpoint (.pt) or, with --backend onnx, .onnx (default: shipped)")
     ev.add_argument("--backend", choices=["torch", "onnx"], default="torch", help="forward pass runtime")
+    ev.add_argument(
+        "--input-size", type=int, help="letterbox size, px (default: the checkpoint's inference size)"
+    )
     ev.add_argument("--plot", default="runs/detector/pr_curve.png", help="PR-curve PNG to write")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_cmd_detector_eval)

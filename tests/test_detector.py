@@ -97,3 +97,23 @@ def test_shipped_weights_find_level1_in_a_rendered_frame():
     assert len(found) == 1  # one drone, one box after the paper's NMS
     box, conf = found[0]
     assert conf > 0.5 and box_iou(box[None], truth)[0, 0] > 0.7
+
+
+def test_inference_size_comes_from_the_checkpoint_and_can_be_overridden(tmp_path):
+    from marl_land.detection.detector import resolve_weights
+
+    shipped = Detector.load()
+    assert shipped.config.input_size == 416  # chosen on the v2 validation split (MODEL_CARD.md)
+    assert Detector.load(input_size=320).config.input_size == 320
+    ckpt = torch.load(resolve_weights(None), weights_only=True)
+    del ckpt["inference_size"]
+    plain = tmp_path / "plain.pt"
+    torch.save(ckpt, plain)
+    assert Detector.load(plain).config.input_size == ckpt["model_config"]["input_size"] == 320
+    for bad in (300, 0, True):
+        with pytest.raises(ValueError, match="multiple of 32"):
+            Detector.load(input_size=bad)
+    ckpt["inference_size"] = 100
+    torch.save(ckpt, plain)
+    with pytest.raises(ValueError, match="plain.pt: inference_size"):
+        Detector.load(plain)

@@ -91,7 +91,7 @@ def test_bench_detector_times_the_torch_backend_on_split_frames(tiny_dataset):
 
     res = bench.run(frames=4, data_dir=tiny_dataset, split="test", n_images=3)
     assert res["frames"].startswith("test split: first 3 images")
-    assert res["frame_size"] == "480x360" and res["input_size"] == 320
+    assert res["frame_size"] == "480x360" and res["input_size"] == 416
     lat = res["torch"]["latency_ms"]
     assert 0 < lat["median"] <= lat["p95"]
     if "latency_ms" in res["onnx"]:

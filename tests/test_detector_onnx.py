@@ -69,7 +69,9 @@ def test_export_writes_onnx_beside_the_weights_and_matches_torch(exported):
     weights, info = exported
     onnx_file = weights.with_suffix(".onnx")
     assert info["onnx"] == str(onnx_file) and onnx_file.is_file()
-    assert info["input_shape"] == [1, 3, 320, 320]
+    # Exported at the checkpoint's inference size (416 for the shipped weights; see MODEL_CARD.md).
+    size = Detector.load(weights).config.input_size
+    assert size == 416 and info["input_shape"] == [1, 3, size, size]
     assert info["max_abs_diff"] is not None and info["max_abs_diff"] < 1e-4
 
 
@@ -79,11 +81,11 @@ def test_raw_outputs_match_torch_on_a_frame(exported, rendered_frame):
     weights, _ = exported
     ref, onnx_det = Detector.load(weights), Detector.load(weights, backend="onnx")
     assert onnx_det.backend == "onnx" and ref.backend == "torch"
-    x, _, _ = preprocess(rendered_frame, 320)
+    x, _, _ = preprocess(rendered_frame, ref.config.input_size)
     with torch.no_grad():
         expected = [t.numpy() for t in ref.model(torch.from_numpy(x))]
     got = onnx_det.model(x)
-    assert [g.shape for g in got] == [(1, 18, 10, 10), (1, 18, 20, 20)]
+    assert [g.shape for g in got] == [(1, 18, 13, 13), (1, 18, 26, 26)]  # strides 32 and 16 at 416
     for a, b in zip(expected, got, strict=True):
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-4)
 

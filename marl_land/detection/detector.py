@@ -19,6 +19,7 @@ checkpoint whose hash differs is an error (re-export), so a stale export is neve
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -154,8 +155,19 @@ class Detector:
         self.max_candidates = max_candidates
 
     @classmethod
-    def load(cls, path: str | Path | None = None, backend: Backend = "torch", **kwargs: float) -> Detector:
+    def load(
+        cls,
+        path: str | Path | None = None,
+        backend: Backend = "torch",
+        input_size: int | None = None,
+        **kwargs: float,
+    ) -> Detector:
         """Load a training checkpoint (``best.pt`` / ``last.pt``) or the shipped weights.
+
+        The network runs at the checkpoint's ``inference_size`` when it has one (the letterbox size chosen
+        on a validation split, see ``agents/weights/MODEL_CARD.md``), else at its training size;
+        ``input_size`` (a multiple of 32) overrides it for the torch backend. An ONNX model runs at the size
+        it was exported at.
 
         With ``backend="onnx"`` the forward runs in ONNX Runtime on the ``.onnx`` file beside the
         checkpoint (same stem), or on ``path`` itself when it ends in ``.onnx`` (then a checkpoint of the
@@ -169,12 +181,22 @@ class Detector:
         """
         if backend not in BACKENDS:
             raise ValueError(f"unknown detector backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        if input_size is not None:
+            _check_input_size("input_size", input_size)
         file = resolve_weights(path)
         if backend == "onnx":
-            return cls._load_onnx(file, explicit=path is not None, **kwargs)
+            det = cls._load_onnx(file, explicit=path is not None, **kwargs)
+            if input_size is not None and input_size != det.config.input_size:
+                raise ValueError(
+                    f"input_size {input_size}: the ONNX model runs at {det.config.input_size} (its export "
+                    "size); re-export from a checkpoint with that inference_size"
+                )
+            return det
         if file.suffix == ".onnx":
             raise ValueError(f"{file}: an ONNX file needs backend='onnx'")
         model, config = cls._load_checkpoint(file, explicit=path is not None)
+        if input_size is not None:
+            config = dataclasses.replace(config, input_size=int(input_size))
         return cls(model, config, **kwargs)
 
     @staticmethod
@@ -192,6 +214,10 @@ class Detector:
             )
         config = _config_from(ckpt["model_config"], ckpt["anchors"], file)
         model = YoloV4Tiny(config)
+        if ckpt.get("inference_size") is not None:
+            size = ckpt["inference_size"]
+            _check_input_size(f"{file}: inference_size", size)
+            config = dataclasses.replace(config, input_size=int(size))
         try:
             model.load_state_dict(ckpt["model"])
         except RuntimeError as exc:
@@ -272,6 +298,11 @@ class Detector:
         boxes, scores = self.candidates(image)
         kept = nms(boxes, scores, self.conf_threshold, self.iou_threshold)
         return [(boxes[i].astype(np.float32), float(scores[i])) for i in kept]
+
+
+def _check_input_size(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 32 or value % 32:
+        raise ValueError(f"{name} must be a positive multiple of 32 (the network's stride), got {value!r}")
 
 
 def _config_from(mc: dict[str, Any], anchors: Any, file: Path) -> YoloV4TinyConfig:
