@@ -28,13 +28,14 @@ when Level II touches down before Level I has. The episode ends when
 Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
 ``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
 
-Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt``
-(v2), Level I's tag follower; on each new Level II frame the detector is run (also after the rule's
-decision) and compared with Level I's true mask box, IoU >= 0.5 a hit). Records: ``python -m
-marl_land.baseline.fit --episodes 2 --seed 7300 --save rule.json`` and ``--episodes 4 --seed 7302 --save
-rule2.json`` (Level II the paper rule, ``compare_level2``'s scenario), ``--episodes 2 --seed 7400 --level2
-level2_ppo --save ppo.json`` (the learned lander, which flies low and off the rule's path); ``--rows FILE``
-summarises saved records.
+Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt`` (v2) at
+the 320-px input it then ran at -- it now runs at 416 px, where it misses less (held-out v2 test recall 0.944
+-> 0.958), so the emulated detector is slightly pessimistic --, Level I's tag follower; on each new Level II
+frame the detector is run (also after the rule's decision) and compared with Level I's true mask box, IoU >=
+0.5 a hit). Records: ``python -m marl_land.baseline.fit --episodes 2 --seed 7300 --save rule.json`` and
+``--episodes 4 --seed 7302 --save rule2.json`` (Level II the paper rule, ``compare_level2``'s scenario),
+``--episodes 2 --seed 7400 --level2 level2_ppo --save ppo.json`` (the learned lander, which flies low and off
+the rule's path); ``--rows FILE`` summarises saved records.
 
 * Detector (the 6 rule episodes, 4659 airborne frames, 2903 with Level I in view): miss rate 0.0 for a box
   wholly inside the image and >= 20 px high (2274 frames), 0.0295 when the box touches the image border
