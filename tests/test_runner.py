@@ -61,6 +61,22 @@ def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path) -> None:
         run_experiment(resolve(spec, path), run_dir, progress=False)
 
 
+def test_resume_with_more_episodes_grows_the_run_on_the_same_seeds(tmp_path: Path) -> None:
+    spec, path = load_experiment(_quick(tmp_path, episodes=1))
+    grown, direct = tmp_path / "grown", tmp_path / "direct"
+    run_experiment(resolve(spec, path), grown, progress=False)
+    first = _metrics(grown)
+    assert main(["run", "--resume", str(grown), "--episodes", "2", "--json"]) == 0
+    config = yaml.safe_load((grown / "config.yaml").read_text(encoding="utf-8"))
+    assert config["experiment"]["episodes"] == 2
+    run_experiment(resolve(spec.model_copy(update={"episodes": 2}), path), direct, progress=False)
+    assert _metrics(grown)[:1] == first and _metrics(grown) == _metrics(direct)
+    before = (grown / EPISODES_FILE).read_bytes()
+    with pytest.raises(ValueError, match="can only grow"):
+        run_experiment(None, grown, resume=True, extend_to=1, progress=False)
+    assert (grown / EPISODES_FILE).read_bytes() == before
+
+
 def test_same_seed_same_metrics_and_independent_of_workers(tmp_path: Path) -> None:
     spec, path = load_experiment(_quick(tmp_path))
     a, b = tmp_path / "a", tmp_path / "b"

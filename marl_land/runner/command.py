@@ -42,7 +42,11 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
         "default: start a local Ray instance for the run",
     )  # fmt: skip
     run.add_argument("--out", help="run directory (default: runs/<experiment>/<timestamp>/)")
-    run.add_argument("--resume", metavar="RUN_DIR", help="finish an interrupted run in RUN_DIR")
+    run.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="finish an interrupted run in RUN_DIR (with --episodes N: grow it to N)",
+    )
     run.add_argument("--no-video", action="store_true", help="skip the MP4 of episode 0")
     run.add_argument("--check", action="store_true", help="check the expectations; exit 1 if one fails")
     run.add_argument(
@@ -157,8 +161,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         import_ray()  # Ray missing: one error line before any file is read or written
     rules = [ex.parse_rule(r) for r in args.expect]
     if args.resume:
-        if args.experiment or args.episodes is not None or args.seed is not None:
-            raise ValueError("--resume RUN_DIR takes no experiment, --episodes or --seed")
+        if args.experiment or args.seed is not None:
+            raise ValueError("--resume RUN_DIR takes no experiment or --seed (--episodes N extends the run)")
         run_dir = Path(args.resume)
         resolved = None
     else:
@@ -185,6 +189,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=not args.json,
             backend=args.backend,
             address=args.address,
+            extend_to=args.episodes if args.resume else None,
         )
     except KeyboardInterrupt as exc:
         hint = f"finish with: marl-land run --resume {run_dir}"

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -129,6 +130,7 @@ def run_experiment(
     on_episode: Callable[[dict[str, Any]], None] | None = None,
     backend: str = "local",
     address: str | None = None,
+    extend_to: int | None = None,
 ) -> dict[str, Any]:
     """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
 
@@ -143,6 +145,8 @@ def run_experiment(
         backend: ``"local"`` or ``"ray"`` (one Ray task per episode, see :mod:`runner.ray_backend`).
         address: ``ray`` only: the cluster to use (``"auto"``, ``HOST:PORT``); ``None`` starts a local one.
             An already initialised Ray is used as it is.
+        extend_to: ``resume`` only: raise the run's episodes per variant to this many (episode ``i`` keeps
+            seed ``seed + i``, so the first ones are those already flown); ``config.yaml`` is updated.
 
     Raises:
         ValueError: a bad argument or run directory, Ray missing or unreachable (before anything is written).
@@ -161,6 +165,16 @@ def run_experiment(
         resolved = Resolved.from_dict(
             yaml.safe_load(config_path.read_text(encoding="utf-8")), str(config_path)
         )
+        if extend_to is not None:
+            if extend_to < resolved.spec.episodes:
+                raise ValueError(
+                    f"--episodes {extend_to}: the run already has {resolved.spec.episodes} per variant; "
+                    "a resumed run can only grow"
+                )
+            spec = resolved.spec.model_copy(update={"episodes": int(extend_to)})
+            resolved = dataclasses.replace(resolved, spec=spec)
+    elif extend_to is not None:
+        raise ValueError("run_experiment: extend_to is for resuming a run")
     elif resolved is None:
         raise ValueError("run_experiment: an experiment is needed unless resuming")
     elif config_path.exists() or (run_dir / EPISODES_FILE).exists():
@@ -180,7 +194,9 @@ def run_experiment(
                 stack.enter_context(ray_backend.session(address, workers))
                 if progress:
                     print(ray_backend.describe(), file=sys.stderr, flush=True)
-        _fly(resolved, run_dir, todo, workers or 1, backend, progress, on_episode, resume)
+        _fly(
+            resolved, run_dir, todo, workers or 1, backend, progress, on_episode, resume and extend_to is None
+        )
     return write_report(resolved, run_dir, read_episodes(run_dir))
 
 
@@ -192,11 +208,11 @@ def _fly(
     backend: str,
     progress: bool,
     on_episode: Callable[[dict[str, Any]], None] | None,
-    resume: bool,
+    keep_config: bool,
 ) -> None:
-    """Write the config (a new run), then fly ``todo``, appending each finished episode's line."""
+    """Write the config (a new or extended run), then fly ``todo``, appending each finished episode's line."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    if not resume:
+    if not keep_config:
         tmp = (run_dir / CONFIG_FILE).with_suffix(".tmp")
         tmp.write_text(yaml.safe_dump(resolved.to_dict(), sort_keys=False), encoding="utf-8")
         tmp.replace(run_dir / CONFIG_FILE)
