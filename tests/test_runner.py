@@ -133,6 +133,26 @@ def test_compare_adds_plots_and_a_reading(tmp_path: Path, capsys: pytest.Capture
     assert "## Comparison" in (out / "summary.md").read_text(encoding="utf-8")
 
 
+def test_level2_first_counts_touch_downs_while_level1_flies() -> None:
+    from marl_land.runner.compare import reading
+    from marl_land.runner.report import summarise
+
+    def ep(i: int, l1: float | None, l2: float | None) -> dict:
+        return {
+            "variant": "v", "policy": "p", "cell": {}, "episode": i, "success": l1 is not None,
+            "contact": False, "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
+            "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
+            "level1_landed_at_s": l1, "level2_landed_at_s": l2, "min_separation_m": 1.0,
+            "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
+            "level2_landing_error_m": 0.0,
+        }  # fmt: skip
+
+    # After Level I, before it, while it never lands, and Level II never down.
+    row = summarise([ep(0, 10.0, 12.0), ep(1, 10.0, 8.0), ep(2, None, 20.0), ep(3, 10.0, None)])["v"]
+    assert row["level2_first_rate"] == 0.5 and row["level2_first_ci95"][0] < 0.5 < row["level2_first_ci95"][1]
+    assert "touched down while Level I was still flying: v 0.50" in reading({"policies": {"v": row}})
+
+
 def test_every_shipped_experiment_validates_and_resolves() -> None:
     from marl_land import assets
 

@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-RATES = ("success_rate", "collision_rate", "premature_rate")
+RATES = ("success_rate", "collision_rate", "premature_rate", "level2_first_rate")
 DISTRIBUTIONS = {
     "min_separation_m": "minimum separation while Level I is airborne (m)",
     "both_landed_at_s": "time until both drones have landed (s)",
@@ -115,6 +115,12 @@ def reading(summary: dict[str, Any]) -> str:
         "- premature 'landed' decisions (before Level I's touch-down): " + ", ".join(premature) + ";"
         if premature
         else "- no policy decided before Level I's touch-down;"
+    )
+    first = [f"{k} {r['level2_first_rate']:.2f}" for k, r in rows.items() if r.get("level2_first_rate")]
+    lines.append(
+        "- Level II touched down while Level I was still flying: " + ", ".join(first) + ";"
+        if first
+        else "- Level II never touched down before Level I;"
     )
     fast = best("both_landed_at_s", lowest=True)
     if fast:

@@ -67,6 +67,7 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         success = _rate([e["success"] for e in eps])
         collision = _rate([e["contact"] for e in eps])
         premature = _rate([e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps])
+        first = _rate([_level2_first(e) for e in eps])
         l1 = _rate([e["level1_on_target"] for e in eps])
         l2 = _rate([e["level2_on_target"] for e in eps])
         det = {k: sum(e["detector"][k] for e in eps) for k in ("frames", "hits", "misses", "false_positives")}
@@ -87,6 +88,8 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "collision_ci95": collision["ci95"],
             "premature_rate": premature["rate"],
             "premature_ci95": premature["ci95"],
+            "level2_first_rate": first["rate"],
+            "level2_first_ci95": first["ci95"],
             "level1_on_target_rate": l1["rate"],
             "level2_on_target_rate": l2["rate"],
             "min_separation_m": _mean([e["min_separation_m"] for e in eps]),
@@ -110,6 +113,12 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             else None,
         }
     return out
+
+
+def _level2_first(e: dict[str, Any]) -> bool:
+    """Level II touched down while Level I was still in the air (what the paper's rule waits to avoid)."""
+    l1, l2 = e["level1_landed_at_s"], e["level2_landed_at_s"]
+    return l2 is not None and (l1 is None or l2 < l1)
 
 
 def _fmt(v: Any) -> str:
@@ -137,7 +146,8 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     episodes = sorted(episodes, key=lambda e: (order.get(e["variant"], len(order)), e["episode"]))
     policies = summarise(episodes)
     columns = [
-        "success_rate", "collision_rate", "premature_rate", "min_separation_m", "decision_latency_s",
+        "success_rate", "collision_rate", "premature_rate", "level2_first_rate", "min_separation_m",
+        "decision_latency_s",
         "level1_landed_at_s", "level2_landed_at_s", "level2_waiting_s", "intrusion_s", "detector_recall",
     ]  # fmt: skip
     with open(run_dir / "summary.csv", "w", newline="", encoding="utf-8") as f:
@@ -154,9 +164,9 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
         f"seeds {spec.seed}..{spec.seed + spec.episodes - 1} (identical across variants). "
         "Rates with Wilson 95 % intervals; times in s from the start.",
         "",
-        "| variant | episodes | success | collision | premature | min sep. (m) | decision latency (s) "
-        "| L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |",
-        "| --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| variant | episodes | success | collision | premature | L2 down first | min sep. (m) "
+        "| decision latency (s) | L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |",
+        "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
 
     def rate(row: dict[str, Any], key: str) -> str:
@@ -166,7 +176,7 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     for name, row in policies.items():
         lines.append(
             f"| {name} | {row['episodes']} | {rate(row, 'success')} | {rate(row, 'collision')} | "
-            f"{rate(row, 'premature')} | {_fmt(row['min_separation_m'])} | "
+            f"{rate(row, 'premature')} | {rate(row, 'level2_first')} | {_fmt(row['min_separation_m'])} | "
             f"{_fmt(row['decision_latency_s'])} | "
             f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
             f"{_fmt(row['level2_waiting_s'])} | {_fmt(row['detector_recall'])} |"
