@@ -198,8 +198,11 @@ class WorldSpec(_Spec):
     name: str
     description: str = ""
     physics: PhysicsSpec = PhysicsSpec()
-    renderer: Literal["tiny", "egl"] = "tiny"
-    """Camera renderer: CPU TinyRenderer (headless anywhere), or EGL (GPU/Mesa, falls back with a warning)."""
+    renderer: Literal["auto", "gl", "tiny", "egl"] = "auto"
+    """Camera renderer (:mod:`marl_land.sim.renderer`): ``gl`` (OpenGL on a headless EGL context, GPU or Mesa
+    llvmpipe), ``tiny`` (PyBullet's TinyRenderer, the reference), ``egl`` (PyBullet's EGL plugin), or
+    ``auto``: ``gl`` where a context can be made, else ``tiny`` with one warning. ``MARL_LAND_RENDERER``
+    overrides it."""
     tag_family: Literal["tag36h11"] = "tag36h11"
     floor_color: tuple[float, float, float] = (0.55, 0.55, 0.52)
     tags: list[TagSpec] = []

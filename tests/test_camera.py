@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from pupil_apriltags import Detector
 
 from marl_land.sim import camera as cam_mod
+from marl_land.sim import renderer as rend_mod
 from marl_land.sim import tags
 from marl_land.sim.camera import (
     MOUNT_TO_OPTICAL,
@@ -102,7 +103,7 @@ def test_scaled_round_trip_and_pixel_edges(intr: Intrinsics, w: int, h: int) -> 
 
 # ------------------------------------------------------------------------------------------ matrices
 @FAST
-@given(intrinsics_st, st.sampled_from(["tiny", "egl"]), st.integers(0, 2**32 - 1))
+@given(intrinsics_st, st.sampled_from(["tiny", "egl", "gl"]), st.integers(0, 2**32 - 1))
 def test_projection_matrix_maps_camera_points_to_K_pixels(intr: Intrinsics, renderer: str, seed: int) -> None:
     near, far = 0.05, 50.0
     P = np.array(projection_matrix(intr, near, far, renderer)).reshape(4, 4, order="F")
@@ -110,7 +111,7 @@ def test_projection_matrix_maps_camera_points_to_K_pixels(intr: Intrinsics, rend
     pts = np.c_[rng.uniform(-2, 2, (20, 2)), rng.uniform(0.1, 40, 20)]  # OpenCV camera frame
     clip = np.c_[pts[:, 0], -pts[:, 1], -pts[:, 2], np.ones(20)] @ P.T  # OpenGL eye = (X, -Y, -Z)
     ndc = clip[:, :3] / clip[:, 3:]
-    ox, oy = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}[renderer]
+    ox, oy = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5), "gl": (0.5, 0.5)}[renderer]
     # Where the renderer shades image pixel (u, v): window x = u + ox, window y (up) = H - v - oy.
     u = (ndc[:, 0] + 1) * intr.width / 2 - ox
     v = intr.height - (ndc[:, 1] + 1) * intr.height / 2 - oy
@@ -261,6 +262,17 @@ def detector() -> Detector:
     return Detector(families="tag36h11", quad_decimate=1.0)
 
 
+def needs(renderer: str) -> str:
+    """``renderer``, or skip the test where it cannot run here (gl without an OpenGL context)."""
+    if renderer == "gl":
+        from marl_land.sim.gl import gl_available
+
+        ok, why = gl_available()
+        if not ok:
+            pytest.skip(f"gl renderer unavailable: {why}")
+    return renderer
+
+
 def true_corners(tag_id: int) -> np.ndarray:
     if tag_id == GROUND_TAG[0]:
         return tags.tag_corners_world(TAG_SIZE, GROUND_TAG[1], GROUND_TAG[2])
@@ -294,8 +306,11 @@ def assert_corners_match(errors: dict, expected_ids: set[int]) -> None:
     ],
     ids=["480x360", "960x720-rendered-480x360"],
 )
-def test_front_camera_tag_corners_match_projection(scene: int, detector: Detector, intr, render_size) -> None:
-    camera = Camera(scene, intr, FRONT_MOUNT, render_size=render_size)
+@pytest.mark.parametrize("renderer", ["tiny", "gl"])
+def test_front_camera_tag_corners_match_projection(
+    scene: int, detector: Detector, intr, render_size, renderer: str
+) -> None:
+    camera = Camera(scene, intr, FRONT_MOUNT, render_size=render_size, renderer=needs(renderer))
     image = camera.render(FRONT_BODY)
     assert image.shape == (360, 480, 3) and image.dtype == np.uint8
     assert camera.render_intrinsics.size == (480, 360)
@@ -303,10 +318,13 @@ def test_front_camera_tag_corners_match_projection(scene: int, detector: Detecto
 
 
 @pytest.mark.parametrize("render_size", [None, (320, 240)], ids=["640x480", "rendered-320x240"])
+@pytest.mark.parametrize("renderer", ["tiny", "gl"])
 def test_down_camera_grayscale_off_centre_corners_match_projection(
-    scene: int, detector: Detector, render_size
+    scene: int, detector: Detector, render_size, renderer: str
 ) -> None:
-    camera = Camera(scene, DOWN_INTR, DOWN_MOUNT, grayscale=True, render_size=render_size)
+    camera = Camera(
+        scene, DOWN_INTR, DOWN_MOUNT, grayscale=True, render_size=render_size, renderer=needs(renderer)
+    )
     image = camera.render(DOWN_BODY)
     w, h = render_size or DOWN_INTR.size
     assert image.shape == (h, w) and image.dtype == np.uint8
@@ -329,20 +347,41 @@ def test_grayscale_is_cv2_luma_of_rgb(scene: int) -> None:
     assert gray.std() > 10  # the tags are there, not a blank frame
 
 
-def test_egl_fallback_warns_once_and_renders_with_tinyrenderer(scene: int, monkeypatch) -> None:
-    monkeypatch.setattr(cam_mod, "_egl_probe", lambda: (False, "disabled by the test"))
-    monkeypatch.setattr(cam_mod, "_EGL_WARNED", set())
-    intr = Intrinsics.from_fov(64, 48, 70.0)
-    with warnings.catch_warnings(record=True) as record:
-        warnings.simplefilter("always")
-        first = Camera(scene, intr, np.eye(4), renderer="egl")
-        Camera(scene, intr, np.eye(4), renderer="egl")
-    messages = [str(w.message) for w in record if issubclass(w.category, RuntimeWarning)]
-    assert len(messages) == 1 and "TinyRenderer" in messages[0] and "disabled by the test" in messages[0]
-    with pytest.warns(RuntimeWarning, match="disabled by the test"):
+def test_egl_fallback_warns_once_and_renders_with_tinyrenderer(monkeypatch) -> None:
+    monkeypatch.setattr(rend_mod, "_egl_probe", lambda: (False, "disabled by the test"))
+    c = p.connect(p.DIRECT)
+    try:
+        p.createMultiBody(
+            0,
+            -1,
+            p.createVisualShape(p.GEOM_SPHERE, radius=0.2, physicsClientId=c),
+            [0, 3, 1.1],
+            physicsClientId=c,
+        )
+        intr = Intrinsics.from_fov(64, 48, 70.0)
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            first = Camera(c, intr, np.eye(4), renderer="egl")
+            Camera(c, intr, np.eye(4), renderer="egl")
+        messages = [str(w.message) for w in record if issubclass(w.category, RuntimeWarning)]
+        assert len(messages) == 1 and "TinyRenderer" in messages[0] and "disabled by the test" in messages[0]
+        with pytest.warns(RuntimeWarning, match="disabled by the test"):
+            assert cam_mod.enable_egl(c) is False
+        assert first.renderer == "tiny"
+        assert first.render(look_at((0, 1.5, 1.1), (0, 3, 1.1))).shape == (48, 64, 3)
+    finally:
+        p.disconnect(physicsClientId=c)
+        cam_mod.forget_client(c)
+
+
+def test_egl_plugin_refuses_a_client_that_already_holds_bodies(scene: int) -> None:
+    """The plugin never draws bodies created before it was loaded: loading it then would render a blank
+    world without a word, so it is refused with a warning instead."""
+    if not rend_mod._egl_probe()[0]:
+        pytest.skip("EGL plugin unavailable")
+    with pytest.warns(RuntimeWarning, match="already holds"):
         assert cam_mod.enable_egl(scene) is False
-    assert first.renderer == "tiny"
-    assert first.render(look_at((0, 1.5, 1.1), (0, 3, 1.1))).shape == (48, 64, 3)
+    assert cam_mod.client_renderer(scene) == "tiny"
 
 
 def test_egl_renders_exact_corners_when_available(detector: Detector) -> None:

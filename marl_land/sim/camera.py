@@ -13,27 +13,24 @@ Exactness
 ---------
 :func:`projection_matrix` builds the OpenGL frustum directly from fx, fy, cx, cy and the renderer's pixel
 sampling positions, so that rendered images agree with :func:`project_points` (``K [R | t]``) to the
-rasteriser's aliasing (under ~0.5 px). The two PyBullet renderers sample differently (measured in
+rasteriser's aliasing (under ~0.5 px). The renderers sample differently (measured in
 tests/test_camera.py, and read from bullet3's sources):
 
 * TinyRenderer shades pixel (u, v) at OpenGL window coordinates (u, H - 1 - v): it tests integer
   positions (``our_gl.cpp``) and then flips the rows of its buffer.
-* OpenGL / EGL shades pixel (u, v) at (u + 0.5, H - v - 0.5), the usual pixel centres.
+* OpenGL (``gl``, and PyBullet's EGL plugin) shades pixel (u, v) at (u + 0.5, H - v - 0.5), the usual
+  pixel centres.
 
-A loaded EGL plugin takes over *every* ``getCameraImage`` call of its client, ER_TINY_RENDERER included,
-so the renderer is a property of the client; :class:`Camera` picks the matrix accordingly.
+The backends themselves (``gl``, ``tiny``, ``egl``, and ``auto``) are in :mod:`marl_land.sim.renderer`.
+A loaded EGL plugin takes over *every* ``getCameraImage`` call of its client, ER_TINY_RENDERER included;
+:class:`Camera` asks the backend which renderer draws and picks the matrix accordingly.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import subprocess
-import sys
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Literal
 
 import cv2
@@ -43,12 +40,25 @@ import pybullet as p
 # MOUNT_TO_OPTICAL (mount frame x forward -> OpenCV optical frame) lives in the neutral marl_land.geometry;
 # re-exported here so that this module's API is unchanged.
 from marl_land.geometry import MOUNT_TO_OPTICAL
+from marl_land.sim.renderer import (
+    PIXEL_SAMPLE_OFFSET,
+    Lighting,
+    Renderer,
+    RendererChoice,
+    backend_for,
+    client_renderer,
+    enable_egl,
+    forget_client,
+    resolve_renderer,
+)
 
 __all__ = [
     "MOUNT_TO_OPTICAL",
     "Camera",
     "ImageEffects",
+    "Frame",
     "Intrinsics",
+    "Lighting",
     "Renderer",
     "apply_image_effects",
     "client_renderer",
@@ -61,18 +71,7 @@ __all__ = [
     "view_matrix",
 ]
 
-Renderer = Literal["tiny", "egl"]
 FovAxis = Literal["diagonal", "horizontal", "vertical"]
-
-# Where each renderer samples image pixel (u, v), as offsets (ox, oy) in the OpenGL window coordinates
-# x_w = u + ox, y_w = H - v - oy (y_w up from the bottom edge). See the module docstring.
-_PIXEL_SAMPLE_OFFSET: dict[str, tuple[float, float]] = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
-_RENDERER_FLAG: dict[str, int] = {"tiny": p.ER_TINY_RENDERER, "egl": p.ER_BULLET_HARDWARE_OPENGL}
-
-# Clients with the EGL plugin loaded: client id -> plugin id.
-_EGL_PLUGINS: dict[int, int] = {}
-# Clients already warned that EGL is unavailable (warn once per client).
-_EGL_WARNED: set[int] = set()
 
 
 # ----------------------------------------------------------------------------------------- validation
@@ -107,8 +106,8 @@ def _transform(name: str, T: object) -> np.ndarray:
 
 
 def _renderer(name: str, renderer: str) -> str:
-    if renderer not in _PIXEL_SAMPLE_OFFSET:
-        raise ValueError(f"{name} must be one of {sorted(_PIXEL_SAMPLE_OFFSET)}, got {renderer!r}")
+    if renderer not in PIXEL_SAMPLE_OFFSET:
+        raise ValueError(f"{name} must be one of {sorted(PIXEL_SAMPLE_OFFSET)}, got {renderer!r}")
     return renderer
 
 
@@ -212,13 +211,14 @@ def projection_matrix(
     Args:
         intr: Intrinsics of the rendered image (its size is the ``getCameraImage`` size).
         near, far: Clipping distances along the optical axis, metres, ``0 < near < far``.
-        renderer: Renderer that will draw the image (``"tiny"`` or ``"egl"``); see the module docstring.
+        renderer: Renderer that will draw the image (``"gl"``, ``"tiny"`` or ``"egl"``); see the module
+            docstring.
     """
     near = _finite("near", near, positive=True)
     far = _finite("far", far, positive=True)
     if far <= near:
         raise ValueError(f"far must be greater than near, got near={near}, far={far}")
-    ox, oy = _PIXEL_SAMPLE_OFFSET[_renderer("renderer", renderer)]
+    ox, oy = PIXEL_SAMPLE_OFFSET[_renderer("renderer", renderer)]
     w, h = intr.width, intr.height
     # NDC of the pixel sample: x_ndc = 2 (u + ox) / W - 1, y_ndc = 1 - 2 (v + oy) / H, with eye coordinates
     # (X, -Y, -Z) and w_clip = Z. Solving for the matrix entries gives the terms below.
@@ -320,80 +320,6 @@ def pose_matrix(position: Sequence[float], quaternion: Sequence[float]) -> np.nd
     return T
 
 
-# ---------------------------------------------------------------------------------------------- EGL
-_EGL_PROBE = """
-import importlib.util, sys
-import pybullet as p
-spec = importlib.util.find_spec("eglRenderer")
-if spec is None or spec.origin is None:
-    sys.exit(2)
-client = p.connect(p.DIRECT)
-plugin = p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=client)
-p.getCameraImage(8, 8, renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=client)
-sys.exit(0 if plugin >= 0 else 3)
-"""
-
-
-@cache
-def _egl_probe() -> tuple[bool, str]:
-    """Try the EGL plugin once per process in a child process: on failure the plugin calls exit()."""
-    if importlib.util.find_spec("eglRenderer") is None:
-        return False, "PyBullet's eglRenderer module is not installed"
-    try:
-        res = subprocess.run(
-            [sys.executable, "-c", _EGL_PROBE], capture_output=True, text=True, timeout=120, check=False
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return False, f"the EGL probe process failed ({exc})"
-    if res.returncode != 0:
-        tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
-        return False, f"the eglRenderer plugin failed to start (exit {res.returncode}: {tail[0]})"
-    return True, ""
-
-
-def _load_egl(client: int) -> tuple[bool, str]:
-    # importlib.util.find_spec rather than pkgutil.get_loader: the latter is deprecated since Python 3.12.
-    if client in _EGL_PLUGINS:
-        return True, ""
-    ok, why = _egl_probe()
-    if not ok:
-        return False, why
-    origin = importlib.util.find_spec("eglRenderer").origin  # type: ignore[union-attr]
-    plugin = p.loadPlugin(origin, "_eglRendererPlugin", physicsClientId=client)
-    if plugin < 0:
-        return False, f"p.loadPlugin returned {plugin}"
-    _EGL_PLUGINS[client] = plugin
-    return True, ""
-
-
-def enable_egl(client: int) -> bool:
-    """Load PyBullet's eglRenderer plugin into ``client`` (hardware/Mesa OpenGL, headless).
-
-    The plugin is first tried in a child process (once per process), because on failure it terminates
-    the process that loaded it. Afterwards every ``getCameraImage`` of the client renders through EGL,
-    whatever ``renderer`` flag it passes.
-
-    Returns:
-        True if the plugin is (already) loaded; False, with a ``RuntimeWarning``, if EGL is unavailable.
-    """
-    ok, why = _load_egl(client)
-    if not ok:
-        warnings.warn(f"EGL rendering unavailable: {why}", RuntimeWarning, stacklevel=2)
-    return ok
-
-
-def client_renderer(client: int) -> Renderer:
-    """The renderer that draws ``client``'s camera images: ``"egl"`` once :func:`enable_egl` succeeded."""
-    return "egl" if client in _EGL_PLUGINS else "tiny"
-
-
-def forget_client(client: int) -> None:
-    """Forget what this module knows about ``client``; call after ``p.disconnect(client)`` (ids are
-    reused by later connections)."""
-    _EGL_PLUGINS.pop(client, None)
-    _EGL_WARNED.discard(client)
-
-
 # ------------------------------------------------------------------------------------- image effects
 @dataclass(frozen=True)
 class ImageEffects:
@@ -452,28 +378,23 @@ def apply_image_effects(image: np.ndarray, effects: ImageEffects, rng: np.random
 
 # -------------------------------------------------------------------------------------------- camera
 @dataclass(frozen=True)
-class Lighting:
-    """TinyRenderer's directional light (world frame direction towards the light; coefficients 0..1)."""
+class Frame:
+    """One rendered camera frame.
 
-    direction: tuple[float, float, float] = (0.3, -0.4, 1.0)
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    ambient: float = 0.6
-    diffuse: float = 0.35
-    specular: float = 0.05
+    Attributes:
+        image: uint8 HxWx3 RGB, or HxW for a grayscale camera, with the camera's effects applied.
+        mask: Body id seen at each pixel (int32 HxW, -1 for none), or None when not asked for.
+        depth: Distance along the optical axis (camera z) of the surface seen at each pixel, metres
+            (float32 HxW, ``inf`` where nothing is), or None when not asked for.
+    """
 
-    def kwargs(self) -> dict[str, object]:
-        """The ``p.getCameraImage`` keyword arguments for this light."""
-        return {
-            "lightDirection": list(self.direction),
-            "lightColor": list(self.color),
-            "lightAmbientCoeff": self.ambient,
-            "lightDiffuseCoeff": self.diffuse,
-            "lightSpecularCoeff": self.specular,
-        }
+    image: np.ndarray
+    mask: np.ndarray | None = None
+    depth: np.ndarray | None = None
 
 
 class Camera:
-    """A pinhole camera rigidly mounted on a body, rendering with PyBullet.
+    """A pinhole camera rigidly mounted on a body, rendering a PyBullet client's scene.
 
     Args:
         client: PyBullet physics client id.
@@ -482,8 +403,9 @@ class Camera:
             :data:`MOUNT_TO_OPTICAL` for building it from a x-forward mount).
         near, far: Clipping distances, metres.
         grayscale: Return HxW luma images (cv2 RGB2GRAY) instead of HxWx3 RGB.
-        renderer: ``"tiny"`` (CPU TinyRenderer) or ``"egl"`` (loads the EGL plugin into ``client``; falls
-            back to TinyRenderer with one warning when EGL is unavailable).
+        renderer: ``"auto"``, ``"gl"``, ``"tiny"`` or ``"egl"`` (see :mod:`marl_land.sim.renderer`;
+            ``MARL_LAND_RENDERER`` overrides it). ``"egl"`` falls back to TinyRenderer with one warning
+            when the plugin cannot be loaded into ``client``.
         render_size: (width, height) to render at instead of the nominal size, e.g. half resolution for
             speed; images then have this size and :attr:`render_intrinsics` describes them.
         effects: Sensor effects applied to each image (None: none).
@@ -498,7 +420,7 @@ class Camera:
         near: float = 0.05,
         far: float = 50.0,
         grayscale: bool = False,
-        renderer: Renderer = "tiny",
+        renderer: RendererChoice = "auto",
         render_size: tuple[int, int] | None = None,
         effects: ImageEffects | None = None,
         rng: np.random.Generator | None = None,
@@ -507,7 +429,6 @@ class Camera:
             raise ValueError(f"intrinsics must be an Intrinsics, got {type(intrinsics).__name__}")
         if effects is not None and not isinstance(effects, ImageEffects):
             raise ValueError(f"effects must be an ImageEffects or None, got {type(effects).__name__}")
-        _renderer("renderer", renderer)
         self.client = int(client)
         self.intrinsics = intrinsics
         self.T_body_camera = _transform("T_body_camera", T_body_camera)
@@ -525,15 +446,8 @@ class Camera:
             self._render_intrinsics = intrinsics.scaled(rw, rh)
         self.effects = effects
         self.rng = rng if rng is not None else np.random.default_rng()
-        if renderer == "egl":
-            ok, why = _load_egl(self.client)
-            if not ok and self.client not in _EGL_WARNED:
-                _EGL_WARNED.add(self.client)
-                warnings.warn(
-                    f"Camera: EGL unavailable for client {self.client} ({why}); rendering with TinyRenderer",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
+        self._choice = resolve_renderer(renderer)
+        self._backend = backend_for(self.client, self._choice)
         self._projection: dict[str, tuple[float, ...]] = {}
 
     @property
@@ -543,15 +457,19 @@ class Camera:
 
     @property
     def renderer(self) -> Renderer:
-        """The renderer actually drawing this camera's images (a property of the client)."""
-        return client_renderer(self.client)
+        """The renderer actually drawing this camera's images (``gl``, ``tiny`` or ``egl``)."""
+        if self._choice != "gl":
+            # The EGL plugin is a property of the client: once loaded it draws every PyBullet render.
+            backend = backend_for(self.client, self._choice)
+            self._backend = backend
+        return self._backend.name
 
     def T_world_camera(self, T_world_body: np.ndarray) -> np.ndarray:
         """4x4 pose of the optical frame in the world, given the body pose ``T_world_body`` (4x4)."""
         return _transform("T_world_body", T_world_body) @ self.T_body_camera
 
     def projection(self) -> tuple[float, ...]:
-        """The PyBullet projection matrix used for the current renderer."""
+        """The OpenGL projection matrix used for the current renderer (16 floats, column-major)."""
         renderer = self.renderer
         if renderer not in self._projection:
             self._projection[renderer] = projection_matrix(
@@ -564,47 +482,53 @@ class Camera:
 
         Args:
             T_world_body: pose of the body the camera is mounted on.
-            lighting: TinyRenderer light (direction, colour, coefficients); None: PyBullet's default.
+            lighting: The light (direction, colour, coefficients); None: the renderer's default.
 
         Returns:
             uint8 image of :attr:`render_intrinsics` size: HxWx3 RGB, or HxW when ``grayscale``.
         """
-        return self._render(T_world_body, lighting, segmentation=False)[0]
+        return self.render_frame(T_world_body, lighting).image
 
     def render_with_mask(
         self, T_world_body: np.ndarray, lighting: Lighting | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`render`, plus the per-pixel id of the body seen there (int32 HxW, -1 for none).
+        """:meth:`render`, plus the per-pixel id of the body seen there (int32 HxW, -1 for none)."""
+        frame = self.render_frame(T_world_body, lighting, segmentation=True)
+        assert frame.mask is not None
+        return frame.image, frame.mask
 
-        The segmentation buffer costs extra, so only data generation asks for it.
+    def render_frame(
+        self,
+        T_world_body: np.ndarray,
+        lighting: Lighting | None = None,
+        segmentation: bool = False,
+        depth: bool = False,
+    ) -> Frame:
+        """Render one :class:`Frame`: the image, and the segmentation mask and depth when asked for.
+
+        The ``gl`` renderer writes body ids in the same pass as colours; TinyRenderer pays extra for them.
         """
-        image, seg = self._render(T_world_body, lighting, segmentation=True)
-        assert seg is not None
-        return image, seg
-
-    def _render(
-        self, T_world_body: np.ndarray, lighting: Lighting | None, segmentation: bool
-    ) -> tuple[np.ndarray, np.ndarray | None]:
         intr = self._render_intrinsics
-        light = {} if lighting is None else lighting.kwargs()
-        _, _, rgba, _, seg = p.getCameraImage(
+        T_world_camera = _transform("T_world_body", T_world_body) @ self.T_body_camera
+        rgb, mask, zbuf = self._backend.draw(
             intr.width,
             intr.height,
-            viewMatrix=view_matrix(self.T_world_camera(T_world_body)),
-            projectionMatrix=self.projection(),
-            renderer=_RENDERER_FLAG[self.renderer],
-            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if segmentation else p.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.client,
-            **light,
+            view_matrix(T_world_camera),
+            self.projection(),
+            lighting,
+            segmentation=segmentation,
+            depth=depth,
         )
-        # A numpy array when PyBullet was built with numpy, a flat list otherwise.
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3]
         image = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if self.grayscale else np.ascontiguousarray(rgb)
         if self.effects is not None:
             image = apply_image_effects(image, self.effects, self.rng)
-        mask = None
-        if segmentation:
-            raw = np.asarray(seg, dtype=np.int64).reshape(intr.height, intr.width)
-            # PyBullet packs objectUid + ((linkIndex + 1) << 24); -1 where nothing was hit.
-            mask = np.where(raw < 0, -1, raw & ((1 << 24) - 1)).astype(np.int32)
-        return image, mask
+        metric = None
+        if zbuf is not None:
+            # OpenGL window depth d in [0, 1] back to eye depth:
+            # z_ndc = 2 d - 1, Z = 2 n f / (f + n - z_ndc (f - n)).
+            n, f = self.near, self.far
+            z_ndc = 2.0 * zbuf.astype(np.float64) - 1.0
+            with np.errstate(divide="ignore"):
+                metric = (2.0 * n * f / (f + n - z_ndc * (f - n))).astype(np.float32)
+            metric[zbuf >= 1.0] = np.inf
+        return Frame(image, mask, metric)

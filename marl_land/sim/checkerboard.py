@@ -42,7 +42,8 @@ import numpy as np
 import pybullet as p
 
 from marl_land.config import CameraSpec, WorldSpec, load_world
-from marl_land.sim.camera import Camera, ImageEffects, Intrinsics, Renderer, forget_client
+from marl_land.sim.camera import Camera, ImageEffects, Intrinsics
+from marl_land.sim.renderer import RendererChoice, forget_client
 from marl_land.sim.tags import _write_atomic, textured_quad  # the shared write-then-rename helper
 from marl_land.sim.world import World, camera_intrinsics, camera_mount
 
@@ -235,7 +236,7 @@ def _axis_angle(axis: Sequence[float], angle: float) -> np.ndarray:
 
 def _camera_spec(
     source: CameraSpec | WorldSpec | World | str | Path, drone: str
-) -> tuple[CameraSpec, Renderer | None]:
+) -> tuple[CameraSpec, RendererChoice | None]:
     """The camera spec of ``drone`` in ``source`` and the world's renderer (None for a bare CameraSpec)."""
     if isinstance(source, CameraSpec):
         return source, None
@@ -323,7 +324,7 @@ def render_board_views(
     drone: str = "level_2",
     board: Checkerboard | None = None,
     seed: int = 0,
-    renderer: Renderer | None = None,
+    renderer: RendererChoice | None = None,
 ) -> tuple[list[np.ndarray], np.ndarray, tuple[int, int]]:
     """Render the board at given poses with a drone's camera.
 
@@ -333,7 +334,8 @@ def render_board_views(
         drone: Which drone's camera, when ``source`` is a world.
         board: The target (default :class:`Checkerboard()`).
         seed: Seeds the camera's sensor noise, if its spec has any.
-        renderer: ``"tiny"`` or ``"egl"``; default: the world's renderer (``"tiny"`` for a bare camera spec).
+        renderer: ``"auto"``, ``"gl"``, ``"tiny"`` or ``"egl"``; default: the world's renderer (``"auto"`` for
+            a bare camera spec).
 
     Returns:
         ``(images, K, image_size)``: grayscale uint8 HxW images (RGB cameras converted with
@@ -342,14 +344,11 @@ def render_board_views(
     """
     spec, world_renderer = _camera_spec(source, drone)
     board = board or Checkerboard()
-    renderer = renderer or world_renderer or "tiny"
+    renderer = renderer or world_renderer or "auto"
     fx = spec.effects
     client = p.connect(p.DIRECT)
     try:
-        floor = p.createVisualShape(
-            p.GEOM_BOX, halfExtents=[15, 15, 0.001], rgbaColor=list(_FLOOR_RGBA), physicsClientId=client
-        )
-        p.createMultiBody(0, -1, floor, [0, 0, 0], physicsClientId=client)
+        # The camera first: PyBullet's EGL plugin (renderer "egl") only draws bodies created after it.
         camera = Camera(
             client,
             camera_intrinsics(spec),
@@ -362,6 +361,10 @@ def render_board_views(
             effects=ImageEffects(fx.noise_std, fx.blur_sigma_px, fx.exposure),
             rng=np.random.default_rng(seed),
         )
+        floor = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[15, 15, 0.001], rgbaColor=list(_FLOOR_RGBA), physicsClientId=client
+        )
+        p.createMultiBody(0, -1, floor, [0, 0, 0], physicsClientId=client)
         T_world_camera = camera.T_world_camera(_T_WORLD_BODY)
         images: list[np.ndarray] = []
         body = -1
@@ -389,7 +392,7 @@ def render_calibration_views(
     n_views: int = 20,
     seed: int = 0,
     board: Checkerboard | None = None,
-    renderer: Renderer | None = None,
+    renderer: RendererChoice | None = None,
 ) -> tuple[list[np.ndarray], np.ndarray, tuple[int, int]]:
     """Render ``n_views`` views of a checkerboard waved in front of a drone's camera.
 
@@ -403,7 +406,7 @@ def render_calibration_views(
         n_views: Number of views.
         seed: Random seed.
         board: The target (default :class:`Checkerboard()`: 9 x 6 inner corners, 0.06 m squares).
-        renderer: ``"tiny"`` or ``"egl"``; default: the world's renderer.
+        renderer: ``"auto"``, ``"gl"``, ``"tiny"`` or ``"egl"``; default: the world's renderer.
 
     Returns:
         ``(images, K_true, image_size)`` as :func:`render_board_views` returns them.

@@ -40,10 +40,10 @@ from marl_land.sim.camera import (
     ImageEffects,
     Intrinsics,
     Lighting,
-    forget_client,
     look_at,
     pose_matrix,
 )
+from marl_land.sim.renderer import enable_egl, forget_client, resolve_renderer
 from marl_land.sim.control import ControllerGains
 from marl_land.sim.quadrotor import Quadrotor
 from marl_land.sim.tags import create_tag_body
@@ -97,6 +97,11 @@ class World:
         self._closed = False
         c = self.client
         p.resetSimulation(physicsClientId=c)
+        self.renderer = resolve_renderer(self.spec.renderer)
+        """The renderer drawing this world's cameras (``gl``, ``tiny`` or ``egl``; ``auto`` resolved)."""
+        # PyBullet's EGL plugin only draws bodies created after it was loaded.
+        if self.renderer == "egl" and not enable_egl(c):
+            self.renderer = "tiny"
         # In "control" mode one stepSimulation call runs all the rigid-body sub-steps of a control period
         # with the forces held; in "physics" mode each call is one physics step.
         per_call = self.substeps if phys.force_update == "control" else 1
@@ -141,7 +146,7 @@ class World:
                 near=cam.near,
                 far=cam.far,
                 grayscale=cam.grayscale,
-                renderer=self.spec.renderer,
+                renderer=self.renderer,
                 render_size=cam.render_resolution,
                 effects=ImageEffects(fx.noise_std, fx.blur_sigma_px, fx.exposure),
                 rng=camera_rngs[name],
@@ -372,8 +377,8 @@ class World:
         if eye is None:
             eye = (target[0] - 2.6, target[1] - 3.6, 2.4)
         intr = Intrinsics.from_fov(width, height, fov_deg, axis="horizontal")
-        cam = Camera(self.client, intr, np.eye(4), near=0.05, far=40.0)
-        return cam.render(look_at(eye, target))
+        cam = Camera(self.client, intr, np.eye(4), near=0.05, far=40.0, renderer=self.renderer)
+        return cam.render(look_at(eye, target), self.lighting)
 
     # ------------------------------------------------------------------------------------------ admin
     def close(self) -> None:

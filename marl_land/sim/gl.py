@@ -1,0 +1,611 @@
+"""The ``gl`` renderer: PyBullet's own visual shapes drawn with OpenGL (moderngl) on a headless EGL context.
+
+PyBullet owns the scene; this module only draws it. Each :class:`GLScene` mirrors one PyBullet client: on
+every frame it reads the visual shapes (``p.getVisualShapeData``: geometry, size, local frame, colour) and
+the link poses (``p.getBasePositionAndOrientation`` / ``p.getLinkState``), so bodies created, moved,
+recoloured or removed after the scene was first drawn appear as they are. Meshes are read from the OBJ
+files PyBullet loaded (with their MTL ``Kd`` colour and ``map_Kd`` texture), primitives are tessellated
+here. Reading the shapes of a 13-body scene costs ~0.04 ms, so nothing is cached across frames but GPU
+buffers.
+
+Why by hand: PyBullet's EGL plugin renders a 4096x4096 shadow map on every ``getCameraImage`` (bullet3's
+``GLInstancingRenderer.cpp``, not switchable from a DIRECT client) and gets a 16-bit depth buffer on Mesa
+llvmpipe; pyrender and similar libraries do not read PyBullet scenes. This renderer has no shadow pass, a
+24-bit depth buffer, and writes the body id of each pixel in the same pass as its colour.
+
+Shading reproduces PyBullet's TinyRenderer (bullet3 ``examples/TinyRenderer/TinyRenderer.cpp``), so that
+images and the detector trained on them stay comparable: ``c = texture * rgba`` (truncated to 8 bits),
+``out = min(255, int(ka c + (kd max(0, n.l) + ks max(0, r_z)^2) c light))``, with ``n`` the world-frame
+normal, ``l`` the world-frame unit direction towards the light and ``r = 2 (n.l) n - l`` (TinyRenderer
+takes the world z of the reflection, not its view-space z, and an exponent of 2 for shapes without a
+specular map, which PyBullet's never have; measured against it in tests/test_gl.py). Back faces are culled;
+alpha is not blended. Textures are sampled trilinearly with
+mipmaps when minified (a camera pixel integrates over its footprint) and nearest when magnified (printed
+edges stay sharp), where TinyRenderer samples the nearest texel always: tags far away alias less.
+
+Geometry: pixel (u, v) is shaded at its centre, OpenGL window coordinates (u + 0.5, v + 0.5) with the
+framebuffer's rows in image order (the projection flips y, so no row flip is needed on read-back); see
+:func:`marl_land.sim.camera.projection_matrix`.
+
+One OpenGL context per process (:func:`gl_context`), shared by every scene, camera and environment of the
+process and kept across resets; it is made on first use. On a machine without a GPU it is Mesa's
+llvmpipe (Debian: ``libegl1 libegl-mesa0 libgl1-mesa-dri``); with a GPU and its driver, the same code runs
+on the GPU.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pybullet as p
+
+__all__ = ["GLScene", "GLUnavailable", "gl_available", "gl_context", "gl_info"]
+
+# Vertex layout of every mesh: position (3), normal (3), texture coordinate (2), float32.
+_VERTEX_FORMAT = "3f 3f 2f"
+_CYLINDER_STEPS = 32  # TinyRenderer's (and PyBullet's) tessellation of cylinders and capsules
+_PLANE_HALF_SIZE = 500.0  # a GEOM_PLANE visual is drawn as a square this big (m)
+
+_VERTEX_SHADER = """
+#version 330
+uniform mat4 mvp;
+uniform mat3 normal_matrix;
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+out vec3 v_normal;
+out vec2 v_uv;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    v_normal = normal_matrix * in_normal;
+    v_uv = in_uv;
+}
+"""
+
+# Compiled in four variants (textured or not, body ids or not): llvmpipe runs every instruction of a
+# fragment shader on every covered pixel, so the floor should not pay for texture sampling.
+_FRAGMENT_SHADER = """
+uniform sampler2D diffuse_map;
+uniform vec4 color;        // rgba of the shape
+uniform vec3 light_dir;    // world frame, towards the light, unit
+uniform vec3 light_color;
+uniform vec3 coefficients; // ambient, diffuse, specular
+uniform int body_id;
+in vec3 v_normal;
+in vec2 v_uv;
+layout(location = 0) out vec4 out_color;
+#ifdef IDS
+layout(location = 1) out int out_id;
+#endif
+void main() {
+    vec3 n = normalize(v_normal);
+    float ndotl = dot(n, light_dir);
+    // TinyRenderer works in 8-bit integers: the texel times the colour is truncated, then the shaded value.
+#ifdef TEXTURED
+    vec3 c = floor(floor(texture(diffuse_map, v_uv).rgb * 255.0 + 0.5) * color.rgb);
+#else
+    vec3 c = floor(255.0 * color.rgb);
+#endif
+    // TinyRenderer's specular term: the world-frame z of the reflected light direction, squared (its
+    // specular exponent is 2 for shapes without a specular map, which PyBullet's shapes never have).
+    float rz = max(normalize(n * (2.0 * ndotl) - light_dir).z, 0.0);
+    float lit = coefficients.y * max(ndotl, 0.0) + coefficients.z * rz * rz;
+    out_color = vec4(min(floor(coefficients.x * c + lit * c * light_color), vec3(255.0)) / 255.0, 1.0);
+#ifdef IDS
+    out_id = body_id + 1;
+#endif
+}
+"""
+
+
+class GLUnavailable(RuntimeError):
+    """No OpenGL context can be made in this process (the message says why and what to install)."""
+
+
+_INSTALL_HINT = (
+    "install moderngl (pip install moderngl) and, on Debian/Ubuntu, the EGL and Mesa libraries "
+    "(apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri)"
+)
+
+
+@cache
+def _context_or_error() -> tuple[Any, str]:
+    """Make the process's context once; ``(context, "")`` or ``(None, why)``."""
+    if os.environ.get("MARL_LAND_NO_GL"):
+        return None, "disabled by MARL_LAND_NO_GL"
+    try:
+        import moderngl
+    except ImportError:
+        return None, f"moderngl is not installed; {_INSTALL_HINT}"
+    try:
+        ctx = moderngl.create_context(standalone=True, backend="egl")
+    except Exception as exc:  # glcontext raises plain Exceptions with the EGL error text
+        return None, f"no EGL context ({str(exc).strip() or type(exc).__name__}); {_INSTALL_HINT}"
+    if ctx.version_code < 330:
+        return None, f"OpenGL {ctx.version_code} is too old (3.3 needed)"
+    return ctx, ""
+
+
+def gl_available() -> tuple[bool, str]:
+    """Whether :func:`gl_context` can make a context here, and if not, why (one line)."""
+    ctx, why = _context_or_error()
+    return ctx is not None, why
+
+
+def gl_context() -> Any:
+    """The process's moderngl context (made on first call). Raises :class:`GLUnavailable`."""
+    ctx, why = _context_or_error()
+    if ctx is None:
+        raise GLUnavailable(f"the gl renderer is unavailable: {why}")
+    return ctx
+
+
+def gl_info() -> dict[str, str]:
+    """Vendor, renderer and version strings of the context (e.g. ``llvmpipe`` on a CPU-only machine)."""
+    info = gl_context().info
+    return {k: str(info[f"GL_{k.upper()}"]) for k in ("vendor", "renderer", "version")}
+
+
+# ------------------------------------------------------------------------------------------ geometry
+def _outward(vertices: np.ndarray) -> np.ndarray:
+    """Wind every triangle counter-clockwise seen from the side its normals point to (faces are culled
+    by winding), and drop degenerate ones (the poles of a sphere)."""
+    t = vertices.reshape(-1, 3, 8).copy()
+    n = np.cross(t[:, 1, :3] - t[:, 0, :3], t[:, 2, :3] - t[:, 0, :3])
+    keep = np.linalg.norm(n, axis=1) > 1e-12
+    flip = np.einsum("ij,ij->i", n, t[:, :, 3:6].mean(axis=1)) < 0
+    t[flip, 1], t[flip, 2] = t[flip, 2].copy(), t[flip, 1].copy()
+    return t[keep].reshape(-1, 8)
+
+
+def _box() -> np.ndarray:
+    """Unit cube [-0.5, 0.5]^3, 6 faces x 2 triangles, flat normals, each face's UVs spanning [0, 1]."""
+    rows = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            # In-face axes (a, b) with a x b = n: triangles wind counter-clockwise seen from outside.
+            a = np.zeros(3)
+            a[(axis + 1) % 3] = 1.0
+            b = np.cross(n, a)
+            corners = [(-1, -1), (1, -1), (1, 1), (-1, 1)]
+            quad = [(0.5 * n + 0.5 * (s * a + t * b), ((s + 1) / 2, (t + 1) / 2)) for s, t in corners]
+            for i in (0, 1, 2, 0, 2, 3):
+                pos, uv = quad[i]
+                rows.append([*pos, *n, *uv])
+    return np.asarray(rows, np.float32)
+
+
+def _cylinder(radius: float, length: float, steps: int = _CYLINDER_STEPS) -> np.ndarray:
+    """Cylinder along z, centred; smooth side normals, flat caps. Vertex k at angle 2 pi k / steps from +y
+    towards +x, as PyBullet's tessellation places them."""
+    ang = 2.0 * np.pi * np.arange(steps + 1) / steps
+    ring = np.stack([radius * np.sin(ang), radius * np.cos(ang)], axis=1)
+    nrm = np.stack([np.sin(ang), np.cos(ang)], axis=1)
+    h = length / 2.0
+    rows = []
+    for k in range(steps):
+        a, b = k + 1, k
+        (xa, ya), (xb, yb) = ring[a], ring[b]
+        (na, ma), (nb, mb) = nrm[a], nrm[b]
+        ua, ub = a / steps, b / steps
+        side = [
+            [xa, ya, -h, na, ma, 0, ua, 0],
+            [xb, yb, -h, nb, mb, 0, ub, 0],
+            [xb, yb, h, nb, mb, 0, ub, 1],
+            [xa, ya, -h, na, ma, 0, ua, 0],
+            [xb, yb, h, nb, mb, 0, ub, 1],
+            [xa, ya, h, na, ma, 0, ua, 1],
+        ]
+        rows += side
+        rows += [[0, 0, h, 0, 0, 1, 0.5, 0.5], [xb, yb, h, 0, 0, 1, 0.5, 0.5], [xa, ya, h, 0, 0, 1, 0.5, 0.5]]
+        rows += [
+            [0, 0, -h, 0, 0, -1, 0.5, 0.5],
+            [xa, ya, -h, 0, 0, -1, 0.5, 0.5],
+            [xb, yb, -h, 0, 0, -1, 0.5, 0.5],
+        ]
+    return np.asarray(rows, np.float32)
+
+
+def _sphere_points(radius: float, centre_z: float, rings: int, steps: int, upper: bool | None) -> np.ndarray:
+    """(Hemi)sphere triangles, outward normals; ``upper``: None whole, True z >= 0 half, False z <= 0."""
+    lo, hi = (0.0, np.pi) if upper is None else ((0.0, np.pi / 2) if upper else (np.pi / 2, np.pi))
+    theta = np.linspace(lo, hi, rings + 1)
+    phi = 2.0 * np.pi * np.arange(steps + 1) / steps
+
+    def vert(t: float, f: float) -> list[float]:
+        n = [math.sin(t) * math.sin(f), math.sin(t) * math.cos(f), math.cos(t)]
+        return [radius * n[0], radius * n[1], centre_z + radius * n[2], *n, f / (2 * np.pi), t / np.pi]
+
+    rows = []
+    for i in range(rings):
+        for k in range(steps):
+            a, b = vert(theta[i], phi[k]), vert(theta[i], phi[k + 1])
+            c, d = vert(theta[i + 1], phi[k]), vert(theta[i + 1], phi[k + 1])
+            rows += [a, c, b, b, c, d]
+    return np.asarray(rows, np.float32)
+
+
+def _capsule(radius: float, length: float) -> np.ndarray:
+    side = _cylinder(radius, length)
+    # Keep only the side of the cylinder (its caps are inside the hemispheres).
+    side = side[np.abs(side[:, 5]) < 0.5]
+    top = _sphere_points(radius, length / 2, 8, _CYLINDER_STEPS, True)
+    bottom = _sphere_points(radius, -length / 2, 8, _CYLINDER_STEPS, False)
+    return np.concatenate([side, top, bottom])
+
+
+def _plane() -> np.ndarray:
+    s = _PLANE_HALF_SIZE
+    quad = [[-s, -s, 0, 0, 0, 1, 0, 0], [s, -s, 0, 0, 0, 1, 1, 0], [s, s, 0, 0, 0, 1, 1, 1]]
+    quad += [[-s, -s, 0, 0, 0, 1, 0, 0], [s, s, 0, 0, 0, 1, 1, 1], [-s, s, 0, 0, 0, 1, 0, 1]]
+    return np.asarray(quad, np.float32)
+
+
+@dataclass
+class _Part:
+    """One material's triangles of an OBJ file, with its colour and texture (None: none)."""
+
+    vertices: np.ndarray
+    kd: tuple[float, float, float]
+    texture: Path | None
+
+
+def _read_mtl(path: Path) -> dict[str, tuple[tuple[float, float, float], Path | None]]:
+    materials: dict[str, tuple[tuple[float, float, float], Path | None]] = {}
+    name = None
+    for line in path.read_text().splitlines():
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "newmtl":
+            name = " ".join(words[1:])
+            materials[name] = ((1.0, 1.0, 1.0), None)
+        elif name is not None and words[0] == "Kd" and len(words) >= 4:
+            materials[name] = ((float(words[1]), float(words[2]), float(words[3])), materials[name][1])
+        elif name is not None and words[0] == "map_Kd" and len(words) >= 2:
+            materials[name] = (materials[name][0], path.parent / words[-1])
+    return materials
+
+
+def read_obj(path: str | Path) -> list[_Part]:
+    """Triangles of a Wavefront OBJ, one part per material (faces fanned, missing normals made flat).
+
+    Written here because the mesh libraries that read OBJ (trimesh, pywavefront) would be a dependency for
+    a few dozen lines; this covers what PyBullet itself reads (``v``, ``vt``, ``vn``, ``f``, ``mtllib``,
+    ``usemtl``, ``Kd``, ``map_Kd``).
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".obj":
+        raise ValueError(f"gl renderer: only OBJ meshes are supported, not {path.name} (use renderer: tiny)")
+    v: list[list[float]] = []
+    vt: list[list[float]] = []
+    vn: list[list[float]] = []
+    materials: dict[str, tuple[tuple[float, float, float], Path | None]] = {}
+    current = ""
+    faces: dict[str, list[list[float]]] = {}
+    for line in path.read_text().splitlines():
+        words = line.split()
+        if not words or words[0].startswith("#"):
+            continue
+        key = words[0]
+        if key == "v":
+            v.append([float(x) for x in words[1:4]])
+        elif key == "vt":
+            vt.append([float(x) for x in words[1:3]] + [0.0] * (2 - len(words[1:3])))
+        elif key == "vn":
+            vn.append([float(x) for x in words[1:4]])
+        elif key == "mtllib":
+            mtl = path.parent / " ".join(words[1:])
+            if mtl.exists():
+                materials.update(_read_mtl(mtl))
+        elif key == "usemtl":
+            current = " ".join(words[1:])
+        elif key == "f":
+            idx = []
+            for w in words[1:]:
+                parts = (w.split("/") + ["", ""])[:3]
+                iv = int(parts[0])
+                it = int(parts[1]) if parts[1] else None
+                inn = int(parts[2]) if parts[2] else None
+                # OBJ indices are 1-based; negative ones count back from the end.
+                idx.append(
+                    (
+                        iv - 1 if iv > 0 else len(v) + iv,
+                        None if it is None else (it - 1 if it > 0 else len(vt) + it),
+                        None if inn is None else (inn - 1 if inn > 0 else len(vn) + inn),
+                    )
+                )
+            corners = []
+            for iv, it, inn in idx:
+                corners.append(
+                    (v[iv], vt[it] if it is not None else [0.0, 0.0], vn[inn] if inn is not None else None)
+                )
+            flat = np.cross(
+                np.subtract(corners[1][0], corners[0][0]), np.subtract(corners[2][0], corners[0][0])
+            )
+            norm = np.linalg.norm(flat)
+            flat = (flat / norm).tolist() if norm > 0 else [0.0, 0.0, 1.0]
+            tri = faces.setdefault(current, [])
+            for k in range(1, len(corners) - 1):
+                for pos, uv, n in (corners[0], corners[k], corners[k + 1]):
+                    tri.append([*pos, *(n if n is not None else flat), *uv])
+    parts = []
+    for name, rows in faces.items():
+        kd, tex = materials.get(name, ((1.0, 1.0, 1.0), None))
+        parts.append(_Part(np.asarray(rows, np.float32), kd, tex))
+    return parts
+
+
+# ------------------------------------------------------------------------------------------- scene
+@dataclass
+class _Drawable:
+    """One part of a shape: its vertex buffer (and a vertex array per program), colour and texture."""
+
+    vbo: Any
+    texture: Any | None
+    kd: tuple[float, float, float]
+    vaos: dict[bool, Any]
+
+
+class _Resources:
+    """GPU objects shared by every scene of the process: programs, one buffer per primitive size and per
+    mesh part, one texture per image file."""
+
+    def __init__(self, ctx: Any) -> None:
+        self.ctx = ctx
+        # (textured, ids) -> program
+        self.programs: dict[tuple[bool, bool], Any] = {}
+        for textured in (False, True):
+            for ids in (False, True):
+                defines = "".join(
+                    f"#define {name}\n" for name, on in (("TEXTURED", textured), ("IDS", ids)) if on
+                )
+                prog = ctx.program(
+                    vertex_shader=_VERTEX_SHADER,
+                    fragment_shader="#version 330\n" + defines + _FRAGMENT_SHADER,
+                )
+                if textured:
+                    prog["diffuse_map"].value = 0
+                self.programs[(textured, ids)] = prog
+        self._meshes: dict[Any, list[_Drawable]] = {}
+        self._textures: dict[Path, Any] = {}
+        self._unit_box = [self._drawable(_box(), None, (1.0, 1.0, 1.0))]
+
+    def _drawable(
+        self, vertices: np.ndarray, texture: Any | None, kd: tuple[float, float, float]
+    ) -> _Drawable:
+        vbo = self.ctx.buffer(np.ascontiguousarray(vertices, np.float32).tobytes())
+        return _Drawable(vbo, texture, kd, {})
+
+    def vao(self, d: _Drawable, ids: bool) -> Any:
+        """The vertex array of ``d`` for the program with (or without) body ids."""
+        if ids not in d.vaos:
+            prog = self.programs[(d.texture is not None, ids)]
+            # The untextured programs have no in_uv (the compiler removes it): bind what the program reads.
+            names = [n for n in ("in_position", "in_normal", "in_uv") if n in prog]
+            fmt = _VERTEX_FORMAT if "in_uv" in names else "3f 3f 2x4"
+            d.vaos[ids] = self.ctx.vertex_array(prog, [(d.vbo, fmt, *names)], mode=self.ctx.TRIANGLES)
+        return d.vaos[ids]
+
+    def texture(self, path: Path) -> Any:
+        if path not in self._textures:
+            image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if image is None:
+                raise ValueError(f"gl renderer: cannot read texture {path}")
+            rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+            # OpenGL's first row is v = 0, the image's bottom row (as OBJ UVs and both PyBullet renderers).
+            tex = self.ctx.texture((rgb.shape[1], rgb.shape[0]), 3, np.ascontiguousarray(rgb[::-1]).tobytes())
+            tex.build_mipmaps()
+            import moderngl
+
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.NEAREST)
+            tex.repeat_x = tex.repeat_y = False
+            self._textures[path] = tex
+        return self._textures[path]
+
+    def shape(self, geom: int, dims: tuple[float, ...], mesh_file: str) -> tuple[list[_Drawable], np.ndarray]:
+        """Drawables of one visual shape and the scale to apply to them (3,)."""
+        if geom == p.GEOM_BOX:
+            return self._unit_box, np.asarray(dims[:3], np.float64)
+        if geom == p.GEOM_MESH:
+            key: Any = ("mesh", mesh_file)
+            if key not in self._meshes:
+                self._meshes[key] = [
+                    self._drawable(
+                        part.vertices, self.texture(part.texture) if part.texture else None, part.kd
+                    )
+                    for part in read_obj(mesh_file)
+                ]
+            return self._meshes[key], np.asarray(dims[:3], np.float64)
+        # Round the sizes: the key must not grow a new buffer for every float rounding.
+        key = (geom, tuple(round(float(d), 6) for d in dims[:2]))
+        if key not in self._meshes:
+            if geom == p.GEOM_CYLINDER:
+                vertices = _cylinder(dims[1], dims[0])
+            elif geom == p.GEOM_CAPSULE:
+                vertices = _capsule(dims[1], dims[0])
+            elif geom == p.GEOM_SPHERE:
+                vertices = _sphere_points(dims[0], 0.0, 16, _CYLINDER_STEPS, None)
+            elif geom == p.GEOM_PLANE:
+                vertices = _plane()
+            else:
+                raise ValueError(f"gl renderer: unsupported PyBullet visual geometry type {geom}")
+            self._meshes[key] = [self._drawable(_outward(vertices), None, (1.0, 1.0, 1.0))]
+        return self._meshes[key], np.ones(3)
+
+
+@cache
+def _resources() -> _Resources:
+    return _Resources(gl_context())
+
+
+def _quat_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _pose(position: tuple[float, ...], quaternion: tuple[float, ...]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = _quat_matrix(quaternion)  # type: ignore[arg-type]
+    T[:3, 3] = position
+    return T
+
+
+class GLScene:
+    """OpenGL mirror of one PyBullet client's visual shapes.
+
+    Args:
+        client: PyBullet physics client id.
+    """
+
+    def __init__(self, client: int) -> None:
+        self.client = int(client)
+        self.res = _resources()
+        self.ctx = self.res.ctx
+        self._fbos: dict[tuple[int, int], tuple[Any, ...]] = {}
+        self._local: dict[tuple, np.ndarray] = {}
+
+    def _framebuffer(self, width: int, height: int) -> tuple[Any, ...]:
+        """(plain, with ids, colour only, colour, ids, depth) for one image size.
+
+        Three framebuffers over shared buffers: a frame without a mask does not write ids, and clears take
+        one value for every attachment (as float bits), so ids are cleared to 0 through one framebuffer
+        and the colour to white through the colour-only one.
+        """
+        if (width, height) not in self._fbos:
+            color = self.ctx.renderbuffer((width, height), 4)
+            ids = self.ctx.renderbuffer((width, height), 1, dtype="i4")
+            depth = self.ctx.depth_texture((width, height))
+            plain = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+            with_ids = self.ctx.framebuffer(color_attachments=[color, ids], depth_attachment=depth)
+            self._fbos[(width, height)] = (plain, with_ids, color, ids, depth)
+        return self._fbos[(width, height)]
+
+    def _shapes(self) -> list[tuple[int, np.ndarray, list[_Drawable], np.ndarray, np.ndarray]]:
+        """(body id, world-from-shape 4x4, drawables, scale, rgba) of every visible shape, read now."""
+        c = self.client
+        out = []
+        for i in range(p.getNumBodies(physicsClientId=c)):
+            body = p.getBodyUniqueId(i, physicsClientId=c)
+            shapes = p.getVisualShapeData(body, physicsClientId=c)
+            if not shapes:
+                continue
+            link_poses: dict[int, np.ndarray] = {}
+            for s in shapes:
+                link, geom, dims, mesh, local_pos, local_orn, rgba = s[1], s[2], s[3], s[4], s[5], s[6], s[7]
+                if rgba[3] == 0.0:
+                    continue  # TinyRenderer discards zero-alpha shapes
+                if link not in link_poses:
+                    if link < 0:
+                        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+                    else:
+                        # The link's centre-of-mass frame: local visual frames are relative to it.
+                        pos, orn = p.getLinkState(body, link, computeForwardKinematics=1, physicsClientId=c)[
+                            :2
+                        ]
+                    link_poses[link] = _pose(pos, orn)
+                key = (local_pos, local_orn)
+                if key not in self._local:
+                    self._local[key] = _pose(local_pos, local_orn)
+                drawables, scale = self.res.shape(
+                    geom, dims, mesh.decode() if isinstance(mesh, bytes) else mesh
+                )
+                out.append((body, link_poses[link] @ self._local[key], drawables, scale, np.asarray(rgba)))
+        return out
+
+    def render(
+        self,
+        view: np.ndarray,
+        projection: np.ndarray,
+        width: int,
+        height: int,
+        light_dir: tuple[float, float, float],
+        light_color: tuple[float, float, float],
+        coefficients: tuple[float, float, float],
+        segmentation: bool = False,
+        depth: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Draw the scene.
+
+        Args:
+            view: 4x4 OpenGL view matrix (world to eye).
+            projection: 4x4 OpenGL projection matrix whose y is flipped (row 0 of the framebuffer is the
+                image's top row).
+            width, height: Image size, pixels.
+            light_dir: World-frame direction towards the light (normalised here).
+            light_color: Light colour, 0..1 per channel.
+            coefficients: Ambient, diffuse and specular coefficients.
+            segmentation: Also return the body id of each pixel (int32, -1: none).
+            depth: Also return the depth buffer (float32 in [0, 1], 1: nothing).
+
+        Returns:
+            ``(rgb, ids, depth)``: HxWx3 uint8 RGB (row 0 at the top), and the optional buffers.
+        """
+        plain, with_ids, _, _, depth_tex = self._framebuffer(width, height)
+        ctx = self.ctx
+        ctx.viewport = (0, 0, width, height)
+        ctx.enable(ctx.DEPTH_TEST | ctx.CULL_FACE)
+        # The y flip in the projection mirrors the winding: counter-clockwise faces appear clockwise.
+        ctx.front_face = "cw"
+        ctx.cull_face = "back"
+        if segmentation:
+            with_ids.clear(0.0, 0.0, 0.0, 0.0)  # ids 0: no body (ids are stored as body id + 1)
+        plain.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)  # TinyRenderer's background is white
+        fbo = with_ids if segmentation else plain
+        fbo.use()
+        ld = np.asarray(light_dir, np.float64)
+        ld = tuple(ld / (np.linalg.norm(ld) or 1.0))
+        lc = tuple(float(x) for x in light_color)
+        co = tuple(float(x) for x in coefficients)
+        for textured in (False, True):
+            prog = self.res.programs[(textured, segmentation)]
+            prog["light_dir"].value = ld
+            prog["light_color"].value = lc
+            prog["coefficients"].value = co
+        vp = projection @ view
+        for body, T, drawables, scale, rgba in self._shapes():
+            M = T.copy()
+            M[:3, :3] = T[:3, :3] * scale
+            mvp = (vp @ M).astype("f4").tobytes(order="F")
+            nm = (T[:3, :3] / np.where(scale == 0, 1.0, scale)).astype("f4").tobytes(order="F")  # (R S)^-T
+            for d in drawables:
+                prog = self.res.programs[(d.texture is not None, segmentation)]
+                prog["mvp"].write(mvp)
+                prog["normal_matrix"].write(nm)
+                if segmentation:
+                    prog["body_id"].value = int(body)
+                prog["color"].value = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
+                if d.texture is not None:
+                    d.texture.use(0)
+                self.res.vao(d, segmentation).render()
+        rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
+        mask = None
+        if segmentation:
+            raw = np.frombuffer(fbo.read(components=1, attachment=1, dtype="i4", alignment=1), np.int32)
+            mask = raw.reshape(height, width) - 1
+        z = None
+        if depth:
+            z = np.frombuffer(depth_tex.read(alignment=1), np.float32).reshape(height, width)
+        return rgb.reshape(height, width, 3), mask, z
+
+    def release(self) -> None:
+        """Free the framebuffers of this scene (meshes and textures stay shared in the process)."""
+        for objects in self._fbos.values():
+            for obj in objects:
+                obj.release()
+        self._fbos.clear()
