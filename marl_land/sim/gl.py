@@ -149,7 +149,9 @@ def gl_context() -> Any:
 
 def gl_info() -> dict[str, str]:
     """Vendor, renderer and version strings of the context (e.g. ``llvmpipe`` on a CPU-only machine)."""
-    info = gl_context().info
+    ctx = gl_context()
+    with ctx:
+        info = ctx.info
     return {k: str(info[f"GL_{k.upper()}"]) for k in ("vendor", "renderer", "version")}
 
 
@@ -362,6 +364,11 @@ class _Resources:
 
     def __init__(self, ctx: Any) -> None:
         self.ctx = ctx
+        with ctx:
+            self._build()
+
+    def _build(self) -> None:
+        ctx = self.ctx
         # (textured, ids) -> program
         self.programs: dict[tuple[bool, bool], Any] = {}
         for textured in (False, True):
@@ -408,6 +415,7 @@ class _Resources:
             import moderngl
 
             tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.NEAREST)
+            tex.anisotropy = 16.0  # oblique views (the board from the side) stay sharp along the tag
             tex.repeat_x = tex.repeat_y = False
             self._textures[path] = tex
         return self._textures[path]
@@ -556,9 +564,27 @@ class GLScene:
         Returns:
             ``(rgb, ids, depth)``: HxWx3 uint8 RGB (row 0 at the top), and the optional buffers.
         """
+        # Make the context current for the frame: PyBullet's EGL plugin, loaded into another client of
+        # the same process, makes its own context current and would receive these calls.
+        with self.ctx:
+            return self._render(
+                view, projection, width, height, light_dir, light_color, coefficients, segmentation, depth
+            )
+
+    def _render(
+        self,
+        view: np.ndarray,
+        projection: np.ndarray,
+        width: int,
+        height: int,
+        light_dir: tuple[float, float, float],
+        light_color: tuple[float, float, float],
+        coefficients: tuple[float, float, float],
+        segmentation: bool,
+        depth: bool,
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         plain, with_ids, _, _, depth_tex = self._framebuffer(width, height)
         ctx = self.ctx
-        ctx.viewport = (0, 0, width, height)
         ctx.enable(ctx.DEPTH_TEST | ctx.CULL_FACE)
         # The y flip in the projection mirrors the winding: counter-clockwise faces appear clockwise.
         ctx.front_face = "cw"
@@ -568,6 +594,9 @@ class GLScene:
         plain.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)  # TinyRenderer's background is white
         fbo = with_ids if segmentation else plain
         fbo.use()
+        # After use(): moderngl's viewport belongs to the bound framebuffer, and cameras of another size
+        # share the context (setting it before binding would resize the previous camera's framebuffer).
+        fbo.viewport = (0, 0, width, height)
         ld = np.asarray(light_dir, np.float64)
         ld = tuple(ld / (np.linalg.norm(ld) or 1.0))
         lc = tuple(float(x) for x in light_color)
@@ -605,7 +634,8 @@ class GLScene:
 
     def release(self) -> None:
         """Free the framebuffers of this scene (meshes and textures stay shared in the process)."""
-        for objects in self._fbos.values():
-            for obj in objects:
-                obj.release()
+        with self.ctx:
+            for objects in self._fbos.values():
+                for obj in objects:
+                    obj.release()
         self._fbos.clear()

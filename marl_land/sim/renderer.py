@@ -28,11 +28,13 @@ intrinsics and the backend's pixel sampling position (:data:`PIXEL_SAMPLE_OFFSET
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import subprocess
 import sys
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
 from typing import Literal, get_args
@@ -42,6 +44,7 @@ import pybullet as p
 
 __all__ = [
     "PIXEL_SAMPLE_OFFSET",
+    "available_renderers",
     "RENDERERS",
     "Backend",
     "Lighting",
@@ -53,6 +56,7 @@ __all__ = [
     "forget_client",
     "renderer_status",
     "resolve_renderer",
+    "using",
 ]
 
 Renderer = Literal["gl", "tiny", "egl"]
@@ -123,6 +127,37 @@ def resolve_renderer(choice: str = "auto") -> Renderer:
         _AUTO_WARNED.add(why)
         warnings.warn(f"renderer auto: using TinyRenderer (slow) because {why}", RuntimeWarning, stacklevel=2)
     return "tiny"
+
+
+@contextlib.contextmanager
+def using(renderer: str | None) -> Iterator[None]:
+    """Within the block (and in processes started from it), every world renders with ``renderer``
+    (sets ``MARL_LAND_RENDERER``; None leaves it as it is)."""
+    if renderer is None:
+        yield
+        return
+    _check_choice(renderer, "renderer")
+    before = os.environ.get(_ENV_VAR)
+    os.environ[_ENV_VAR] = renderer
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(_ENV_VAR, None)
+        else:
+            os.environ[_ENV_VAR] = before
+
+
+def available_renderers() -> list[Renderer]:
+    """The backends that can draw in this process: ``gl`` where a context can be made, ``tiny`` always,
+    ``egl`` where PyBullet's plugin starts."""
+    from marl_land.sim.gl import gl_available
+
+    out: list[Renderer] = ["gl"] if gl_available()[0] else []
+    out.append("tiny")
+    if _egl_probe()[0]:
+        out.append("egl")
+    return out
 
 
 def renderer_status() -> dict[str, object]:

@@ -43,9 +43,9 @@ from marl_land.sim.camera import (
     look_at,
     pose_matrix,
 )
-from marl_land.sim.renderer import enable_egl, forget_client, resolve_renderer
 from marl_land.sim.control import ControllerGains
 from marl_land.sim.quadrotor import Quadrotor
+from marl_land.sim.renderer import enable_egl, forget_client, resolve_renderer
 from marl_land.sim.tags import create_tag_body
 
 DRONES = ("level_1", "level_2")
