@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
 
 from marl_land.cli import main
 from marl_land.config import load_experiment
+from marl_land.runner import run as run_module
 from marl_land.runner.experiment import resolve
 from marl_land.runner.run import EPISODES_FILE, read_episodes, run_experiment
+from marl_land.runner.workers import THREAD_ENV, usable_cores, worker_count
 
 NONDETERMINISTIC = {"wall_time_s"}
 
@@ -40,7 +44,8 @@ def _metrics(run_dir: Path) -> list[dict]:
     return [{k: v for k, v in e.items() if k not in NONDETERMINISTIC} for e in eps]
 
 
-def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [1, 2], ids=["in_process", "pool"])
+def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path, workers: int) -> None:
     spec, path = load_experiment(_quick(tmp_path))
     run_dir = tmp_path / "run"
 
@@ -48,7 +53,7 @@ def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path) -> None:
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_experiment(resolve(spec, path), run_dir, on_episode=interrupt, progress=False)
+        run_experiment(resolve(spec, path), run_dir, workers=workers, on_episode=interrupt, progress=False)
     assert len(read_episodes(run_dir)) == 1
     # A torn line, as if the process died while writing the second one.
     with open(run_dir / EPISODES_FILE, "a", encoding="utf-8") as f:
@@ -80,12 +85,146 @@ def test_resume_with_more_episodes_grows_the_run_on_the_same_seeds(tmp_path: Pat
 def test_same_seed_same_metrics_and_independent_of_workers(tmp_path: Path) -> None:
     spec, path = load_experiment(_quick(tmp_path))
     a, b = tmp_path / "a", tmp_path / "b"
-    run_experiment(resolve(spec, path), a, progress=False)
-    run_experiment(resolve(spec, path), b, workers=2, progress=False)
+    run_experiment(resolve(spec, path), a, workers=1, progress=False)  # in this process
+    run_experiment(resolve(spec, path), b, workers=2, progress=False)  # a pool
     ma, mb = _metrics(a), _metrics(b)
     assert len(ma) == 3 and ma == mb
     # Different episodes differ (the scenario is drawn per seed).
     assert ma[0]["scenario"] != ma[1]["scenario"]
+
+
+# ------------------------------------------------------------------------------ workers: default, threads
+
+
+class _Flown(Exception):
+    """Raised by the stand-ins below once they have seen how the episodes would be flown."""
+
+
+def _cores(monkeypatch: pytest.MonkeyPatch, n: int) -> None:
+    """As if this process could run on ``n`` cores (its CPU affinity)."""
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(n)), raising=False)
+
+
+def _spy(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int, int]]:
+    """Record (``"pool"``, workers, episodes) or (``"here"``, pid, 1) instead of flying anything."""
+    seen: list[tuple[str, int, int]] = []
+
+    def pool(tasks: list, run_dir: Path, workers: int, finished: Any, bar: Any) -> None:
+        seen.append(("pool", workers, len(tasks)))
+        raise _Flown
+
+    def here(args: tuple) -> dict:
+        seen.append(("here", os.getpid(), 1))
+        raise _Flown
+
+    monkeypatch.setattr(run_module, "_run_pool", pool)
+    monkeypatch.setattr(run_module, "_work", here)
+    return seen
+
+
+def test_default_workers_are_the_usable_cores_capped_by_the_episodes(monkeypatch: pytest.MonkeyPatch) -> None:
+    _cores(monkeypatch, 8)
+    assert usable_cores() == 8
+    assert [worker_count(None, n) for n in (0, 1, 3, 8, 100)] == [1, 1, 3, 8, 8]
+    assert worker_count(2, 100) == worker_count(2, 1) == 2  # asked for: kept as is
+    _cores(monkeypatch, 0)
+    assert worker_count(None, 5) == 1  # never 0
+    # No affinity API (macOS, Windows): all cores, or 1 when even that is unknown.
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 6)
+    assert usable_cores() == 6 and worker_count(None, 4) == 4
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert usable_cores() == 1
+    for bad in (0, -3):
+        with pytest.raises(ValueError, match=r"^--workers: expected a positive integer, got -?\d+$"):
+            worker_count(bad, 10)
+
+
+def test_run_flies_the_default_workers_and_1_in_this_process(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("MARL_LAND_WORKERS", raising=False)
+    seen = _spy(monkeypatch)
+    spec, path = load_experiment(_quick(tmp_path))  # 3 episodes
+    _cores(monkeypatch, 8)
+    with pytest.raises(_Flown):
+        run_experiment(resolve(spec, path), tmp_path / "a", progress=False)
+    _cores(monkeypatch, 2)
+    with pytest.raises(_Flown):
+        run_experiment(resolve(spec, path), tmp_path / "b", progress=False)
+    assert seen == [("pool", 3, 3), ("pool", 2, 3)]  # capped by the episodes, then by the cores
+    # The command line, with and without MARL_LAND_WORKERS, follows the same default.
+    seen.clear()
+    quick = str(_quick(tmp_path))
+    with pytest.raises(_Flown):
+        main(["run", quick, "--out", str(tmp_path / "c")])
+    assert "local: 2 worker processes (2 usable cores)" in capsys.readouterr().err
+    monkeypatch.setenv("MARL_LAND_WORKERS", "")
+    with pytest.raises(_Flown):
+        main(["compare", quick, "--out", str(tmp_path / "d"), "--json"])
+    monkeypatch.setenv("MARL_LAND_WORKERS", "3")
+    with pytest.raises(_Flown):
+        main(["run", quick, "--out", str(tmp_path / "e"), "--json"])
+    assert seen == [("pool", 2, 3), ("pool", 2, 3), ("pool", 3, 3)]
+    # 1, asked for or the default on one core, flies the episodes in this process, as before.
+    seen.clear()
+    with pytest.raises(_Flown):
+        main(["run", quick, "--workers", "1", "--out", str(tmp_path / "f"), "--json"])
+    monkeypatch.delenv("MARL_LAND_WORKERS")
+    _cores(monkeypatch, 1)
+    with pytest.raises(_Flown):
+        main(["run", quick, "--out", str(tmp_path / "g"), "--json"])
+    assert seen == [("here", os.getpid(), 1)] * 2
+
+
+def test_bad_workers_is_one_error_line_exit_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("MARL_LAND_WORKERS", raising=False)
+    seen = _spy(monkeypatch)
+    quick = str(_quick(tmp_path))
+    for verb, value in (("run", "0"), ("compare", "-2")):
+        out = tmp_path / f"{verb}{value}"
+        assert main([verb, quick, "--workers", value, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err == f"marl-land: error: --workers: expected a positive integer, got {int(value)}\n"
+        assert not out.exists()
+    monkeypatch.setenv("MARL_LAND_WORKERS", "0")
+    assert main(["run", quick, "--out", str(tmp_path / "env")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "MARL_LAND_WORKERS" in err and not (tmp_path / "env").exists()
+    spec, path = load_experiment(quick)
+    with pytest.raises(ValueError, match="--workers"):
+        run_experiment(resolve(spec, path), tmp_path / "api", workers=0, progress=False)
+    assert not (tmp_path / "api").exists() and seen == []
+
+
+def _threads_seen() -> dict[str, Any]:
+    """Pool task: what a worker process runs with (imports torch only now, as an episode would)."""
+    import torch
+
+    return {
+        "pid": os.getpid(),
+        "torch": torch.get_num_threads(),
+        **{k: os.environ.get(k) for k in THREAD_ENV},
+    }
+
+
+def test_pool_workers_run_torch_blas_and_llvmpipe_single_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The caller's settings, meant for one process, are what a worker would inherit without the initializer.
+    for name in THREAD_ENV:
+        monkeypatch.setenv(name, "4")
+    with run_module._pool(2) as pool:
+        seen = [f.result() for f in [pool.submit(_threads_seen) for _ in range(2)]]
+    for worker in seen:
+        assert worker["pid"] != os.getpid()
+        assert worker["torch"] == 1 and worker["LP_NUM_THREADS"] == "1"
+        assert {k: worker[k] for k in THREAD_ENV} == THREAD_ENV
+    assert all(os.environ[k] == "4" for k in THREAD_ENV)  # this process keeps its own threads
+    # The Ray backend's tasks get the same environment (one helper, not a copy); it imports Ray lazily.
+    from marl_land.runner import ray_backend
+
+    assert ray_backend.THREAD_ENV is THREAD_ENV
 
 
 def test_cli_run_writes_every_output_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

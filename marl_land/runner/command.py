@@ -7,6 +7,8 @@ Options also read from the environment when not given (so CI jobs can set them o
 ``MARL_LAND_WORKERS``, ``MARL_LAND_EPISODES``, ``MARL_LAND_SEED``, ``MARL_LAND_OUT``, ``MARL_LAND_JUNIT``,
 ``MARL_LAND_CHECK=1``, ``MARL_LAND_NO_VIDEO=1``, ``MARL_LAND_EXPECT`` (rules separated by ``;``),
 ``MARL_LAND_BACKEND`` (``local`` or ``ray``), ``MARL_LAND_RAY_ADDRESS`` (used only with the ``ray`` backend).
+``--workers`` and ``MARL_LAND_WORKERS`` unset (or empty) both mean the default: the cores this process may
+use, at most the number of episodes to run (:func:`marl_land.runner.workers.worker_count`).
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--seed", type=int, help="override the file's base seed (episode i uses seed + i)")
     run.add_argument(
         "--workers", type=int,
-        help="episodes flown at once, one process each (default 1); with --backend ray and no --address, "
-        "the CPUs of the local Ray instance (default: all cores)",
+        help="episodes flown at once, one single-threaded process each (1: in this process); default: the "
+        "cores this process may use, at most the episodes to run. With --backend ray and no --address: "
+        "the CPUs of the local Ray instance (same default)",
     )  # fmt: skip
     run.add_argument(
         "--backend", choices=BACKENDS,
@@ -112,7 +115,7 @@ def _env_flag(name: str) -> bool:
 def _from_env(args: argparse.Namespace) -> None:
     """Fill options not given on the command line from ``MARL_LAND_*``."""
     if args.workers is None:
-        args.workers = _env_int("MARL_LAND_WORKERS", 1)  # still None: the backend's default
+        args.workers = _env_int("MARL_LAND_WORKERS", 1)  # still None: run_experiment's default
     if args.backend is None:
         raw = os.environ.get("MARL_LAND_BACKEND", "").strip().lower()
         if raw and raw not in BACKENDS:
@@ -149,10 +152,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from marl_land.runner import expect as ex
     from marl_land.runner.experiment import resolve
     from marl_land.runner.run import run_experiment
+    from marl_land.runner.workers import check_workers
 
     _from_env(args)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.workers is not None:
+        check_workers(args.workers)  # before any file is read or Ray imported
     if args.address and args.backend != "ray":
         raise ValueError("--address: a Ray cluster's address, only with --backend ray")
     if args.backend == "ray":

@@ -24,6 +24,7 @@ from types import ModuleType
 from typing import Any
 
 from marl_land.runner.run import _work
+from marl_land.runner.workers import THREAD_ENV
 
 INSTALL_HINT = 'pip install -e ".[ray]" (or pip install "marl_land[ray]")'
 CONNECT_TIMEOUT_S = 10.0
@@ -31,8 +32,6 @@ CONNECT_TIMEOUT_S = 10.0
 minutes)."""
 POLL_S = 0.5
 """``ray.wait`` timeout: the driver returns to Python this often, so Ctrl-C and SIGTERM act promptly."""
-THREAD_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-"""Each task has one CPU: torch (and BLAS) in its worker use one thread, read when the worker starts."""
 
 
 def import_ray() -> ModuleType:
@@ -155,6 +154,8 @@ def run_tasks(
         return  # nothing to fly: no session was opened (and ray.put would start one)
     import ray
 
+    # Each task has one CPU: the pool's THREAD_ENV (torch, BLAS, llvmpipe on one thread), set by Ray when it
+    # starts the worker process, before the worker imports anything.
     remote = ray.remote(_episode).options(num_cpus=1, runtime_env={"env_vars": THREAD_ENV})
     config_ref = ray.put(config)  # once in the object store, not once per task
     pending = [remote.remote(config_ref, variant, index, video) for variant, index, video in tasks]

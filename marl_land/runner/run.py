@@ -5,9 +5,12 @@ Outputs in the run directory (DESIGN.md "Run outputs"): ``config.yaml`` (the ful
 ``trajectories/<variant>__<episode>.npz``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
 ``videos/*.mp4``.
 
-Backends: ``local`` flies episodes in this process or a process pool (``workers``); ``ray`` spreads them
-as Ray tasks over a cluster (:mod:`marl_land.runner.ray_backend`: the driver writes every file, so the
-nodes need no shared filesystem). Both hand each finished episode to the same code, which appends its line.
+Backends: ``local`` flies episodes in a process pool of ``workers`` processes (by default one per core
+this process may use, at most one per episode to run; :mod:`marl_land.runner.workers`), or in this process
+when that is 1; ``ray`` spreads them as Ray tasks over a cluster (:mod:`marl_land.runner.ray_backend`: the
+driver writes every file, so the nodes need no shared filesystem). Both hand each finished episode to the
+same code, which appends its line. Worker processes (pool and Ray) run torch, BLAS and llvmpipe on one
+thread each.
 
 Interrupts: Ctrl-C or SIGTERM stops the pool (cancels the Ray tasks), keeps every finished line and exits;
 ``--resume RUN_DIR`` re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and
@@ -35,6 +38,7 @@ import numpy as np
 import yaml
 
 from marl_land.runner.experiment import Resolved, Variant
+from marl_land.runner.workers import check_workers, pool_initializer, usable_cores, worker_count
 
 EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.yaml"
@@ -137,8 +141,9 @@ def run_experiment(
     Args:
         resolved: the experiment with its world and agents (``None`` with ``resume``).
         run_dir: the run directory (created; must be empty of another run unless ``resume``).
-        workers: ``local``: episodes flown at once (processes; ``None`` or 1 runs in this process).
-            ``ray``: the CPUs of the local Ray instance started for the run (``None``: all cores).
+        workers: ``local``: episodes flown at once, one process each (1 flies them in this process).
+            ``ray``: the CPUs of the local Ray instance started for the run. ``None`` (both): the cores
+            this process may use (its CPU affinity), at most the number of episodes still to run.
         resume: continue a run in ``run_dir`` (its ``config.yaml`` is used, not ``resolved``).
         progress: show a progress bar on a terminal (one line per episode otherwise).
         on_episode: called with each finished episode's metrics (after its line is written).
@@ -149,11 +154,14 @@ def run_experiment(
             seed ``seed + i``, so the first ones are those already flown); ``config.yaml`` is updated.
 
     Raises:
-        ValueError: a bad argument or run directory, Ray missing or unreachable (before anything is written).
+        ValueError: a bad argument (``workers < 1`` included) or run directory, Ray missing or unreachable
+            (before anything is written).
         KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
     """
     from marl_land.runner.report import write_report
 
+    if workers is not None:
+        check_workers(workers)  # a bad count fails before any file is read
     if backend not in BACKENDS:
         raise ValueError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
     if address and backend != "ray":
@@ -185,6 +193,7 @@ def run_experiment(
     spec = resolved.spec
     # Episode-major: the variants advance together, so a run stopped part-way compares them on the same seeds.
     todo = [(v, i) for i in range(spec.episodes) for v in resolved.variants if (v.name, i) not in done]
+    workers = worker_count(workers, len(todo))
     with contextlib.ExitStack() as stack:
         if backend == "ray":
             from marl_land.runner import ray_backend
@@ -194,9 +203,11 @@ def run_experiment(
                 stack.enter_context(ray_backend.session(address, workers))
                 if progress:
                     print(ray_backend.describe(), file=sys.stderr, flush=True)
-        _fly(
-            resolved, run_dir, todo, workers or 1, backend, progress, on_episode, resume and extend_to is None
-        )
+        elif progress and workers > 1 and todo:
+            # Says what the default chose (or what was asked), as the Ray backend describes its cluster.
+            cores = usable_cores()
+            print(f"local: {workers} worker processes ({cores} usable cores)", file=sys.stderr, flush=True)
+        _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, resume and extend_to is None)
     return write_report(resolved, run_dir, read_episodes(run_dir))
 
 
@@ -284,10 +295,8 @@ def _run_pool(
     finished: Callable[[dict[str, Any]], None],
     bar: Any,
 ) -> None:
-    # spawn: a fresh interpreter per worker (no PyBullet client or torch thread pool inherited by fork).
-    ctx = mp.get_context("spawn")
     config = tasks[0][0].to_dict() if tasks else {}
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    pool = _pool(workers)
     try:
         futures = [pool.submit(_work, (config, v.name, i, video, str(run_dir))) for _, v, i, video in tasks]
         for future in cf.as_completed(futures):
@@ -295,13 +304,21 @@ def _run_pool(
             if bar is not None:
                 bar.update()
     except BaseException:
+        # Taken before shutdown, which drops the executor's table of processes (None afterwards).
+        processes = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
+        for proc in processes:
+            proc.terminate()  # running episodes stop now; their lines were never written
         raise
     pool.shutdown()
 
 
-def _ignore_sigint() -> None:
-    # Workers leave Ctrl-C to the main process, which stops the pool and keeps what finished.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _pool(workers: int) -> cf.ProcessPoolExecutor:
+    """The local backend's pool: ``workers`` processes, each single-threaded and deaf to Ctrl-C.
+
+    spawn: a fresh interpreter per worker (no PyBullet client, GL context or torch thread pool inherited by
+    fork), which imports only the light :mod:`marl_land.runner.workers` before its initializer runs, so the
+    thread limits hold before numpy, torch or a GL context are loaded.
+    """
+    ctx = mp.get_context("spawn")
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_initializer)
