@@ -46,6 +46,47 @@ def _cmd_list(kind: assets.DataKind) -> Callable[[argparse.Namespace], int]:
     return run
 
 
+def _renderers(text: str | None) -> list[str] | None:
+    """``--renderers gl,tiny``: checked names that can run here (None: every available one)."""
+    if not text:
+        return None
+    from marl_land.sim.renderer import RENDERERS, available_renderers
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in RENDERERS]
+    if unknown or not names:
+        raise ValueError(f"--renderers: expected names from {', '.join(RENDERERS)}, got {text!r}")
+    here = available_renderers()
+    missing = [n for n in names if n not in here]
+    if missing:
+        raise ValueError(f"--renderers: {', '.join(missing)} cannot run here (see marl-land renderer)")
+    return names
+
+
+def _cmd_renderer(args: argparse.Namespace) -> int:
+    from marl_land.sim.renderer import renderer_status
+
+    status = renderer_status()
+    if args.json:
+        print(json.dumps(status, indent=2))
+        return 0
+    print(
+        f"renderer auto: {status['auto']}"
+        + (f" (MARL_LAND_RENDERER={status['override']})" if status["override"] else "")
+    )
+    if status["gl_available"]:
+        gl = status["gl"]
+        print(f"gl: available, {gl['renderer']}, OpenGL {gl['version']}")  # type: ignore[index]
+    else:
+        print(f"gl: unavailable: {status['gl_unavailable_because']}")
+    egl = (
+        "available" if status["egl_plugin_available"] else f"unavailable: {status['egl_unavailable_because']}"
+    )
+    print(f"egl (PyBullet's plugin): {egl}")
+    print("tiny (PyBullet's TinyRenderer): available")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     result: dict
     if args.what == "perception":
@@ -72,11 +113,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.what == "render":
         from marl_land.bench import render
 
-        result = render.run(args.world, frames=args.frames or 20)
+        result = render.run(args.world, frames=args.frames or 20, renderers=_renderers(args.renderers))
     elif args.what == "env":
         from marl_land.bench import env as env_bench
 
-        result = env_bench.run(args.experiment, seconds=args.seconds, repeats=args.repeats)
+        result = env_bench.run(
+            args.experiment, seconds=args.seconds, repeats=args.repeats, renderers=_renderers(args.renderers)
+        )
     elif args.what == "detector":
         from marl_land.bench import detector
 
@@ -184,15 +227,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--seconds", type=float, default=4.0, help="physics, env: simulated seconds per repeat (stepping)"
     )
     bench.add_argument("--experiment", default="paper", help="env: the experiment whose episode is timed")
-    bench.add_argument("--repeats", type=int, default=5, help="physics: repeats (median reported)")
+    bench.add_argument("--repeats", type=int, default=5, help="physics, env: repeats (median reported)")
     bench.add_argument(
         "--frames", type=int, help="render: frames per camera (default 20); detector: calls per backend (100)"
     )
     bench.add_argument("--views", type=int, default=200, help="perception: rendered Level II views for PnP")
     bench.add_argument("--episodes", type=int, default=50, help="perception: randomised Level I landings")
     bench.add_argument("--seed", type=int, default=0, help="perception: seed of the random views and starts")
+    bench.add_argument(
+        "--renderers", help="render, env: comma-separated renderers to measure (default: all that run here)"
+    )
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
+
+    rend = sub.add_parser("renderer", help="which renderer runs here: auto's choice, the OpenGL context, EGL")
+    rend.add_argument("--json", action="store_true")
+    rend.set_defaults(func=_cmd_renderer)
 
     cal = sub.add_parser("calibrate", help="calibrate a drone's camera from rendered checkerboard views")
     cal.add_argument("--camera", default="level_2", help="level_1 or level_2 (default: level_2)")

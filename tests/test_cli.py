@@ -145,19 +145,43 @@ def test_bench_physics_json(capsys):
 
 
 def test_bench_render_json(capsys):
-    rc, out, err = _run(capsys, "bench", "render", "--frames", "2", "--json")
+    rc, out, err = _run(capsys, "bench", "render", "--frames", "2", "--renderers", "tiny", "--json")
     assert rc == 0, err
     result = json.loads(out)
     spec = load_world("paper_lab")
+    assert set(result["renderers"]) == {"tiny"} and result["renderer"] in ("gl", "tiny")
+    tiny = result["renderers"]["tiny"]
     for name in ("level_1", "level_2"):
-        ms = result[name]["ms_per_frame"]
-        assert isinstance(ms, float) and ms > 0
-        assert result[name]["size"] == "{}x{}".format(*spec.drones[name].camera.render_resolution)
+        for key in ("render_ms", "render_ms_with_mask", "render_ms_nominal"):
+            assert isinstance(tiny[key][name], float) and tiny[key][name] > 0
+        assert tiny["render_size"][name] == list(spec.drones[name].camera.render_resolution)
+        assert tiny["nominal_size"][name] == list(spec.drones[name].camera.resolution)
 
 
-def test_bench_env_render_ceiling_is_the_cameras_budget():
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("vulkan", "--renderers: expected names from gl, tiny, egl"), (",", "--renderers: expected names")],
+)
+def test_bench_bad_renderers_is_one_error_line(capsys, value: str, message: str):
+    rc, out, err = _run(capsys, "bench", "render", "--renderers", value, "--json")
+    assert rc == 2 and out == "" and err.count("\n") == 1 and message in err
+
+
+def test_renderer_command_says_what_auto_picks(capsys, monkeypatch):
+    monkeypatch.setenv("MARL_LAND_RENDERER", "tiny")
+    rc, out, err = _run(capsys, "renderer", "--json")
+    assert rc == 0, err
+    status = json.loads(out)
+    assert status["auto"] == "tiny" and status["override"] == "tiny"
+    assert isinstance(status["gl_available"], bool)
+    rc, out, _ = _run(capsys, "renderer")
+    assert rc == 0 and out.startswith("renderer auto: tiny (MARL_LAND_RENDERER=tiny)")
+
+
+def test_bench_env_render_ceiling_is_the_cameras_budget(monkeypatch):
     from marl_land.bench.env import _render_costs
 
+    monkeypatch.setenv("MARL_LAND_RENDERER", "tiny")
     costs = _render_costs("paper_lab", frames=2)
     spec = load_world("paper_lab")
     budget = sum(spec.drones[n].camera.rate_hz * costs["render_ms"][n] / 1000 for n in ("level_1", "level_2"))

@@ -1,30 +1,36 @@
-"""Speed of the whole environment: simulated seconds per wall-clock second.
+"""Speed of the whole environment: simulated seconds per wall-clock second, for every renderer.
 
-* ``realtime_factor_vision``: a full paper-lab episode (the ``paper`` experiment: both cameras rendered,
-  AprilTag detection and PnP, the YOLOv4-tiny detector with NMS on Level II's frames, both policies
-  deciding) through :func:`marl_land.runner.episode.run_episode`, no video.
-* ``realtime_factor_no_render``: the environment stepped without rendering (black images), both drones
-  flying a fixed command, as for learning from non-image features (no policies).
-* ``realtime_factor_render_only``: the same stepping with both cameras rendered but no perception, to
-  show where the time of the vision episode goes.
+For each renderer (by default every one that runs here: ``gl``, ``tiny``, ``egl``; see
+:mod:`marl_land.sim.renderer`), in one process and run:
 
-* ``render_ms``: one frame of each camera (median of 30, the drones 0.6 m up at their starts), and
+* ``realtime_factor_vision``: a full paper-lab episode (the ``paper`` experiment: both cameras rendered
+  at 30 Hz, AprilTag detection and PnP, the YOLOv4-tiny detector with NMS on every new Level II frame
+  while it watches, both policies deciding) through :func:`marl_land.runner.episode.run_episode`, no
+  video; the median of ``repeats`` episodes.
+* ``realtime_factor_render_only``: the environment stepped with both cameras rendered but no perception
+  and no policies (a fixed climbing command), to show where the time of the vision episode goes.
+* ``render_ms``: one frame of each camera at its rendered size (median of 30, the drones 0.6 m up at their
+  starts), ``render_ms_nominal`` at the sensors' nominal sizes (640x480, 960x720), and
   ``render_s_per_sim_s``: what the cameras' frame rates cost per simulated second in rendering alone, with
-  ``realtime_factor_render_ceiling`` = 1 / that: no vision episode at these rates and sizes can run
-  faster on this renderer, whatever the rest costs.
+  ``realtime_factor_render_ceiling`` = 1 / that.
 
-Real-time factors are simulated time / wall time; ``repeats`` of the stepping figures, median reported.
+And once: ``realtime_factor_no_render``, the environment stepped without rendering (black images), as for
+learning from non-image features. The top-level ``realtime_factor_vision``, ``realtime_factor_render_only``
+and ``render_ms`` are those of ``renderer``, the one ``auto`` picks here (the world files' default).
+Stepping figures are medians of ``repeats`` runs of ``seconds`` simulated seconds.
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from marl_land.config import load_experiment
+from marl_land.sim.renderer import available_renderers, resolve_renderer, using
 
 
 def _stepping(render: bool, seconds: float, world: str) -> float:
@@ -43,72 +49,88 @@ def _stepping(render: bool, seconds: float, world: str) -> float:
 
 
 def _render_costs(world: str, frames: int = 30) -> dict[str, Any]:
-    import pybullet as p
+    """Per-camera frame times with the world's renderer (as resolved now) and the ceiling they set."""
+    from marl_land.bench.render import renderer_costs
 
-    from marl_land.env.landing import LandingEnv
+    costs = renderer_costs(world, resolve_renderer("auto"), frames)
+    from marl_land.config import load_world
 
-    env = LandingEnv(world=world, render_cameras=True)
-    env.reset(seed=0)
-    sim = env.sim
-    assert sim is not None
-    # Lift both drones 0.6 m in place: each camera sees what it sees in flight (board, pad, floor).
-    for quad in sim.drones.values():
-        pos, orn = p.getBasePositionAndOrientation(quad.body_id, physicsClientId=sim.client)
-        p.resetBasePositionAndOrientation(
-            quad.body_id, (pos[0], pos[1], pos[2] + 0.6), orn, physicsClientId=sim.client
-        )
-        quad.read_state()
-    ms: dict[str, float] = {}
-    for name, cam in sim.cameras.items():
-        T = sim.T_world_body(name)
-        times = []
-        for _ in range(frames):
-            t0 = time.perf_counter()
-            cam.render(T, sim.lighting)
-            times.append(time.perf_counter() - t0)
-        ms[name] = round(1000 * statistics.median(times), 2)
-    rates = {name: env.world_spec.drones[name].camera.rate_hz for name in ms}
-    sizes = {
-        name: [cam.render_intrinsics.width, cam.render_intrinsics.height] for name, cam in sim.cameras.items()
-    }
-    env.close()
+    spec = load_world(world)
+    ms = costs["render_ms"]
+    rates = {name: spec.drones[name].camera.rate_hz for name in ms}
     per_sim_s = sum(rates[n] * ms[n] / 1000 for n in ms)
     return {
         "render_ms": ms,
-        "render_size": sizes,
+        "render_ms_nominal": costs["render_ms_nominal"],
+        "render_size": costs["render_size"],
         "camera_rate_hz": rates,
         "render_s_per_sim_s": round(per_sim_s, 3),
         "realtime_factor_render_ceiling": round(1.0 / per_sim_s, 2),
     }
 
 
-def run(experiment: str = "paper", seconds: float = 10.0, repeats: int = 3) -> dict[str, Any]:
-    """The three real-time factors (see the module docstring) and the vision episode's outcome."""
+def _vision(experiment: str, repeats: int) -> dict[str, Any]:
     from marl_land.runner.episode import run_episode
     from marl_land.runner.experiment import resolve
 
     spec, _ = load_experiment(experiment)
     resolved = resolve(spec)
-    world = spec.world
-    no_render = statistics.median(_stepping(False, seconds, world) for _ in range(repeats))
-    render_only = statistics.median(_stepping(True, seconds, world) for _ in range(repeats))
-    costs = _render_costs(world)
-    t0 = time.perf_counter()
-    result = run_episode(resolved, resolved.variants[0], 0)
-    wall = time.perf_counter() - t0
-    m = result["metrics"]
+    walls, metrics = [], {}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = run_episode(resolved, resolved.variants[0], 0)
+        walls.append(time.perf_counter() - t0)
+        metrics = result["metrics"]
+    wall = statistics.median(walls)
     return {
-        "realtime_factor_vision": round(m["sim_time_s"] / wall, 2),
-        "realtime_factor_no_render": round(no_render, 1),
-        "realtime_factor_render_only": round(render_only, 2),
-        **costs,
+        "realtime_factor_vision": round(metrics["sim_time_s"] / wall, 2),
         "vision_episode": {
             "experiment": spec.name,
             "variant": resolved.variants[0].name,
-            "sim_time_s": m["sim_time_s"],
-            "wall_time_s": round(wall, 1),
-            "success": m["success"],
+            "sim_time_s": metrics["sim_time_s"],
+            "wall_time_s": round(wall, 2),
+            "wall_time_s_runs": [round(w, 2) for w in walls],
+            "success": metrics["success"],
+            "detector_backend": metrics.get("detector_backend"),
         },
+    }
+
+
+def run(
+    experiment: str = "paper",
+    seconds: float = 10.0,
+    repeats: int = 3,
+    renderers: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """The real-time factors of the module docstring, per renderer and for the default one."""
+    spec, _ = load_experiment(experiment)
+    world = spec.world
+    default = resolve_renderer("auto")
+    names = list(renderers) if renderers else available_renderers()
+    per: dict[str, dict[str, Any]] = {}
+    for name in names:
+        with using(name):
+            entry = _render_costs(world)
+            entry["realtime_factor_render_only"] = round(
+                statistics.median(_stepping(True, seconds, world) for _ in range(repeats)), 2
+            )
+            entry.update(_vision(experiment, repeats))
+        per[name] = entry
+    no_render = statistics.median(_stepping(False, seconds, world) for _ in range(repeats))
+    top = per.get(default) or per[names[0]]
+    result: dict[str, Any] = {
+        "renderer": default if default in per else names[0],
+        "realtime_factor_vision": top["realtime_factor_vision"],
+        "realtime_factor_no_render": round(no_render, 1),
+        "realtime_factor_render_only": top["realtime_factor_render_only"],
+        "render_ms": top["render_ms"],
+        "realtime_factor_render_ceiling": top["realtime_factor_render_ceiling"],
+        "renderers": per,
         "stepping_seconds": seconds,
         "repeats": repeats,
     }
+    if "gl" in per and "tiny" in per:
+        result["vision_speedup_gl_over_tiny"] = round(
+            per["gl"]["realtime_factor_vision"] / per["tiny"]["realtime_factor_vision"], 2
+        )
+    return result

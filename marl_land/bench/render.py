@@ -76,16 +76,19 @@ def renderer_costs(world_name: str, renderer: str, frames: int = 20) -> dict[str
     return out
 
 
-def run(world_name: str = "paper_lab", frames: int = 20) -> dict[str, Any]:
-    """Every available renderer's costs (see the module docstring), and which one is the default here."""
-    renderers = {name: renderer_costs(world_name, name, frames) for name in available_renderers()}
+def run(
+    world_name: str = "paper_lab", frames: int = 20, renderers: list[str] | None = None
+) -> dict[str, Any]:
+    """Each renderer's costs (default: every available one; see the module docstring), and which one is
+    the default here."""
+    costs = {name: renderer_costs(world_name, name, frames) for name in renderers or available_renderers()}
     status = renderer_status()
-    result: dict[str, Any] = {"renderer": resolve_renderer("auto"), "renderers": renderers, "frames": frames}
+    result: dict[str, Any] = {"renderer": resolve_renderer("auto"), "renderers": costs, "frames": frames}
     if "gl" in status:
         result["gl_context"] = status["gl"]
-    if "gl" in renderers and "tiny" in renderers:
+    if "gl" in costs and "tiny" in costs:
         result["speedup_gl_over_tiny"] = {
-            name: round(renderers["tiny"]["render_ms"][name] / renderers["gl"]["render_ms"][name], 1)
-            for name in renderers["gl"]["render_ms"]
+            name: round(costs["tiny"]["render_ms"][name] / costs["gl"]["render_ms"][name], 1)
+            for name in costs["gl"]["render_ms"]
         }
     return result

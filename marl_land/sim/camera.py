@@ -93,16 +93,22 @@ def _finite(name: str, value: object, *, positive: bool = False, non_negative: b
 
 
 def _transform(name: str, T: object) -> np.ndarray:
-    """Validate a rigid 4x4 transform (float64 copy)."""
+    """Validate a rigid 4x4 transform (float64 copy). Runs for every rendered frame, so it avoids numpy's
+    slower helpers (allclose, det) for the same tests."""
     M = np.array(T, dtype=np.float64)
-    if M.shape != (4, 4) or not np.all(np.isfinite(M)):
+    if M.shape != (4, 4) or not np.isfinite(M).all():
         raise ValueError(f"{name} must be a finite 4x4 homogeneous transform, got shape {M.shape}")
     R = M[:3, :3]
-    if not np.allclose(M[3], [0.0, 0.0, 0.0, 1.0]) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
+    if np.abs(M[3] - _LAST_ROW).max() > 1e-8 or np.abs(R.T @ R - _I3).max() > 1e-6:
         raise ValueError(f"{name} must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
-    if np.linalg.det(R) < 0.0:
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
         raise ValueError(f"{name} must be a proper rotation (det +1), not a reflection")
     return M
+
+
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_I3 = np.eye(3)
 
 
 def _renderer(name: str, renderer: str) -> str:

@@ -358,6 +358,18 @@ class _Drawable:
     vaos: dict[bool, Any]
 
 
+@dataclass
+class _Item:
+    """One drawable of one visual shape of a body: where it sits on its link, and its colour."""
+
+    body: int
+    link: int
+    drawable: _Drawable
+    local: np.ndarray  # 4x4 link-from-shape, scale included
+    normal: np.ndarray  # 3x3 normal matrix of ``local``
+    color: tuple[float, float, float, float]
+
+
 class _Resources:
     """GPU objects shared by every scene of the process: programs, one buffer per primitive size and per
     mesh part, one texture per image file."""
@@ -371,6 +383,7 @@ class _Resources:
         ctx = self.ctx
         # (textured, ids) -> program
         self.programs: dict[tuple[bool, bool], Any] = {}
+        self.uniforms: dict[tuple[bool, bool], dict[str, Any]] = {}
         for textured in (False, True):
             for ids in (False, True):
                 defines = "".join(
@@ -383,6 +396,16 @@ class _Resources:
                 if textured:
                     prog["diffuse_map"].value = 0
                 self.programs[(textured, ids)] = prog
+                names = (
+                    "mvp",
+                    "normal_matrix",
+                    "color",
+                    "light_dir",
+                    "light_color",
+                    "coefficients",
+                    "body_id",
+                )
+                self.uniforms[(textured, ids)] = {n: prog[n] for n in names if n in prog}
         self._meshes: dict[Any, list[_Drawable]] = {}
         self._textures: dict[Path, Any] = {}
         self._unit_box = [self._drawable(_box(), None, (1.0, 1.0, 1.0))]
@@ -486,7 +509,8 @@ class GLScene:
         self.res = _resources()
         self.ctx = self.res.ctx
         self._fbos: dict[tuple[int, int], tuple[Any, ...]] = {}
-        self._local: dict[tuple, np.ndarray] = {}
+        # body id -> (the shapes PyBullet reported, their draw items)
+        self._bodies: dict[int, tuple[tuple, list[_Item]]] = {}
 
     def _framebuffer(self, width: int, height: int) -> tuple[Any, ...]:
         """(plain, with ids, colour only, colour, ids, depth) for one image size.
@@ -504,37 +528,54 @@ class GLScene:
             self._fbos[(width, height)] = (plain, with_ids, color, ids, depth)
         return self._fbos[(width, height)]
 
-    def _shapes(self) -> list[tuple[int, np.ndarray, list[_Drawable], np.ndarray, np.ndarray]]:
-        """(body id, world-from-shape 4x4, drawables, scale, rgba) of every visible shape, read now."""
+    def _items(self, body: int, shapes: tuple) -> list[_Item]:
+        """The draw items of one body's visual shapes (cached while PyBullet reports the same shapes)."""
+        cached = self._bodies.get(body)
+        if cached is not None and cached[0] == shapes:
+            return cached[1]
+        items = []
+        for s in shapes:
+            link, geom, dims, mesh, local_pos, local_orn, rgba = s[1], s[2], s[3], s[4], s[5], s[6], s[7]
+            if rgba[3] == 0.0:
+                continue  # TinyRenderer discards zero-alpha shapes
+            drawables, scale = self.res.shape(geom, dims, mesh.decode() if isinstance(mesh, bytes) else mesh)
+            L = _pose(local_pos, local_orn)
+            local = L.copy()
+            local[:3, :3] = L[:3, :3] * scale
+            normal = L[:3, :3] / np.where(scale == 0, 1.0, scale)  # (R S)^-T = R S^-1 for diagonal S
+            for d in drawables:
+                color = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
+                items.append(_Item(body, link, d, local, normal, color))
+        self._bodies[body] = (shapes, items)
+        return items
+
+    def _frame_items(self) -> tuple[list[_Item], np.ndarray]:
+        """Every visible draw item now, and the world pose (4x4) of each item's link, stacked (N, 4, 4)."""
         c = self.client
-        out = []
-        for i in range(p.getNumBodies(physicsClientId=c)):
-            body = p.getBodyUniqueId(i, physicsClientId=c)
+        items: list[_Item] = []
+        poses: list[np.ndarray] = []
+        bodies = [p.getBodyUniqueId(i, physicsClientId=c) for i in range(p.getNumBodies(physicsClientId=c))]
+        for body in bodies:
             shapes = p.getVisualShapeData(body, physicsClientId=c)
             if not shapes:
                 continue
-            link_poses: dict[int, np.ndarray] = {}
-            for s in shapes:
-                link, geom, dims, mesh, local_pos, local_orn, rgba = s[1], s[2], s[3], s[4], s[5], s[6], s[7]
-                if rgba[3] == 0.0:
-                    continue  # TinyRenderer discards zero-alpha shapes
-                if link not in link_poses:
-                    if link < 0:
+            body_items = self._items(body, shapes)
+            links: dict[int, np.ndarray] = {}
+            for item in body_items:
+                if item.link not in links:
+                    if item.link < 0:
                         pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
                     else:
                         # The link's centre-of-mass frame: local visual frames are relative to it.
-                        pos, orn = p.getLinkState(body, link, computeForwardKinematics=1, physicsClientId=c)[
-                            :2
-                        ]
-                    link_poses[link] = _pose(pos, orn)
-                key = (local_pos, local_orn)
-                if key not in self._local:
-                    self._local[key] = _pose(local_pos, local_orn)
-                drawables, scale = self.res.shape(
-                    geom, dims, mesh.decode() if isinstance(mesh, bytes) else mesh
-                )
-                out.append((body, link_poses[link] @ self._local[key], drawables, scale, np.asarray(rgba)))
-        return out
+                        state = p.getLinkState(body, item.link, computeForwardKinematics=1, physicsClientId=c)
+                        pos, orn = state[:2]
+                    links[item.link] = _pose(pos, orn)
+                poses.append(links[item.link])
+            items.extend(body_items)
+        if len(self._bodies) > len(bodies):  # removed bodies
+            alive = set(bodies)
+            self._bodies = {k: v for k, v in self._bodies.items() if k in alive}
+        return items, (np.stack(poses) if poses else np.zeros((0, 4, 4)))
 
     def render(
         self,
@@ -606,22 +647,23 @@ class GLScene:
             prog["light_dir"].value = ld
             prog["light_color"].value = lc
             prog["coefficients"].value = co
-        vp = projection @ view
-        for body, T, drawables, scale, rgba in self._shapes():
-            M = T.copy()
-            M[:3, :3] = T[:3, :3] * scale
-            mvp = (vp @ M).astype("f4").tobytes(order="F")
-            nm = (T[:3, :3] / np.where(scale == 0, 1.0, scale)).astype("f4").tobytes(order="F")  # (R S)^-T
-            for d in drawables:
-                prog = self.res.programs[(d.texture is not None, segmentation)]
-                prog["mvp"].write(mvp)
-                prog["normal_matrix"].write(nm)
-                if segmentation:
-                    prog["body_id"].value = int(body)
-                prog["color"].value = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
-                if d.texture is not None:
-                    d.texture.use(0)
-                self.res.vao(d, segmentation).render()
+        items, link_poses = self._frame_items()
+        if items:
+            world = link_poses @ np.stack([it.local for it in items])
+            mvps = np.ascontiguousarray(((projection @ view) @ world).transpose(0, 2, 1), dtype="f4")
+            normals = link_poses[:, :3, :3] @ np.stack([it.normal for it in items])
+            normals = np.ascontiguousarray(normals.transpose(0, 2, 1), dtype="f4")  # column-major for GL
+        for k, item in enumerate(items):
+            d = item.drawable
+            uniforms = self.res.uniforms[(d.texture is not None, segmentation)]
+            uniforms["mvp"].write(mvps[k])
+            uniforms["normal_matrix"].write(normals[k])
+            uniforms["color"].value = item.color
+            if segmentation:
+                uniforms["body_id"].value = item.body
+            if d.texture is not None:
+                d.texture.use(0)
+            self.res.vao(d, segmentation).render()
         rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
         mask = None
         if segmentation:
