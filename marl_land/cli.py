@@ -165,6 +165,8 @@ def _cmd_detector_dataset(args: argparse.Namespace) -> int:
         split=args.split,
         world=args.world,
         mission_fraction=args.mission_fraction,
+        renderers=tuple(r.strip() for r in args.renderers.split(",") if r.strip()),
+        distractor_shapes=args.distractor_shapes,
     )
     out = Path(args.out)
     summary = generate(cfg, out, workers=args.workers, progress=not args.json)
@@ -269,6 +271,17 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--seed", type=int, default=0, help="image i depends only on (seed, i)")
     ds.add_argument("--workers", type=int, default=2, help="processes (default: 2, both cores)")
     ds.add_argument("--world", default="paper_lab")
+    ds.add_argument(
+        "--renderers",
+        default="auto",
+        help="comma-separated renderers drawn per image, e.g. gl,tiny (default: auto, the world's)",
+    )
+    ds.add_argument(
+        "--distractor-shapes",
+        choices=["pool", "per_image"],
+        default="pool",
+        help="pool: a fixed set of shapes from the seed (default); per_image: new shapes in every image",
+    )
     ds.add_argument("--json", action="store_true")
     ds.set_defaults(func=_cmd_detector_dataset)
     tr = det_sub.add_parser("train", help="train YOLOv4-tiny on a generated dataset (checkpoints, resume)")

@@ -95,3 +95,47 @@ def test_mission_frames_show_level1_at_its_pad_and_leave_other_frames_unchanged(
         DatasetConfig(**{**CFG.__dict__, "mission_fraction": 0.0}), tmp_path / "z", workers=1, progress=False
     )
     assert labels(tmp_path / "z") == labels(out)
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"renderers": ("vulkan",)}, "renderers"), ({"renderers": ()}, "renderers"),
+     ({"distractor_shapes": "some"}, "distractor_shapes")],
+)  # fmt: skip
+def test_bad_renderer_options_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        DatasetConfig(**kwargs)
+
+
+def test_mixed_renderers_keep_labels_and_record_each_images_renderer(one_worker, tmp_path):
+    from marl_land.sim.gl import gl_available
+
+    if not gl_available()[0]:
+        pytest.skip("gl renderer unavailable")
+    out, summary = one_worker
+    cfg = DatasetConfig(**{**CFG.__dict__, "renderers": ("gl", "tiny")})
+    mixed = generate(cfg, tmp_path / "mix", workers=1, progress=False)
+    assert set(mixed["renderers"]) == {"gl", "tiny"} and sum(mixed["renderers"].values()) == cfg.n_images
+    coco = json.loads((tmp_path / "mix" / "annotations" / f"{cfg.split}.json").read_text())
+    assert {img["renderer"] for img in coco["images"]} == {"gl", "tiny"}
+    # The scene of image i does not depend on its renderer: the same boxes, to an edge pixel, but where a
+    # rotor disc seen edge-on (4 mm, under a pixel thick) is hit by one renderer's samples and not the
+    # other's (measured on 30 boxes: 25 identical, 3 within 1 px, 2 off by 4 px).
+    annotations = json.loads((out / "annotations" / "val.json").read_text())["annotations"]
+    ref = {a["image_id"]: a["bbox"] for a in annotations}
+    got = {a["image_id"]: a["bbox"] for a in coco["annotations"]}
+    assert ref.keys() == got.keys()
+    diff = np.array([np.abs(np.subtract(got[i], ref[i])).max() for i in ref])
+    assert (diff <= 1.0).mean() >= 0.75 and diff.max() <= 5.0
+
+
+def test_per_image_distractor_shapes_change_the_images_not_the_level1_labels(one_worker, tmp_path):
+    out, _ = one_worker
+    cfg = DatasetConfig(**{**CFG.__dict__, "distractor_shapes": "per_image"})
+    generate(cfg, tmp_path / "shapes", workers=1, progress=False)
+    changed = 0
+    for i in range(cfg.n_images):
+        a = cv2.imread(str(out / "images" / "val" / f"{i:06d}.png"))
+        b = cv2.imread(str(tmp_path / "shapes" / "images" / "val" / f"{i:06d}.png"))
+        changed += int(not np.array_equal(a, b))
+    assert changed >= cfg.n_images // 2

@@ -9,8 +9,11 @@ paper labelled real frames by hand, Section II-B). Each image is rendered by Lev
 * Level I at a random distance (0.5-6 m) and image position (extended 10 % beyond the frame so that some
   instances are cut by the border), from on the ground to 3 m up, level on the ground and tilted up to
   30 deg in flight, any heading; or, for ``negative_fraction`` of the frames, out of view;
-* random floor colour, TinyRenderer light (direction, ambient and diffuse), up to six distractor boxes and
-  cylinders of random size and colour, and camera noise, blur and exposure.
+* random floor colour, light (direction, ambient, diffuse and specular), up to six distractor boxes and
+  cylinders of random size and colour (from a pool drawn once from the seed, or drawn per image with
+  ``distractor_shapes="per_image"``), and camera noise, blur and exposure;
+* the renderer (``renderers``: the world's ``auto`` by default, or a mix such as ``gl`` and ``tiny``
+  drawn per image), recorded per image in the COCO file.
 
 **Labels come from geometry**: the segmentation buffer gives Level I's visible pixels, and the label is
 their tight box in the paper's centre form ``[x, y, w, h]`` (pixels, pixel centres at integers, so a box
@@ -44,7 +47,8 @@ import pybullet as p
 from tqdm import tqdm
 
 from marl_land.config import load_world
-from marl_land.sim.camera import ImageEffects, Lighting, apply_image_effects
+from marl_land.sim.camera import Camera, ImageEffects, Lighting, apply_image_effects
+from marl_land.sim.renderer import resolve_renderer
 from marl_land.sim.world import World
 
 CLASS_NAMES = ("level_1",)
@@ -72,6 +76,13 @@ class DatasetConfig:
     random stream, so ``0`` reproduces datasets made before the option existed)."""
     min_box_px: int = 4
     min_visible_px: int = 16
+    renderers: tuple[str, ...] = ("auto",)
+    """Renderers image i is drawn with, one picked per image from a stream of its own (so a single renderer
+    reproduces datasets made before the option existed): ``("gl", "tiny")`` mixes the fast renderer's and
+    the reference's shading, so that a detector trained on it holds on both (see marl_land.sim.renderer)."""
+    distractor_shapes: str = "pool"
+    """``"pool"``: the distractors are a fixed pool of shapes drawn from the seed, placed and coloured per
+    image; ``"per_image"``: each image draws its own shapes (kind, size) too, so no shape recurs."""
 
     def __post_init__(self) -> None:
         if self.n_images < 1:
@@ -84,6 +95,15 @@ class DatasetConfig:
             raise ValueError(f"distance must be (near, far) with 0 < near < far, got {self.distance}")
         if not self.split.isidentifier():
             raise ValueError(f"split must be a plain name like 'train', got {self.split!r}")
+        bad = [r for r in self.renderers if r not in ("auto", "gl", "tiny")]
+        if not self.renderers or bad:
+            raise ValueError(
+                f"renderers must be a non-empty list of auto, gl, tiny; got {list(self.renderers)}"
+            )
+        if self.distractor_shapes not in ("pool", "per_image"):
+            raise ValueError(
+                f"distractor_shapes must be 'pool' or 'per_image', got {self.distractor_shapes!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -99,6 +119,8 @@ class Sample:
     visible_px: int
     truncated: bool
     distance_m: float | None
+    renderer: str = ""
+    """The renderer that drew the image (``gl`` or ``tiny``)."""
 
 
 class _Renderer:
@@ -111,6 +133,21 @@ class _Renderer:
         c = w.client
         self.camera = w.cameras["level_2"]
         self.camera.effects = None  # effects are drawn per image below
+        # One camera per renderer asked for, all drawing this world (PyBullet's client) with its intrinsics.
+        self.cameras = {
+            name: Camera(
+                c,
+                self.camera.intrinsics,
+                self.camera.T_body_camera,
+                near=self.camera.near,
+                far=self.camera.far,
+                grayscale=self.camera.grayscale,
+                renderer=name,
+                render_size=self.camera.render_intrinsics.size,
+            )
+            for name in dict.fromkeys(resolve_renderer(r) for r in cfg.renderers)
+        }
+        self.renderer_names = [resolve_renderer(r) for r in cfg.renderers]
         self.level1 = w.drones["level_1"].body_id
         self.bottom = w.drones["level_1"].airframe.bottom
         # Level II carries the camera but must not appear in its own images.
@@ -135,6 +172,23 @@ class _Renderer:
         i = self.camera.render_intrinsics
         self.K, self.size = i.K, (i.width, i.height)
 
+    def _new_distractor_shapes(self, rng: np.random.Generator) -> None:
+        """Replace the distractor bodies with new ones: kind (box or cylinder) and size (0.2-1.5 m)."""
+        c = self.world.client
+        for body, _ in self.distractors:
+            p.removeBody(body, physicsClientId=c)
+        self.distractors = []
+        for k in range(2 * self.cfg.max_distractors):
+            size = rng.uniform(0.2, 1.5, 3)
+            if rng.uniform() < 0.5:
+                vis = p.createVisualShape(
+                    p.GEOM_CYLINDER, radius=size[0] / 2, length=size[2], physicsClientId=c
+                )
+            else:
+                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c)
+            body = p.createMultiBody(0, -1, vis, [300 + k, 300, -50], physicsClientId=c)
+            self.distractors.append((body, float(size[2])))
+
     def close(self) -> None:
         self.world.close()
 
@@ -143,9 +197,12 @@ class _Renderer:
         rng = np.random.default_rng([cfg.seed, index])
         mission_rng = np.random.default_rng([cfg.seed, index, 1])
         mission = mission_rng.uniform() < cfg.mission_fraction
+        extra_rng = np.random.default_rng([cfg.seed, index, 2])  # renderer and per-image shapes
+        renderer = self.renderer_names[int(extra_rng.integers(len(self.renderer_names)))]
+        camera = self.cameras[renderer]
         T_body = self._camera_body_pose(rng)
         T_cam = self.camera.T_world_camera(T_body)
-        self._scenery(rng, T_cam)
+        self._scenery(rng, T_cam, extra_rng)
         lighting = Lighting(
             direction=tuple(rng.normal(size=3) * (1, 1, 0.5) + (0, 0, 1.2)),
             ambient=float(rng.uniform(0.4, 0.8)),
@@ -159,7 +216,7 @@ class _Renderer:
                 T_body, distance = self._mission_pose(mission_rng)
             else:
                 distance = self._place_level1(rng, T_cam, negative)
-            image, seg = self.camera.render_with_mask(T_body, lighting)
+            image, seg = camera.render_with_mask(T_body, lighting)
             ys, xs = np.nonzero(seg == self.level1)
             if negative and xs.size == 0:
                 box, visible = None, 0
@@ -191,7 +248,7 @@ class _Renderer:
         p.resetBasePositionAndOrientation(self.level1, (250, 250, -50), (0, 0, 0, 1), physicsClientId=c)
         return Sample(
             index, f"images/{cfg.split}/{name}.png", width, height, box, visible, truncated,
-            None if negative else round(distance, 3),
+            None if negative else round(distance, 3), renderer,
         )  # fmt: skip
 
     # ------------------------------------------------------------------------------------------ poses
@@ -262,8 +319,10 @@ class _Renderer:
         p.resetBasePositionAndOrientation(self.level1, pos, p.getQuaternionFromEuler(rpy), physicsClientId=c)
         return float(np.linalg.norm(np.subtract(pos, T_cam[:3, 3])))
 
-    def _scenery(self, rng: np.random.Generator, T_cam: np.ndarray) -> None:
+    def _scenery(self, rng: np.random.Generator, T_cam: np.ndarray, shape_rng: np.random.Generator) -> None:
         c = self.world.client
+        if self.cfg.distractor_shapes == "per_image":
+            self._new_distractor_shapes(shape_rng)
         floor = [*(rng.uniform(0.25, 0.85) * rng.uniform(0.8, 1.2, 3)).clip(0, 1), 1.0]
         p.changeVisualShape(self.world.floor_id, -1, rgbaColor=floor, physicsClientId=c)
         n = int(rng.integers(0, self.cfg.max_distractors + 1))
@@ -333,6 +392,9 @@ def generate(
         "positives": int(len(boxes)),
         "negatives": int(len(samples) - len(boxes)),
         "truncated": int(sum(s["truncated"] for s in samples)),
+        "renderers": {
+            r: sum(s["renderer"] == r for s in samples) for r in sorted({s["renderer"] for s in samples})
+        },
         "box_height_px_quantiles": (
             {q: round(float(np.quantile(boxes[:, 3], q / 100)), 1) for q in (5, 50, 95)} if len(boxes) else {}
         ),
@@ -342,7 +404,10 @@ def generate(
 def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -> None:
     images, annotations = [], []
     for s in samples:
-        images.append({"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"]})
+        images.append(
+            {"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"],
+             "renderer": s["renderer"]}
+        )  # fmt: skip
         if s["box"] is not None:
             x, y, w, h = s["box"]
             annotations.append(

@@ -457,15 +457,26 @@ class _Resources:
                     for part in read_obj(mesh_file)
                 ]
             return self._meshes[key], np.asarray(dims[:3], np.float64)
-        # Round the sizes: the key must not grow a new buffer for every float rounding.
+        # Cylinders and spheres are unit meshes scaled per shape (their normals stay exact under the
+        # normal matrix), so a scene with shapes of many sizes (the detector's distractors) holds one buffer.
+        if geom == p.GEOM_CYLINDER:
+            if "unit_cylinder" not in self._meshes:
+                self._meshes["unit_cylinder"] = [
+                    self._drawable(_outward(_cylinder(1.0, 1.0)), None, (1.0,) * 3)
+                ]
+            r, length = float(dims[1]), float(dims[0])
+            return self._meshes["unit_cylinder"], np.array([r, r, length])
+        if geom == p.GEOM_SPHERE:
+            if "unit_sphere" not in self._meshes:
+                sphere = _sphere_points(1.0, 0.0, 16, _CYLINDER_STEPS, None)
+                self._meshes["unit_sphere"] = [self._drawable(_outward(sphere), None, (1.0,) * 3)]
+            return self._meshes["unit_sphere"], np.full(3, float(dims[0]))
+        # Capsules do not scale (their caps are round): one buffer per size, rounded so that float noise
+        # does not grow a new buffer every frame.
         key = (geom, tuple(round(float(d), 6) for d in dims[:2]))
         if key not in self._meshes:
-            if geom == p.GEOM_CYLINDER:
-                vertices = _cylinder(dims[1], dims[0])
-            elif geom == p.GEOM_CAPSULE:
+            if geom == p.GEOM_CAPSULE:
                 vertices = _capsule(dims[1], dims[0])
-            elif geom == p.GEOM_SPHERE:
-                vertices = _sphere_points(dims[0], 0.0, 16, _CYLINDER_STEPS, None)
             elif geom == p.GEOM_PLANE:
                 vertices = _plane()
             else:
