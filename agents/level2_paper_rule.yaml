@@ -12,6 +12,7 @@ params:
   weights: null             # detector weights relative to agents/ (null: the shipped weights)
   conf_threshold: 0.5       # NMS: keep boxes with confidence > 0.5 ...
   iou_threshold: 0.4        # ... suppressing overlaps with IoU > 0.4
+  detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   sigma: 150.0              # px at 720p (the Tello's video): f(t) > sigma means Level I has landed
   dt: 1.5                   # s between box-centre samples (the paper's Delta t): one paper loop, its 1 s
                             #   hold plus detector and video latency; Level I descending at 0.33 m/s

@@ -18,6 +18,7 @@ params:
   weights: null             # detector weights relative to agents/ (null: the shipped weights)
   conf_threshold: 0.5       # NMS confidence threshold
   iou_threshold: 0.4        # NMS IoU threshold
+  detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   fix_gain: 0.5             # weight of each PnP fix against dead reckoning
   min_tags: 2               # board tags in view for a PnP fix
   tag_backend: pupil        # pupil (AprilTag 3) or opencv (aruco)

@@ -13,6 +13,7 @@ params:
   weights: null             # detector weights relative to agents/ (null: the shipped weights)
   conf_threshold: 0.5       # NMS confidence threshold
   iou_threshold: 0.4        # NMS IoU threshold
+  detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   # -- gating: boxes not measured (they still start the wait)
   min_confidence: 0.6       # below this confidence
   min_box_px: 16.0          # px at 720p: narrower or lower than this

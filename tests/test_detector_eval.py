@@ -37,7 +37,7 @@ def default_eval(tiny_dataset, shipped, tmp_path_factory):
     return evaluate_detector(shipped, tiny_dataset, "test", plot=plot), plot
 
 
-def test_eval_reports_rates_counts_and_writes_the_pr_curve(tiny_dataset, default_eval):
+def test_eval_reports_rates_counts_and_writes_the_pr_curve(tiny_dataset, default_eval, shipped):
     res, plot = default_eval
     for key in RATES:
         assert 0.0 <= res[key] <= 1.0, key
@@ -50,7 +50,7 @@ def test_eval_reports_rates_counts_and_writes_the_pr_curve(tiny_dataset, default
     # AP50 >= AP50:95: a match at a stricter IoU is also one at 0.5.
     assert res["map50"] >= res["map50_95"]
     assert 0 < res["latency_ms_median"] <= res["latency_ms_p95"]
-    assert res["backend"] == "torch"
+    assert res["backend"] == shipped.backend  # "onnx" by default where onnxruntime is installed
     assert plot.read_bytes()[:8] == PNG_SIGNATURE
 
 

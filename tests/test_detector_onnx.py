@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 import sys
 
 import numpy as np
@@ -79,7 +80,7 @@ def test_raw_outputs_match_torch_on_a_frame(exported, rendered_frame):
     from marl_land.detection.detector import preprocess
 
     weights, _ = exported
-    ref, onnx_det = Detector.load(weights), Detector.load(weights, backend="onnx")
+    ref, onnx_det = Detector.load(weights, backend="torch"), Detector.load(weights, backend="onnx")
     assert onnx_det.backend == "onnx" and ref.backend == "torch"
     x, _, _ = preprocess(rendered_frame, ref.config.input_size)
     with torch.no_grad():
@@ -92,7 +93,7 @@ def test_raw_outputs_match_torch_on_a_frame(exported, rendered_frame):
 
 def test_onnx_backend_finds_the_same_boxes_as_torch(exported, rendered_frame):
     weights, _ = exported
-    found_torch = Detector.load(weights)(rendered_frame)
+    found_torch = Detector.load(weights, backend="torch")(rendered_frame)
     for source in (weights, weights.with_suffix(".onnx")):  # beside the weights, or the .onnx itself
         found_onnx = Detector.load(source, backend="onnx")(rendered_frame)
         assert len(found_onnx) == len(found_torch) == 1  # one drone in view
@@ -122,6 +123,95 @@ def test_cli_export_json(exported, tmp_path, capsys):
     assert info["onnx"] == str(out) and out.is_file() and info["max_abs_diff"] < 1e-4
 
 
+# ----------------------------------------------------------------------- backend="auto" (the default)
+def test_auto_runs_the_shipped_export_on_onnxruntime():
+    pytest.importorskip("onnxruntime")
+    det = Detector.load()  # the shipped weights and the .onnx exported from them (sha256 checked)
+    assert det.backend == "onnx" and det.config.input_size == 416
+    assert Detector.load(backend="torch").backend == "torch"  # the explicit override
+    assert Detector.load(backend="onnx").backend == "onnx"
+    # A size other than the export's: only torch runs it.
+    assert Detector.load(input_size=320).backend == "torch"
+
+
+def test_auto_falls_back_to_torch(exported, tmp_path, monkeypatch):
+    import warnings
+
+    from marl_land.detection import detector as detector_module
+
+    weights, _ = exported
+    plain = _checkpoint(tmp_path / "plain.pt")  # no export beside it: torch, without a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Detector.load(plain).backend == "torch"
+    stale = _checkpoint(tmp_path / "stale.pt")  # an export of other weights beside it: torch, with a warning
+    shutil.copy(weights.with_suffix(".onnx"), tmp_path / "stale.onnx")
+    with pytest.warns(RuntimeWarning, match=r"stale\.onnx was exported from another checkpoint.*torch"):
+        assert Detector.load(stale).backend == "torch"
+    with pytest.raises(ValueError, match="another checkpoint"):  # asked for explicitly, it is an error
+        Detector.load(stale, backend="onnx")
+    # An .onnx file named directly is run on ONNX Runtime (torch cannot read it).
+    assert Detector.load(weights.with_suffix(".onnx")).backend == "onnx"
+    # Without onnxruntime the export is not used, silently.
+    monkeypatch.setattr(detector_module, "_has_onnxruntime", lambda: False)
+    assert Detector.load(weights).backend == "torch"
+    # A missing checkpoint is the torch backend's error, not a fallback.
+    with pytest.raises(ValueError, match="detector weights not found"):
+        Detector.load(tmp_path / "missing.pt")
+
+
+def test_onnx_intra_op_threads(exported):
+    from marl_land.detection.detector import ONNX_THREADS
+
+    weights, _ = exported
+    for threads, expected in ((None, ONNX_THREADS), (1, 1)):
+        det = Detector.load(weights, backend="onnx", threads=threads)
+        assert det.model.threads == expected
+        assert det.model.session.get_session_options().intra_op_num_threads == expected
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="threads must be a positive integer"):
+            Detector.load(weights, threads=bad)
+
+
+def test_torch_threads_are_set_only_when_asked(tmp_path):
+    weights = _checkpoint(tmp_path / "w.pt")
+    before = torch.get_num_threads()
+    try:
+        Detector.load(weights, backend="torch")
+        assert torch.get_num_threads() == before
+        Detector.load(weights, backend="torch", threads=1)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_onnx_backend_runs_without_importing_torch():
+    pytest.importorskip("onnxruntime")
+    code = (
+        "import sys, numpy as np;"
+        "from marl_land.detection import Detector;"
+        "det = Detector.load(threads=1);"
+        "det(np.full((360, 480, 3), 90, np.uint8));"
+        "print(det.backend, 'torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["onnx", "False"]
+
+
+def test_numpy_top_candidates_are_torch_topk():
+    from marl_land.detection.detector import _top_candidates
+
+    rng = np.random.default_rng(0)
+    det = rng.random((2535, 6), dtype=np.float32)  # distinct scores: topk's order is defined
+    boxes, scores = _top_candidates(det, 300)
+    t = torch.from_numpy(det)
+    t_scores = t[:, 4] * t[:, 5:].max(1).values
+    keep = torch.topk(t_scores, 300).indices
+    np.testing.assert_array_equal(boxes, t[keep, :4].double().numpy())
+    np.testing.assert_array_equal(scores, t_scores[keep].double().numpy())
+    assert _top_candidates(det[:10], 300)[0].shape == (10, 4)
+
+
 # ------------------------------------------------------------------ errors that need no onnxruntime
 def test_missing_onnx_file_says_to_export(tmp_path):
     pytest.importorskip("onnxruntime")
@@ -133,7 +223,7 @@ def test_missing_onnx_file_says_to_export(tmp_path):
 def test_missing_onnxruntime_says_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "onnxruntime", None)  # `import onnxruntime` now raises ImportError
     weights = _checkpoint(tmp_path / "w.pt")
-    with pytest.raises(ValueError, match=r"backend 'onnx' needs onnxruntime: pip install marl_land\[onnx\]"):
+    with pytest.raises(ValueError, match=r"backend 'onnx' needs onnxruntime: pip install onnxruntime"):
         Detector.load(weights, backend="onnx")
 
 
@@ -141,4 +231,4 @@ def test_unknown_backend_and_onnx_file_with_torch_backend(tmp_path):
     with pytest.raises(ValueError, match="unknown detector backend 'tensorrt'"):
         Detector.load(backend="tensorrt")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="needs backend='onnx'"):
-        Detector.load(tmp_path / "w.onnx")
+        Detector.load(tmp_path / "w.onnx", backend="torch")

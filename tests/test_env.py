@@ -167,6 +167,32 @@ def test_true_box_of_level1_matches_mask_when_in_view() -> None:
     env.close()
 
 
+def test_mask_box_is_the_box_of_the_masks_pixels() -> None:
+    from marl_land.env.sensors import MIN_BOX_PX, MIN_VISIBLE_PX, mask_box
+
+    def reference(mask: np.ndarray, body_id: int) -> tuple[float, float, float, float] | None:
+        ys, xs = np.nonzero(mask == body_id)  # the definition: the extremes of the body's pixels
+        if xs.size < MIN_VISIBLE_PX:
+            return None
+        u0, u1, v0, v1 = int(xs.min()), int(xs.max()), int(ys.min()), int(ys.max())
+        w, h = u1 - u0 + 1, v1 - v0 + 1
+        if w < MIN_BOX_PX or h < MIN_BOX_PX:
+            return None
+        return ((u0 + u1) / 2, (v0 + v1) / 2, float(w), float(h))
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        mask = np.full((36, 48), -1, np.int32)
+        for body in (3, 7):  # scattered pixels and a rectangle, possibly touching the edges
+            n = int(rng.integers(0, 40))
+            mask[rng.integers(0, 36, n), rng.integers(0, 48, n)] = body
+            y, x, h, w = rng.integers(0, 36), rng.integers(0, 48), rng.integers(1, 8), rng.integers(1, 8)
+            if rng.random() < 0.5:
+                mask[y : y + h, x : x + w] = body
+        for body in (3, 7, 9):
+            assert mask_box(mask, body) == reference(mask, body)
+
+
 def test_image_latency_delivers_older_frames() -> None:
     env = marl_land.parallel_env(render_cameras=False, scenario={"image_latency": 0.2})
     env.reset(seed=0)

@@ -413,6 +413,33 @@ def test_build_policy_errors_name_the_file(world):
         build_policy(bad, world, DT)
 
 
+def test_detector_backend_param_picks_the_runtime(spec):
+    import importlib.util
+
+    import torch
+    from pydantic import ValidationError
+
+    before = torch.get_num_threads()
+    try:
+        forced = PaperLander(spec, PaperLanderParams(detector_backend="torch"))
+        assert forced.detector_backend is None  # loaded on the first detection
+        forced._load_detector()
+        assert forced.detector_backend == "torch"
+        assert torch.get_num_threads() == 1  # a policy's forward runs on one core
+    finally:
+        torch.set_num_threads(before)
+    auto = PaperLander(spec, PaperLanderParams())
+    auto._load_detector()
+    has_ort = importlib.util.find_spec("onnxruntime") is not None
+    assert auto.detector_backend == ("onnx" if has_ort else "torch")
+    if has_ort:
+        assert auto._detector.model.threads == 1
+    injected, _ = paper(spec)
+    assert injected.detector_backend is None  # a scripted detector does not say
+    with pytest.raises(ValidationError, match="detector_backend"):
+        PaperLanderParams(detector_backend="tensorrt")
+
+
 def test_policies_import_light():
     code = (
         "import sys, marl_land.policies, marl_land.env.specs as s, marl_land.config as c;"
@@ -469,6 +496,7 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
     print(f"landing errors (m): {error}; wall {wall:.1f} s for {sim.time:.1f} s simulated")
     assert sequence == ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
     assert level2.f is not None and level2.f > level2.sigma_px
+    assert level2.detector_backend in ("onnx", "torch")
     assert not crashed
     assert landed["level_1"]["on_target"] and landed["level_1"]["surface"] == "pad"
     assert landed["level_2"]["on_target"]

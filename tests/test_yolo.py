@@ -109,6 +109,24 @@ def test_huge_logits_do_not_overflow():
     assert torch.isfinite(decode(raw, cfg)).all()
 
 
+@pytest.mark.parametrize("num_classes", [1, 2])
+def test_numpy_decode_matches_torch(num_classes):
+    from marl_land.detection.yolo_config import decode_numpy
+
+    cfg = YoloV4TinyConfig(num_classes=num_classes, input_size=416)
+    g = torch.Generator().manual_seed(0)
+    c = 3 * (5 + num_classes)
+    raw = [torch.randn(2, c, 13, 13, generator=g) * 4, torch.randn(2, c, 26, 26, generator=g) * 4]
+    raw[0][0, 2, 0, 0] = 50.0  # beyond TWH_CLAMP: clamped alike
+    raw[1][1, 4, 3, 3] = -200.0  # a sigmoid that underflows to 0
+    expected = decode(raw, cfg).numpy()
+    got = decode_numpy([r.numpy() for r in raw], cfg)
+    assert got.dtype == np.float32 and got.shape == expected.shape == (2, 3 * (169 + 676), 5 + num_classes)
+    # Same rows in the same order; float32 exp / sigmoid may differ in the last bit.
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
+    assert np.isfinite(decode_numpy([np.full((1, c, 10, 10), 1e4, np.float32)] * 2, cfg)).all()
+
+
 def _iou(a, b):
     ax1, ay1, ax2, ay2 = a[0] - a[2] / 2, a[1] - a[3] / 2, a[0] + a[2] / 2, a[1] + a[3] / 2
     bx1, by1, bx2, by2 = b[0] - b[2] / 2, b[1] - b[3] / 2, b[0] + b[2] / 2, b[1] + b[3] / 2

@@ -9,8 +9,16 @@ after ``nms(conf_threshold=0.5, iou_threshold=0.4)`` (the paper's values, config
 One call: letterbox to the network's input size (as in training), forward, decode, map back to image
 pixels, NMS. Two backends run the forward: ``"torch"`` (the checkpoint's ``nn.Module``, eval mode, no grad)
 and ``"onnx"`` (ONNX Runtime on the ``.onnx`` file that ``marl-land detector export`` writes beside the
-weights; see :mod:`marl_land.detection.export`). Everything else -- preprocessing, decode, NMS -- is the
-same code for both, so the backends differ only by the forward's float rounding.
+weights; see :mod:`marl_land.detection.export`). Preprocessing and NMS are the same code for both; the
+decode is :func:`~marl_land.detection.yolo.decode` for torch and the same float32 arithmetic in numpy
+(:func:`~marl_land.detection.yolo_config.decode_numpy`) for ONNX Runtime, which therefore never imports
+torch. The backends differ only by float rounding (the forward's, and the last bit of ``exp``).
+
+``backend="auto"`` (the default) picks ONNX Runtime when it is installed and the ``.onnx`` file beside the
+checkpoint was exported from it (and runs at the requested ``input_size``), and torch otherwise, with a
+warning when an export is there but cannot be used (stale, unreadable). ``Detector.backend`` says which one
+runs. ONNX Runtime: ~1.7x faster per call than torch on the 2-core development machine, and no torch import
+(about 1.5 s) in a process that only runs the detector.
 
 The ``.onnx`` file records the SHA-256 of the checkpoint file it was exported from and the network's
 configuration (input size, classes, width, anchors) in its ``metadata_props``. Loading it beside a
@@ -22,22 +30,27 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import warnings
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import torch
 
 from marl_land import assets
+from marl_land.detection.letterbox import letterbox
 from marl_land.detection.nms import nms
-from marl_land.detection.train import letterbox
-from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig, decode
+from marl_land.detection.yolo_config import YoloV4TinyConfig, decode_numpy
+
+if TYPE_CHECKING:  # torch is imported only by the torch backend
+    from marl_land.detection.yolo import YoloV4Tiny
 
 SHIPPED_WEIGHTS = "weights/level1_yolov4tiny.pt"
 """The shipped weights, relative to ``agents/``."""
 
 Backend = Literal["torch", "onnx"]
 BACKENDS: tuple[Backend, ...] = ("torch", "onnx")
+BackendChoice = Literal["auto", "torch", "onnx"]
+"""What :meth:`Detector.load` accepts: a backend, or ``"auto"`` (ONNX Runtime when usable, else torch)."""
 
 ONNX_INPUT = "images"
 """Name of the ONNX graph's input: ``(1, 3, S, S)`` float32 RGB in ``[0, 1]``."""
@@ -47,7 +60,9 @@ META_SHA256 = "marl_land.checkpoint_sha256"
 META_CONFIG = "marl_land.model_config"
 META_EPOCH = "marl_land.checkpoint_epoch"
 ONNX_THREADS = 2
-"""ONNX Runtime intra-op threads: the 2 cores of the CI / development machines."""
+"""ONNX Runtime intra-op threads when :meth:`Detector.load` is not told (``threads=None``): the 2 cores of
+the CI / development machines. An episode's policy asks for 1 (one core per episode, as the runner runs
+torch)."""
 
 
 def resolve_weights(path: str | Path | None) -> Path:
@@ -94,21 +109,32 @@ def _require_onnxruntime() -> Any:
     try:
         import onnxruntime
     except ImportError:
-        raise ValueError("backend 'onnx' needs onnxruntime: pip install marl_land[onnx]") from None
+        raise ValueError("backend 'onnx' needs onnxruntime: pip install onnxruntime") from None
     return onnxruntime
+
+
+def _has_onnxruntime() -> bool:
+    """Whether ONNX Runtime can be imported (``backend="auto"`` uses it then)."""
+    try:
+        _require_onnxruntime()
+    except ValueError:
+        return False
+    return True
 
 
 class OnnxForward:
     """The network's forward in ONNX Runtime: ``(1, 3, S, S)`` float32 -> the two raw head maps (numpy).
 
-    CPU provider, ``ONNX_THREADS`` intra-op threads without spin-waiting, sequential execution (one small
-    graph: parallel branches would only add scheduling overhead on two cores).
+    CPU provider, ``threads`` intra-op threads (None: :data:`ONNX_THREADS`) without spin-waiting,
+    sequential execution (one small graph: parallel branches would only add scheduling overhead on two
+    cores).
     """
 
-    def __init__(self, file: Path) -> None:
+    def __init__(self, file: Path, threads: int | None = None) -> None:
         ort = _require_onnxruntime()
+        self.threads = ONNX_THREADS if threads is None else _check_threads(threads)
         options = ort.SessionOptions()
-        options.intra_op_num_threads = ONNX_THREADS
+        options.intra_op_num_threads = self.threads
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         # No busy-waiting between calls: on two cores a spinning pool steals the CPU that rendering, physics
@@ -148,7 +174,8 @@ class Detector:
         max_candidates: int = 300,
     ) -> None:
         self.backend: Backend = "onnx" if isinstance(model, OnnxForward) else "torch"
-        self.model = model.eval() if isinstance(model, torch.nn.Module) else model
+        """The runtime of the forward: ``"torch"`` or ``"onnx"`` (what ``backend="auto"`` chose)."""
+        self.model = model if isinstance(model, OnnxForward) else model.eval()
         self.config = config
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
@@ -158,8 +185,9 @@ class Detector:
     def load(
         cls,
         path: str | Path | None = None,
-        backend: Backend = "torch",
+        backend: BackendChoice = "auto",
         input_size: int | None = None,
+        threads: int | None = None,
         **kwargs: float,
     ) -> Detector:
         """Load a training checkpoint (``best.pt`` / ``last.pt``) or the shipped weights.
@@ -173,19 +201,42 @@ class Detector:
         checkpoint (same stem), or on ``path`` itself when it ends in ``.onnx`` (then a checkpoint of the
         same stem beside it, if any, is checked against it too).
 
+        With ``backend="auto"`` (the default) it is ``"onnx"`` when onnxruntime is installed and either
+        ``path`` ends in ``.onnx`` or the ``.onnx`` file beside the checkpoint was exported from it and runs
+        at ``input_size`` (when one is given); otherwise ``"torch"``. An export beside the checkpoint that
+        cannot be used (exported from another checkpoint, unreadable, without marl_land metadata) falls
+        back to torch with a ``RuntimeWarning`` naming the problem; a missing one silently. The choice is
+        :attr:`backend`.
+
+        ``threads``: intra-op threads of the forward. ONNX Runtime: the session's (None:
+        :data:`ONNX_THREADS`). torch: its thread pool is process-wide, so a number given is applied with
+        ``torch.set_num_threads`` (None leaves torch's setting as it is).
+
         Raises:
             ValueError: missing file, not a marl_land checkpoint, or weights that do not fit the network
                 described in it (class count, anchors, width) -- naming the file and the problem; for
                 ``"onnx"`` also: onnxruntime not installed, no ``.onnx`` file (run
                 ``marl-land detector export``), or one exported from another checkpoint (re-export).
         """
-        if backend not in BACKENDS:
-            raise ValueError(f"unknown detector backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+        choices = ("auto", *BACKENDS)
+        if backend not in choices:
+            raise ValueError(f"unknown detector backend {backend!r}; expected one of {', '.join(choices)}")
         if input_size is not None:
             _check_input_size("input_size", input_size)
+        if threads is not None:
+            _check_threads(threads)
         file = resolve_weights(path)
+        explicit = path is not None
+        if backend == "auto":
+            if file.suffix == ".onnx":
+                backend = "onnx"  # torch cannot read it: the errors are those of backend="onnx"
+            else:
+                det = cls._auto_onnx(file, explicit, input_size, threads, **kwargs)
+                if det is not None:
+                    return det
+                backend = "torch"
         if backend == "onnx":
-            det = cls._load_onnx(file, explicit=path is not None, **kwargs)
+            det = cls._load_onnx(file, explicit, threads, **kwargs)
             if input_size is not None and input_size != det.config.input_size:
                 raise ValueError(
                     f"input_size {input_size}: the ONNX model runs at {det.config.input_size} (its export "
@@ -194,16 +245,40 @@ class Detector:
             return det
         if file.suffix == ".onnx":
             raise ValueError(f"{file}: an ONNX file needs backend='onnx'")
-        model, config = cls._load_checkpoint(file, explicit=path is not None)
+        model, config = cls._load_checkpoint(file, explicit=explicit)
         if input_size is not None:
             config = dataclasses.replace(config, input_size=int(input_size))
+        if threads is not None:
+            import torch
+
+            torch.set_num_threads(threads)
         return cls(model, config, **kwargs)
+
+    @classmethod
+    def _auto_onnx(
+        cls, file: Path, explicit: bool, input_size: int | None, threads: int | None, **kwargs: float
+    ) -> Detector | None:
+        """``backend="auto"``: the ONNX Runtime detector of checkpoint ``file`` if usable, else None."""
+        if not (_has_onnxruntime() and file.is_file() and file.with_suffix(".onnx").is_file()):
+            return None  # no runtime or no export: torch, silently (a missing checkpoint errors there)
+        try:
+            det = cls._load_onnx(file, explicit, threads, **kwargs)
+        except ValueError as exc:
+            warnings.warn(f"detector: {exc}; running the torch backend instead", RuntimeWarning, stacklevel=3)
+            return None
+        if input_size is not None and input_size != det.config.input_size:
+            return None  # a size other than the export's: only torch runs it
+        return det
 
     @staticmethod
     def _load_checkpoint(file: Path, explicit: bool) -> tuple[YoloV4Tiny, YoloV4TinyConfig]:
         if not file.is_file():
             hint = "" if explicit else " (none ship yet: train with `marl-land detector train`)"
             raise ValueError(f"detector weights not found: {file}{hint}")
+        import torch
+
+        from marl_land.detection.yolo import YoloV4Tiny
+
         try:
             ckpt = torch.load(file, map_location="cpu", weights_only=True)
         except Exception as exc:  # torch raises several types for a corrupt or foreign file
@@ -226,7 +301,7 @@ class Detector:
         return model, config
 
     @classmethod
-    def _load_onnx(cls, file: Path, explicit: bool, **kwargs: float) -> Detector:
+    def _load_onnx(cls, file: Path, explicit: bool, threads: int | None, **kwargs: float) -> Detector:
         if file.suffix == ".onnx":
             onnx_file, weights = file, file.with_suffix(".pt")
             check = weights.is_file()  # a bare .onnx (deployment without the checkpoint) is trusted
@@ -241,7 +316,7 @@ class Detector:
             raise ValueError(
                 f"ONNX model not found: {onnx_file} (make it: marl-land detector export --weights {weights})"
             )
-        forward = OnnxForward(onnx_file)
+        forward = OnnxForward(onnx_file, threads)
         meta = forward.metadata
         if META_SHA256 not in meta or META_CONFIG not in meta:
             raise ValueError(
@@ -269,7 +344,6 @@ class Detector:
         if image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 8:
             raise ValueError(f"image must be RGB of shape (H, W, 3) with H, W >= 8, got {image.shape}")
 
-    @torch.no_grad()
     def candidates(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Raw boxes of an RGB uint8 image before NMS: the ``max_candidates`` highest-scoring ones.
 
@@ -279,25 +353,48 @@ class Detector:
         self._check_image(image)
         x, ratio, (pad_x, pad_y) = preprocess(image, self.config.input_size)
         if isinstance(self.model, OnnxForward):
-            raw = [torch.from_numpy(r) for r in self.model(x)]
+            det = decode_numpy(self.model(x), self.config)[0]
+            boxes, scores = _top_candidates(det, self.max_candidates)
         else:
-            raw = self.model(torch.from_numpy(x))
-        det = decode(raw, self.config)[0]
-        scores = det[:, 4] * det[:, 5:].max(1).values
-        keep = torch.topk(scores, min(self.max_candidates, scores.numel())).indices
-        boxes = det[keep, :4].double().numpy()
-        scores_np = scores[keep].double().numpy()
+            boxes, scores = self._torch_candidates(x)
         # Back to the image's pixels (the inverse of the letterbox).
         boxes[:, 0] = (boxes[:, 0] - pad_x) / ratio
         boxes[:, 1] = (boxes[:, 1] - pad_y) / ratio
         boxes[:, 2:] /= ratio
-        return boxes, scores_np
+        return boxes, scores
+
+    def _torch_candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward, decode and top-k in torch: float64 ``(K, 4)`` letterbox boxes and ``(K,)`` scores."""
+        import torch
+
+        from marl_land.detection.yolo import decode
+
+        with torch.no_grad():
+            det = decode(self.model(torch.from_numpy(x)), self.config)[0]
+            scores = det[:, 4] * det[:, 5:].max(1).values
+            keep = torch.topk(scores, min(self.max_candidates, scores.numel())).indices
+            return det[keep, :4].double().numpy(), scores[keep].double().numpy()
 
     def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """Kept detections of an RGB uint8 image (H, W, 3): ``[(box [x, y, w, h] pixels, confidence)]``."""
         boxes, scores = self.candidates(image)
         kept = nms(boxes, scores, self.conf_threshold, self.iou_threshold)
         return [(boxes[i].astype(np.float32), float(scores[i])) for i in kept]
+
+
+def _top_candidates(det: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` highest-scoring rows of decoded ``(N, 5 + C)`` float32 detections, as torch.topk picks
+    them: float64 ``(k, 4)`` letterbox boxes and ``(k,)`` scores (objectness * best class score), best
+    first (ties by lower index: torch leaves their order unspecified)."""
+    scores = det[:, 4] * det[:, 5:].max(1)
+    keep = np.argsort(-scores, kind="stable")[: min(k, scores.size)]
+    return det[keep, :4].astype(np.float64), scores[keep].astype(np.float64)
+
+
+def _check_threads(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"threads must be a positive integer, got {value!r}")
+    return value
 
 
 def _check_input_size(name: str, value: object) -> None:

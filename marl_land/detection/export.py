@@ -3,9 +3,10 @@
 What is exported is the network's forward only: a fixed ``(1, 3, S, S)`` float32 RGB input in ``[0, 1]``
 (``S`` the checkpoint's input size) named ``images``, and the two raw head maps ``out32`` (stride 32) and
 ``out16`` (stride 16), logits, as :meth:`~marl_land.detection.yolo.YoloV4Tiny.forward` returns them.
-Letterbox, decode and NMS stay outside the graph, shared with the torch backend, so both backends run the
-same post-processing. The exporter is ``torch.onnx.export(dynamo=True)`` (needs ``onnxscript``), weights
-embedded in the one file.
+Letterbox, decode and NMS stay outside the graph: letterbox and NMS are the torch backend's code, the decode
+the same float32 arithmetic in numpy (:func:`~marl_land.detection.yolo_config.decode_numpy`), so both
+backends run the same post-processing and ONNX Runtime inference needs no torch. The exporter is
+``torch.onnx.export(dynamo=True)`` (needs ``onnxscript``), weights embedded in the one file.
 
 The file's ``metadata_props`` hold the checkpoint's SHA-256, its epoch and the network configuration;
 :meth:`Detector.load(backend="onnx") <marl_land.detection.detector.Detector.load>` refuses a file whose
@@ -80,7 +81,7 @@ def export_onnx(weights: str | Path | None = None, out: str | Path | None = None
     except ImportError:
         raise ValueError("ONNX export needs onnx and onnxscript: pip install marl_land[onnx]") from None
     file = resolve_weights(weights)
-    det = Detector.load(file)  # validates the checkpoint: a bad file is one ValueError line
+    det = Detector.load(file, backend="torch")  # validates the checkpoint: a bad file is one ValueError line
     model = det.model
     assert isinstance(model, torch.nn.Module)
     target = Path(out) if out is not None else file.with_suffix(".onnx")

@@ -31,6 +31,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
 from marl_land.config import _format_error, read_yaml
+from marl_land.detection.letterbox import PAD_VALUE, letterbox, letterbox_boxes
 from marl_land.detection.metrics import map50, map50_95, precision_recall_at
 from marl_land.detection.nms import nms
 from marl_land.detection.yolo import YoloLoss, YoloV4Tiny, YoloV4TinyConfig, decode, kmeans_anchors
@@ -47,7 +48,6 @@ __all__ = [
     "train",
 ]
 
-PAD_VALUE = 114
 MIN_BOX_PX = 2.0
 
 
@@ -115,31 +115,6 @@ def load_train_config(path: str | Path) -> TrainConfig:
 
 # ---------------------------------------------------------------------------------------------------------
 # Geometry
-
-
-def letterbox(image: np.ndarray, size: int) -> tuple[np.ndarray, float, tuple[int, int]]:
-    """Resize ``image`` (H, W, 3) into ``size x size`` keeping its aspect, padding with grey 114.
-
-    Returns ``(out, ratio, (pad_x, pad_y))``: a pixel ``(x, y)`` of the input lands at
-    ``(x * ratio + pad_x, y * ratio + pad_y)``.
-    """
-    h, w = image.shape[:2]
-    ratio = min(size / w, size / h)
-    nw, nh = int(round(w * ratio)), int(round(h * ratio))
-    pad_x, pad_y = (size - nw) // 2, (size - nh) // 2
-    out = np.full((size, size, image.shape[2]), PAD_VALUE, dtype=image.dtype)
-    interp = cv2.INTER_AREA if ratio < 1 else cv2.INTER_LINEAR
-    out[pad_y : pad_y + nh, pad_x : pad_x + nw] = cv2.resize(image, (nw, nh), interpolation=interp)
-    return out, ratio, (pad_x, pad_y)
-
-
-def letterbox_boxes(boxes: np.ndarray, ratio: float, pad: tuple[float, float]) -> np.ndarray:
-    """Map ``(N, 4)`` centre-format ``[x, y, w, h]`` input pixels through :func:`letterbox`'s transform."""
-    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4).copy()
-    b[:, :4] *= ratio
-    b[:, 0] += pad[0]
-    b[:, 1] += pad[1]
-    return b
 
 
 def _clip_boxes(boxes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:

@@ -16,92 +16,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-# yolov4-tiny.cfg anchors (w, h) in pixels at 416 x 416, smallest first.
-DARKNET_ANCHORS_416: tuple[tuple[float, float], ...] = (
-    (10.0, 14.0),
-    (23.0, 27.0),
-    (37.0, 58.0),
-    (81.0, 82.0),
-    (135.0, 169.0),
-    (344.0, 319.0),
+# The configuration lives in a torch-free module (ONNX Runtime inference imports only that); re-exported here.
+from marl_land.detection.yolo_config import (  # noqa: F401
+    DARKNET_ANCHORS_416,
+    STRIDES,
+    TWH_CLAMP,
+    YoloV4TinyConfig,
 )
-# Strides of the two heads, in the order the model returns them.
-STRIDES: tuple[int, int] = (32, 16)
-# Upper bound on tw/th before exp(): exp(8) ~ 3000 x the anchor, far beyond any image, yet no overflow
-# (float16 included) while the weights are still random or diverging.
-TWH_CLAMP: float = 8.0
-
-
-@dataclass(frozen=True)
-class YoloV4TinyConfig:
-    """Hyper-parameters of YOLOv4-tiny.
-
-    Attributes:
-        num_classes: number of object classes ``C`` (1: the Level I drone).
-        input_size: square training / inference resolution in pixels; a multiple of 32.
-        width: channel multiplier; every backbone / neck width is ``max(8, round(c * width / 8) * 8)``.
-            The head outputs ``3 * (5 + C)`` channels regardless.
-        anchors: six ``(w, h)`` pairs in pixels at ``input_size``, smallest first. ``None`` (default) scales
-            darknet's 416-pixel anchors by ``input_size / 416``.
-        masks: anchor indices per head, stride 32 first. darknet's stock cfg says ``3,4,5`` and ``1,2,3``;
-            the second is a known typo (anchor 3 is used twice, anchor 0 never), so this uses ``0,1,2``.
-        scale_x_y: grid-sensitivity factor ``s`` of the centre decode (lets a centre reach the cell edges).
-        iou_normalizer: weight of the CIoU box loss (darknet's ``iou_normalizer``).
-        ignore_thresh: predictions overlapping a ground-truth box by more than this IoU get no
-            "no object" penalty.
-        iou_t: besides the best anchor, every anchor whose shape IoU with the box exceeds this is also
-            assigned (darknet's ``iou_thresh``; 0.213 is the value of yolov4.cfg, the tiny cfg leaves it off).
-    """
-
-    num_classes: int = 1
-    input_size: int = 320
-    width: float = 1.0
-    anchors: tuple[tuple[float, float], ...] | None = None
-    masks: tuple[tuple[int, ...], ...] = ((3, 4, 5), (0, 1, 2))
-    scale_x_y: float = 1.05
-    iou_normalizer: float = 0.07
-    ignore_thresh: float = 0.7
-    iou_t: float = 0.213
-
-    def __post_init__(self) -> None:
-        if self.num_classes < 1:
-            raise ValueError(f"num_classes must be >= 1, got {self.num_classes}")
-        if self.input_size <= 0 or self.input_size % 32:
-            raise ValueError(f"input_size must be a positive multiple of 32, got {self.input_size}")
-        if self.width <= 0:
-            raise ValueError(f"width must be > 0, got {self.width}")
-        if self.anchors is None:
-            k = self.input_size / 416.0
-            object.__setattr__(self, "anchors", tuple((w * k, h * k) for w, h in DARKNET_ANCHORS_416))
-        else:
-            object.__setattr__(self, "anchors", tuple((float(w), float(h)) for w, h in self.anchors))
-        if len(self.anchors) != 6 or any(w <= 0 or h <= 0 for w, h in self.anchors):
-            raise ValueError("anchors must be six positive (w, h) pairs")
-        if len(self.masks) != 2 or sorted(i for m in self.masks for i in m) != list(range(6)):
-            raise ValueError("masks must split anchors 0..5 between the two heads")
-
-    def channels(self, c: int) -> int:
-        """Channel count for a darknet width ``c`` under the multiplier: a multiple of 8, at least 8."""
-        return max(8, int(round(c * self.width / 8.0)) * 8)
-
-    @property
-    def head_channels(self) -> int:
-        """Output channels of each head: ``3 * (5 + C)``."""
-        return 3 * (5 + self.num_classes)
-
-    def anchor_tensor(
-        self, device: torch.device | None = None, dtype: torch.dtype = torch.float32
-    ) -> torch.Tensor:
-        """All six anchors as a ``(6, 2)`` tensor of pixels."""
-        return torch.tensor(self.anchors, device=device, dtype=dtype)
-
 
 # ---------------------------------------------------------------------------------------------------------
 # Network

@@ -74,6 +74,9 @@ TOUCHDOWN_HEIGHT = 0.01
 """Height-sensor reading (m) under which the drone counts as resting on the surface."""
 TOUCHDOWN_SPEED = 0.05
 """Vertical speed (m/s) under which a drone on the surface counts as resting."""
+DETECTOR_THREADS = 1
+"""Intra-op threads of the YOLO forward: an episode runs on one core (the runner's rule; several episodes
+fly at once, one per core), as the learned policy runs torch."""
 
 ORACLE_KEY = "oracle_bbox"
 """PRIVILEGED observation key for ``detector: oracle``: float32 (5,) ``[x, y, w, h, visible]``, Level I's
@@ -168,6 +171,10 @@ class DetectingLanderParams(LanderParams):
     """NMS confidence threshold (the paper: 0.5)."""
     iou_threshold: float = Field(0.4, gt=0.0, le=1.0)
     """NMS IoU threshold (the paper: 0.4)."""
+    detector_backend: Literal["auto", "torch", "onnx"] = "auto"
+    """Runtime of the YOLO forward (:meth:`~marl_land.detection.detector.Detector.load`'s ``backend``):
+    ``auto`` runs ONNX Runtime when the weights' export is usable, else torch; the backends agree to float
+    rounding. The one that runs is :attr:`Lander.detector_backend` (and the episode's metrics)."""
 
 
 def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
@@ -385,9 +392,20 @@ class Lander:
                 if not path.is_absolute():
                     path = assets.data_dir("agents") / path
             self._detector = Detector.load(
-                path, conf_threshold=params.conf_threshold, iou_threshold=params.iou_threshold
+                path,
+                backend=params.detector_backend,
+                threads=DETECTOR_THREADS,
+                conf_threshold=params.conf_threshold,
+                iou_threshold=params.iou_threshold,
             )
         return self._detector
+
+    @property
+    def detector_backend(self) -> str | None:
+        """Runtime of the YOLO detector once loaded (``"torch"`` / ``"onnx"``); None before the first
+        detection, with ``detector: oracle``, or for an injected detector that does not say."""
+        backend = getattr(self._detector, "backend", None)
+        return backend if isinstance(backend, str) else None
 
     # ------------------------------------------------------------------------------------------ flying
     def _takeoff(self) -> np.ndarray:

@@ -16,11 +16,14 @@ dicts, for their decisions) to score the episode; nothing flows back. Per-episod
 * ``detector``: over Level II's new frames while its policy looks for Level I (states ``normal`` and
   ``waiting``), ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
   ``misses`` (true box, no such box), ``false_positives`` (kept boxes matching no true box), ``frames``.
+* ``detector_backend``: the runtime of Level II's YOLO forward (``"torch"`` or ``"onnx"``; None when no
+  YOLO detector ran: oracle, no avoidance).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -118,14 +121,17 @@ def run_episode(
     """Fly episode ``index`` of ``variant``; returns ``{"metrics", "trajectory", "frames"}``.
 
     The episode depends only on ``(resolved, variant, index)``: the env and the policies are seeded with
-    ``spec.seed + index`` and torch runs single-threaded (so results do not depend on the worker count).
+    ``spec.seed + index`` and torch runs single-threaded (so results do not depend on the worker count):
+    set here if torch is loaded already, else by the policy that loads it (the detector and the learned
+    policy run their forward on one thread). torch is not imported for an episode that does not need it
+    (the detector on ONNX Runtime): that import alone is ~1.5 s.
     """
-    import torch
-
     from marl_land.env.landing import LandingEnv
     from marl_land.env.specs import build_policy
 
-    torch.set_num_threads(1)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
     spec = resolved.spec
     seed = spec.seed + index
     wall0 = time.perf_counter()
@@ -221,6 +227,8 @@ def run_episode(
                 "scenario": last_info["level_2"]["scenario"],
                 "level2_sees_level1_s": None if seen_at is None else round(seen_at, 4),
                 "sigma_px": sigma,
+                # Which runtime ran Level II's detector ("torch" / "onnx"; None: no YOLO detector ran).
+                "detector_backend": getattr(policies["level_2"], "detector_backend", None),
                 "sim_time_s": round(float(last_info["level_2"]["time"]), 4),
                 "wall_time_s": round(time.perf_counter() - wall0, 2),
             }
