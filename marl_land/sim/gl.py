@@ -53,33 +53,44 @@ _VERTEX_FORMAT = "3f 3f 2f"
 _CYLINDER_STEPS = 32  # TinyRenderer's (and PyBullet's) tessellation of cylinders and capsules
 _PLANE_HALF_SIZE = 500.0  # a GEOM_PLANE visual is drawn as a square this big (m)
 
+# One draw call per mesh: the shapes that share a mesh (every box, every cylinder) are its instances, each
+# with its own matrices, colour and body id (per-instance attributes), so a frame costs a few draw calls.
 _VERTEX_SHADER = """
 #version 330
-uniform mat4 mvp;
-uniform mat3 normal_matrix;
 in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
+in mat4 in_mvp;
+in mat3 in_normal_matrix;
+in vec4 in_color;
+in int in_body;
 out vec3 v_normal;
 out vec2 v_uv;
+flat out vec4 v_color;
+flat out int v_body;
 void main() {
-    gl_Position = mvp * vec4(in_position, 1.0);
-    v_normal = normal_matrix * in_normal;
+    gl_Position = in_mvp * vec4(in_position, 1.0);
+    v_normal = in_normal_matrix * in_normal;
     v_uv = in_uv;
+    v_color = in_color;
+    v_body = in_body;
 }
 """
+# Per-instance data, interleaved: column-major 4x4 MVP, column-major 3x3 normal matrix, rgba, body id.
+_INSTANCE = np.dtype([("mvp", "<f4", 16), ("normal", "<f4", 9), ("color", "<f4", 4), ("body", "<i4")])
+_INSTANCE_FORMAT = "16f 9f 4f 1i/i"
 
 # Compiled in four variants (textured or not, body ids or not): llvmpipe runs every instruction of a
 # fragment shader on every covered pixel, so the floor should not pay for texture sampling.
 _FRAGMENT_SHADER = """
 uniform sampler2D diffuse_map;
-uniform vec4 color;        // rgba of the shape
 uniform vec3 light_dir;    // world frame, towards the light, unit
 uniform vec3 light_color;
 uniform vec3 coefficients; // ambient, diffuse, specular
-uniform int body_id;
 in vec3 v_normal;
 in vec2 v_uv;
+flat in vec4 v_color;      // rgba of the shape
+flat in int v_body;
 layout(location = 0) out vec4 out_color;
 #ifdef IDS
 layout(location = 1) out int out_id;
@@ -89,9 +100,9 @@ void main() {
     float ndotl = dot(n, light_dir);
     // TinyRenderer works in 8-bit integers: the texel times the colour is truncated, then the shaded value.
 #ifdef TEXTURED
-    vec3 c = floor(floor(texture(diffuse_map, v_uv).rgb * 255.0 + 0.5) * color.rgb);
+    vec3 c = floor(floor(texture(diffuse_map, v_uv).rgb * 255.0 + 0.5) * v_color.rgb);
 #else
-    vec3 c = floor(255.0 * color.rgb);
+    vec3 c = floor(255.0 * v_color.rgb);
 #endif
     // TinyRenderer's specular term: the world-frame z of the reflected light direction, squared (its
     // specular exponent is 2 for shapes without a specular map, which PyBullet's shapes never have).
@@ -99,7 +110,7 @@ void main() {
     float lit = coefficients.y * max(ndotl, 0.0) + coefficients.z * rz * rz;
     out_color = vec4(min(floor(coefficients.x * c + lit * c * light_color), vec3(255.0)) / 255.0, 1.0);
 #ifdef IDS
-    out_id = body_id + 1;
+    out_id = v_body + 1;
 #endif
 }
 """
@@ -356,6 +367,8 @@ class _Drawable:
     texture: Any | None
     kd: tuple[float, float, float]
     vaos: dict[bool, Any]
+    instances: Any = None  # the per-instance buffer (grown as needed)
+    capacity: int = 0
 
 
 @dataclass
@@ -416,14 +429,29 @@ class _Resources:
         vbo = self.ctx.buffer(np.ascontiguousarray(vertices, np.float32).tobytes())
         return _Drawable(vbo, texture, kd, {})
 
-    def vao(self, d: _Drawable, ids: bool) -> Any:
-        """The vertex array of ``d`` for the program with (or without) body ids."""
+    def vao(self, d: _Drawable, ids: bool, instances: int) -> Any:
+        """The vertex array of ``d`` for the program with (or without) body ids, with room for
+        ``instances`` instances in its per-instance buffer."""
+        if instances > d.capacity:
+            # A new, larger buffer: the vertex arrays bound to the old one go with it.
+            for vao in d.vaos.values():
+                vao.release()
+            d.vaos.clear()
+            if d.instances is not None:
+                d.instances.release()
+            d.capacity = max(instances, 2 * d.capacity, 4)
+            d.instances = self.ctx.buffer(reserve=d.capacity * _INSTANCE.itemsize, dynamic=True)
         if ids not in d.vaos:
             prog = self.programs[(d.texture is not None, ids)]
             # The untextured programs have no in_uv (the compiler removes it): bind what the program reads.
             names = [n for n in ("in_position", "in_normal", "in_uv") if n in prog]
             fmt = _VERTEX_FORMAT if "in_uv" in names else "3f 3f 2x4"
-            d.vaos[ids] = self.ctx.vertex_array(prog, [(d.vbo, fmt, *names)], mode=self.ctx.TRIANGLES)
+            per = ["in_mvp", "in_normal_matrix", "in_color", "in_body"]
+            inst_fmt = _INSTANCE_FORMAT if "in_body" in prog else "16f 9f 4f 4x/i"
+            per = [n for n in per if n in prog]
+            d.vaos[ids] = self.ctx.vertex_array(
+                prog, [(d.vbo, fmt, *names), (d.instances, inst_fmt, *per)], mode=self.ctx.TRIANGLES
+            )
         return d.vaos[ids]
 
     def texture(self, path: Path) -> Any:
@@ -660,21 +688,23 @@ class GLScene:
             prog["coefficients"].value = co
         items, link_poses = self._frame_items()
         if items:
+            data = np.empty(len(items), _INSTANCE)
             world = link_poses @ np.stack([it.local for it in items])
-            mvps = np.ascontiguousarray(((projection @ view) @ world).transpose(0, 2, 1), dtype="f4")
+            data["mvp"] = ((projection @ view) @ world).transpose(0, 2, 1).reshape(-1, 16)  # column-major
             normals = link_poses[:, :3, :3] @ np.stack([it.normal for it in items])
-            normals = np.ascontiguousarray(normals.transpose(0, 2, 1), dtype="f4")  # column-major for GL
-        for k, item in enumerate(items):
-            d = item.drawable
-            uniforms = self.res.uniforms[(d.texture is not None, segmentation)]
-            uniforms["mvp"].write(mvps[k])
-            uniforms["normal_matrix"].write(normals[k])
-            uniforms["color"].value = item.color
-            if segmentation:
-                uniforms["body_id"].value = item.body
-            if d.texture is not None:
-                d.texture.use(0)
-            self.res.vao(d, segmentation).render()
+            data["normal"] = normals.transpose(0, 2, 1).reshape(-1, 9)
+            data["color"] = [it.color for it in items]
+            data["body"] = [it.body for it in items]
+            groups: dict[int, list[int]] = {}
+            for k, item in enumerate(items):
+                groups.setdefault(id(item.drawable), []).append(k)
+            for members in groups.values():
+                d = items[members[0]].drawable
+                vao = self.res.vao(d, segmentation, len(members))
+                d.instances.write(data[members].tobytes())
+                if d.texture is not None:
+                    d.texture.use(0)
+                vao.render(instances=len(members))
         rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
         mask = None
         if segmentation:
