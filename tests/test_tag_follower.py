@@ -105,3 +105,23 @@ def test_world_flight_area_must_contain_the_landing_sites():
     data["flight_area"] = [-3.0, 3.0, -1.0, 2.0]  # the pad at y = 3.1 is outside
     with pytest.raises(ValueError, match=r"^w\.yaml: .*pad\.position lies outside flight_area"):
         parse_world(data, "w.yaml")
+
+
+def test_once_landed_the_camera_is_not_read_and_the_command_stays_zero(agent):
+    world_spec = load_world("paper_lab")
+    with World(world_spec) as sim:
+        policy = TagFollower(
+            tag_follower_spec(agent, world_spec, sim.control_dt), validate_params(TagFollowerParams, agent)
+        )
+        sensors = Sensors(sim, "level_1")
+        while sim.time < 40.0 and policy.phase != "landed":
+            sim.step({"level_1": policy.act(sensors.observe())})
+        assert policy.phase == "landed"
+        calls = []
+        real = policy.detector.detect
+        policy.detector.detect = lambda image: calls.append(1) or real(image)  # type: ignore[method-assign]
+        for _ in range(48):  # one more second: 30 new frames
+            rc = policy.act(sensors.observe())
+            assert not rc.any() and policy.debug["tag_seen"] is False
+            sim.step({"level_1": rc})
+        assert calls == [] and policy.phase == "landed"

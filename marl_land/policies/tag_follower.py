@@ -28,6 +28,7 @@ Phases (``debug["phase"]``)::
   only when centred on the tag.
 * **lost**: no sighting for ``lost_timeout`` while servoing: stop descending, climb to ``reacquire_height``,
   search again. It never lands without having acquired and centred on the tag.
+* **landed**: motors off for good; the camera is no longer read (``tag_seen`` stays False).
 """
 
 from __future__ import annotations
@@ -211,6 +212,8 @@ class TagFollower:
         self, observation: Mapping[str, np.ndarray], r_world_body: np.ndarray, v_body: np.ndarray, dt: float
     ) -> bool:
         """Re-fix from a new frame, or propagate the estimate with the IMU between frames."""
+        if self.phase == "landed":
+            return False  # down for good (rc is zero from here on): no more looking at the tag
         stamp = float(observation["image_stamp"][0])
         if stamp != self._last_stamp:
             self._last_stamp = stamp
