@@ -167,6 +167,26 @@ def test_bench_bad_renderers_is_one_error_line(capsys, value: str, message: str)
     assert rc == 2 and out == "" and err.count("\n") == 1 and message in err
 
 
+def test_bench_render_json_stays_json_with_the_egl_plugin(tmp_path):
+    """PyBullet's EGL plugin printf()s to C's stdout; that output must not land in --json output."""
+    import subprocess
+    import sys
+
+    from marl_land.sim.renderer import _egl_probe
+
+    if not _egl_probe()[0]:
+        pytest.skip("EGL plugin unavailable")
+    argv = ["bench", "render", "--frames", "1", "--renderers", "egl", "--json"]
+    code = f"from marl_land.cli import main; raise SystemExit(main({argv!r}))"
+    res = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    result = json.loads(res.stdout)
+    assert result["renderers"]["egl"]["renderer"] == "egl"
+    assert "EGL" in res.stderr  # the plugin's banner went to stderr
+
+
 def test_renderer_command_says_what_auto_picks(capsys, monkeypatch):
     monkeypatch.setenv("MARL_LAND_RENDERER", "tiny")
     rc, out, err = _run(capsys, "renderer", "--json")

@@ -51,6 +51,7 @@ __all__ = [
     "Renderer",
     "RendererChoice",
     "backend_for",
+    "c_stdout_to_stderr",
     "client_renderer",
     "enable_egl",
     "forget_client",
@@ -101,6 +102,33 @@ class Lighting:
 
 
 # ------------------------------------------------------------------------------------- choosing one
+@contextlib.contextmanager
+def c_stdout_to_stderr() -> Iterator[None]:
+    """Send what C code prints to standard output to standard error instead, within the block.
+
+    PyBullet's EGL plugin prints its banner and teardown with ``printf``; on standard output that would
+    corrupt the CLI's ``--json`` output.
+    """
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no file descriptor 1 (an embedded interpreter): nothing to protect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).fflush(None)  # C's buffered output goes out while fd 1 still points at stderr
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _check_choice(name: str, where: str) -> str:
     if name not in ("auto", *RENDERERS):
         raise ValueError(f"{where} must be one of auto, {', '.join(RENDERERS)}; got {name!r}")
@@ -229,7 +257,8 @@ def _load_egl(client: int) -> tuple[bool, str]:
         # The plugin registers visual shapes as they are created: earlier ones would never be drawn.
         return False, f"the client already holds {bodies} bodies, which the plugin would never draw"
     origin = importlib.util.find_spec("eglRenderer").origin  # type: ignore[union-attr]
-    plugin = p.loadPlugin(origin, "_eglRendererPlugin", physicsClientId=client)
+    with c_stdout_to_stderr():
+        plugin = p.loadPlugin(origin, "_eglRendererPlugin", physicsClientId=client)
     if plugin < 0:
         return False, f"p.loadPlugin returned {plugin}"
     _EGL_PLUGINS[client] = plugin
@@ -315,16 +344,20 @@ class PyBulletBackend(Backend):
 
     def draw(self, width, height, view, projection, lighting, segmentation=False, depth=False):  # noqa: D102
         light = {} if lighting is None else lighting.kwargs()
-        _, _, rgba, zbuf, seg = p.getCameraImage(
-            width,
-            height,
-            viewMatrix=view,
-            projectionMatrix=projection,
-            renderer=self._flag,
-            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX if segmentation else p.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.client,
-            **light,
-        )
+        guard = c_stdout_to_stderr() if self.name == "egl" else contextlib.nullcontext()
+        with guard:
+            _, _, rgba, zbuf, seg = p.getCameraImage(
+                width,
+                height,
+                viewMatrix=view,
+                projectionMatrix=projection,
+                renderer=self._flag,
+                flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX
+                if segmentation
+                else p.ER_NO_SEGMENTATION_MASK,
+                physicsClientId=self.client,
+                **light,
+            )
         # A numpy array when PyBullet was built with numpy, a flat list otherwise.
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
         mask = None

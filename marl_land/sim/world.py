@@ -45,7 +45,7 @@ from marl_land.sim.camera import (
 )
 from marl_land.sim.control import ControllerGains
 from marl_land.sim.quadrotor import Quadrotor
-from marl_land.sim.renderer import enable_egl, forget_client, resolve_renderer
+from marl_land.sim.renderer import c_stdout_to_stderr, enable_egl, forget_client, resolve_renderer
 from marl_land.sim.tags import create_tag_body
 
 DRONES = ("level_1", "level_2")
@@ -384,7 +384,9 @@ class World:
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
         if not self._closed:
-            p.disconnect(physicsClientId=self.client)
+            # PyBullet's EGL plugin prints its teardown on C's stdout (kept off the CLI's --json output).
+            with c_stdout_to_stderr() if self.renderer == "egl" else contextlib.nullcontext():
+                p.disconnect(physicsClientId=self.client)
             forget_client(self.client)  # PyBullet reuses client ids; drop the renderer state kept for it
             self._closed = True
 
