@@ -365,3 +365,56 @@ def test_gl_still_draws_after_the_egl_plugin_took_the_current_context(client: in
     finally:
         p.disconnect(physicsClientId=other)
         rend_mod.forget_client(other)
+
+
+@pytest.mark.parametrize("renderer", ["gl", "tiny", "egl"])
+def test_no_renderer_offered_gives_a_blank_or_featureless_camera(renderer: str, monkeypatch) -> None:
+    """The paper lab flown 40 steps from seed 3 (where PyBullet's EGL plugin, loaded after the scene was
+    built, once gave Level II a uniform sky): Level II's camera shows the board's tags, and Level I's,
+    over its pad, tag 6, whatever renderer draws them."""
+    if renderer == "gl" and not ok:
+        pytest.skip(f"no OpenGL context: {why}")
+    if renderer == "egl" and not rend_mod._egl_probe()[0]:
+        pytest.skip("EGL plugin unavailable")
+    from marl_land.env.landing import LandingEnv
+    from marl_land.perception.apriltag import TagDetector
+
+    monkeypatch.setenv("MARL_LAND_RENDERER", renderer)
+    env = LandingEnv(world="paper_lab")
+    try:
+        obs, _ = env.reset(seed=3)
+        assert env.sim is not None and env.sim.renderer == renderer
+        up = np.array([0.0, 0.0, 0.6, 0.0], np.float32)
+        for _ in range(40):
+            obs, *_ = env.step({name: up for name in env.agents})
+        front = obs["level_2"]["image"]
+        assert front.std() > 30 and len(np.unique(front)) > 50
+        assert {d.id for d in TagDetector().detect(front)} >= {0, 1, 2, 3, 4, 5}
+        sim = env.sim
+        l1 = sim.drones["level_1"]
+        pad = sim.spec.pad.position
+        p.resetBasePositionAndOrientation(
+            l1.body_id, (pad[0], pad[1], 1.0), (0, 0, 0, 1), physicsClientId=sim.client
+        )
+        l1.read_state()
+        down = sim.render_camera("level_1")
+        assert down.std() > 30 and 6 in {d.id for d in TagDetector().detect(down)}
+    finally:
+        env.close()
+
+
+def test_c_stdout_is_sent_to_stderr_within_the_guard() -> None:
+    """What the EGL plugin printf()s must not reach standard output (the CLI's --json)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import ctypes, sys\n"
+        "from marl_land.sim.renderer import c_stdout_to_stderr\n"
+        "libc = ctypes.CDLL(None)\n"
+        "with c_stdout_to_stderr():\n"
+        "    libc.printf(b'from C\\n')\n"
+        "print('from Python')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert res.stdout == "from Python\n" and "from C" in res.stderr

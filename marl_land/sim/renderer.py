@@ -11,10 +11,11 @@ name       what draws
            pass, body ids written in the same pass. The default where a context can be made.
 ``tiny``   PyBullet's TinyRenderer (CPU, ``getCameraImage(renderer=ER_TINY_RENDERER)``): the reference,
            and the fallback.
-``egl``    PyBullet's eglRenderer plugin (``ER_BULLET_HARDWARE_OPENGL``). It draws a 4096x4096 shadow map
-           on every frame and gets a 16-bit depth buffer on llvmpipe, so it is slower than ``tiny`` there
-           and loses tags to z-fighting at a few metres; kept for comparison. It only sees bodies created
-           after it was loaded into the client, so a :class:`~marl_land.sim.world.World` loads it first.
+``egl``    PyBullet's eglRenderer plugin (``ER_BULLET_HARDWARE_OPENGL``), kept for comparison on GPUs. It
+           draws a 4096x4096 shadow map on every frame; on Mesa's software rasterisers (llvmpipe) it also
+           gets a 16-bit depth buffer and loses tags to z-fighting at a few metres, so it is not offered
+           there (asking for it falls back to ``tiny`` with a warning). It only sees bodies created after
+           it was loaded into the client, so a :class:`~marl_land.sim.world.World` loads it first.
 =========  =============================================================================================
 
 World files choose with ``renderer: auto | gl | tiny | egl``; ``auto`` is ``gl`` where an OpenGL context
@@ -243,6 +244,16 @@ def _egl_probe() -> tuple[bool, str]:
     if res.returncode != 0:
         tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
         return False, f"the eglRenderer plugin failed to start (exit {res.returncode}: {tail[0]})"
+    # The plugin prints the OpenGL renderer it got. On Mesa's software rasterisers its depth buffer has 16
+    # bits: with near = 0.05 m, tags 1 mm proud of their board vanish at ~3 m (the paper lab's board from
+    # Level II's start), and it draws a 4096x4096 shadow map every frame. It is not offered there.
+    gl_renderer = next((ln for ln in res.stdout.splitlines() if ln.startswith("GL_RENDERER=")), "")
+    if any(sw in gl_renderer.lower() for sw in ("llvmpipe", "softpipe", "swrast")):
+        name = gl_renderer.split("=", 1)[1]
+        return False, (
+            f"PyBullet's EGL plugin runs on a software rasteriser here ({name}), where its 16-bit depth "
+            "buffer loses tags in front of their boards; use renderer gl"
+        )
     return True, ""
 
 
