@@ -518,22 +518,19 @@ def _resources() -> _Resources:
     return _Resources(gl_context())
 
 
-def _quat_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
-    x, y, z, w = q
+def _pose(position: tuple[float, ...], quaternion: tuple[float, ...]) -> np.ndarray:
+    """4x4 pose from a position and a unit quaternion (x, y, z, w), built in one array (runs per link and
+    frame)."""
+    x, y, z, w = quaternion
+    px, py, pz = position
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), px],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), py],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), pz],
+            [0.0, 0.0, 0.0, 1.0],
         ]
     )
-
-
-def _pose(position: tuple[float, ...], quaternion: tuple[float, ...]) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = _quat_matrix(quaternion)  # type: ignore[arg-type]
-    T[:3, 3] = position
-    return T
 
 
 class GLScene:
