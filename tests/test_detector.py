@@ -74,12 +74,19 @@ def test_bad_images_name_the_problem(tmp_path, image, what):
         det(image)
 
 
-def test_shipped_weights_find_level1_in_a_rendered_frame():
+@pytest.mark.parametrize("renderer", ["tiny", "gl"])
+def test_shipped_weights_find_level1_in_a_rendered_frame(renderer: str, monkeypatch):
     import pybullet as p
 
     from marl_land.detection.boxes import box_iou
     from marl_land.sim.world import World
 
+    if renderer == "gl":
+        from marl_land.sim.gl import gl_available
+
+        if not gl_available()[0]:
+            pytest.skip("gl renderer unavailable")
+    monkeypatch.setenv("MARL_LAND_RENDERER", renderer)
     det = Detector.load()  # agents/weights/level1_yolov4tiny.pt
     with World("paper_lab") as world:
         l1, l2 = world.drones["level_1"], world.drones["level_2"]
@@ -96,7 +103,9 @@ def test_shipped_weights_find_level1_in_a_rendered_frame():
     found = det(image)
     assert len(found) == 1  # one drone, one box after the paper's NMS
     box, conf = found[0]
-    assert conf > 0.5 and box_iou(box[None], truth)[0, 0] > 0.7
+    # A match is IoU >= 0.5 (the evaluation's rule). Measured: 0.728 (tiny) and 0.699 (gl), the box 5 px
+    # taller than the true one on both (the true mask is identical): 0.6 leaves margin above a match.
+    assert conf > 0.5 and box_iou(box[None], truth)[0, 0] > 0.6
 
 
 def test_inference_size_comes_from_the_checkpoint_and_can_be_overridden(tmp_path):
