@@ -10,7 +10,6 @@ jobs:
     runs-on: ubuntu-latest
     timeout-minutes: 30
     env:
-      MARL_LAND_WORKERS: "2"                 # both cores of the hosted runner
       MARL_LAND_JUNIT: reports/marl-land.xml
       MARL_LAND_OUT: runs/ci_smoke
     steps:
@@ -18,13 +17,17 @@ jobs:
       - uses: actions/setup-python@v5
         with:
           python-version: "3.11"
+      - name: EGL and Mesa for the fast gl renderer (without them marl_land falls back to TinyRenderer)
+        run: sudo apt-get update && sudo apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri
       - name: Install (CPU torch first, so pip does not pull a CUDA build)
         run: |
           pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
           pip install marl_land          # or: pip install -e . for your fork
       - name: Fly the headless episodes and check the expectations
         # Your own experiment file works the same: marl-land run ./experiments/my_policy.yaml --check
-        run: marl-land run ci_smoke --check --expect 'collision_rate<=0'
+        run: |
+          marl-land renderer                # which renderer draws the cameras here, and why
+          marl-land run ci_smoke --check --expect 'collision_rate<=0'
       - name: Test report
         if: always()
         uses: mikepenz/action-junit-report@v4
