@@ -198,33 +198,32 @@ def _box() -> np.ndarray:
 
 
 def _cylinder(radius: float, length: float, steps: int = _CYLINDER_STEPS) -> np.ndarray:
-    """Cylinder along z, centred; smooth side normals, flat caps. Vertex k at angle 2 pi k / steps from +y
-    towards +x, as PyBullet's tessellation places them."""
-    ang = 2.0 * np.pi * np.arange(steps + 1) / steps
-    ring = np.stack([radius * np.sin(ang), radius * np.cos(ang)], axis=1)
-    nrm = np.stack([np.sin(ang), np.cos(ang)], axis=1)
+    """Cylinder along z, centred, as TinyRenderer tessellates and shades it.
+
+    PyBullet turns a cylinder into the convex hull of ``steps`` rim points on each cap (point k at angle
+    2 pi k / steps from +y towards +x) and gives every hull vertex the normal ``normalize(position)``
+    (bullet3 ``convertURDFToVisualShape``), so the caps of a flat disc are shaded with nearly horizontal
+    normals. The "normal" column here holds the vertex POSITION: drawn with the normal matrix ``R S`` (not
+    ``R S^-1``), it becomes ``R`` times the scaled position, which the fragment shader normalises. All the
+    rim points of a cylinder have the same length, so this interpolates exactly as the unit normals do, for
+    a unit mesh scaled to any radius and length. Caps are fanned from rim point 0.
+    """
+    ang = 2.0 * np.pi * np.arange(steps) / steps
     h = length / 2.0
+    top = np.stack([radius * np.sin(ang), radius * np.cos(ang), np.full(steps, h)], axis=1)
+    bottom = top * (1.0, 1.0, -1.0)
+
+    def vertex(p: np.ndarray) -> list[float]:
+        return [*p, *p, 0.5, 0.5]
+
     rows = []
     for k in range(steps):
-        a, b = k + 1, k
-        (xa, ya), (xb, yb) = ring[a], ring[b]
-        (na, ma), (nb, mb) = nrm[a], nrm[b]
-        ua, ub = a / steps, b / steps
-        side = [
-            [xa, ya, -h, na, ma, 0, ua, 0],
-            [xb, yb, -h, nb, mb, 0, ub, 0],
-            [xb, yb, h, nb, mb, 0, ub, 1],
-            [xa, ya, -h, na, ma, 0, ua, 0],
-            [xb, yb, h, nb, mb, 0, ub, 1],
-            [xa, ya, h, na, ma, 0, ua, 1],
-        ]
-        rows += side
-        rows += [[0, 0, h, 0, 0, 1, 0.5, 0.5], [xb, yb, h, 0, 0, 1, 0.5, 0.5], [xa, ya, h, 0, 0, 1, 0.5, 0.5]]
-        rows += [
-            [0, 0, -h, 0, 0, -1, 0.5, 0.5],
-            [xa, ya, -h, 0, 0, -1, 0.5, 0.5],
-            [xb, yb, -h, 0, 0, -1, 0.5, 0.5],
-        ]
+        j = (k + 1) % steps
+        rows += [vertex(bottom[k]), vertex(bottom[j]), vertex(top[j])]
+        rows += [vertex(bottom[k]), vertex(top[j]), vertex(top[k])]
+    for k in range(1, steps - 1):
+        rows += [vertex(top[0]), vertex(top[k]), vertex(top[k + 1])]
+        rows += [vertex(bottom[0]), vertex(bottom[k + 1]), vertex(bottom[k])]
     return np.asarray(rows, np.float32)
 
 
@@ -248,9 +247,9 @@ def _sphere_points(radius: float, centre_z: float, rings: int, steps: int, upper
 
 
 def _capsule(radius: float, length: float) -> np.ndarray:
-    side = _cylinder(radius, length)
-    # Keep only the side of the cylinder (its caps are inside the hemispheres).
-    side = side[np.abs(side[:, 5]) < 0.5]
+    side = _cylinder(radius, length)[: 6 * _CYLINDER_STEPS]  # the side only (the caps are in the hemispheres)
+    # The capsule's side has true radial normals (its mesh is drawn unscaled).
+    side[:, 3:6] = side[:, 0:3] * (1.0, 1.0, 0.0) / radius
     top = _sphere_points(radius, length / 2, 8, _CYLINDER_STEPS, True)
     bottom = _sphere_points(radius, -length / 2, 8, _CYLINDER_STEPS, False)
     return np.concatenate([side, top, bottom])
@@ -369,6 +368,7 @@ class _Drawable:
     vaos: dict[bool, Any]
     instances: Any = None  # the per-instance buffer (grown as needed)
     capacity: int = 0
+    position_normals: bool = False  # the normal attribute holds positions (see _cylinder)
 
 
 @dataclass
@@ -424,10 +424,14 @@ class _Resources:
         self._unit_box = [self._drawable(_box(), None, (1.0, 1.0, 1.0))]
 
     def _drawable(
-        self, vertices: np.ndarray, texture: Any | None, kd: tuple[float, float, float]
+        self,
+        vertices: np.ndarray,
+        texture: Any | None,
+        kd: tuple[float, float, float],
+        position_normals: bool = False,
     ) -> _Drawable:
         vbo = self.ctx.buffer(np.ascontiguousarray(vertices, np.float32).tobytes())
-        return _Drawable(vbo, texture, kd, {})
+        return _Drawable(vbo, texture, kd, {}, position_normals=position_normals)
 
     def vao(self, d: _Drawable, ids: bool, instances: int) -> Any:
         """The vertex array of ``d`` for the program with (or without) body ids, with room for
@@ -490,7 +494,7 @@ class _Resources:
         if geom == p.GEOM_CYLINDER:
             if "unit_cylinder" not in self._meshes:
                 self._meshes["unit_cylinder"] = [
-                    self._drawable(_outward(_cylinder(1.0, 1.0)), None, (1.0,) * 3)
+                    self._drawable(_outward(_cylinder(1.0, 1.0)), None, (1.0,) * 3, position_normals=True)
                 ]
             r, length = float(dims[1]), float(dims[0])
             return self._meshes["unit_cylinder"], np.array([r, r, length])
@@ -580,6 +584,8 @@ class GLScene:
             local[:3, :3] = L[:3, :3] * scale
             normal = L[:3, :3] / np.where(scale == 0, 1.0, scale)  # (R S)^-T = R S^-1 for diagonal S
             for d in drawables:
+                if d.position_normals:
+                    normal = L[:3, :3] * scale  # R S: the "normals" are positions (see _cylinder)
                 color = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
                 items.append(_Item(body, link, d, local, normal, color))
         self._bodies[body] = (shapes, items)
