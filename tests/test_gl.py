@@ -159,9 +159,9 @@ def test_gl_and_tiny_corners_within_half_a_pixel_of_each_other(lab_corners, name
 
 @needs_gl
 def test_gl_images_and_masks_match_tinyrenderer_in_the_lab(monkeypatch) -> None:
-    """Same views, both renderers: the down camera's image is identical, the front camera's differs only
-    where textures are minified (gl filters, TinyRenderer takes the nearest texel) and on the zone disc
-    (TinyRenderer smooths the normals of cylinder caps); the masks agree to a few edge pixels."""
+    """Same views, both renderers: images differ only where textures are minified (gl filters,
+    TinyRenderer takes the nearest texel) and a little on the zone disc (its caps are fanned differently
+    from bullet3's hull); the masks agree to a few edge pixels."""
     frames = {}
     for renderer in ("tiny", "gl"):
         with world_with(renderer, monkeypatch) as world:
@@ -173,7 +173,7 @@ def test_gl_images_and_masks_match_tinyrenderer_in_the_lab(monkeypatch) -> None:
     for name in ("level_1", "level_2"):
         (a, ma), (b, mb) = frames["tiny", name], frames["gl", name]
         diff = np.abs(a.astype(int) - b.astype(int))
-        assert diff.mean() < 3.0  # measured: 1.5 (level_1) and 1.5 (level_2)
+        assert diff.mean() < 3.0  # measured: 1.5 (level_1) and 1.0 (level_2)
         assert (ma != mb).mean() < 1e-3
         assert set(np.unique(ma)) == set(np.unique(mb))
         # Untextured, flat surfaces (floor, board, pad, drones) shade identically away from edges.
@@ -418,3 +418,22 @@ def test_c_stdout_is_sent_to_stderr_within_the_guard() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert res.stdout == "from Python\n" and "from C" in res.stderr
+
+
+@needs_gl
+def test_a_rotor_disc_is_shaded_as_tinyrenderer_shades_it(client: int) -> None:
+    """PyBullet's cylinders carry hull normals (normalize(position)): a thin disc looks lit from the side.
+    Flat caps (the first gl version) drew Level I's rotors ~50 grey levels brighter and moved the
+    detector's boxes; measured now: 0.7-0.9 grey levels apart on average."""
+    vis = p.createVisualShape(
+        p.GEOM_CYLINDER, radius=0.09, length=0.004, rgbaColor=[0.7, 0.7, 0.75, 1], physicsClientId=client
+    )
+    body = p.createMultiBody(0, -1, vis, [0, 0, 0], physicsClientId=client)
+    intr = Intrinsics.from_fov(96, 96, 40)
+    for eye in [(0.3, -0.3, 0.4), (0.0, 0.0, 0.5), (0.4, 0.1, 0.1)]:
+        T = look_at(eye, (0, 0, 0), up=(0, 1, 0) if eye[:2] == (0.0, 0.0) else (0, 0, 1))
+        a, ma = Camera(client, intr, np.eye(4), renderer="tiny").render_with_mask(T, Lighting())
+        b, mb = Camera(client, intr, np.eye(4), renderer="gl").render_with_mask(T, Lighting())
+        disc = (ma == body) & (mb == body)
+        assert disc.sum() > 1000
+        assert np.abs(a.astype(int) - b.astype(int)).max(axis=-1)[disc].mean() < 2.0

@@ -19,9 +19,11 @@ images and the detector trained on them stay comparable: ``c = texture * rgba`` 
 normal, ``l`` the world-frame unit direction towards the light and ``r = 2 (n.l) n - l`` (TinyRenderer
 takes the world z of the reflection, not its view-space z, and an exponent of 2 for shapes without a
 specular map, which PyBullet's never have; measured against it in tests/test_gl.py). Back faces are culled;
-alpha is not blended. Textures are sampled trilinearly with
-mipmaps when minified (a camera pixel integrates over its footprint) and nearest when magnified (printed
-edges stay sharp), where TinyRenderer samples the nearest texel always: tags far away alias less.
+alpha is not blended. Cylinders carry PyBullet's hull normals, ``normalize(position)`` at every vertex (see
+:func:`_cylinder`), as TinyRenderer draws them; boxes have flat faces in both. The one difference left:
+textures are sampled trilinearly (anisotropic) with mipmaps when minified (a camera pixel integrates over
+its footprint) and nearest when magnified (printed edges stay sharp), where TinyRenderer samples the
+nearest texel always, so tags far away alias less.
 
 Geometry: pixel (u, v) is shaded at its centre, OpenGL window coordinates (u + 0.5, v + 0.5) with the
 framebuffer's rows in image order (the projection flips y, so no row flip is needed on read-back); see
