@@ -156,17 +156,10 @@ class _Renderer:
         )
         # A pool of distractor shapes (boxes and cylinders, 0.2-1.5 m), the same in every worker.
         pool_rng = np.random.default_rng([cfg.seed, 2**31])
-        self.distractors: list[tuple[int, float]] = []
-        for k in range(2 * cfg.max_distractors):
-            size = pool_rng.uniform(0.2, 1.5, 3)
-            if k % 2:
-                vis = p.createVisualShape(
-                    p.GEOM_CYLINDER, radius=size[0] / 2, length=size[2], physicsClientId=c
-                )
-            else:
-                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c)
-            body = p.createMultiBody(0, -1, vis, [300 + k, 300, -50], physicsClientId=c)
-            self.distractors.append((body, float(size[2])))
+        self.distractors = [
+            self._distractor(k, pool_rng.uniform(0.2, 1.5, 3), cylinder=bool(k % 2))
+            for k in range(2 * cfg.max_distractors)
+        ]
         area = w.spec.flight_area or (-3.0, 3.0, -1.0, 4.0)
         self.area = area
         i = self.camera.render_intrinsics
@@ -180,14 +173,18 @@ class _Renderer:
         self.distractors = []
         for k in range(2 * self.cfg.max_distractors):
             size = rng.uniform(0.2, 1.5, 3)
-            if rng.uniform() < 0.5:
-                vis = p.createVisualShape(
-                    p.GEOM_CYLINDER, radius=size[0] / 2, length=size[2], physicsClientId=c
-                )
-            else:
-                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c)
-            body = p.createMultiBody(0, -1, vis, [300 + k, 300, -50], physicsClientId=c)
-            self.distractors.append((body, float(size[2])))
+            self.distractors.append(self._distractor(k, size, cylinder=bool(rng.uniform() < 0.5)))
+
+    def _distractor(self, k: int, size: np.ndarray, cylinder: bool) -> tuple[int, float]:
+        """A distractor body parked out of view: a box of ``size`` (m) or a cylinder of diameter ``size[0]``
+        and length ``size[2]``; returns ``(body id, height)``."""
+        c = self.world.client
+        if cylinder:
+            vis = p.createVisualShape(p.GEOM_CYLINDER, radius=size[0] / 2, length=size[2], physicsClientId=c)
+        else:
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c)
+        body = p.createMultiBody(0, -1, vis, [300 + k, 300, -50], physicsClientId=c)
+        return body, float(size[2])
 
     def close(self) -> None:
         self.world.close()

@@ -652,73 +652,57 @@ class GLScene:
         # Make the context current for the frame: PyBullet's EGL plugin, loaded into another client of
         # the same process, makes its own context current and would receive these calls.
         with self.ctx:
-            return self._render(
-                view, projection, width, height, light_dir, light_color, coefficients, segmentation, depth
-            )
-
-    def _render(
-        self,
-        view: np.ndarray,
-        projection: np.ndarray,
-        width: int,
-        height: int,
-        light_dir: tuple[float, float, float],
-        light_color: tuple[float, float, float],
-        coefficients: tuple[float, float, float],
-        segmentation: bool,
-        depth: bool,
-    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        plain, with_ids, _, _, depth_tex = self._framebuffer(width, height)
-        ctx = self.ctx
-        ctx.enable(ctx.DEPTH_TEST | ctx.CULL_FACE)
-        # The y flip in the projection mirrors the winding: counter-clockwise faces appear clockwise.
-        ctx.front_face = "cw"
-        ctx.cull_face = "back"
-        if segmentation:
-            with_ids.clear(0.0, 0.0, 0.0, 0.0)  # ids 0: no body (ids are stored as body id + 1)
-        plain.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)  # TinyRenderer's background is white
-        fbo = with_ids if segmentation else plain
-        fbo.use()
-        # After use(): moderngl's viewport belongs to the bound framebuffer, and cameras of another size
-        # share the context (setting it before binding would resize the previous camera's framebuffer).
-        fbo.viewport = (0, 0, width, height)
-        ld = np.asarray(light_dir, np.float64)
-        ld = tuple(ld / (np.linalg.norm(ld) or 1.0))
-        lc = tuple(float(x) for x in light_color)
-        co = tuple(float(x) for x in coefficients)
-        for textured in (False, True):
-            prog = self.res.programs[(textured, segmentation)]
-            prog["light_dir"].value = ld
-            prog["light_color"].value = lc
-            prog["coefficients"].value = co
-        items, link_poses = self._frame_items()
-        if items:
-            data = np.empty(len(items), _INSTANCE)
-            world = link_poses @ np.stack([it.local for it in items])
-            data["mvp"] = ((projection @ view) @ world).transpose(0, 2, 1).reshape(-1, 16)  # column-major
-            normals = link_poses[:, :3, :3] @ np.stack([it.normal for it in items])
-            data["normal"] = normals.transpose(0, 2, 1).reshape(-1, 9)
-            data["color"] = [it.color for it in items]
-            data["body"] = [it.body for it in items]
-            groups: dict[int, list[int]] = {}
-            for k, item in enumerate(items):
-                groups.setdefault(id(item.drawable), []).append(k)
-            for members in groups.values():
-                d = items[members[0]].drawable
-                vao = self.res.vao(d, segmentation, len(members))
-                d.instances.write(data[members].tobytes())
-                if d.texture is not None:
-                    d.texture.use(0)
-                vao.render(instances=len(members))
-        rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
-        mask = None
-        if segmentation:
-            raw = np.frombuffer(fbo.read(components=1, attachment=1, dtype="i4", alignment=1), np.int32)
-            mask = raw.reshape(height, width) - 1
-        z = None
-        if depth:
-            z = np.frombuffer(depth_tex.read(alignment=1), np.float32).reshape(height, width)
-        return rgb.reshape(height, width, 3), mask, z
+            plain, with_ids, _, _, depth_tex = self._framebuffer(width, height)
+            ctx = self.ctx
+            ctx.enable(ctx.DEPTH_TEST | ctx.CULL_FACE)
+            # The y flip in the projection mirrors the winding: counter-clockwise faces appear clockwise.
+            ctx.front_face = "cw"
+            ctx.cull_face = "back"
+            if segmentation:
+                with_ids.clear(0.0, 0.0, 0.0, 0.0)  # ids 0: no body (ids are stored as body id + 1)
+            plain.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)  # TinyRenderer's background is white
+            fbo = with_ids if segmentation else plain
+            fbo.use()
+            # After use(): moderngl's viewport belongs to the bound framebuffer, and cameras of another size
+            # share the context (setting it before binding would resize the previous camera's framebuffer).
+            fbo.viewport = (0, 0, width, height)
+            ld = np.asarray(light_dir, np.float64)
+            ld = tuple(ld / (np.linalg.norm(ld) or 1.0))
+            lc = tuple(float(x) for x in light_color)
+            co = tuple(float(x) for x in coefficients)
+            for textured in (False, True):
+                prog = self.res.programs[(textured, segmentation)]
+                prog["light_dir"].value = ld
+                prog["light_color"].value = lc
+                prog["coefficients"].value = co
+            items, link_poses = self._frame_items()
+            if items:
+                data = np.empty(len(items), _INSTANCE)
+                world = link_poses @ np.stack([it.local for it in items])
+                data["mvp"] = ((projection @ view) @ world).transpose(0, 2, 1).reshape(-1, 16)  # column-major
+                normals = link_poses[:, :3, :3] @ np.stack([it.normal for it in items])
+                data["normal"] = normals.transpose(0, 2, 1).reshape(-1, 9)
+                data["color"] = [it.color for it in items]
+                data["body"] = [it.body for it in items]
+                groups: dict[int, list[int]] = {}
+                for k, item in enumerate(items):
+                    groups.setdefault(id(item.drawable), []).append(k)
+                for members in groups.values():
+                    d = items[members[0]].drawable
+                    vao = self.res.vao(d, segmentation, len(members))
+                    d.instances.write(data[members].tobytes())
+                    if d.texture is not None:
+                        d.texture.use(0)
+                    vao.render(instances=len(members))
+            rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
+            mask = None
+            if segmentation:
+                raw = np.frombuffer(fbo.read(components=1, attachment=1, dtype="i4", alignment=1), np.int32)
+                mask = raw.reshape(height, width) - 1
+            z = None
+            if depth:
+                z = np.frombuffer(depth_tex.read(alignment=1), np.float32).reshape(height, width)
+            return rgb.reshape(height, width, 3), mask, z
 
     def release(self) -> None:
         """Free the framebuffers of this scene (meshes and textures stay shared in the process)."""
