@@ -314,7 +314,12 @@ def test_auto_falls_back_to_tiny_with_one_warning_naming_what_to_install(monkeyp
         assert rend_mod.resolve_renderer("auto") == "tiny"
     messages = [str(w.message) for w in record]
     assert len(messages) == 1 and "apt-get install libegl1" in messages[0]
-    assert rend_mod.resolve_renderer("gl") == "gl"  # an explicit choice is kept (and fails loudly later)
+    # Asked for by name where it cannot run: one clear error naming the field, before any frame.
+    with pytest.raises(ValueError, match=r"^renderer: gl cannot run here \(no EGL here"):
+        rend_mod.resolve_renderer("gl")
+    monkeypatch.setenv("MARL_LAND_RENDERER", "gl")
+    with pytest.raises(ValueError, match="^MARL_LAND_RENDERER: gl cannot run here"):
+        rend_mod.resolve_renderer("auto")
 
 
 def test_environment_variable_overrides_the_world_file_and_is_checked(monkeypatch) -> None:
@@ -437,3 +442,17 @@ def test_a_rotor_disc_is_shaded_as_tinyrenderer_shades_it(client: int) -> None:
         disc = (ma == body) & (mb == body)
         assert disc.sum() > 1000
         assert np.abs(a.astype(int) - b.astype(int)).max(axis=-1)[disc].mean() < 2.0
+
+
+def test_run_with_gl_asked_for_where_it_cannot_run_is_one_error_line(monkeypatch, tmp_path, capsys) -> None:
+    from marl_land.cli import main
+
+    monkeypatch.setattr(gl_mod, "gl_available", lambda: (False, "no EGL here"))
+    monkeypatch.setenv("MARL_LAND_RENDERER", "gl")
+    rc = main(["run", "ci_smoke", "--workers", "1", "--no-video", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert (
+        err[-1] == "marl-land: error: MARL_LAND_RENDERER: gl cannot run here (no EGL here); use auto or tiny"
+    )
+    assert "Traceback" not in "\n".join(err)

@@ -464,10 +464,10 @@ class Camera:
     @property
     def renderer(self) -> Renderer:
         """The renderer actually drawing this camera's images (``gl``, ``tiny`` or ``egl``)."""
-        if self._choice != "gl":
-            # The EGL plugin is a property of the client: once loaded it draws every PyBullet render.
-            backend = backend_for(self.client, self._choice)
-            self._backend = backend
+        if self._choice != "gl" and self._backend.name != client_renderer(self.client):
+            # The EGL plugin is a property of the client: loaded after this camera was made, it draws
+            # every PyBullet render of the client from then on.
+            self._backend = backend_for(self.client, client_renderer(self.client))
         return self._backend.name
 
     def T_world_camera(self, T_world_body: np.ndarray) -> np.ndarray:

@@ -398,7 +398,6 @@ class _Resources:
         ctx = self.ctx
         # (textured, ids) -> program
         self.programs: dict[tuple[bool, bool], Any] = {}
-        self.uniforms: dict[tuple[bool, bool], dict[str, Any]] = {}
         for textured in (False, True):
             for ids in (False, True):
                 defines = "".join(
@@ -411,16 +410,6 @@ class _Resources:
                 if textured:
                     prog["diffuse_map"].value = 0
                 self.programs[(textured, ids)] = prog
-                names = (
-                    "mvp",
-                    "normal_matrix",
-                    "color",
-                    "light_dir",
-                    "light_color",
-                    "coefficients",
-                    "body_id",
-                )
-                self.uniforms[(textured, ids)] = {n: prog[n] for n in names if n in prog}
         self._meshes: dict[Any, list[_Drawable]] = {}
         self._textures: dict[Path, Any] = {}
         self._unit_box = [self._drawable(_box(), None, (1.0, 1.0, 1.0))]
@@ -555,11 +544,11 @@ class GLScene:
         self._bodies: dict[int, tuple[tuple, list[_Item]]] = {}
 
     def _framebuffer(self, width: int, height: int) -> tuple[Any, ...]:
-        """(plain, with ids, colour only, colour, ids, depth) for one image size.
+        """(plain, with ids, colour, ids, depth) for one image size.
 
-        Three framebuffers over shared buffers: a frame without a mask does not write ids, and clears take
-        one value for every attachment (as float bits), so ids are cleared to 0 through one framebuffer
-        and the colour to white through the colour-only one.
+        Two framebuffers over shared buffers: a frame without a mask does not write ids, and clears take
+        one value for every attachment (as float bits), so ids are cleared to 0 through the one with ids
+        and the colour to white through the plain one.
         """
         if (width, height) not in self._fbos:
             color = self.ctx.renderbuffer((width, height), 4)
@@ -586,10 +575,10 @@ class GLScene:
             local[:3, :3] = L[:3, :3] * scale
             normal = L[:3, :3] / np.where(scale == 0, 1.0, scale)  # (R S)^-T = R S^-1 for diagonal S
             for d in drawables:
-                if d.position_normals:
-                    normal = L[:3, :3] * scale  # R S: the "normals" are positions (see _cylinder)
+                # R S for a mesh whose "normals" are positions (see _cylinder).
+                n = local[:3, :3] if d.position_normals else normal
                 color = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
-                items.append(_Item(body, link, d, local, normal, color))
+                items.append(_Item(body, link, d, local, n, color))
         self._bodies[body] = (shapes, items)
         return items
 

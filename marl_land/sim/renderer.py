@@ -142,16 +142,24 @@ _AUTO_WARNED: set[str] = set()
 def resolve_renderer(choice: str = "auto") -> Renderer:
     """The backend a choice means here: ``MARL_LAND_RENDERER`` if set, then ``choice``; ``auto`` is ``gl``
     where an OpenGL context can be made, else ``tiny`` (with one warning per process naming what to install).
+
+    Raises:
+        ValueError: an unknown name, or ``gl`` asked for by name where no OpenGL context can be made (the
+            message names the field or variable and says why).
     """
     env = os.environ.get(_ENV_VAR, "").strip()
-    choice = _check_choice(env, _ENV_VAR) if env else _check_choice(choice, "renderer")
-    if choice != "auto":
+    where = _ENV_VAR if env else "renderer"
+    choice = _check_choice(env or choice, where)
+    if choice in ("tiny", "egl"):
         return choice  # type: ignore[return-value]
     from marl_land.sim.gl import gl_available
 
     ok, why = gl_available()
     if ok:
         return "gl"
+    if choice == "gl":
+        # Asked for by name: a clear error now, not a traceback from the first frame.
+        raise ValueError(f"{where}: gl cannot run here ({why}); use auto or tiny")
     if why not in _AUTO_WARNED:
         _AUTO_WARNED.add(why)
         warnings.warn(f"renderer auto: using TinyRenderer (slow) because {why}", RuntimeWarning, stacklevel=2)
@@ -190,7 +198,7 @@ def available_renderers() -> list[Renderer]:
 
 
 def renderer_status() -> dict[str, object]:
-    """What ``auto`` picks here and why, and what the OpenGL context is (for ``marl-land renderers``)."""
+    """What ``auto`` picks here and why, and what the OpenGL context is (for ``marl-land renderer``)."""
     from marl_land.sim.gl import gl_available, gl_info
 
     ok, why = gl_available()
@@ -207,7 +215,11 @@ def renderer_status() -> dict[str, object]:
     status["override"] = env or None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        status["auto"] = resolve_renderer("auto") if not env else resolve_renderer(env)
+        try:
+            status["auto"] = resolve_renderer("auto")  # MARL_LAND_RENDERER, when set, decides
+        except ValueError as exc:
+            status["auto"] = None
+            status["override_error"] = str(exc)
     return status
 
 
