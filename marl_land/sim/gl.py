@@ -683,7 +683,9 @@ class GLScene:
                     if d.texture is not None:
                         d.texture.use(0)
                     vao.render(instances=len(members))
-            rgb = np.frombuffer(fbo.read(components=3, attachment=0, alignment=1), np.uint8)
+            # RGBA is Mesa's fast read path (RGB converts pixel by pixel: ~0.25 ms more at 480x360).
+            rgba = np.frombuffer(fbo.read(components=4, attachment=0, alignment=1), np.uint8)
+            rgb = np.ascontiguousarray(rgba.reshape(height, width, 4)[:, :, :3])
             mask = None
             if segmentation:
                 raw = np.frombuffer(fbo.read(components=1, attachment=1, dtype="i4", alignment=1), np.int32)
@@ -691,7 +693,7 @@ class GLScene:
             z = None
             if depth:
                 z = np.frombuffer(depth_tex.read(alignment=1), np.float32).reshape(height, width)
-            return rgb.reshape(height, width, 3), mask, z
+            return rgb, mask, z
 
     def release(self) -> None:
         """Free the framebuffers of this scene (meshes and textures stay shared in the process)."""
