@@ -19,10 +19,13 @@ jobs:
           python-version: "3.11"
       - name: EGL and Mesa for the fast gl renderer (without them marl_land falls back to TinyRenderer)
         run: sudo apt-get update && sudo apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri
+      # marl_land is not on a package index. This installs the checked-out repository (your fork of
+      # marl_land). From another repository, pin a tag or commit instead:
+      #   pip install "marl_land @ git+https://github.com/YOUR_ORG/marl_land@YOUR_TAG"
       - name: Install (CPU torch first, so pip does not pull a CUDA build)
         run: |
           pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
-          pip install marl_land          # or: pip install -e . for your fork
+          pip install .
       - name: Fly the headless episodes and check the expectations
         # Your own experiment file works the same: marl-land run ./experiments/my_policy.yaml --check
         run: |

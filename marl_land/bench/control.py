@@ -7,7 +7,7 @@ along the commanded axis gives:
 * ``rise_time_s``: 10 % to 90 % of the set-point;
 * ``overshoot_pct``: peak above the set-point, % of it;
 * ``settling_time_s``: after the step, when the response enters the +-5 % band for good;
-* ``steady_state_error_mps``: mean |error| over the last second of the step (4-5 s after it).
+* ``steady_state_error_mps``: mean ``|error|`` over the last second of the step (4-5 s after it).
 """
 
 from __future__ import annotations

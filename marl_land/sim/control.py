@@ -34,7 +34,7 @@ from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 
 HOLD_DEADBAND = 0.01
-"""|rc| below which a stick counts as centred and the firmware holds position on that axis."""
+"""``|rc|`` below which a stick counts as centred and the firmware holds position on that axis."""
 
 
 @dataclass(frozen=True)
