@@ -1,7 +1,7 @@
 # Level II, learned (the optional baseline of issue 7): a PPO network (Stable-Baselines3) flies a world-frame
 # velocity set-point from the features the paper's rule sees (PnP + IMU pose estimate and fix age, the best
 # NMS'd YOLOv4-tiny box, a short history of box-centre displacements, time since Level I was first seen).
-# Trained in the emulated env (marl_land.env.emulated; `marl-land baseline train`), evaluated here through
+# Trained in the emulated env (marl_land.baseline.emulated; `marl-land baseline train`), evaluated here through
 # the real rendered pipeline. Parameters: marl_land.policies.learned.LearnedLanderParams (SI units).
 policy: learned_lander
 role: level_2

@@ -2,7 +2,11 @@
 
 ``marl_land.parallel_env(**kwargs)`` (PettingZoo ``ParallelEnv``) and ``marl_land.env(**kwargs)`` (AEC) build
 the two-drone landing scene; see :mod:`marl_land.env.landing` for spaces, rewards and arguments.
-``marl_land.single_agent_env(role, **kwargs)`` is one role as a Gymnasium env for single-agent learners.
+``marl_land.single_agent_env(role, **kwargs)`` is one drone as a Gymnasium env for single-agent learners;
+``import marl_land`` registers the paper lab's two with Gymnasium:
+``gymnasium.make("marl_land/Level2Landing-v0")`` (the learner flies Level II) and
+``"marl_land/Level1Landing-v0"`` (Level I), keyword arguments as
+:class:`~marl_land.single_agent.SingleAgentLandingEnv`'s.
 """
 
 from typing import Any
@@ -10,7 +14,10 @@ from typing import Any
 from marl_land import env
 
 __version__ = "0.1.0"
-__all__ = ["__version__", "env", "parallel_env", "single_agent_env"]
+__all__ = ["GYM_IDS", "__version__", "env", "parallel_env", "single_agent_env"]
+
+GYM_IDS = {"level_1": "marl_land/Level1Landing-v0", "level_2": "marl_land/Level2Landing-v0"}
+"""Gymnasium ids of the single-agent views (drone name -> id); registered on import."""
 
 
 def parallel_env(**kwargs: Any) -> Any:
@@ -21,7 +28,21 @@ def parallel_env(**kwargs: Any) -> Any:
 
 
 def single_agent_env(role: str = "level_2", **kwargs: Any) -> Any:
-    """One role as a ``gymnasium.Env``, the other flown by its agent file (see ``env/single_agent.py``)."""
-    from marl_land.env.single_agent import single_agent_env as make
+    """One drone as a ``gymnasium.Env``, the others flown by their agent files
+    (:mod:`marl_land.single_agent`)."""
+    from marl_land.single_agent import single_agent_env as make
 
     return make(role=role, **kwargs)
+
+
+def _register_gymnasium() -> None:
+    import gymnasium
+
+    for role, env_id in GYM_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id, entry_point="marl_land.single_agent:SingleAgentLandingEnv", kwargs={"role": role}
+            )
+
+
+_register_gymnasium()

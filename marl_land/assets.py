@@ -1,4 +1,4 @@
-"""Locate the project's data folders (``worlds/``, ``agents/``, ``experiments/``).
+"""Locate the project's data folders (``worlds/``, ``agents/``, ``experiments/``, ``training/``).
 
 The folders live at the top of a source checkout, next to ``marl_land/``, because they are data, not code.
 A wheel carries them inside the package as ``marl_land/_data/<kind>/`` (hatch ``force-include`` in
@@ -11,8 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-DataKind = Literal["worlds", "agents", "experiments"]
-KINDS: tuple[DataKind, ...] = ("worlds", "agents", "experiments")
+DataKind = Literal["worlds", "agents", "experiments", "training"]
+KINDS: tuple[DataKind, ...] = ("worlds", "agents", "experiments", "training")
+"""``worlds``: scenes and airframes; ``agents``: agent files (a policy and its parameters), calibrations and
+weights; ``experiments``: what ``marl-land run`` flies; ``training``: the training configs of the detector
+and of the learned baseline (``marl-land detector train`` / ``baseline train``)."""
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 

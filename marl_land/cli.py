@@ -177,7 +177,7 @@ def _cmd_detector_dataset(args: argparse.Namespace) -> int:
 def _cmd_detector_train(args: argparse.Namespace) -> int:
     from marl_land.detection.train import load_train_config, train
 
-    path = assets.resolve("agents", args.config)
+    path = assets.resolve("training", args.config)
     cfg = load_train_config(path)
     if not Path(cfg.data_dir).is_dir():
         raise ValueError(
@@ -285,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--json", action="store_true")
     ds.set_defaults(func=_cmd_detector_dataset)
     tr = det_sub.add_parser("train", help="train YOLOv4-tiny on a generated dataset (checkpoints, resume)")
-    tr.add_argument("--config", default="detector_train", help="training config name or path")
+    tr.add_argument("--config", default="detector_train", help="training config (in training/) name or path")
     tr.add_argument("--resume", action="store_true", help="continue from <checkpoint_dir>/last.pt")
     tr.add_argument("--epochs", type=int, help="stop after this many epochs (the schedule keeps its length)")
     tr.add_argument("--json", action="store_true")

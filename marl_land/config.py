@@ -101,8 +101,9 @@ class BoardSpec(_Spec):
 
 
 class PadSpec(_Spec):
-    """Level I's landing pad: a flat tile on the ground with one tag at its centre."""
+    """A landing pad: a flat tile on the ground with one tag at its centre (Level I's, in the paper)."""
 
+    kind: Literal["pad"] = "pad"
     position: FiniteVec3
     """Centre of the pad's base on the ground, m."""
     size: tuple[PositiveFloat, PositiveFloat] = (0.6, 0.6)
@@ -113,10 +114,22 @@ class PadSpec(_Spec):
 
 
 class ZoneSpec(_Spec):
-    """Level II's landing zone: a marked disc on the ground beside the pad."""
+    """A landing zone: a marked disc on the ground (Level II's, beside the pad, in the paper)."""
 
+    kind: Literal["zone"] = "zone"
     position: FiniteVec3
     radius: PositiveFloat = 0.25
+
+
+SiteSpec = Annotated[PadSpec | ZoneSpec, Field(discriminator="kind")]
+"""A drone's landing site: ``kind: pad`` (a tile with a tag, landed on by tag following) or ``kind: zone``
+(a marked disc, reached by dead reckoning and PnP)."""
+
+ROLES = ("level_1", "level_2")
+"""The kinds of drone a policy can fly. ``level_1``: lands on a tag pad by tag following, watching no one
+(the paper's Level I); ``level_2``: lands in a zone and waits for the higher-priority drones it sees (the
+paper's Level II). A drone's role follows from its site: a pad is flown by a ``level_1`` agent, a zone by a
+``level_2`` agent."""
 
 
 class MountSpec(_Spec):
@@ -180,10 +193,22 @@ class StartSpec(_Spec):
 
 
 class DroneSpec(_Spec):
+    """One drone of a world: its airframe, start, camera, landing site and priority."""
+
     airframe: str
     """Name of a URDF in ``worlds/models/`` (without ``.urdf``)."""
     start: StartSpec
     camera: CameraSpec
+    site: SiteSpec
+    """Where this drone lands (its pad or zone)."""
+    priority: Annotated[int, Field(ge=1)] | None = None
+    """1 is the highest. ``None``: the drone's place in the world file's list (1-based). Priorities are
+    distinct and follow the list: a drone waits for every drone above it."""
+
+    @property
+    def role(self) -> str:
+        """The kind of policy that flies this drone (:data:`ROLES`): from the kind of its site."""
+        return "level_1" if self.site.kind == "pad" else "level_2"
 
     @field_validator("airframe")
     @classmethod
@@ -193,7 +218,12 @@ class DroneSpec(_Spec):
 
 
 class WorldSpec(_Spec):
-    """A complete scene: physics settings, fiducials, landing sites and the two drones."""
+    """A complete scene: physics settings, fiducials, and the drones in priority order, each with its
+    landing site.
+
+    The paper's two-drone worlds may still give ``pad:`` and ``zone:`` at the top level (the first version's
+    format): they become the sites of ``drones.level_1`` and ``drones.level_2``.
+    """
 
     name: str
     description: str = ""
@@ -207,38 +237,99 @@ class WorldSpec(_Spec):
     floor_color: tuple[float, float, float] = (0.55, 0.55, 0.52)
     tags: list[TagSpec] = []
     boards: list[BoardSpec] = []
-    pad: PadSpec
-    zone: ZoneSpec
-    drones: dict[Literal["level_1", "level_2"], DroneSpec]
+    drones: dict[Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$", max_length=32)], DroneSpec]
+    """Drone name (the agent's name in the environment) -> drone, highest priority first."""
     flight_area: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     """``[x_min, x_max, y_min, y_max]`` (m, world frame) that mission plans keep to (a geofence clear of
     boards and walls); ``None``: unbounded."""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _paper_sites(cls, data: object) -> object:
+        """The first version's ``pad:`` / ``zone:`` keys: the sites of ``level_1`` and ``level_2``."""
+        if not isinstance(data, dict) or ("pad" not in data and "zone" not in data):
+            return data
+        data = dict(data)
+        drones = dict(data.get("drones") or {})
+        for key, name, kind in (("pad", "level_1", "pad"), ("zone", "level_2", "zone")):
+            if key not in data:
+                continue
+            site = data.pop(key)
+            if isinstance(drones.get(name), dict) and "site" not in drones[name]:
+                drones[name] = {**drones[name], "site": {"kind": kind, **(site or {})}}
+            else:
+                raise ValueError(f"{key}: top-level {key} needs drones.{name} without a site of its own")
+        data["drones"] = drones
+        return data
+
     @model_validator(mode="after")
     def _consistent(self) -> WorldSpec:
-        ids = [t.id for t in self.tags] + [self.pad.tag_id]
+        if len(self.drones) < 2:
+            raise ValueError("drones: a world needs at least two drones")
+        names = list(self.drones)
+        ids = [t.id for t in self.tags] + [
+            d.site.tag_id for d in self.drones.values() if d.site.kind == "pad"
+        ]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
-            raise ValueError(f"tag ids must be unique (pad tag included); repeated: {dup}")
-        missing = {"level_1", "level_2"} - set(self.drones)
-        if missing:
-            raise ValueError(f"drones: missing {sorted(missing)}")
-        if self.pad.tag_size >= min(self.pad.size):
-            raise ValueError("pad.tag_size must be smaller than the pad")
-        gap = math.dist(self.pad.position[:2], self.zone.position[:2])
-        if gap < self.zone.radius + min(self.pad.size) / 2:
-            raise ValueError("zone overlaps the pad: move zone.position or shrink zone.radius")
+            raise ValueError(f"tag ids must be unique (pad tags included); repeated: {dup}")
+        given = [d.priority for d in self.drones.values()]
+        if any(g is not None for g in given) and (
+            any(g is None for g in given) or any(b <= a for a, b in zip(given, given[1:], strict=False))
+        ):
+            raise ValueError(
+                "drones: priorities must be given for every drone or none, and increase down the list "
+                f"(the list is the priority order); got {dict(zip(names, given, strict=True))}"
+            )
+        for name, d in self.drones.items():
+            site = d.site
+            if site.kind == "pad" and site.tag_size >= min(site.size):
+                raise ValueError(f"drones.{name}.site.tag_size must be smaller than the pad")
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                sa, sb = self.drones[a].site, self.drones[b].site
+                if math.dist(sa.position[:2], sb.position[:2]) < _site_radius(sa) + _site_radius(sb):
+                    raise ValueError(f"drones.{b}.site overlaps drones.{a}.site: move one or shrink it")
+                if math.dist(self.drones[a].start.position, self.drones[b].start.position) < 0.3:
+                    raise ValueError(f"drones.{a}.start and drones.{b}.start are closer than 0.3 m")
         if self.flight_area is not None:
             x0, x1, y0, y1 = self.flight_area
             if x0 >= x1 or y0 >= y1:
                 raise ValueError("flight_area must be [x_min, x_max, y_min, y_max] with min < max")
-            for what, (x, y, _) in (("pad", self.pad.position), ("zone", self.zone.position)):
+            for name, d in self.drones.items():
+                x, y, _ = d.site.position
                 if not (x0 <= x <= x1 and y0 <= y <= y1):
-                    raise ValueError(f"{what}.position lies outside flight_area")
-        a, b = (self.drones[k].start.position for k in ("level_1", "level_2"))
-        if math.dist(a, b) < 0.3:
-            raise ValueError("drones.level_1.start and drones.level_2.start are closer than 0.3 m")
+                    raise ValueError(f"drones.{name}.site.position lies outside flight_area")
         return self
+
+    @property
+    def names(self) -> list[str]:
+        """The drone names, highest priority first."""
+        return list(self.drones)
+
+    @property
+    def priority(self) -> dict[str, int]:
+        """Drone name -> priority (1: highest)."""
+        return {n: d.priority or i + 1 for i, (n, d) in enumerate(self.drones.items())}
+
+    def site(self, name: str) -> PadSpec | ZoneSpec:
+        """The landing site of drone ``name``."""
+        return self.drones[name].site
+
+    def higher(self, name: str) -> list[str]:
+        """The drones of higher priority than ``name`` (highest first)."""
+        names = self.names
+        return names[: names.index(name)]
+
+    def lower(self, name: str) -> list[str]:
+        """The drones of lower priority than ``name``."""
+        names = self.names
+        return names[names.index(name) + 1 :]
+
+
+def _site_radius(site: PadSpec | ZoneSpec) -> float:
+    """How far a site reaches from its centre for the overlap check, m (a pad: half its shorter side)."""
+    return min(site.size) / 2 if site.kind == "pad" else site.radius
 
 
 # -------------------------------------------------------------------------------------------- scenario
@@ -282,8 +373,10 @@ class ScenarioSpec(_Range):
     fixed). Applied by the environment on :meth:`reset`; the world file gives the nominal scene."""
 
     level1_takeoff_delay: NonNegRange = (0.0, 0.0)
-    """Level I's motors are held off (its actions ignored) this long after the start, s."""
-    start_jitter: dict[Literal["level_1", "level_2"], StartJitterSpec] = {}
+    """The highest-priority drone's motors are held off (its actions ignored) this long after the start,
+    s (Level I's, in the paper)."""
+    start_jitter: dict[str, StartJitterSpec] = {}
+    """Drone name -> its start jitter (names are checked against the world by the environment)."""
     wind_speed: NonNegRange = (0.0, 0.0)
     """Steady horizontal wind added to the world's, m/s, from a uniformly random direction."""
     gust_std: NonNegRange | None = None
@@ -292,8 +385,8 @@ class ScenarioSpec(_Range):
     """Pixel noise of both cameras, grey levels; ``None`` keeps the world's camera effects."""
     image_latency: NonNegRange = (0.0, 0.0)
     """Delay of both image streams (capture to delivery), s."""
-    camera_rate_hz: dict[Literal["level_1", "level_2"], Annotated[float, Field(gt=0, le=240)]] = {}
-    """Override of a camera's frame rate, Hz."""
+    camera_rate_hz: dict[str, Annotated[float, Field(gt=0, le=240)]] = {}
+    """Drone name -> override of its camera's frame rate, Hz."""
 
     @model_validator(mode="before")
     @classmethod
@@ -431,19 +524,22 @@ class EnvOptionsSpec(_Spec):
 
 
 class ExperimentSpec(_Spec):
-    """An experiment file: a world, an agent per role, the scenario, episodes and seed.
+    """An experiment file: a world, an agent file per drone, the scenario, episodes and seed.
 
-    ``agents.level_2`` may list several agent files: each is a *policy* of the experiment, flown on the
-    same episodes (same seeds, same scenarios). ``sweep`` maps ``"<role>.<param>"`` to a list of values;
-    every combination is a cell, crossed with the Level II agents. ``params`` fixes agent parameters for
-    all episodes (same ``"<role>.<param>"`` keys as the sweep, or nested ``{role: {param: value}}``).
+    ``agents`` maps each drone of the world (by name) to an agent file. A drone may list several: each is
+    a *policy* of the experiment, flown on the same episodes (same seeds, same scenarios). When several
+    drones list agent files, the lists have one length and are read side by side: policy ``k`` flies the
+    ``k``-th file of every such drone (two Tellos flying the same rule). ``sweep`` maps
+    ``"<drone>.<param>"`` to a list of values; every combination is a cell, crossed with the policies.
+    ``params`` fixes agent parameters for all episodes (same ``"<drone>.<param>"`` keys as the sweep, or
+    nested ``{drone: {param: value}}``). Drone names are checked against the world when it is loaded.
     """
 
     name: str = ""
     """Defaults to the file's stem."""
     description: str = ""
     world: str = "paper_lab"
-    agents: dict[Literal["level_1", "level_2"], str | list[str]]
+    agents: dict[str, str | list[str]]
     episodes: Annotated[int, Field(ge=1, le=100_000)] = 1
     seed: Annotated[int, Field(ge=0)] = 0
     """Episode ``i`` is seeded with ``seed + i`` for every policy and sweep cell."""
@@ -457,7 +553,7 @@ class ExperimentSpec(_Spec):
     """Write an MP4 of episode 0 of each policy (overview beside Level II's annotated camera)."""
     video_fps: Annotated[float, Field(gt=0, le=60)] = 10.0
     expect: dict[str, object] = {}
-    """Thresholds on the summary metrics, for every policy or per policy (:mod:`marl_land.runner.expect`);
+    """Thresholds on the summary metrics, for every policy or per policy (:mod:`marl_land.expectations`);
     a run of a file with expectations checks them and exits 1 when one fails."""
     paper_timeline: bool = False
     """Set the paper's flight timeline (Level I seen at 11 s, landing decided at 37 s) beside episode 0's."""
@@ -469,7 +565,7 @@ class ExperimentSpec(_Spec):
     def _flatten(cls, params: dict[str, object]) -> dict[str, object]:
         flat: dict[str, object] = {}
         for key, value in params.items():
-            if key in ("level_1", "level_2") and isinstance(value, dict):
+            if isinstance(value, dict):
                 flat.update({f"{key}.{k}": v for k, v in value.items()})
             else:
                 flat[key] = value
@@ -489,31 +585,64 @@ class ExperimentSpec(_Spec):
     @field_validator("expect", mode="after")
     @classmethod
     def _expectations(cls, block: dict[str, object]) -> dict[str, object]:
-        from marl_land.runner.expect import parse_block  # pure: no simulator imported
+        from marl_land.expectations import parse_block  # pure: no simulator, no runner
 
         parse_block(block, where="")
         return block
 
     @model_validator(mode="after")
-    def _roles(self) -> ExperimentSpec:
-        missing = {"level_1", "level_2"} - set(self.agents)
-        if missing:
-            raise ValueError(f"agents: missing {sorted(missing)}")
-        if isinstance(self.agents["level_1"], list):
-            raise ValueError("agents.level_1: one agent file (only level_2 may list several)")
+    def _policies(self) -> ExperimentSpec:
+        lengths = {n: len(a) for n, a in self.agents.items() if isinstance(a, list)}
+        if any(k == 0 for k in lengths.values()):
+            raise ValueError(f"agents: an empty list of agent files for {sorted(lengths)}")
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"agents: the drones that list several agent files list as many each: {lengths}")
         return self
 
     @property
-    def level2_agents(self) -> list[str]:
-        a = self.agents["level_2"]
-        return list(a) if isinstance(a, list) else [a]
+    def compared(self) -> list[str]:
+        """The drones whose agent file varies between policies (those that list several), else the
+        lowest-priority drone named: the first of them names each policy."""
+        listed = [n for n, a in self.agents.items() if isinstance(a, list)]
+        return listed or list(self.agents)[-1:]
+
+    def policies(self) -> list[dict[str, str]]:
+        """Drone -> agent file, per policy of the experiment (see the class docstring)."""
+        count = max((len(a) for a in self.agents.values() if isinstance(a, list)), default=1)
+        return [
+            {n: (a[k] if isinstance(a, list) else a) for n, a in self.agents.items()} for k in range(count)
+        ]
+
+    def check_drones(self, world: WorldSpec) -> None:
+        """Raise ``ValueError`` unless the agents, params, sweep and scenario name the world's drones (every
+        drone an agent file, no other name)."""
+        missing = [n for n in world.drones if n not in self.agents]
+        unknown = [n for n in self.agents if n not in world.drones]
+        if missing or unknown:
+            raise ValueError(
+                f"agents: world {world.name} flies {world.names}"
+                + (f"; no agent file for {missing}" if missing else "")
+                + (f"; no such drone {unknown}" if unknown else "")
+            )
+        for what, keys in (("params", self.params), ("sweep", self.sweep)):
+            for key in keys:
+                drone, _ = _role_param(key)
+                if drone not in world.drones:
+                    raise ValueError(f"{what}: {key!r}: no drone {drone!r} in world {world.name}")
+        for what, keys in (
+            ("scenario.start_jitter", self.scenario.start_jitter),
+            ("scenario.camera_rate_hz", self.scenario.camera_rate_hz),
+        ):
+            for drone in keys:
+                if drone not in world.drones:
+                    raise ValueError(f"{what}: no drone {drone!r} in world {world.name}")
 
 
 def _role_param(key: str) -> tuple[str, str]:
-    role, _, param = key.partition(".")
-    if role not in ("level_1", "level_2") or not param:
-        raise ValueError(f"{key!r}: expected '<level_1|level_2>.<parameter>'")
-    return role, param
+    drone, _, param = key.partition(".")
+    if not drone or not param:
+        raise ValueError(f"{key!r}: expected '<drone>.<parameter>' (e.g. 'level_2.sigma')")
+    return drone, param
 
 
 def parse_experiment(data: dict, source: str = "<experiment>", name: str = "") -> ExperimentSpec:
@@ -534,17 +663,24 @@ def load_experiment(name_or_path: str | Path) -> tuple[ExperimentSpec, Path]:
     """
     path = assets.resolve("experiments", name_or_path)
     spec = parse_experiment(read_yaml(path), str(path), name=path.stem)
-    for field, ref in [("world", spec.world)]:
-        try:
-            load_world(ref)
-        except ValueError as exc:
-            raise ValueError(f"{path}: {field}: {exc}") from None
-    roles = [("level_1", spec.agents["level_1"])] + [("level_2", a) for a in spec.level2_agents]
-    for role, ref in roles:
-        try:
-            agent = load_agent(ref)
-        except ValueError as exc:
-            raise ValueError(f"{path}: agents.{role}: {exc}") from None
-        if agent.role != role:
-            raise ValueError(f"{path}: agents.{role}: {agent.source} is an agent for {agent.role}")
+    try:
+        world = load_world(spec.world)
+    except ValueError as exc:
+        raise ValueError(f"{path}: world: {exc}") from None
+    try:
+        spec.check_drones(world)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    for drone, refs in spec.agents.items():
+        for ref in refs if isinstance(refs, list) else [refs]:
+            try:
+                agent = load_agent(ref)
+            except ValueError as exc:
+                raise ValueError(f"{path}: agents.{drone}: {exc}") from None
+            role = world.drones[drone].role
+            if agent.role != role:
+                raise ValueError(
+                    f"{path}: agents.{drone}: {agent.source} is an agent for {agent.role}, and {drone} "
+                    f"(landing on a {world.site(drone).kind}) needs one for {role}"
+                )
     return spec, path

@@ -48,7 +48,7 @@ def fly(
     ``on_snapshot(world)`` is called once when the simulated time first reaches ``snapshot_time`` (s).
     """
     spec = world.spec
-    pad, zone = spec.pad.position, spec.zone.position
+    pad, zone = spec.site("level_1").position, spec.site("level_2").position
     l1_start = spec.drones["level_1"].start.position
     l2_start = spec.drones["level_2"].start.position
     level_1 = _lander(
@@ -103,9 +103,10 @@ def plot(log: dict[str, np.ndarray], world: World, path: Path) -> None:
     spec = world.spec
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     ax = axes[0]
-    (px, py, _), (sx, sy) = spec.pad.position, spec.pad.size
+    (px, py, _), (sx, sy) = spec.site("level_1").position, spec.site("level_1").size
     ax.add_patch(Rectangle((px - sx / 2, py - sy / 2), sx, sy, fc="0.85", ec="k", label="pad (tag 6)"))
-    ax.add_patch(Circle(spec.zone.position[:2], spec.zone.radius, fc="#8fb3e6", ec="b", label="zone"))
+    zone = spec.site("level_2")
+    ax.add_patch(Circle(zone.position[:2], zone.radius, fc="#8fb3e6", ec="b", label="zone"))
     tag_x = [t.position[0] for t in spec.tags]
     tag_y = [t.position[1] for t in spec.tags]
     ax.plot(tag_x, tag_y, "ks", ms=4, label="tags 0-5")

@@ -216,13 +216,20 @@ def tag_map(world_spec: WorldSpec, ids: Iterable[int] | None = None) -> dict[int
     return {i: _corners_rpy(by_id[i].size, by_id[i].position, by_id[i].rpy) for i in wanted}
 
 
-def pad_tag_corners(world_spec: WorldSpec) -> np.ndarray:
-    """World corners (4, 3), metres, of the tag on Level I's pad (``world_spec.pad.tag_id``).
+def pad_tag_corners(world_spec: WorldSpec, drone: str | None = None) -> np.ndarray:
+    """World corners (4, 3), metres, of the tag on the pad of ``drone`` (None: the highest-priority
+    drone's, Level I's).
 
     The tag lies face up on the pad's top face (``pad.position`` z + ``pad.thickness`` +
     :data:`PAD_TAG_LIFT`), centred on the pad and yawed by ``pad.yaw``, as ``sim.world`` builds it.
+
+    Raises:
+        ValueError: the drone lands in a zone (no tag).
     """
-    pad = world_spec.pad
+    drone = drone or world_spec.names[0]
+    pad = world_spec.site(drone)
+    if pad.kind != "pad":
+        raise ValueError(f"{drone} lands in a zone: it has no pad tag")
     x, y, z = pad.position
     return _corners_rpy(pad.tag_size, (x, y, z + pad.thickness + PAD_TAG_LIFT), (0.0, 0.0, pad.yaw))
 

@@ -30,8 +30,8 @@ def test_data_dir_in_checkout(kind):
     assert path.is_dir()
 
 
-def test_kinds_are_the_three_folders():
-    assert assets.KINDS == ("worlds", "agents", "experiments")
+def test_kinds_are_the_four_folders():
+    assert assets.KINDS == ("worlds", "agents", "experiments", "training")
 
 
 def test_available_worlds():
@@ -95,7 +95,9 @@ def test_missing_path_says_file_not_found(tmp_path, monkeypatch, name):
 def test_unknown_kind(call):
     fn = getattr(assets, call)
     args = ("robots", "x") if call == "resolve" else ("robots",)
-    with pytest.raises(ValueError, match=r"unknown data kind 'robots'.*worlds, agents, experiments"):
+    with pytest.raises(
+        ValueError, match=r"unknown data kind 'robots'.*worlds, agents, experiments, training"
+    ):
         fn(*args)
 
 
@@ -163,6 +165,8 @@ def test_wheel_contents(wheel_site):
         "marl_land/_data/worlds/paper_lab.yaml",
         "marl_land/_data/worlds/models/tello.urdf",
         "marl_land/_data/worlds/models/level1_quad.urdf",
+        "marl_land/_data/training/detector_train.yaml",
+        "marl_land/_data/training/level2_ppo_train.yaml",
         "marl_land/assets.py",
         "marl_land/sim/world.py",
     ):
@@ -228,11 +232,12 @@ def test_installed_console_script_lists_worlds(wheel_site, tmp_path):
     assert script.is_file()
     proc = _run_installed(site, tmp_path, [sys.executable, str(script), "worlds", "--json"])
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout) == ["paper_lab"]
+    assert "paper_lab" in json.loads(proc.stdout)
+    assert json.loads(proc.stdout) == assets.available("worlds")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["agents", "experiments"])
+@pytest.mark.parametrize("kind", ["agents", "experiments", "training"])
 def test_installed_wheel_lists_what_the_checkout_ships(wheel_site, tmp_path, kind):
     _, site = wheel_site
     proc = _run_installed(site, tmp_path, [sys.executable, str(site / "bin" / "marl-land"), kind, "--json"])

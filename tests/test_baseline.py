@@ -9,7 +9,6 @@ import pytest
 
 from marl_land import assets
 from marl_land.config import load_agent, load_world
-from marl_land.env.specs import build_policy, lander_spec
 from marl_land.policies.lander import velocity_rc
 from marl_land.policies.learned import (
     FEATURE_NAMES,
@@ -17,6 +16,7 @@ from marl_land.policies.learned import (
     LearnedLander,
     LearnedLanderParams,
 )
+from marl_land.policies.registry import build_policy, lander_spec
 
 CONTROL_DT = 1.0 / 48
 
@@ -98,11 +98,12 @@ def test_learned_lander_states_and_action(spec):
     assert all(rc.dtype == np.float32 and rc.shape == (4,) for rc in rcs)
 
 
+@pytest.mark.slow
 def test_emulated_env_passes_both_checkers():
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    from marl_land.env.emulated import EmulatedLandingEnv
+    from marl_land.baseline.emulated import EmulatedLandingEnv
 
     env = EmulatedLandingEnv(max_time=12.0)
     try:
@@ -122,8 +123,9 @@ def test_emulated_env_passes_both_checkers():
         env.close()
 
 
+@pytest.mark.slow
 def test_scripted_level1_lands_on_the_pad():
-    from marl_land.env.emulated import EmulatedLandingEnv
+    from marl_land.baseline.emulated import EmulatedLandingEnv
 
     env = EmulatedLandingEnv(max_time=40.0, scenario={})
     try:
@@ -139,6 +141,7 @@ def test_scripted_level1_lands_on_the_pad():
         env.close()
 
 
+@pytest.mark.slow
 def test_ppo_smoke_run_trains_saves_and_acts(tmp_path, spec):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -206,7 +209,7 @@ def test_cli_bad_config_exits_two_with_one_line(tmp_path, capsys):
 
 def test_emulated_fixes_follow_the_tags_in_view(spec):
     """The emulator gives a PnP fix only when the true camera sees the lander's min_tags board tags."""
-    from marl_land.env.emulated import FIT, EmulatedLander
+    from marl_land.baseline.emulated import FIT, EmulatedLander
     from marl_land.geometry import rpy_to_matrix
 
     lander = EmulatedLander(

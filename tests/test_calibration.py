@@ -183,6 +183,7 @@ def test_views_without_a_board_are_rejected_and_reported(views) -> None:
     assert cal.n_views == 6 and cal.rejected_views == {6: "board not found"}
 
 
+@pytest.mark.slow
 def test_a_view_with_inconsistent_corners_is_rejected_as_an_outlier(views) -> None:
     imgs, K, size = views["level_2"]
     # Bend view 2 with a wave no homography can follow: the board is still found, its corners move by

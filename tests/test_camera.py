@@ -374,6 +374,7 @@ def test_egl_fallback_warns_once_and_renders_with_tinyrenderer(monkeypatch) -> N
         cam_mod.forget_client(c)
 
 
+@pytest.mark.slow
 def test_egl_plugin_refuses_a_client_that_already_holds_bodies(scene: int) -> None:
     """The plugin never draws bodies created before it was loaded: loading it then would render a blank
     world without a word, so it is refused with a warning instead."""

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from marl_land.cli import main
 from marl_land.runner import expect as ex
-from marl_land.runner.run import read_episodes
+from marl_land.runner.rundir import read_episodes
 
 
 def _quick(tmp_path: Path, **overrides: object) -> Path:
@@ -43,6 +43,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return path, run_dir
 
 
+@pytest.mark.slow
 def test_exit_0_when_expectations_hold_and_1_when_one_fails(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -77,6 +78,7 @@ def test_exit_0_when_expectations_hold_and_1_when_one_fails(
     assert int(root.find("testsuite").get("failures")) == len(failing)
 
 
+@pytest.mark.slow
 def test_exit_2_for_usage_and_file_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = _quick(tmp_path, episodes=1)
     assert main(["run", str(path), "--check", "--out", str(tmp_path / "c")]) == 2
@@ -91,6 +93,7 @@ def test_exit_2_for_usage_and_file_errors(tmp_path: Path, capsys: pytest.Capture
     assert "\n" not in err and "expect: success_rate" in err and str(bad) in err
 
 
+@pytest.mark.slow
 def test_replayed_episode_has_the_recorded_metrics(recorded: tuple[Path, Path], capsys) -> None:
     _, run_dir = recorded
     capsys.readouterr()
@@ -105,6 +108,7 @@ def test_replayed_episode_has_the_recorded_metrics(recorded: tuple[Path, Path], 
     assert "outside 0..1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_quiet_log_lines_and_environment_variables(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

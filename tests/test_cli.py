@@ -144,6 +144,7 @@ def test_bench_physics_json(capsys):
     assert result["sim_seconds_per_repeat"] == 0.5
 
 
+@pytest.mark.slow
 def test_bench_render_json(capsys):
     rc, out, err = _run(capsys, "bench", "render", "--frames", "2", "--renderers", "tiny", "--json")
     assert rc == 0, err
@@ -198,6 +199,7 @@ def test_renderer_command_says_what_auto_picks(capsys, monkeypatch):
     assert rc == 0 and out.startswith("renderer auto: tiny (MARL_LAND_RENDERER=tiny)")
 
 
+@pytest.mark.slow
 def test_bench_env_render_ceiling_is_the_cameras_budget(monkeypatch):
     from marl_land.bench.env import _render_costs
 
@@ -235,6 +237,7 @@ def _assert_png(path: Path, min_bytes: int = 0) -> None:
     assert img.ndim in (2, 3) and min(img.shape[:2]) >= 8
 
 
+@pytest.mark.slow
 def test_demo_lands_both_drones_on_target(demo_run):
     out_dir, summary = demo_run
     assert summary["landed_on_target"] == {"level_1": True, "level_2": True}, summary
@@ -274,11 +277,12 @@ def test_demo_trajectory_ends_on_the_landing_sites(demo_run):
     # Start where the world says, end on the pad (Level I) and in the zone (Level II).
     for name in pos:
         np.testing.assert_allclose(pos[name][0, :2], spec.drones[name].start.position[:2], atol=0.05)
-    half = min(spec.pad.size) / 2
-    assert np.all(np.abs(pos["level_1"][-1, :2] - spec.pad.position[:2]) < half)
-    assert math.dist(pos["level_2"][-1, :2], spec.zone.position[:2]) < spec.zone.radius
+    half = min(spec.site("level_1").size) / 2
+    assert np.all(np.abs(pos["level_1"][-1, :2] - spec.site("level_1").position[:2]) < half)
+    assert math.dist(pos["level_2"][-1, :2], spec.site("level_2").position[:2]) < spec.site("level_2").radius
 
 
+@pytest.mark.slow
 def test_demo_rerun_keeps_foreign_files_and_is_reproducible(tmp_path, demo_run):
     _, first = demo_run
     out_dir = tmp_path / "d"
@@ -297,6 +301,7 @@ def test_demo_rerun_keeps_foreign_files_and_is_reproducible(tmp_path, demo_run):
     }
 
 
+@pytest.mark.slow
 def test_calibrate_json_recovers_the_focal_length(capsys):
     rc, out, err = _run(capsys, "calibrate", "--camera", "level_1", "--views", "10", "--json")
     assert rc == 0, err
@@ -311,6 +316,7 @@ def test_calibrate_unknown_camera_is_one_error_line(capsys):
     assert err.count("\n") == 1 and "level_1, level_2" in err
 
 
+@pytest.mark.slow
 def test_bench_perception_json_has_the_issue_figures(capsys):
     rc, out, err = _run(capsys, "bench", "perception", "--views", "4", "--episodes", "1", "--json")
     assert rc == 0, err

@@ -43,11 +43,11 @@ def test_paper_lab_has_what_the_paper_needs():
     assert sorted(t.id for t in spec.tags) == [0, 1, 2, 3, 4, 5]
     assert all(t.size > 0 for t in spec.tags)
     # Level I's pad carries tag 6, which fits on it.
-    assert spec.pad.tag_id == 6
-    assert 0 < spec.pad.tag_size < min(spec.pad.size)
+    assert spec.site("level_1").tag_id == 6
+    assert 0 < spec.site("level_1").tag_size < min(spec.site("level_1").size)
     # Level II's zone is beside the pad, not overlapping it (disc vs. the square pad's half-width).
-    gap = math.dist(spec.pad.position[:2], spec.zone.position[:2])
-    assert gap >= spec.zone.radius + max(spec.pad.size) / 2
+    gap = math.dist(spec.site("level_1").position[:2], spec.site("level_2").position[:2])
+    assert gap >= spec.site("level_2").radius + max(spec.site("level_1").size) / 2
     assert gap < 2.0, "the zone should be beside the pad"
     # Both drones, with the airframes the paper uses.
     assert set(spec.drones) == {"level_1", "level_2"}
@@ -66,13 +66,13 @@ def test_load_by_name_and_by_path_agree(tmp_path, paper_lab_dict):
 def test_specs_are_frozen():
     spec = load_world("paper_lab")
     with pytest.raises(ValueError):
-        spec.pad.tag_id = 7  # type: ignore[misc]
+        spec.site("level_1").tag_id = 7  # type: ignore[misc]
 
 
 def test_parse_world_names_its_source(paper_lab_dict):
     data = copy.deepcopy(paper_lab_dict)
-    data["pad"]["tag_size"] = 0.0
-    with pytest.raises(ValueError, match=r"^<mine>: pad\.tag_size: "):
+    data["drones"]["level_1"]["site"]["tag_size"] = 0.0
+    with pytest.raises(ValueError, match=r"^<mine>: drones\.level_1\.site\.pad\.tag_size: "):
         parse_world(data, "<mine>")
 
 
@@ -98,8 +98,17 @@ def _delete(*keys) -> Callable[[dict], None]:
 
 
 def _zone_on_pad(d: dict) -> None:
-    px, py, _ = d["pad"]["position"]
-    d["zone"]["position"] = [px + 0.3, py, 0.0]
+    px, py, _ = d["drones"]["level_1"]["site"]["position"]
+    d["drones"]["level_2"]["site"]["position"] = [px + 0.3, py, 0.0]
+
+
+def _third_drone(d: dict) -> None:
+    """A third drone (a copy of level_2) landing beside level_2."""
+    third = copy.deepcopy(d["drones"]["level_2"])
+    third["priority"] = 3
+    third["start"]["position"] = [1.2, 1.5, 0.0]
+    third["site"]["position"] = [1.35, 3.1, 0.0]
+    d["drones"]["level_3"] = third
 
 
 def _camera(drone: str, **fields) -> Callable[[dict], None]:
@@ -110,12 +119,37 @@ def _camera(drone: str, **fields) -> Callable[[dict], None]:
 BAD_WORLDS = {
     "unknown_key": (_set("physics", "physic_hz", 240), "physics.physic_hz", "Extra inputs"),
     "unknown_top_level_key": (_set("wind", {"steady": [1, 0, 0]}), "wind", "Extra inputs"),
-    "unknown_drone": (
-        lambda d: d["drones"].__setitem__("level_3", copy.deepcopy(d["drones"]["level_1"])),
-        "drones.level_3.[key]",
-        "level_1",
+    "bad_drone_name": (
+        lambda d: d["drones"].__setitem__("Level 3", copy.deepcopy(d["drones"]["level_2"])),
+        "drones.Level 3.[key]",
+        "pattern",
     ),
-    "wrong_type_pad_size": (_set("pad", "size", "big"), "pad.size", "tuple"),
+    "wrong_type_pad_size": (
+        _set("drones", "level_1", "site", "size", "big"),
+        "drones.level_1.site.pad.size",
+        "tuple",
+    ),
+    "unknown_site_kind": (
+        _set("drones", "level_2", "site", "kind", "helipad"),
+        "drones.level_2.site",
+        "'pad', 'zone'",
+    ),
+    "priorities_out_of_order": (
+        lambda d: (_third_drone(d), d["drones"]["level_3"].update(priority=1)),
+        None,
+        "increase down the list",
+    ),
+    "priorities_partly_given": (
+        lambda d: (_third_drone(d), d["drones"]["level_3"].pop("priority")),
+        None,
+        "for every drone or none",
+    ),
+    "sites_overlap_between_tellos": (
+        lambda d: (_third_drone(d), d["drones"]["level_3"]["site"].update(position=[0.9, 3.1, 0.0])),
+        None,
+        "drones.level_3.site overlaps drones.level_2.site",
+    ),
+    "one_drone": (_delete("drones", "level_2"), None, "at least two drones"),
     "wrong_type_rate": (_set("physics", "physics_hz", "fast"), "physics.physics_hz", "integer"),
     "fractional_rate": (_set("physics", "physics_hz", 240.5), "physics.physics_hz", "integer"),
     "wrong_literal": (_set("physics", "force_update", "sometimes"), "physics.force_update", "control"),
@@ -129,8 +163,8 @@ BAD_WORLDS = {
     "rates_do_not_divide": (_set("physics", "physics_hz", 250), "physics", "multiple of control_hz"),
     "duplicate_tag_id_pad": (lambda d: d["tags"][5].update(id=6), None, "repeated: [6]"),
     "duplicate_tag_id_board": (lambda d: d["tags"][1].update(id=0), None, "repeated: [0]"),
-    "zone_overlaps_pad": (_zone_on_pad, None, "zone overlaps the pad"),
-    "pad_tag_too_big": (_set("pad", "tag_size", 0.7), None, "pad.tag_size"),
+    "zone_overlaps_pad": (_zone_on_pad, None, "drones.level_2.site overlaps drones.level_1.site"),
+    "pad_tag_too_big": (_set("drones", "level_1", "site", "tag_size", 0.7), None, "site.tag_size"),
     "render_aspect_ratio": (
         _camera("level_2", render_resolution=[480, 480]),
         "drones.level_2.camera",
@@ -145,14 +179,13 @@ BAD_WORLDS = {
         None,
         "closer than 0.3 m",
     ),
-    "missing_pad": (_delete("pad"), "pad", "Field required"),
+    "missing_site": (_delete("drones", "level_1", "site"), "drones.level_1.site", "Field required"),
     "missing_tag_size": (_delete("tags", 0, "size"), "tags.0.size", "Field required"),
     "missing_camera_fov": (
         _delete("drones", "level_1", "camera", "fov_deg"),
         "drones.level_1.camera.fov_deg",
         "required",
     ),
-    "missing_drone": (_delete("drones", "level_2"), None, "level_2"),
 }
 
 
@@ -223,3 +256,43 @@ def test_unknown_world_name_lists_available():
     msg = _load_error("no_such_world")
     assert "'no_such_world'" in msg, msg
     assert "available:" in msg and "paper_lab" in msg.split("available:")[1], msg
+
+
+# ------------------------------------------------------------------------------------ roles as data
+def test_paper_lab_priorities_and_roles_come_from_the_file():
+    spec = load_world("paper_lab")
+    assert spec.names == ["level_1", "level_2"]
+    assert spec.priority == {"level_1": 1, "level_2": 2}
+    assert [spec.drones[n].role for n in spec.names] == ["level_1", "level_2"]
+    assert spec.higher("level_2") == ["level_1"] and spec.higher("level_1") == []
+    assert spec.lower("level_1") == ["level_2"]
+
+
+def test_first_version_pad_and_zone_keys_still_load(paper_lab_dict):
+    """A world file of the first version (top-level ``pad`` and ``zone``) gives the same world."""
+    old = copy.deepcopy(paper_lab_dict)
+    for name, key in (("level_1", "pad"), ("level_2", "zone")):
+        site = old["drones"][name].pop("site")
+        site.pop("kind")
+        old[key] = site
+        old["drones"][name].pop("priority")
+    assert parse_world(old, "<old>") == parse_world(paper_lab_dict, "<new>").model_copy(
+        update={
+            "drones": {
+                n: d.model_copy(update={"priority": None})
+                for n, d in parse_world(paper_lab_dict).drones.items()
+            }
+        }
+    )
+
+
+def test_three_drones_in_list_order_without_priorities(paper_lab_dict):
+    data = copy.deepcopy(paper_lab_dict)
+    _third_drone(data)
+    for d in data["drones"].values():
+        d.pop("priority")
+    spec = parse_world(data)
+    assert spec.names == ["level_1", "level_2", "level_3"]
+    assert spec.priority == {"level_1": 1, "level_2": 2, "level_3": 3}
+    assert spec.higher("level_3") == ["level_1", "level_2"]
+    assert spec.drones["level_3"].role == "level_2"

@@ -55,6 +55,7 @@ def test_boxes_shrink_with_distance_as_the_geometry_demands(one_worker):
     assert np.corrcoef(np.log(sizes), np.log(distances))[0, 1] < -0.6
 
 
+@pytest.mark.slow
 def test_same_images_and_labels_with_two_workers(one_worker, tmp_path):
     out1, s1 = one_worker
     s2 = generate(CFG, tmp_path, workers=2, progress=False)
@@ -129,6 +130,7 @@ def test_mixed_renderers_keep_labels_and_record_each_images_renderer(one_worker,
     assert (diff <= 1.0).mean() >= 0.75 and diff.max() <= 5.0
 
 
+@pytest.mark.slow
 def test_per_image_distractor_shapes_change_the_images_not_the_level1_labels(one_worker, tmp_path):
     out, _ = one_worker
     cfg = DatasetConfig(**{**CFG.__dict__, "distractor_shapes": "per_image"})

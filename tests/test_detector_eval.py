@@ -61,6 +61,7 @@ def test_operating_point_does_not_depend_on_the_detectors_thresholds(tiny_datase
         assert res[key] == default_eval[0][key], key
 
 
+@pytest.mark.slow
 def test_cli_eval_prints_json(tiny_dataset, tmp_path, capsys):
     plot = tmp_path / "pr.png"
     rc = main(["detector", "eval", "--data", str(tiny_dataset), "--plot", str(plot), "--json"])
@@ -86,6 +87,7 @@ def test_cli_eval_missing_data_is_one_error_line(tiny_dataset, tmp_path, capsys,
     assert not (tmp_path / "p.png").exists()
 
 
+@pytest.mark.slow
 def test_bench_detector_times_the_torch_backend_on_split_frames(tiny_dataset):
     from marl_land.bench import detector as bench
 
@@ -111,6 +113,7 @@ def test_eval_on_all_negative_split_has_no_ap(tmp_path, shipped):
     assert np.isfinite(res["latency_ms_median"])
 
 
+@pytest.mark.slow
 def test_bench_detector_renders_frames_without_a_test_split(tmp_path):
     from marl_land.bench import detector as bench
 

@@ -66,6 +66,7 @@ def rendered_frame():
         return world.render_camera("level_2")
 
 
+@pytest.mark.slow
 def test_export_writes_onnx_beside_the_weights_and_matches_torch(exported):
     weights, info = exported
     onnx_file = weights.with_suffix(".onnx")
@@ -113,6 +114,7 @@ def test_onnx_from_another_checkpoint_is_refused(exported, tmp_path):
         Detector.load(tmp_path / "other.onnx", backend="onnx")
 
 
+@pytest.mark.slow
 def test_cli_export_json(exported, tmp_path, capsys):
     weights, _ = exported
     out = tmp_path / "sub" / "x.onnx"

@@ -1,4 +1,4 @@
-"""The PettingZoo landing environment: API conformance, determinism, contracts of DESIGN.md."""
+"""The PettingZoo landing environment: API conformance, determinism, contracts of docs/architecture.md."""
 
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ def test_aec_api() -> None:
     api_test(marl_land.env(render_cameras=False), num_cycles=60)
 
 
+@pytest.mark.slow
 def test_parallel_seed_with_rendered_images() -> None:
     parallel_seed_test(lambda: marl_land.parallel_env(scenario={"image_noise_std": [0, 4]}), num_cycles=30)
 
@@ -240,9 +241,10 @@ def _fly(env, policies, seed: int, steps: int, scramble: bool) -> list[np.ndarra
     return actions_log
 
 
+@pytest.mark.slow
 def test_policies_act_the_same_when_infos_are_scrambled() -> None:
     from marl_land.config import load_agent
-    from marl_land.env.specs import build_policy
+    from marl_land.policies.registry import build_policy
 
     env = marl_land.parallel_env()
     world = env.unwrapped.world_spec
@@ -257,10 +259,11 @@ def test_policies_act_the_same_when_infos_are_scrambled() -> None:
     np.testing.assert_array_equal(np.array(clean), np.array(scrambled))
 
 
+@pytest.mark.slow
 def test_no_avoidance_enters_level1s_safety_cylinder() -> None:
     # Built for it: Level I hovers on Level II's straight path to its zone; no_avoidance flies right under.
     from marl_land.config import load_agent
-    from marl_land.env.specs import build_policy
+    from marl_land.policies.registry import build_policy
 
     base = marl_land.parallel_env(render_cameras=False).unwrapped.world_spec
     drones = dict(base.drones)

@@ -201,7 +201,9 @@ def test_tag_map_and_pad_tag_match_the_built_world() -> None:
             np.testing.assert_allclose(tmap[t.id], expected, atol=1e-12)
         pad = g.pad_tag_corners(spec)
         np.testing.assert_allclose(
-            pad, _body_corners(world, world.pad_tag_body, spec.pad.tag_size), atol=1e-6
+            pad,
+            _body_corners(world, world.pad_tag_bodies["level_1"], spec.site("level_1").tag_size),
+            atol=1e-6,
         )
         np.testing.assert_allclose(
             g.render_K(spec.drones["level_2"].camera)[0], world.cameras["level_2"].render_intrinsics.K
@@ -235,7 +237,9 @@ def test_tag_map_geometry_of_the_paper_lab(paper_lab) -> None:
 
 
 def test_pad_tag_corners_follow_pad_yaw(paper_lab) -> None:
-    spec = paper_lab.model_copy(update={"pad": paper_lab.pad.model_copy(update={"yaw": math.pi / 2})})
+    l1 = paper_lab.drones["level_1"]
+    yawed = l1.model_copy(update={"site": l1.site.model_copy(update={"yaw": math.pi / 2})})
+    spec = paper_lab.model_copy(update={"drones": {**paper_lab.drones, "level_1": yawed}})
     pad = g.pad_tag_corners(spec)
     # Yawed 90 deg: the tag's x axis (BL -> BR) points along world +y.
     np.testing.assert_allclose(pad[1] - pad[0], [0.0, 0.3, 0.0], atol=1e-12)
@@ -280,7 +284,7 @@ def test_tag_edges_in_view_is_focal_times_size_over_distance(distance, size) -> 
     expected = 400.0 * size / distance
     if expected < 355:  # wholly inside the 360 px high image
         assert edges[7] == pytest.approx(expected, rel=1e-9)
-    else:
+    elif expected > 358:  # a corner within the 1 px margin or outside (in between: where the centre falls)
         assert 7 not in edges
 
 

@@ -84,7 +84,7 @@ def test_background_is_white_and_zero_alpha_shapes_are_not_drawn(client: int) ->
 # --------------------------------------------------------------------------------- the paper lab
 def _lab_views(world: World) -> None:
     """Level I over its pad at 1.2 m, Level II 1 m up at its start: both see tags."""
-    c, pad = world.client, world.spec.pad.position
+    c, pad = world.client, world.spec.site("level_1").position
     l1, l2 = world.drones["level_1"], world.drones["level_2"]
     q1 = p.getQuaternionFromEuler([0.02, 0.03, 0.4])
     p.resetBasePositionAndOrientation(l1.body_id, (pad[0] + 0.05, pad[1] - 0.08, 1.2), q1, physicsClientId=c)
@@ -99,7 +99,7 @@ def _tag_truth(world: World) -> dict[int, np.ndarray]:
     truth = {
         t.id: tags.tag_corners_world(t.size, t.position, p.getQuaternionFromEuler(t.rpy)) for t in spec.tags
     }
-    pad = spec.pad
+    pad = spec.site("level_1")
     centre = (pad.position[0], pad.position[1], pad.position[2] + pad.thickness + 5e-4)
     truth[pad.tag_id] = tags.tag_corners_world(
         pad.tag_size, centre, p.getQuaternionFromEuler([0, 0, pad.yaw])
@@ -373,6 +373,7 @@ def test_gl_still_draws_after_the_egl_plugin_took_the_current_context(client: in
 
 
 @pytest.mark.parametrize("renderer", ["gl", "tiny", "egl"])
+@pytest.mark.slow
 def test_no_renderer_offered_gives_a_blank_or_featureless_camera(renderer: str, monkeypatch) -> None:
     """The paper lab flown 40 steps from seed 3 (where PyBullet's EGL plugin, loaded after the scene was
     built, once gave Level II a uniform sky): Level II's camera shows the board's tags, and Level I's,
@@ -397,7 +398,7 @@ def test_no_renderer_offered_gives_a_blank_or_featureless_camera(renderer: str, 
         assert {d.id for d in TagDetector().detect(front)} >= {0, 1, 2, 3, 4, 5}
         sim = env.sim
         l1 = sim.drones["level_1"]
-        pad = sim.spec.pad.position
+        pad = sim.spec.site("level_1").position
         p.resetBasePositionAndOrientation(
             l1.body_id, (pad[0], pad[1], 1.0), (0, 0, 0, 1), physicsClientId=sim.client
         )

@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from marl_land.config import load_agent, load_world, validate_params
-from marl_land.env.specs import build_policy, lander_spec, tag_follower_spec
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.policies.base import Policy
 from marl_land.policies.lander import ORACLE_KEY, LanderSpec, board_heading
 from marl_land.policies.no_avoidance import NoAvoidanceLander
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
+from marl_land.policies.registry import build_policy, lander_spec, tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower
 from marl_land.policies.tracking_lander import ConstantVelocityKF, TrackingLander, TrackingLanderParams
 
@@ -442,7 +442,7 @@ def test_detector_backend_param_picks_the_runtime(spec):
 
 def test_policies_import_light():
     code = (
-        "import sys, marl_land.policies, marl_land.env.specs as s, marl_land.config as c;"
+        "import sys, marl_land.policies, marl_land.policies.registry as s, marl_land.config as c;"
         "w = c.load_world('paper_lab');"
         "s.build_policy(c.load_agent('level2_paper_rule'), w, 1/48);"
         "print('torch' in sys.modules)"
@@ -463,6 +463,7 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
+@pytest.mark.slow
 def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thread):
     from marl_land.env.sensors import Sensors
     from marl_land.sim.world import World
@@ -488,7 +489,10 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
     sequence = [s for _, s in states]
     error = {
         name: math.dist(landed[name]["position"][:2], site)
-        for name, site in (("level_1", world.pad.position[:2]), ("level_2", world.zone.position[:2]))
+        for name, site in (
+            ("level_1", world.site("level_1").position[:2]),
+            ("level_2", world.site("level_2").position[:2]),
+        )
         if name in landed
     }
     print(f"\nLevel II states (s): {states}; Level I landed at {landed.get('level_1', {}).get('time')}")
@@ -505,3 +509,38 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
     waited = dict((s, t) for t, s in states)
     assert landed["level_2"]["time"] > landed["level_1"]["time"]
     assert waited["moving"] - waited["waiting"] >= level2.params.dt - 1e-6
+
+
+def test_tracking_rule_waits_for_every_drone_above_it(spec):
+    """K = 2 (a third drone in the queue): one track each; it moves only once both rest on their sites."""
+    site2 = (spec.pad[0] + 0.75, spec.pad[1])
+    lander, det = tracker(dataclasses.replace(spec, higher_sites=(spec.pad, site2)), rest_time=1.0)
+    feed = Feed()
+    on_pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    above_site2 = np.array([site2[0], site2[1], 0.8])
+    on_site2 = np.array([site2[0], site2[1], 0.0])
+
+    def fly(seconds: float, targets: list[np.ndarray]) -> None:
+        for _ in range(round(seconds / DT)):
+            det.boxes = [(box_of(lander.spec, t), 0.95 - 0.01 * k) for k, t in enumerate(targets)]
+            lander.act(feed())
+
+    fly(4.0, [on_pad, above_site2])  # the first drone down, the second still in the air above its site
+    assert lander.state == "waiting"
+    assert [t.status for t in lander.tracks] == ["done", "tracking"]
+    assert lander.debug["tracks"] == ["done", "tracking"]
+    fly(4.0, [on_pad, on_site2])  # now both are down
+    assert lander.state == "moving"
+    assert [t.status for t in lander.tracks] == ["done", "done"]
+
+
+def test_tracking_rule_with_one_drone_above_keeps_one_track(spec):
+    """K = 1 (the paper lab): a second, far box opens no second track and does not disturb the first."""
+    lander, det = tracker(spec, rest_time=1.0)
+    feed = Feed()
+    on_pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    elsewhere = np.array([spec.pad[0] + 1.0, spec.pad[1] + 0.5, 0.8])
+    for _ in range(round(3.0 / DT)):
+        det.boxes = [(box_of(lander.spec, on_pad), 0.95), (box_of(lander.spec, elsewhere), 0.9)]
+        lander.act(feed())
+    assert len(lander.tracks) == 1 and lander.state == "moving"

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pybullet as p
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from marl_land import geometry as g
@@ -69,11 +69,13 @@ def assert_pose(
 # ---------------------------------------------------------------------------------------- exact data
 @EXACT
 @given(st.integers(0, 2**32 - 1), st.sampled_from(range(len(KS))))
+@example(seed=43664, k=2)  # a grazing view where SQPnP settles at 6 px RMS: IPPE recovers it
 def test_all_tags_exact_projections_recover_the_pose(seed: int, k: int) -> None:
     T = random_body_pose(np.random.default_rng(seed))
     fix = Localizer(KS[k], None, T_BODY_CAMERA, BOARD).locate(detections_from(T @ T_BODY_CAMERA, KS[k]))
     assert_pose(fix, T, 1e-6)
-    assert (fix.n_tags, fix.n_points, fix.method, fix.tag_ids) == (6, 24, "sqpnp+lm", (0, 1, 2, 3, 4, 5))
+    assert (fix.n_tags, fix.n_points, fix.tag_ids) == (6, 24, (0, 1, 2, 3, 4, 5))
+    assert fix.method in ("sqpnp+lm", "ippe+lm")
     assert fix.reprojection_rmse_px < 1e-6
 
 

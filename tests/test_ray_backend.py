@@ -19,7 +19,8 @@ from marl_land.config import load_experiment  # noqa: E402
 from marl_land.runner import ray_backend  # noqa: E402
 from marl_land.runner.command import _from_env  # noqa: E402
 from marl_land.runner.experiment import resolve  # noqa: E402
-from marl_land.runner.run import EPISODES_FILE, read_episodes, run_experiment  # noqa: E402
+from marl_land.runner.run import run_experiment  # noqa: E402
+from marl_land.runner.rundir import EPISODES_FILE, read_episodes  # noqa: E402
 
 NONDETERMINISTIC = {"wall_time_s"}
 

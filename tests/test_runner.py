@@ -12,9 +12,10 @@ import yaml
 
 from marl_land.cli import main
 from marl_land.config import load_experiment
-from marl_land.runner import run as run_module
+from marl_land.runner import local as local_backend
 from marl_land.runner.experiment import resolve
-from marl_land.runner.run import EPISODES_FILE, read_episodes, run_experiment
+from marl_land.runner.run import run_experiment
+from marl_land.runner.rundir import EPISODES_FILE, read_episodes
 from marl_land.runner.workers import THREAD_ENV, usable_cores, worker_count
 
 NONDETERMINISTIC = {"wall_time_s"}
@@ -45,6 +46,7 @@ def _metrics(run_dir: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize("workers", [1, 2], ids=["in_process", "pool"])
+@pytest.mark.slow
 def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path, workers: int) -> None:
     spec, path = load_experiment(_quick(tmp_path))
     run_dir = tmp_path / "run"
@@ -66,6 +68,7 @@ def test_resume_after_interrupt_finishes_exactly_once(tmp_path: Path, workers: i
         run_experiment(resolve(spec, path), run_dir, progress=False)
 
 
+@pytest.mark.slow
 def test_resume_with_more_episodes_grows_the_run_on_the_same_seeds(tmp_path: Path) -> None:
     spec, path = load_experiment(_quick(tmp_path, episodes=1))
     grown, direct = tmp_path / "grown", tmp_path / "direct"
@@ -82,6 +85,7 @@ def test_resume_with_more_episodes_grows_the_run_on_the_same_seeds(tmp_path: Pat
     assert (grown / EPISODES_FILE).read_bytes() == before
 
 
+@pytest.mark.slow
 def test_same_seed_same_metrics_and_independent_of_workers(tmp_path: Path) -> None:
     spec, path = load_experiment(_quick(tmp_path))
     a, b = tmp_path / "a", tmp_path / "b"
@@ -109,16 +113,16 @@ def _spy(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int, int]]:
     """Record (``"pool"``, workers, episodes) or (``"here"``, pid, 1) instead of flying anything."""
     seen: list[tuple[str, int, int]] = []
 
-    def pool(tasks: list, run_dir: Path, workers: int, finished: Any, bar: Any) -> None:
+    def pool(config: dict, tasks: list, run_dir: Path, workers: int, finished: Any) -> None:
         seen.append(("pool", workers, len(tasks)))
         raise _Flown
 
-    def here(args: tuple) -> dict:
+    def here(config: dict, task: Any, out_dir: str) -> dict:
         seen.append(("here", os.getpid(), 1))
         raise _Flown
 
-    monkeypatch.setattr(run_module, "_run_pool", pool)
-    monkeypatch.setattr(run_module, "_work", here)
+    monkeypatch.setattr(local_backend, "_run_pool", pool)
+    monkeypatch.setattr(local_backend, "fly_episode", here)
     return seen
 
 
@@ -210,11 +214,12 @@ def _threads_seen() -> dict[str, Any]:
     }
 
 
+@pytest.mark.slow
 def test_pool_workers_run_torch_blas_and_llvmpipe_single_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
     # The caller's settings, meant for one process, are what a worker would inherit without the initializer.
     for name in THREAD_ENV:
         monkeypatch.setenv(name, "4")
-    with run_module._pool(2) as pool:
+    with local_backend.process_pool(2) as pool:
         seen = [f.result() for f in [pool.submit(_threads_seen) for _ in range(2)]]
     for worker in seen:
         assert worker["pid"] != os.getpid()
@@ -227,6 +232,7 @@ def test_pool_workers_run_torch_blas_and_llvmpipe_single_threaded(monkeypatch: p
     assert ray_backend.THREAD_ENV is THREAD_ENV
 
 
+@pytest.mark.slow
 def test_cli_run_writes_every_output_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = _quick(tmp_path, episodes=1, video=True, video_fps=4.0)
     out = tmp_path / "out"
@@ -260,6 +266,7 @@ def test_cli_bad_experiment_is_one_line_exit_2(tmp_path: Path, capsys: pytest.Ca
     assert "not a run directory" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_compare_adds_plots_and_a_reading(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     agents = {"level_1": "level1_tag_follower", "level_2": ["level2_no_avoidance", "level2_paper_oracle"]}
     path = _quick(tmp_path, episodes=1, agents=agents)
@@ -303,9 +310,10 @@ def test_every_shipped_experiment_validates_and_resolves() -> None:
         cells = 1
         for values in spec.sweep.values():
             cells *= len(values)
-        assert len(resolved.variants) == len(spec.level2_agents) * cells, name
+        assert len(resolved.variants) == len(spec.policies()) * cells, name
 
 
+@pytest.mark.slow
 def test_ci_smoke_flies_end_to_end_and_meets_its_expectations(tmp_path: Path) -> None:
     # The shipped smoke experiment: both cameras, AprilTags + PnP, the shipped detector, both policies.
     out = tmp_path / "ci_smoke"

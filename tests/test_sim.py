@@ -155,7 +155,9 @@ def test_motors_off_falls_and_comes_to_rest_on_the_ground(name):
 def test_touch_down_is_physical_and_reports_the_surface(name):
     with World() as world:
         quad = world.drones[name]
-        site = world.spec.pad.position if name == "level_1" else world.spec.zone.position
+        site = (
+            world.spec.site("level_1").position if name == "level_1" else world.spec.site("level_2").position
+        )
         fly_to(world, name, (site[0], site[1], 0.6), 8.0)
         for _ in range(int(4.0 / world.control_dt)):
             rc = waypoint_rc(quad.position, yaw_of(quad.quaternion), (site[0], site[1], quad.position[2]))
@@ -167,7 +169,7 @@ def test_touch_down_is_physical_and_reports_the_surface(name):
         assert len(landed) == 1
         assert landed[0]["surface"] == ("pad" if name == "level_1" else "ground")
         assert landed[0]["on_target"]
-        surface_z = world.spec.pad.thickness if name == "level_1" else 0.0
+        surface_z = world.spec.site("level_1").thickness if name == "level_1" else 0.0
         assert quad.position[2] == pytest.approx(surface_z + quad.airframe.bottom, abs=3e-3)
 
 

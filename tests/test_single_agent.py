@@ -26,6 +26,7 @@ def test_sb3_env_checker(level2_env) -> None:
     sb3_check_env(level2_env, warn=True)
 
 
+@pytest.mark.slow
 def test_the_other_role_is_flown_by_its_policy() -> None:
     env = marl_land.single_agent_env("level_2", max_cycles=200, render_cameras=True)
     obs, info = env.reset(seed=0)
@@ -48,3 +49,20 @@ def test_level1_role_and_bad_arguments() -> None:
         marl_land.single_agent_env("level_3")
     with pytest.raises(ValueError, match="agents.level_1"):
         marl_land.single_agent_env("level_2", agents={"level_1": "level2_no_avoidance"})
+
+
+def test_registered_with_gymnasium() -> None:
+    """``gymnasium.make`` builds the single-agent views, arguments passed through, spec attached."""
+    import gymnasium
+
+    env = gymnasium.make("marl_land/Level2Landing-v0", render_cameras=False, max_cycles=3)
+    try:
+        assert env.spec is not None and env.spec.id == "marl_land/Level2Landing-v0"
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        assert env.unwrapped.role == "level_2"
+    finally:
+        env.close()
+    level1 = gymnasium.make("marl_land/Level1Landing-v0", render_cameras=False, max_cycles=3)
+    assert level1.unwrapped.role == "level_1"
+    level1.close()

@@ -9,8 +9,8 @@ import pytest
 from marl_land.bench.landing import level1_episode, with_level1_start
 from marl_land.config import load_agent, load_world, validate_params
 from marl_land.env.sensors import Sensors
-from marl_land.env.specs import tag_follower_spec
 from marl_land.policies.base import Policy
+from marl_land.policies.registry import tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower, TagFollowerParams
 from marl_land.sim.world import World
 
@@ -20,6 +20,7 @@ def agent():
     return load_agent("level1_tag_follower")
 
 
+@pytest.mark.slow
 def test_headless_level1_episode_lands_on_tag_6(agent):
     result = level1_episode(load_world("paper_lab"), agent, seed=0)
     assert result["landed"] and result["on_pad"] and not result["crashed"]
@@ -28,6 +29,7 @@ def test_headless_level1_episode_lands_on_tag_6(agent):
     assert result["phases"][-2:] == ["final", "landed"]
 
 
+@pytest.mark.slow
 def test_searches_when_the_approach_point_is_off_and_still_lands(agent):
     world = with_level1_start(load_world("paper_lab"), (-1.0, 0.5), 0.7)
     result = level1_episode(world, agent, seed=1, approach_error=(0.9, -0.6))
@@ -35,6 +37,7 @@ def test_searches_when_the_approach_point_is_off_and_still_lands(agent):
     assert result["on_pad"] and result["landing_error_m"] < 0.05
 
 
+@pytest.mark.slow
 def test_losing_the_tag_stops_the_descent_climbs_and_never_lands_blind(agent):
     world_spec = load_world("paper_lab")
     params = validate_params(TagFollowerParams, agent)
@@ -50,7 +53,7 @@ def test_losing_the_tag_stops_the_descent_climbs_and_never_lands_blind(agent):
             if removed_at is None and policy.phase == "servo" and quad.position[2] < 0.9:
                 # The tag disappears (covered, washed out): move its quad far away.
                 p.resetBasePositionAndOrientation(
-                    sim.pad_tag_body, (30, 30, -5), (0, 0, 0, 1), physicsClientId=sim.client
+                    sim.pad_tag_bodies["level_1"], (30, 30, -5), (0, 0, 0, 1), physicsClientId=sim.client
                 )
                 removed_at = sim.time
                 low = quad.position[2]
@@ -103,10 +106,13 @@ def test_world_flight_area_must_contain_the_landing_sites():
 
     data = read_yaml(assets.resolve("worlds", "paper_lab"))
     data["flight_area"] = [-3.0, 3.0, -1.0, 2.0]  # the pad at y = 3.1 is outside
-    with pytest.raises(ValueError, match=r"^w\.yaml: .*pad\.position lies outside flight_area"):
+    with pytest.raises(
+        ValueError, match=r"^w\.yaml: .*drones\.level_1\.site\.position lies outside flight_area"
+    ):
         parse_world(data, "w.yaml")
 
 
+@pytest.mark.slow
 def test_once_landed_the_camera_is_not_read_and_the_command_stays_zero(agent):
     world_spec = load_world("paper_lab")
     with World(world_spec) as sim:

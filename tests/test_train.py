@@ -11,7 +11,7 @@ import torch
 
 from marl_land import assets
 from marl_land.detection.train import (
-    TrainConfig,
+    DetectorTrainConfig,
     YoloDataset,
     letterbox,
     letterbox_boxes,
@@ -39,8 +39,8 @@ def _make_dataset(root: Path, n_train: int = 12, n_val: int = 4) -> None:
             )
 
 
-def _cfg(data: Path, ckpt: Path) -> TrainConfig:
-    return TrainConfig(
+def _cfg(data: Path, ckpt: Path) -> DetectorTrainConfig:
+    return DetectorTrainConfig(
         data_dir=str(data),
         input_size=64,
         width=0.25,
@@ -86,10 +86,11 @@ def test_bad_config_key_is_one_line(tmp_path):
 
 
 def test_shipped_config_loads():
-    cfg = load_train_config(assets.resolve("agents", "detector_train"))
+    cfg = load_train_config(assets.resolve("training", "detector_train"))
     assert cfg.input_size == 320 and cfg.width == 0.5 and cfg.num_classes == 1
 
 
+@pytest.mark.slow
 def test_train_checkpoints_and_exact_resume(tmp_path):
     data = tmp_path / "data"
     _make_dataset(data)

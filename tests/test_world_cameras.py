@@ -27,7 +27,7 @@ def _expected(world: World, name: str) -> dict[int, np.ndarray]:
     cam = world.cameras[name]
     T = cam.T_world_camera(world.T_world_body(name))
     tags = [(t.id, t.size, t.position, p.getQuaternionFromEuler(t.rpy)) for t in world.spec.tags]
-    pad = world.spec.pad
+    pad = world.spec.site("level_1")
     pad_pos = (pad.position[0], pad.position[1], pad.position[2] + pad.thickness + 5e-4)
     tags.append((pad.tag_id, pad.tag_size, pad_pos, p.getQuaternionFromEuler((0, 0, pad.yaw))))
     K = cam.render_intrinsics.K
@@ -56,7 +56,7 @@ def test_level2_sees_all_six_board_tags_where_k_rt_puts_them(detector):
 def test_level1_down_camera_sees_tag6_where_k_rt_puts_it(detector):
     with World() as world:
         quad = world.drones["level_1"]
-        pad = world.spec.pad.position
+        pad = world.spec.site("level_1").position
         p.resetBasePositionAndOrientation(
             quad.body_id,
             (pad[0] + 0.1, pad[1] - 0.05, 1.2),

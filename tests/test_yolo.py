@@ -184,6 +184,7 @@ def test_kmeans_rejects_too_few_boxes():
         kmeans_anchors(np.ones((3, 2)), k=6)
 
 
+@pytest.mark.slow
 def test_loss_overfits_tiny_batch():
     torch.manual_seed(0)
     cfg = YoloV4TinyConfig(input_size=128, width=0.25)

@@ -1,4 +1,4 @@
-# Fine-tuning of Level II's detector on data/level1_v2 (marl_land.detection.train.TrainConfig): the v1
+# Fine-tuning of Level II's detector on data/level1_v2 (marl_land.detection.train.DetectorTrainConfig): the v1
 # weights (60-epoch schedule stopped at epoch 22, val mAP50 0.946) missed Level I resting on its pad seen
 # from Level II's waiting point -- a pose the randomised v1 data rarely shows -- so v2 adds 35 % mission-like
 # positives and training continues from the v1 weights with a short schedule. Make the data, then train:

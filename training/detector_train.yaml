@@ -1,4 +1,4 @@
-# Training of Level II's YOLOv4-tiny detector of Level I (marl_land.detection.train.TrainConfig).
+# Training of Level II's YOLOv4-tiny detector of Level I (marl_land.detection.train.DetectorTrainConfig).
 # Paths are relative to the working directory (the checkout's root). Make the data, then train:
 #   marl-land detector dataset --out data/level1_v1 --images 4000 --split train --seed 0 --mission-fraction 0
 #   marl-land detector dataset --out data/level1_v1 --images 600 --split val --seed 1 --mission-fraction 0

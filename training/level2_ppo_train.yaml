@@ -1,5 +1,5 @@
-# Training of the learned Level II (marl_land.baseline.train.TrainConfig): PPO (Stable-Baselines3) on the
-# emulated env (marl_land.env.emulated: no rendering, perception emulated from ground truth with an error
+# Training of the learned Level II (marl_land.baseline.train.PPOTrainConfig): PPO (Stable-Baselines3) on the
+# emulated env (marl_land.baseline.emulated: no rendering, perception emulated from ground truth with an error
 # model fitted to the real pipeline). `marl-land baseline train` (this file is the default --config).
 # Paths: agent / model_out relative to agents/, out_dir relative to the working directory.
 agent: level2_ppo.yaml        # features, actions and the decision period come from the agent file

@@ -32,19 +32,17 @@ tags:
   - {id: 4, size: 0.30, position: [0.0, 4.499, 0.85], rpy: [1.5707963267948966, 0.0, 0.0]}
   - {id: 5, size: 0.30, position: [0.5, 4.499, 0.85], rpy: [1.5707963267948966, 0.0, 0.0]}
 
-# Level I's pad on the floor, tag 6 at its centre facing up.
-pad: {position: [0.0, 3.1, 0.0], size: [0.6, 0.6], thickness: 0.005, tag_id: 6, tag_size: 0.30}
-
-# Level II's landing zone beside the pad (0.75 m between centres: the drones' spans are 0.38 m and 0.15 m).
-zone: {position: [0.75, 3.1, 0.0], radius: 0.25}
-
 # Where mission plans (approach points, search patterns) may send a drone: clear of the board by 0.5 m.
 flight_area: [-3.0, 3.0, -1.0, 4.0]
 
+# The drones in priority order: a drone waits for every drone above it (the paper's scheme).
 drones:
   level_1:
+    priority: 1
     airframe: level1_quad
     start: {position: [-1.0, 1.5, 0.0], yaw: 0.0}
+    # Level I's pad on the floor, tag 6 at its centre facing up.
+    site: {kind: pad, position: [0.0, 3.1, 0.0], size: [0.6, 0.6], thickness: 0.005, tag_id: 6, tag_size: 0.30}
     camera:
       # OV7251: 640x480 global-shutter mono. Its lens FOV on the QDrone is not published; 90 deg diagonal
       # is an assumption (a typical wide VGA navigation camera).
@@ -56,9 +54,13 @@ drones:
       rate_hz: 30.0
       mount: {position: [0.0, 0.0, -0.045], rpy: [0.0, 1.5707963267948966, 0.0]}
   level_2:
+    priority: 2
     airframe: tello
     # Facing the board: body x along world +y.
     start: {position: [0.6, 1.5, 0.0], yaw: 1.5707963267948966}
+    # Level II's landing zone beside the pad (0.75 m between centres: the drones' spans are 0.38 m and
+    # 0.15 m).
+    site: {kind: zone, position: [0.75, 3.1, 0.0], radius: 0.25}
     camera:
       # Tello 720p video is 960x720 (4:3). DJI's 82.6 deg does not say which axis: we take it as the
       # diagonal, the usual convention of DJI spec sheets (horizontal 70.2 deg, vertical 55.5 deg).

@@ -1,7 +1,7 @@
 """The learned Level II baseline: a fast emulated training env's perception fit, PPO training and evaluation.
 
 * :mod:`marl_land.baseline.fit` -- measures the real pipeline's perception errors (rendered episodes, the
-  shipped detector, PnP) that :mod:`marl_land.env.emulated` emulates;
+  shipped detector, PnP) that :mod:`marl_land.baseline.emulated` emulates;
 * :mod:`marl_land.baseline.train` -- PPO (Stable-Baselines3) on the emulated env, evaluation;
 * :mod:`marl_land.baseline.command` -- ``marl-land baseline {train,eval}``.
 

@@ -15,9 +15,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train PPO (SB3) on the emulated Level II env (checkpoints, eval, CSV logs)",
         description="Train the learned Level II policy with PPO on the emulated training env "
-        "(marl_land.env.emulated). Logs are CSV (TensorBoard too if it is installed).",
+        "(marl_land.baseline.emulated). Logs are CSV (TensorBoard too if it is installed).",
     )
-    tr.add_argument("--config", help="training config or agent file (default: agents/level2_ppo_train.yaml)")
+    tr.add_argument(
+        "--config", help="training config or agent file (default: training/level2_ppo_train.yaml)"
+    )
     tr.add_argument("--timesteps", type=int, help="override total_timesteps")
     tr.add_argument("--time-limit", type=float, help="override time_limit_s (wall-clock cap, s)")
     tr.add_argument("--out-dir", help="override out_dir")
@@ -42,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_train(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from marl_land.baseline.train import TrainConfig, load_train_config, train
+    from marl_land.baseline.train import PPOTrainConfig, load_train_config, train
     from marl_land.config import _format_error
 
     config, path = load_train_config(args.config)
@@ -58,7 +60,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     }
     if updates:
         try:
-            config = TrainConfig.model_validate({**config.model_dump(), **updates})
+            config = PPOTrainConfig.model_validate({**config.model_dump(), **updates})
         except ValidationError as err:
             raise ValueError(_format_error("command line", err)) from None
     figures = train(config, progress=not args.json)

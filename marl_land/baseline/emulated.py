@@ -80,10 +80,10 @@ import numpy as np
 
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec, load_agent, load_experiment, validate_params
 from marl_land.env.landing import LandingEnv
-from marl_land.env.specs import lander_spec
 from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import TOUCHDOWN_HEIGHT, Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
+from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
 
 __all__ = [

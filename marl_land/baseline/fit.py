@@ -1,4 +1,4 @@
-"""Measure the real Level II perception errors, to fit the emulator of :mod:`marl_land.env.emulated`.
+"""Measure the real Level II perception errors, to fit the emulator of :mod:`marl_land.baseline.emulated`.
 
 Flies rendered episodes of an experiment (default ``compare_level2``'s randomised scenarios) with Level I's
 agent file and the paper rule for Level II (the shipped YOLOv4-tiny detector, NMS 0.5 / 0.4, PnP fused with
@@ -51,7 +51,7 @@ def record(
     from marl_land.config import load_agent, load_experiment
     from marl_land.detection import Detector
     from marl_land.env.landing import LandingEnv
-    from marl_land.env.specs import build_policy
+    from marl_land.policies.registry import build_policy
     from marl_land.runner.experiment import resolve
 
     torch.set_num_threads(1)
@@ -218,8 +218,8 @@ def fix_visibility(
     threshold is returned: the strictest decoder the records allow, the safe side for other worlds.
     """
     from marl_land.config import load_agent, load_world
-    from marl_land.env.specs import lander_spec
     from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
+    from marl_land.policies.registry import lander_spec
 
     agent_spec, world_spec = load_agent(agent), load_world(world)
     spec = lander_spec(agent_spec, world_spec, 1.0 / world_spec.physics.control_hz)
@@ -269,10 +269,10 @@ def tag_decode_sizes(
     """How small a board tag still decodes: Level II's camera rendered facing the board at 1.1 m height,
     backing away from it; per distance, the shortest tag edge in view (px) and the board tags decoded."""
     from marl_land.config import load_agent, load_world
-    from marl_land.env.specs import lander_spec
     from marl_land.geometry import pose, rpy_to_matrix, tag_edges_in_view
     from marl_land.perception.apriltag import TagDetector
     from marl_land.policies.lander import board_heading
+    from marl_land.policies.registry import lander_spec
     from marl_land.sim.world import World
 
     agent_spec, world_spec = load_agent(agent), load_world(world)

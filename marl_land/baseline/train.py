@@ -1,7 +1,7 @@
 """PPO (Stable-Baselines3) training and evaluation of the learned Level II on the emulated env.
 
-:func:`train` reads a :class:`TrainConfig` (``agents/level2_ppo_train.yaml``): ``n_envs`` emulated envs
-(:class:`~marl_land.env.emulated.EmulatedLandingEnv`) in a ``SubprocVecEnv`` (one per core), an
+:func:`train` reads a :class:`PPOTrainConfig` (``training/level2_ppo_train.yaml``): ``n_envs`` emulated envs
+(:class:`~marl_land.baseline.emulated.EmulatedLandingEnv`) in a ``SubprocVecEnv`` (one per core), an
 ``EvalCallback`` on a separate emulated env (deterministic actions, best model kept), periodic checkpoints,
 a wall-time cap, and logs through SB3's logger: CSV and stdout always, TensorBoard only when the
 ``tensorboard`` package is importable (it is not a dependency). The model with the best evaluation return
@@ -29,10 +29,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from marl_land import assets
 
-__all__ = ["PPOSpec", "TrainConfig", "evaluate", "load_train_config", "train"]
+__all__ = ["PPOSpec", "PPOTrainConfig", "evaluate", "load_train_config", "train"]
 
 DEFAULT_CONFIG = "level2_ppo_train.yaml"
-"""The shipped training configuration, in ``agents/``."""
+"""The shipped training configuration, in ``training/``."""
 
 
 class PPOSpec(BaseModel):
@@ -55,7 +55,7 @@ class PPOSpec(BaseModel):
     log_std_init: float = 0.0
 
 
-class TrainConfig(BaseModel):
+class PPOTrainConfig(BaseModel):
     """A training run (``marl-land baseline train --config FILE``). Paths: ``agent`` and ``model_out``
     relative to ``agents/`` (or absolute), ``out_dir`` relative to the working directory."""
 
@@ -89,24 +89,24 @@ def _resolve(path: str) -> Path:
     return p if p.is_absolute() else assets.data_dir("agents") / p
 
 
-def load_train_config(path: str | Path | None = None) -> tuple[TrainConfig, Path]:
+def load_train_config(path: str | Path | None = None) -> tuple[PPOTrainConfig, Path]:
     """A training config by path (None: the shipped :data:`DEFAULT_CONFIG`). An agent file (``policy:``)
     is accepted too: it is trained with the default settings. Any problem -> one ``ValueError`` line."""
     from marl_land.config import _format_error, read_yaml
 
-    file = Path(path) if path is not None else assets.data_dir("agents") / DEFAULT_CONFIG
+    file = Path(path) if path is not None else assets.data_dir("training") / DEFAULT_CONFIG
     if not file.is_file():
         raise ValueError(f"{file}: no such training config")
     data = read_yaml(file)
     if "policy" in data:  # an agent file: train it with the defaults
         data = {"agent": str(file.resolve())}
     try:
-        return TrainConfig.model_validate(data), file
+        return PPOTrainConfig.model_validate(data), file
     except ValidationError as err:
         raise ValueError(_format_error(str(file), err)) from None
 
 
-def _agent_and_model(config: TrainConfig) -> tuple[Path, Path]:
+def _agent_and_model(config: PPOTrainConfig) -> tuple[Path, Path]:
     from marl_land.config import load_agent
 
     candidate = _resolve(config.agent)  # relative to agents/ first, else a shipped name or a path
@@ -121,14 +121,14 @@ def make_env(agent: str, max_time: float, seed: int | None = None) -> Any:
     """One emulated env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded."""
     from stable_baselines3.common.monitor import Monitor
 
-    from marl_land.env.emulated import EmulatedLandingEnv
+    from marl_land.baseline.emulated import EmulatedLandingEnv
 
     env = Monitor(EmulatedLandingEnv(agent=agent, max_time=max_time))
     env.reset(seed=seed)
     return env
 
 
-def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
+def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     """Train PPO as ``config`` says (module docstring); returns the figures written to ``training.json``."""
     import torch
     from stable_baselines3 import PPO
@@ -273,8 +273,8 @@ def evaluate(
     before Level I's touch-down, ``level2_first_rate``: touched down while Level I was airborne,
     ``waited_rate``, ``level2_on_target_rate``), mean times (s) and the per-episode summaries.
     """
+    from marl_land.baseline.emulated import EmulatedLandingEnv
     from marl_land.config import load_agent
-    from marl_land.env.emulated import EmulatedLandingEnv
     from marl_land.policies.learned import load_model_policy
 
     spec = load_agent(agent)

@@ -23,7 +23,7 @@ import numpy as np
 
 from marl_land.config import AgentSpec, WorldSpec, load_agent, load_world, validate_params
 from marl_land.env.sensors import Sensors
-from marl_land.env.specs import tag_follower_spec
+from marl_land.policies.registry import tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower, TagFollowerParams
 from marl_land.sim.world import World
 
@@ -67,7 +67,7 @@ def level1_episode(
                 break
         landed = [e for e in sim.events if e["type"] == "landed" and e["drone"] == "level_1"]
         crashed = any(e["type"] == "crash" and e["drone"] == "level_1" for e in sim.events)
-        pad = world.pad.position
+        pad = world.site("level_1").position
         x, y, _ = quad.position
         return {
             "landed": bool(landed) and quad.mode == "landed",
@@ -81,7 +81,7 @@ def level1_episode(
 
 def random_start(rng: np.random.Generator, world: WorldSpec) -> tuple[tuple[float, float], float]:
     """A start point 1-2.5 m from the pad, on the near side of the board, clear of Level II's start."""
-    pad = np.asarray(world.pad.position[:2])
+    pad = np.asarray(world.site("level_1").position[:2])
     other = np.asarray(world.drones["level_2"].start.position[:2])
     while True:
         r, bearing = rng.uniform(1.0, 2.5), rng.uniform(-math.pi, math.pi)
@@ -93,7 +93,7 @@ def random_start(rng: np.random.Generator, world: WorldSpec) -> tuple[tuple[floa
 def random_approach_error(rng: np.random.Generator, world: WorldSpec, radius: float) -> tuple[float, float]:
     """An offset of the approach point from the pad, uniform in a disc of ``radius``, keeping the approach
     point inside the world's flight area (a planner never puts it in a wall)."""
-    pad = world.pad.position
+    pad = world.site("level_1").position
     while True:
         r, a = radius * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
         err = (r * math.cos(a), r * math.sin(a))

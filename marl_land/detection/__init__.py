@@ -1,8 +1,8 @@
 """Level II's learned detector of Level I and its post-processing (the paper's Section II-B/C).
 
 Boxes everywhere are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels, image origin top-left
-(DESIGN.md). Nothing here imports :mod:`marl_land.sim`, :mod:`marl_land.env`, :mod:`marl_land.policies` or
-PyBullet: a detector sees only images.
+(docs/architecture.md). Nothing here imports :mod:`marl_land.sim`, :mod:`marl_land.env`,
+:mod:`marl_land.policies` or PyBullet: a detector sees only images.
 """
 
 from marl_land.detection.boxes import box_area, box_iou, xywh_to_xyxy, xyxy_to_xywh
@@ -25,7 +25,7 @@ __all__ = [
 
 
 def __getattr__(name: str) -> object:
-    # `Detector` (DESIGN.md: `marl_land.detection.Detector.load(path=None)`) is imported on first use, so
+    # `Detector` (`marl_land.detection.Detector.load(path=None)`) is imported on first use, so
     # that NMS and the metrics do not pull in torch.
     if name == "Detector":
         from marl_land.detection.detector import Detector

@@ -1,6 +1,6 @@
 """Axis-aligned bounding-box helpers (numpy).
 
-Box formats, all in pixels with the image origin at the top-left, x right, y down (DESIGN.md):
+Box formats, all in pixels with the image origin at the top-left, x right, y down (docs/architecture.md):
 
 - ``"xywh"``: ``[x, y, w, h]`` with ``(x, y)`` the box *centre* and ``w, h >= 0`` its size — the paper's
   blob format and the project-wide contract;

@@ -266,7 +266,7 @@ class _Renderer:
         """Level I on or over its pad and a level camera looking roughly at it from the start side, as
         Level II sees it while waiting; returns the camera's body pose and the distance, m."""
         c = self.world.client
-        pad = self.world.spec.pad
+        pad = self.world.spec.site("level_1")
         xy = np.asarray(pad.position[:2]) + np.clip(rng.normal(0.0, 0.12, 2), -0.3, 0.3)
         if rng.uniform() < 0.4:  # resting on the pad, motors off
             z, tilt = pad.position[2] + pad.thickness + self.bottom, 0.0

@@ -95,7 +95,7 @@ def preprocess(image: np.ndarray, size: int) -> tuple[np.ndarray, float, tuple[i
     """Letterbox an RGB uint8 ``(H, W, 3)`` image for the network (shared by both backends).
 
     Returns ``(x, ratio, (pad_x, pad_y))``: ``x`` a C-contiguous float32 ``(1, 3, size, size)`` array in
-    ``[0, 1]``, and :func:`~marl_land.detection.train.letterbox`'s transform (input pixel ``(u, v)`` lands
+    ``[0, 1]``, and :func:`~marl_land.detection.letterbox.letterbox`'s transform (input pixel ``(u, v)`` lands
     at ``(u * ratio + pad_x, v * ratio + pad_y)``).
     """
     boxed, ratio, pad = letterbox(image, size)

@@ -37,7 +37,7 @@ import numpy as np
 from marl_land.detection.detector import Detector
 from marl_land.detection.metrics import map50, map50_95, pr_curve, precision_recall_at
 from marl_land.detection.nms import nms
-from marl_land.detection.train import TrainConfig, YoloDataset
+from marl_land.detection.train import DetectorTrainConfig, YoloDataset
 
 __all__ = ["AP_CONF", "MIN_SIDE_PX", "evaluate_detector", "plot_pr_curve"]
 
@@ -60,7 +60,7 @@ def _split_dataset(data_dir: str | Path, split: str, input_size: int) -> YoloDat
             f"(make it: marl-land detector dataset --out {root} --split {split} --seed N)"
         )
     # The training pipeline's own listing and label reader (its letterbox is the detector's, inside).
-    return YoloDataset(root, split, TrainConfig(data_dir=str(root), input_size=input_size))
+    return YoloDataset(root, split, DetectorTrainConfig(data_dir=str(root), input_size=input_size))
 
 
 def _round(x: float, digits: int = 4) -> float | None:

@@ -8,7 +8,7 @@ Procedure, exactly as written there:
    paper);
 4. repeat from 2 until ``P'`` is empty.
 
-Boxes are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels (DESIGN.md).
+Boxes are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels (docs/architecture.md).
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ from marl_land.detection.yolo import YoloLoss, YoloV4Tiny, YoloV4TinyConfig, dec
 
 __all__ = [
     "ModelEMA",
-    "TrainConfig",
+    "DetectorTrainConfig",
     "YoloDataset",
     "collate",
     "evaluate",
@@ -51,8 +51,8 @@ __all__ = [
 MIN_BOX_PX = 2.0
 
 
-class TrainConfig(BaseModel):
-    """Training hyper-parameters (``agents/detector_train.yaml``). Unknown keys are an error."""
+class DetectorTrainConfig(BaseModel):
+    """Training hyper-parameters (``training/detector_train.yaml``). Unknown keys are an error."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -100,7 +100,7 @@ class TrainConfig(BaseModel):
         return v
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "<train config>") -> TrainConfig:
+    def from_dict(cls, data: dict, source: str = "<train config>") -> DetectorTrainConfig:
         """Validate a mapping; any problem -> one ``ValueError`` line naming ``source`` and the field."""
         try:
             return cls.model_validate(data)
@@ -108,9 +108,10 @@ class TrainConfig(BaseModel):
             raise ValueError(_format_error(source, err)) from None
 
 
-def load_train_config(path: str | Path) -> TrainConfig:
-    """Load a :class:`TrainConfig` from YAML (relative paths inside stay relative to the working dir)."""
-    return TrainConfig.from_dict(read_yaml(Path(path)), str(path))
+def load_train_config(path: str | Path) -> DetectorTrainConfig:
+    """Load a :class:`DetectorTrainConfig` from YAML (relative paths inside stay relative to the working
+    directory)."""
+    return DetectorTrainConfig.from_dict(read_yaml(Path(path)), str(path))
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -160,7 +161,7 @@ class YoloDataset(Dataset):
     """
 
     def __init__(
-        self, root: str | Path, split: str, config: TrainConfig, augment: bool = False, seed: int = 0
+        self, root: str | Path, split: str, config: DetectorTrainConfig, augment: bool = False, seed: int = 0
     ) -> None:
         self.root = Path(root)
         self.images = sorted((self.root / "images" / split).glob("*.png"))
@@ -281,7 +282,7 @@ class ModelEMA:
                 v.copy_(msd[k])
 
 
-def _optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+def _optimizer(model: nn.Module, cfg: DetectorTrainConfig) -> torch.optim.Optimizer:
     """AdamW; weight decay on conv weights only (not on BN parameters or biases)."""
     decay, no_decay = [], []
     for module in model.modules():
@@ -294,7 +295,7 @@ def _optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
     )
 
 
-def _lr_lambda(cfg: TrainConfig, steps_per_epoch: int):
+def _lr_lambda(cfg: DetectorTrainConfig, steps_per_epoch: int):
     total = cfg.epochs * steps_per_epoch
     warm = int(round(cfg.warmup_epochs * steps_per_epoch))
     lrf = cfg.lr_final_factor
@@ -354,7 +355,7 @@ def _device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def _loader(ds: YoloDataset, cfg: TrainConfig, order: list[int] | None) -> DataLoader:
+def _loader(ds: YoloDataset, cfg: DetectorTrainConfig, order: list[int] | None) -> DataLoader:
     return DataLoader(
         ds,
         batch_size=cfg.batch_size,
@@ -372,7 +373,7 @@ def _finite(x: float) -> float:
 
 
 def train(
-    config: TrainConfig, resume: bool = False, max_epochs: int | None = None, progress: bool = True
+    config: DetectorTrainConfig, resume: bool = False, max_epochs: int | None = None, progress: bool = True
 ) -> dict[str, Any]:
     """Train (or, with ``resume``, continue from ``<checkpoint_dir>/last.pt``) the detector.
 

@@ -1,8 +1,8 @@
 """YOLOv4-tiny in ``torch.nn``, following darknet's ``yolov4-tiny.cfg`` (AlexeyAB/darknet).
 
 Boxes everywhere are ``[x, y, w, h]`` in input-image pixels with ``(x, y)`` the box centre and the origin at
-the top-left corner (DESIGN.md). The network maps a ``(B, 3, H, W)`` float image in ``[0, 1]`` (``H`` and
-``W`` multiples of 32) to two raw head maps:
+the top-left corner (docs/architecture.md). The network maps a ``(B, 3, H, W)`` float image in ``[0, 1]``
+(``H`` and ``W`` multiples of 32) to two raw head maps:
 
 - head 0, stride 32: ``(B, 3 * (5 + C), H / 32, W / 32)``, anchors ``masks[0]``;
 - head 1, stride 16: ``(B, 3 * (5 + C), H / 16, W / 16)``, anchors ``masks[1]``.

@@ -4,7 +4,7 @@
 and re-exports everything here); :func:`decode_numpy` is :func:`marl_land.detection.yolo.decode` in numpy,
 for the ONNX Runtime backend of :class:`~marl_land.detection.detector.Detector`, so that running the
 detector there never imports torch (about 1.5 s of start-up per process on the development machines).
-Boxes are ``[x, y, w, h]`` in input-image pixels, ``(x, y)`` the centre (DESIGN.md).
+Boxes are ``[x, y, w, h]`` in input-image pixels, ``(x, y)`` the centre (docs/architecture.md).
 """
 
 from __future__ import annotations

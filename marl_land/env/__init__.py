@@ -1,6 +1,6 @@
 """The PettingZoo environment (:mod:`marl_land.env.landing`) and what it builds on.
 
-``marl_land.env`` is this package *and* the AEC factory of DESIGN.md (``marl_land.env(**kwargs)``): a
+``marl_land.env`` is this package *and* the AEC factory of the README (``marl_land.env(**kwargs)``): a
 package attribute named ``env`` would be replaced by this module as soon as any submodule is imported, so
 the module itself is made callable.
 """

@@ -1,20 +1,27 @@
-"""The two-drone landing scene of the paper as a PettingZoo environment.
+"""The landing scene of the paper as a PettingZoo environment: N prioritized drones, no communication.
 
-Level I (heavy, high priority) lands on the pad with AprilTag 6; Level II (light, low priority) lands in
-its zone beside the pad, which it must not do while Level I is still coming down. No communication: each
-agent observes only its own sensors (:mod:`marl_land.env.sensors`); the ground truth is in ``infos``.
+In the paper's lab (``worlds/paper_lab.yaml``) Level I (heavy, high priority) lands on the pad with
+AprilTag 6; Level II (light, low priority) lands in its zone beside the pad, which it must not do while
+Level I is still coming down. A world file may list more drones (``worlds/three_drones.yaml``: Level I and
+two Tellos): the agents are the world's drones, in priority order, and each lower-priority drone must not
+land while a higher-priority one flies. No communication: each agent observes only its own sensors
+(:mod:`marl_land.env.sensors`); the ground truth is in ``infos``.
 
 ====================  ==========================================================================
 Import                ``from marl_land import parallel_env, env``
-Agents                ``["level_1", "level_2"]``; ``env.unwrapped.priority = {level_1: 1, level_2: 2}``
+Agents                the world's drones, highest priority first (paper lab: ``["level_1", "level_2"]``);
+                      ``env.unwrapped.priority`` (paper lab: ``{level_1: 1, level_2: 2}``)
 Parallel API          yes (``parallel_env``); AEC through ``parallel_to_aec`` (``env``)
 Action shape          ``(4,)`` float32 in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]``
                       (1.0 = 100 cm/s right / forward / up, 100 deg/s yaw); out-of-range values clip
-Observation           ``Dict``: ``"image"`` level_1 (240, 320, 1) uint8 mono down camera, level_2
-                      (360, 480, 3) uint8 RGB front camera (at the world file's render sizes);
+Observation           ``Dict``: ``"image"`` each drone's camera at its render size (paper lab: level_1
+                      (240, 320, 1) uint8 mono down camera, level_2 (360, 480, 3) uint8 RGB front);
                       ``"image_stamp"`` (1,) capture time s; ``"imu"`` (9,) float32 body velocity
                       m/s, roll/pitch/yaw rad, body rates rad/s; ``"height"`` (1,) float32 m.
-                      With ``oracle_bbox=True`` level_2 also gets ``"oracle_bbox"`` (PRIVILEGED).
+                      With ``oracle_bbox=True`` every drone of role ``level_2`` (one landing in a
+                      zone) also gets ``"oracle_bbox"`` (PRIVILEGED): ``[x, y, w, h, visible]`` (5,)
+                      of the drone above it, or (K, 5), one row per higher-priority drone, highest
+                      first, where K > 1.
 Step                  one control period (``physics.control_hz``, 48 Hz: 1/48 s)
 ====================  ==========================================================================
 
@@ -26,13 +33,14 @@ that has flown and rests with its motors off has *landed*. An agent without an a
 
 Rewards (weights: :class:`~marl_land.config.RewardSpec`, the ``reward`` argument):
 
-* ``progress`` x the decrease of the 3D distance from the drone to its own landing site (level_1: the pad's
-  tag, level_2: its zone's centre), m, every step (potential-based, so it does not change the optimum);
+* ``progress`` x the decrease of the 3D distance from the drone to its own landing site (a pad's tag, a
+  zone's centre), m, every step (potential-based, so it does not change the optimum);
 * ``landed_on_target`` / ``landed_off_target`` once, on landing inside / outside its own site;
 * ``crash`` once, on a crash (tilt beyond 90 deg, hard impact) or on leaving the arena;
-* ``contact`` to both agents on each new contact between the drones;
-* ``intrusion`` per second level_2 is inside level_1's *safety cylinder* while level_1 is airborne: within
-  ``safety_radius`` horizontally and below level_1's height + ``safety_above`` (its downwash column);
+* ``contact`` to both agents on each new contact between two drones;
+* ``intrusion`` per second a drone is inside the *safety cylinder* of an airborne drone of higher priority:
+  within ``safety_radius`` horizontally and below that drone's height + ``safety_above`` (its downwash
+  column);
 * ``time`` per second until the drone is down.
 
 Termination: landed (after having flown higher than 0.1 m), crashed, or out of the arena
@@ -43,20 +51,25 @@ Truncation: ``max_cycles`` steps. A terminated agent leaves ``env.agents``; its 
 ``"time"`` s; ``"pose"`` ``{"position": xyz m, "quaternion": xyzw}``; ``"velocity"`` m/s (world);
 ``"mode"`` firmware mode; ``"camera"`` ``{"K": 3x3 as rendered, "T_world_camera": 4x4, "stamp": s}`` of the
 delivered image; ``"landed"``, ``"crashed"``, ``"on_target"``, ``"out_of_bounds"``, ``"contact_with_other"``
-(touching now); ``"separation"`` ``{"xyz", "xy"}`` m to the other drone; ``"other_airborne"``;
-``"events"``: the world events of this step (take-off, landed, contact, crash; :mod:`marl_land.sim.world`);
-``"reward_terms"``; for ``level_2`` also ``"level_1_bbox"`` (level_1's true ``[x, y, w, h]`` in the image
-level_2 observes, from the segmentation mask, ``None`` out of view), ``"in_safety_cylinder"`` and, at
-reset and in the step that ends its episode, the episode's ``"scenario"`` as drawn.
+(touching any drone now) and ``"touching"`` (their names); ``"separations"`` ``{other: {"xyz", "xy"}}`` m
+to each other drone and ``"separation"`` to the nearest; ``"other_airborne"`` (any other drone flying);
+``"higher_airborne"`` (the higher-priority drones flying, names); ``"true_boxes"`` ``{other: [x, y, w, h] |
+None}``: each other drone's true box in the image this drone observes (centre form, pixels, from the
+segmentation mask; ``None``: out of view); ``"events"``: the world events of this step (take-off, landed,
+contact, crash; :mod:`marl_land.sim.world`); ``"reward_terms"``; for a drone below the highest priority also
+``"in_safety_cylinder"``; for a drone of role ``level_2`` also ``"level_1_bbox"`` (the highest-priority
+drone's true box, the paper's Level I); and for the lowest-priority drone, at reset and in the step that
+ends its episode, the episode's ``"scenario"`` as drawn.
 
 Arguments (all keyword): ``world`` (name, path or :class:`~marl_land.config.WorldSpec`, default
-``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, Level I
-take-off delay, wind, gusts, image noise and latency, camera rates), ``reward``
+``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, the
+highest-priority drone's take-off delay, wind, gusts, image noise and latency, camera rates), ``reward``
 (:class:`~marl_land.config.RewardSpec` or mapping), ``max_cycles`` (default 4320: 90 s), ``render_mode``
 (``None``, ``"rgb_array"``: an overview frame; ``"human"``: the PyBullet GUI, opened on the first
 :meth:`render`), ``render_cameras`` (``False``: black images, for learning from other features; about 30x
-faster), ``oracle_bbox`` (add level_1's true box to level_2's observation), ``agents`` (role -> agent file,
-kept for the runner and single-agent view; it does not change the scene).
+faster), ``oracle_bbox`` (add the higher-priority drones' true boxes to the observation of each drone of
+role ``level_2``), ``agents`` (drone -> agent file, kept for the runner and single-agent view; it does not
+change the scene).
 
 Version history: v0 -- first release.
 """
@@ -80,7 +93,7 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
 from marl_land.env.sensors import Box, Sensors, observation_space
-from marl_land.sim.world import DRONES, World
+from marl_land.sim.world import World
 
 ARENA_MARGIN = 2.0
 """A drone farther than this outside the world's ``flight_area`` is out of the arena, m."""
@@ -89,6 +102,7 @@ ARENA_CEILING = 6.0
 FLOWN_CLEARANCE = 0.1
 """A drone has flown (and can then land) once its height sensor read more than this while flying, m."""
 OTHER = {"level_1": "level_2", "level_2": "level_1"}
+"""The other drone of each in the paper's two-drone lab."""
 
 
 def _spec(value: object, model: type, what: str) -> Any:
@@ -115,9 +129,13 @@ def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
 
 def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Generator) -> dict[str, Any]:
     """Draw one episode's scenario: concrete values for every range of ``scenario``."""
+    unknown = sorted(set(scenario.start_jitter) - set(world.drones))
+    unknown += sorted(set(scenario.camera_rate_hz) - set(world.drones) - set(unknown))
+    if unknown:
+        raise ValueError(f"scenario: no drone {unknown} in world {world.name} (drones: {world.names})")
     drawn: dict[str, Any] = {"level1_takeoff_delay": _uniform(rng, scenario.level1_takeoff_delay)}
     starts = {}
-    for name in DRONES:
+    for name in world.names:
         start = world.drones[name].start
         jitter = scenario.start_jitter.get(name)
         x, y, z = start.position
@@ -168,8 +186,8 @@ def apply_scenario(world: WorldSpec, scenario: ScenarioSpec, drawn: Mapping[str,
 
 
 class LandingEnv(ParallelEnv, EzPickle):
-    """Two drones, one pad and one zone, no communication. See the module docstring for the spaces,
-    rewards, terminations, ``infos`` and arguments."""
+    """The world's drones, each with its landing site, no communication. See the module docstring for the
+    spaces, rewards, terminations, ``infos`` and arguments."""
 
     metadata = {
         "render_modes": ["human", "rgb_array"],
@@ -204,23 +222,31 @@ class LandingEnv(ParallelEnv, EzPickle):
         self.render_cameras = bool(render_cameras)
         self.oracle_bbox = bool(oracle_bbox)
         self.agent_files = dict(agents or {})
-        """Role -> agent file this env was built for (the runner builds the policies from them)."""
-        self.possible_agents = list(DRONES)
+        """Drone -> agent file this env was built for (the runner builds the policies from them)."""
+        names = self.world_spec.names
+        self.possible_agents = list(names)
         self.agents: list[str] = []
-        self.priority = {"level_1": 1, "level_2": 2}
+        self.priority = self.world_spec.priority
+        """Drone -> priority (1: highest), from the world file."""
+        self._first = names[0]  # the highest priority: the paper's Level I
+        self._oracle_for = [n for n in names[1:] if self.world_spec.drones[n].role == "level_2"]
         # Spaces do not depend on the episode (cameras and rates only change the content).
         with World(self.world_spec) as probe:
             self.control_dt = probe.control_dt
-            self._obs_spaces = {name: observation_space(probe, name) for name in DRONES}
+            self._obs_spaces = {name: observation_space(probe, name) for name in names}
         if self.oracle_bbox:
-            self._obs_spaces["level_2"] = spaces.Dict(
-                {
-                    **self._obs_spaces["level_2"].spaces,
-                    "oracle_bbox": spaces.Box(-np.inf, np.inf, (5,), np.float32),
-                }
-            )
+            for name in self._oracle_for:
+                rows = len(self.world_spec.higher(name))
+                self._obs_spaces[name] = spaces.Dict(
+                    {
+                        **self._obs_spaces[name].spaces,
+                        "oracle_bbox": spaces.Box(
+                            -np.inf, np.inf, (5,) if rows == 1 else (rows, 5), np.float32
+                        ),
+                    }
+                )
         self._action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self._action_spaces = {name: self._action_space for name in DRONES}
+        self._action_spaces = {name: self._action_space for name in names}
         self.np_random = np.random.default_rng()
         self.sim: World | None = None
         self._viewer: World | None = None
@@ -246,16 +272,19 @@ class LandingEnv(ParallelEnv, EzPickle):
         self.episode_world = apply_scenario(self.world_spec, self.scenario, self.drawn)
         self.sim = World(self.episode_world, seed=self.drawn["world_seed"])
         latency = self.drawn["image_latency"]
+        names = self.possible_agents
         self.sensors = {
-            "level_1": Sensors(self.sim, "level_1", latency, self.render_cameras),
-            "level_2": Sensors(self.sim, "level_2", latency, self.render_cameras, track="level_1"),
+            name: Sensors(
+                self.sim, name, latency, self.render_cameras, track=tuple(n for n in names if n != name)
+            )
+            for name in names
         }
         self.agents = list(self.possible_agents)
         self._ending_now: set[str] = set()
         self.num_cycles = 0
         self._events_seen = 0
-        self._flown = dict.fromkeys(DRONES, False)
-        self._distance = {name: self._site_distance(name) for name in DRONES}
+        self._flown = dict.fromkeys(names, False)
+        self._distance = {name: self._site_distance(name) for name in names}
         observations = {name: self._observe(name) for name in self.agents}
         infos = {name: self._info(name, [], {}) for name in self.agents}
         return observations, infos
@@ -276,7 +305,7 @@ class LandingEnv(ParallelEnv, EzPickle):
                 raise ValueError(f"action of {name}: expected 4 finite numbers, got {actions[name]!r}")
             commands[name] = np.clip(a, -1.0, 1.0)
         if sim.time < self.drawn["level1_takeoff_delay"]:
-            commands.pop("level_1", None)  # motors held off: the mission has not started for Level I
+            commands.pop(self._first, None)  # motors held off: its mission has not started
         sim.step(commands)
         self.num_cycles += 1
         events = sim.events[self._events_seen :]
@@ -302,7 +331,7 @@ class LandingEnv(ParallelEnv, EzPickle):
                 terms["crash"] = rs.crash
             if contact:
                 terms["contact"] = rs.contact
-            if name == "level_2" and self._in_safety_cylinder():
+            if self._in_safety_cylinder(name):
                 terms["intrusion"] = rs.intrusion * dt
             terms["time"] = rs.time * dt
             rewards[name] = float(sum(terms.values()))
@@ -319,16 +348,20 @@ class LandingEnv(ParallelEnv, EzPickle):
     # ------------------------------------------------------------------------------------ observations
     def _observe(self, name: str) -> dict[str, np.ndarray]:
         obs = self.sensors[name].observe()
-        if self.oracle_bbox and name == "level_2":
-            box = self.sensors[name].frame_box
-            obs["oracle_bbox"] = np.array([*box, 1.0] if box else [0, 0, 0, 0, 0.0], np.float32)
+        if self.oracle_bbox and name in self._oracle_for:
+            boxes = self.sensors[name].frame_boxes
+            rows = [
+                [*b, 1.0] if b else [0, 0, 0, 0, 0.0]
+                for b in (boxes[o] for o in self.episode_world.higher(name))
+            ]
+            obs["oracle_bbox"] = np.array(rows[0] if len(rows) == 1 else rows, np.float32)
         return obs
 
     def _site_distance(self, name: str) -> float:
         assert self.sim is not None
-        spec = self.episode_world
-        site = spec.pad.position if name == "level_1" else spec.zone.position
-        top = spec.pad.thickness if name == "level_1" else 0.0
+        site = self.episode_world.site(name)
+        top = site.thickness if site.kind == "pad" else 0.0
+        site = site.position
         x, y, z = self.sim.drones[name].position
         return math.dist((x, y, z - self.sim.drones[name].airframe.bottom), (site[0], site[1], site[2] + top))
 
@@ -344,14 +377,19 @@ class LandingEnv(ParallelEnv, EzPickle):
         m = ARENA_MARGIN
         return not (x0 - m <= x <= x1 + m and y0 - m <= y <= y1 + m)
 
-    def _in_safety_cylinder(self) -> bool:
+    def _in_safety_cylinder(self, name: str) -> bool:
+        """Whether ``name`` is inside the safety cylinder of an airborne drone of higher priority."""
         assert self.sim is not None
-        l1, l2 = self.sim.drones["level_1"], self.sim.drones["level_2"]
-        if l1.mode != "flying":
-            return False
-        (x1, y1, z1), (x2, y2, z2) = l1.position, l2.position
+        x2, y2, z2 = self.sim.drones[name].position
         rs = self.reward_spec
-        return math.hypot(x2 - x1, y2 - y1) < rs.safety_radius and z2 < z1 + rs.safety_above
+        for upper in self.episode_world.higher(name):
+            quad = self.sim.drones[upper]
+            if quad.mode != "flying":
+                continue
+            x1, y1, z1 = quad.position
+            if math.hypot(x2 - x1, y2 - y1) < rs.safety_radius and z2 < z1 + rs.safety_above:
+                return True
+        return False
 
     def _ending(self, name: str) -> bool:
         """Whether this step ends ``name``'s episode (set by :meth:`step` before the infos are built)."""
@@ -360,13 +398,23 @@ class LandingEnv(ParallelEnv, EzPickle):
     def _info(self, name: str, events: list[dict[str, Any]], terms: dict[str, float]) -> dict[str, Any]:
         sim = self.sim
         assert sim is not None
-        quad, other = sim.drones[name], sim.drones[OTHER[name]]
+        quad = sim.drones[name]
         cam = sim.cameras[name]
         sensors = self.sensors[name]
         stamp = sensors.frame_stamp
         stamp = sim.time if stamp is None else float(stamp)
-        touching = sim.drones_touching
-        (x, y, z), (ox, oy, oz) = quad.position, other.position
+        touching = sim.touching(name)
+        x, y, z = quad.position
+        separations = {}
+        for other in self.possible_agents:
+            if other != name:
+                ox, oy, oz = sim.drones[other].position
+                separations[other] = {
+                    "xyz": math.dist((x, y, z), (ox, oy, oz)),
+                    "xy": math.hypot(x - ox, y - oy),
+                }
+        boxes = sensors.frame_boxes
+        higher = self.episode_world.higher(name)
         info: dict[str, Any] = {
             "privileged": True,
             "time": round(sim.time, 9),
@@ -383,23 +431,30 @@ class LandingEnv(ParallelEnv, EzPickle):
             "crashed": quad.mode == "crashed",
             "on_target": sim.on_target(name),
             "out_of_bounds": self._out_of_bounds(name),
-            "contact_with_other": touching,
-            "separation": {"xyz": math.dist((x, y, z), (ox, oy, oz)), "xy": math.hypot(x - ox, y - oy)},
-            "other_airborne": other.mode == "flying",
+            "contact_with_other": bool(touching),
+            "touching": touching,
+            "separations": separations,
+            "separation": min(separations.values(), key=lambda d: d["xyz"]),
+            "other_airborne": any(sim.drones[o].mode == "flying" for o in separations),
+            "higher_airborne": [o for o in higher if sim.drones[o].mode == "flying"],
+            "true_boxes": {o: None if b is None else list(b) for o, b in boxes.items()},
             "events": [dict(e) for e in events],
             "reward_terms": dict(terms),
         }
-        if name == "level_2":
-            box: Box | None = sensors.frame_box
+        if higher:
+            info["in_safety_cylinder"] = self._in_safety_cylinder(name)
+        if name in self._oracle_for:
+            box: Box | None = boxes[self._first]
             info["level_1_bbox"] = None if box is None else list(box)
-            info["in_safety_cylinder"] = self._in_safety_cylinder()
-            if not self.sim.time or name not in self.agents or self._ending(name):
-                info["scenario"] = copy.deepcopy(self.drawn)  # at reset and at the episode's end only
+        if name == self.possible_agents[-1] and (
+            not self.sim.time or name not in self.agents or self._ending(name)
+        ):
+            info["scenario"] = copy.deepcopy(self.drawn)  # at reset and at the episode's end only
         return info
 
     # ------------------------------------------------------------------------------------------ render
     def render(self) -> np.ndarray | None:
-        """``"rgb_array"``: an overview frame (480x640x3 uint8) of both drones, the pad, zone and tags.
+        """``"rgb_array"``: an overview frame (480x640x3 uint8) of the drones, their sites and the tags.
         ``"human"``: show the scene in the PyBullet GUI (opened on the first call)."""
         if self.render_mode is None:
             import warnings
@@ -422,7 +477,7 @@ class LandingEnv(ParallelEnv, EzPickle):
                     "render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array'"
                 )
             self._viewer = World(self.episode_world, gui=True)
-        for name in DRONES:
+        for name in self.possible_agents:
             quad, ghost = self.sim.drones[name], self._viewer.drones[name]
             p.resetBasePositionAndOrientation(
                 ghost.body_id, quad.position, quad.quaternion, physicsClientId=self._viewer.client

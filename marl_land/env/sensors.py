@@ -18,11 +18,11 @@ The velocity in ``"imu"`` is what the Tello's state stream (``vgx, vgy, vgz``) a
 report; it is ideal here (no noise or bias yet). Nothing else -- no position, no other drone's state --
 reaches a policy.
 
-Each captured frame also records, as ground truth for evaluation only, the tight box of another drone's
-visible pixels in it (:attr:`Sensors.frame_box`): from the renderer's segmentation mask, so occlusion and
-truncation are exact, with the detector dataset's rule (at least 4 px wide and high and 16 visible pixels,
-else ``None``). With rendering off (``render=False``, for fast learning) images are black and the box is the
-projection of the other drone's collision bounds, clipped to the image.
+Each captured frame also records, as ground truth for evaluation only, the tight box of each other
+drone's visible pixels in it (:attr:`Sensors.frame_boxes`): from the renderer's segmentation mask, so
+occlusion and truncation are exact, with the detector dataset's rule (at least 4 px wide and high and 16
+visible pixels, else ``None``). With rendering off (``render=False``, for fast learning) images are black
+and the box is the projection of each other drone's collision bounds, clipped to the image.
 """
 
 from __future__ import annotations
@@ -101,12 +101,13 @@ class Sensors:
 
     Args:
         world: the simulated world (ground truth stays inside this class).
-        name: ``"level_1"`` or ``"level_2"``.
+        name: the drone's name in the world.
         latency: delay between capturing a frame and delivering it, s (the video link and decoding). Until
             the first frame is due, the first captured frame is delivered.
         render: render the camera; ``False`` delivers black frames on the same schedule (fast, for
             learning from non-image features).
-        track: another drone whose true box is recorded with each frame (:attr:`frame_box`), or ``None``.
+        track: the other drones whose true boxes are recorded with each frame (:attr:`frame_boxes`); none:
+            the frame is rendered without a segmentation mask.
     """
 
     def __init__(
@@ -115,7 +116,7 @@ class Sensors:
         name: str,
         latency: float = 0.0,
         render: bool = True,
-        track: str | None = None,
+        track: tuple[str, ...] = (),
     ) -> None:
         if not (math.isfinite(latency) and latency >= 0.0):
             raise ValueError(f"latency must be a finite number >= 0 s, got {latency!r}")
@@ -123,7 +124,7 @@ class Sensors:
         self.name = name
         self.latency = float(latency)
         self.render = bool(render)
-        self.track = track
+        self.track = tuple(track)
         self.period = 1.0 / world.spec.drones[name].camera.rate_hz
         space = observation_space(world, name)["image"]
         self._black = np.zeros(space.shape, np.uint8)
@@ -131,28 +132,27 @@ class Sensors:
 
     def reset(self) -> None:
         """Forget all frames; the next :meth:`observe` captures a new one."""
-        # (stamp, image, true box of `track`) of frames captured and not yet superseded at delivery.
-        self._frames: deque[tuple[float, np.ndarray, Box | None]] = deque()
+        # (stamp, image, true boxes of `track`) of frames captured and not yet superseded at delivery.
+        self._frames: deque[tuple[float, np.ndarray, dict[str, Box | None]]] = deque()
         self._next_frame = -math.inf
 
     def _capture(self) -> None:
         world, name = self.world, self.name
-        box: Box | None = None
+        boxes: dict[str, Box | None] = {}
         if self.render:
             cam = world.cameras[name]
-            if self.track is None:
+            if not self.track:
                 image = cam.render(world.T_world_body(name), world.lighting)
             else:
                 image, mask = cam.render_with_mask(world.T_world_body(name), world.lighting)
-                box = mask_box(mask, world.drones[self.track].body_id)
+                boxes = {other: mask_box(mask, world.drones[other].body_id) for other in self.track}
             image = image[:, :, None] if image.ndim == 2 else image
         else:
             image = self._black
-            if self.track is not None:
-                box = projected_box(world, name, self.track)
-        self._frames.append((world.time, image, box))
+            boxes = {other: projected_box(world, name, other) for other in self.track}
+        self._frames.append((world.time, image, boxes))
 
-    def _delivered(self) -> tuple[float, np.ndarray, Box | None]:
+    def _delivered(self) -> tuple[float, np.ndarray, dict[str, Box | None]]:
         """The newest frame captured at least ``latency`` ago (older ones are dropped)."""
         cutoff = self.world.time - self.latency + 1e-9
         while len(self._frames) > 1 and self._frames[1][0] <= cutoff:
@@ -165,9 +165,9 @@ class Sensors:
         return self._delivered()[0] if self._frames else None
 
     @property
-    def frame_box(self) -> Box | None:
-        """Ground truth: the tracked drone's box in the image last delivered (``None``: not in view)."""
-        return self._delivered()[2] if self._frames else None
+    def frame_boxes(self) -> dict[str, Box | None]:
+        """Ground truth: each tracked drone's box in the image last delivered (``None``: not in view)."""
+        return dict(self._delivered()[2]) if self._frames else dict.fromkeys(self.track)
 
     def observe(self) -> dict[str, np.ndarray]:
         """The drone's observation now (captures a frame if one is due)."""

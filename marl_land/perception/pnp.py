@@ -388,4 +388,37 @@ class Localizer:
         rvec, tvec = cv2.solvePnPRefineLM(
             obj[inliers], img[inliers], self.K, self.dist, rvec, tvec, _LM_CRITERIA
         )
+        if (
+            self.max_rmse_px is not None
+            and self._rmse(obj[inliers], img[inliers], rvec, tvec) > self.max_rmse_px
+        ):
+            # SQPnP can settle in the wrong basin for a planar board seen at a grazing angle (one exact,
+            # noise-free view in some 10^4 random ones: 6 px RMS); IPPE solves the planar case in closed
+            # form and gives both of its solutions. Tried only where the fix would be rejected otherwise,
+            # so every fix SQPnP gets right stays bit for bit the same.
+            better = self._planar(obj[inliers], img[inliers])
+            if better is not None and self._rmse(obj[inliers], img[inliers], *better) < self._rmse(
+                obj[inliers], img[inliers], rvec, tvec
+            ):
+                rvec, tvec = better
+                method = method.replace("sqpnp", "ippe")
         return rvec, tvec, inliers, method
+
+    def _rmse(self, obj: np.ndarray, img: np.ndarray, rvec: np.ndarray, tvec: np.ndarray) -> float:
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, self.K, self.dist)
+        return float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+
+    def _planar(self, obj: np.ndarray, img: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The better of IPPE's two solutions, refined by LM, for coplanar ``obj``; None if not coplanar."""
+        centred = obj - obj.mean(axis=0)
+        if np.linalg.svd(centred, compute_uv=False)[-1] > 1e-6 * max(1.0, float(np.abs(centred).max())):
+            return None
+        try:
+            n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, self.K, self.dist, flags=cv2.SOLVEPNP_IPPE)
+        except cv2.error:
+            return None
+        refined = [
+            cv2.solvePnPRefineLM(obj, img, self.K, self.dist, r.copy(), t.copy(), _LM_CRITERIA)
+            for r, t in zip(rvecs[:n], tvecs[:n], strict=True)
+        ]
+        return min(refined, key=lambda rt: self._rmse(obj, img, *rt)) if refined else None

@@ -1,21 +1,12 @@
 """Decision code: observation in, normalised ``rc`` action out (:class:`~marl_land.policies.base.Policy`).
 
-Policies never import the simulator or the environment (DESIGN.md); each is built from its agent file's
-parameters and its role's static spec (``marl_land.env.specs.build_policy`` does both by ``policy:``
-name).
+Policies never import the simulator or the environment (docs/architecture.md, enforced by
+``tests/test_layering.py``); each is built from its agent file's parameters and its role's static spec by
+:func:`marl_land.policies.registry.build_policy`, whose :data:`~marl_land.policies.registry.POLICIES` is the
+one list of the agent files' ``policy:`` names, the role each flies and its class.
 
-=====================  ========  ==============================================================
-agent ``policy:``      role      class
-=====================  ========  ==============================================================
-``tag_follower``       level_1   :class:`~marl_land.policies.tag_follower.TagFollower`
-``paper_lander``       level_2   :class:`~marl_land.policies.paper_lander.PaperLander` (the paper)
-``tracking_lander``    level_2   :class:`~marl_land.policies.tracking_lander.TrackingLander`
-``no_avoidance``       level_2   :class:`~marl_land.policies.no_avoidance.NoAvoidanceLander`
-``learned_lander``     level_2   :class:`~marl_land.policies.learned.LearnedLander` (PPO, SB3)
-=====================  ========  ==============================================================
-
-The classes are imported on first use, so ``import marl_land.policies`` stays light (no OpenCV, no
-torch: the YOLO detector is loaded only when a detecting lander sees its first frame).
+The classes (and ``build_policy``) are imported on first use, so ``import marl_land.policies`` stays light
+(no OpenCV, no torch: the YOLO detector is loaded only when a detecting lander sees its first frame).
 """
 
 from __future__ import annotations
@@ -38,6 +29,8 @@ _LAZY = {
     "LearnedLander": "marl_land.policies.learned",
     "LearnedLanderParams": "marl_land.policies.learned",
     "FeatureBuilder": "marl_land.policies.learned",
+    "POLICIES": "marl_land.policies.registry",
+    "build_policy": "marl_land.policies.registry",
 }
 
 __all__ = ["Policy", *sorted(_LAZY)]

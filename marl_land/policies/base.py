@@ -3,7 +3,8 @@
 A policy is built from its agent file's parameters and the agent's *static spec* (what the real drone
 knows before flight: calibrated intrinsics, the tag map, pad and zone positions). At run time it sees only
 its own observation, never simulator state, and returns the normalised ``rc`` action in [-1, 1]^4
-(``[left/right, forward/back, up/down, yaw]``, DESIGN.md). ``debug`` exposes internal state for logging.
+(``[left/right, forward/back, up/down, yaw]``, docs/architecture.md). ``debug`` exposes internal state for
+logging.
 """
 
 from __future__ import annotations

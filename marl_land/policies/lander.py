@@ -81,7 +81,8 @@ fly at once, one per core), as the learned policy runs torch."""
 ORACLE_KEY = "oracle_bbox"
 """PRIVILEGED observation key for ``detector: oracle``: float32 (5,) ``[x, y, w, h, visible]``, Level I's
 TRUE box in this drone's current image (pixels, centre form) and 1.0 if it is in view, else 0.0 (the
-box is then ignored). Ground truth that a real drone never has: it exists to separate detector errors
+box is then ignored); (K, 5), one such row per higher-priority drone (highest first), for a drone that
+waits for K > 1. Ground truth that a real drone never has: it exists to separate detector errors
 from decision errors when evaluating a rule. The environment provides it only when built with
 ``oracle_bbox=True``."""
 
@@ -105,12 +106,14 @@ class LanderSpec:
             of :func:`marl_land.geometry.tag_corners_local`.
         home: take-off point (body origin), world frame, m; dead reckoning starts here.
         zone: centre ``(x, y)`` of its own landing zone, world frame, m.
-        pad: centre ``(x, y)`` of Level I's pad, world frame, m.
+        pad: centre ``(x, y)`` of the highest-priority drone's site (Level I's pad), world frame, m.
         control_dt: period at which :meth:`Lander.act` is called, s.
         image_size: ``(width, height)`` of the images it receives, pixels.
         flight_area: ``(x_min, x_max, y_min, y_max)`` geofence, world frame, m; targets are kept inside.
         sigma_scale: rendered image height / 720: pixel thresholds that the paper states for the
             Tello's 720p video are multiplied by it (150 px at 720p is 75 px at 360p).
+        higher_sites: centres ``(x, y)`` of the sites of every drone of higher priority (highest first;
+            ``pad`` is the first), world frame, m. Empty: only ``pad`` is known.
     """
 
     K: np.ndarray
@@ -124,6 +127,7 @@ class LanderSpec:
     image_size: tuple[int, int]
     flight_area: tuple[float, float, float, float] | None = None
     sigma_scale: float = 1.0
+    higher_sites: tuple[tuple[float, float], ...] = ()
 
 
 class LanderParams(BaseModel):
@@ -349,8 +353,8 @@ class Lander:
         """Level I's kept detections in the current frame (computed once per new frame, then reused).
 
         With ``detector: yolo`` the detector runs on the image (NMS inside it); with ``detector: oracle``
-        the PRIVILEGED :data:`ORACLE_KEY` is read instead: one detection of confidence 1.0 when Level I is
-        in view, none otherwise.
+        the PRIVILEGED :data:`ORACLE_KEY` is read instead: one detection of confidence 1.0 for each drone
+        of higher priority in view (highest priority first), none otherwise.
 
         Raises:
             ValueError: ``detector: oracle`` and the observation has no ``oracle_bbox``.
@@ -365,10 +369,10 @@ class Lander:
                     f"detector: oracle needs the env built with oracle_bbox=True (the observation has no "
                     f"{ORACLE_KEY!r} key; it has {sorted(observation)})"
                 )
-            o = np.asarray(observation[ORACLE_KEY], dtype=float).ravel()
-            if o.shape != (5,):
-                raise ValueError(f"{ORACLE_KEY} must be [x, y, w, h, visible], got shape {o.shape}")
-            self.boxes = [(o[:4].astype(np.float32), 1.0)] if o[4] > 0.5 else []
+            o = np.asarray(observation[ORACLE_KEY], dtype=float)
+            if o.shape[-1:] != (5,) or o.ndim > 2:
+                raise ValueError(f"{ORACLE_KEY} must be [x, y, w, h, visible] rows, got shape {o.shape}")
+            self.boxes = [(row[:4].astype(np.float32), 1.0) for row in o.reshape(-1, 5) if row[4] > 0.5]
         else:
             image = observation["image"]
             if image.shape[2] == 1:  # the detector was trained on RGB

@@ -4,8 +4,8 @@ The policy sees what the paper's rule sees, and nothing more: :class:`FeatureBui
 :class:`~marl_land.policies.lander.Lander`'s own estimates (PnP position fused with the IMU, IMU velocity
 and attitude, range-sensor height, fix age) and its detections (YOLOv4-tiny + the paper's NMS, or the
 PRIVILEGED oracle box with ``detector: oracle``) into a fixed vector (:data:`FEATURE_NAMES`). The SAME
-builder makes the training observations in :mod:`marl_land.env.emulated`, where the estimates and boxes are
-emulated from ground truth.
+builder makes the training observations in :mod:`marl_land.baseline.emulated`, where the estimates and
+boxes are emulated from ground truth.
 
 The network's action is ``Box(-1, 1, (3,))``: a world-frame (ENU) velocity set-point ``(vx, vy)`` times
 ``max_speed`` and ``vz`` times ``land_speed`` (m/s), turned into the ``rc`` command with heading hold by

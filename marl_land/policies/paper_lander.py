@@ -20,6 +20,11 @@ Section II-C and III of the paper, as a state machine (``debug["state"]``)::
   is taken to have landed. A sample without a box (Level I out of view, or missed) gives no f(t), and
   the next sample is not compared with it: the drone KEEPS WAITING -- the paper hovers "until the Level I
   UAV concludes landing" and has no other way out of State 1.
+* **several drones to wait for** (a world with more than two drones, :class:`LanderSpec.higher_sites`
+  naming K of them): one f(t) per detected drone. Each sample takes the K most confident boxes; each
+  open track is compared with its nearest box (pairs taken closest first), and a track whose f(t) exceeds
+  sigma is done (that drone has landed); a box left over starts a new track while fewer than K were seen.
+  The drone moves on when every track it started is done. With K = 1 this is exactly the rule above.
 * **moving** (State 2): fly to the zone as in normal flight, detector off (the decision is made).
 * **landing** / **landed**: descend onto the zone until the firmware cuts the motors.
 
@@ -79,32 +84,73 @@ class PaperLander(AvoidingLander):
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
+        self.tracks_max = max(1, len(self.spec.higher_sites))
+        """How many drones this one waits for (K), hence at most this many tracks."""
         self.f: float | None = None
-        self.centre: np.ndarray | None = None
-        self._sample: np.ndarray | None = None  # box centre of the last sample, None: it had no box
+        self.centres: list[np.ndarray] = []
+        # The open tracks' centres at their last sample (None: that sample had no box for it) and how many
+        # tracks are done (their f(t) exceeded sigma: that drone landed).
+        self._samples: list[np.ndarray | None] = []
+        self.tracks_done = 0
         self._next_sample = 0
 
+    @property
+    def centre(self) -> np.ndarray | None:
+        """Centre of the best box of the latest frame, px (None: no box)."""
+        return self.centres[0] if self.centres else None
+
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
-        # The best box of the latest frame (held between frames, like the image).
-        self.centre = boxes[0][0][:2].astype(float) if boxes else None
+        # The K best boxes of the latest frame (held between frames, like the image).
+        self.centres = [b[:2].astype(float) for b, _ in boxes[: self.tracks_max]]
 
     def _start_waiting(self) -> None:
-        self._sample = self.centre
+        self._samples = list(self.centres[: self.tracks_max])
+        self.tracks_done = 0
         self._next_sample = self.tick + self._sample_ticks
 
     def _level1_landed(self) -> bool:
         if self.tick < self._next_sample:
             return False
         self._next_sample = self.tick + self._sample_ticks
-        previous, self._sample = self._sample, self.centre
-        if previous is None or self.centre is None:
-            return False  # a sample without a box: no f(t), keep waiting
-        self.f = float(math.hypot(*(self.centre - previous)))
-        return self.f > self.sigma_px
+        free = list(range(len(self.centres)))
+        # Each open track with a centre against its nearest box, the closest pairs first.
+        pairs = sorted(
+            (float(math.hypot(*(self.centres[j] - c))), i, j)
+            for i, c in enumerate(self._samples)
+            if c is not None
+            for j in free
+        )
+        match: dict[int, tuple[float, int]] = {}
+        for f, i, j in pairs:
+            if i not in match and j in free:
+                match[i] = (f, j)
+                free.remove(j)
+        samples: list[np.ndarray | None] = []
+        fs = []
+        for i, _ in enumerate(self._samples):
+            if i in match:
+                f, j = match[i]
+                fs.append(f)
+                if f > self.sigma_px:
+                    self.tracks_done += 1  # that drone has landed: its track closes
+                    continue
+                samples.append(self.centres[j])
+            else:
+                # A sample without a box for this track: no f(t); it takes a box left over, if any.
+                samples.append(self.centres[free.pop(0)] if free else None)
+        # Boxes still left over: drones seen for the first time, while fewer than K were seen.
+        while free and len(samples) + self.tracks_done < self.tracks_max:
+            samples.append(self.centres[free.pop(0)])
+        self._samples = samples
+        if fs:
+            self.f = max(fs)
+        return not samples and self.tracks_done > 0
 
     def _debug_extra(self) -> dict[str, Any]:
         return {
             "box_centre": None if self.centre is None else self.centre.round(1).tolist(),
             "f": None if self.f is None else round(self.f, 2),
             "sigma_px": self.sigma_px,
+            "tracks_open": len(self._samples),
+            "tracks_done": self.tracks_done,
         }

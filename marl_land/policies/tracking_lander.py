@@ -40,6 +40,14 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
    lost (or coasting) track; a new track starts from the next good box.
 
+**Several drones to wait for** (a world with more than two drones: :class:`LanderSpec.higher_sites` names
+K of them): up to K tracks, one per drone seen. On each new frame the tracks take their nearest
+measurements (in Mahalanobis distance, closest pairs first, each behind its gate); a measurement left
+over starts a track in a free slot (never started, or lost). A track is *done* once its drone has rested
+``rest_time`` within ``pad_radius`` of one of the higher-priority drones' sites; it keeps absorbing that
+drone's boxes (they start no new track). The drone moves on when every track it started is done: a lost
+track that was not done keeps it waiting, as with one drone. With K = 1 this is exactly the rule above.
+
 Pixel parameters are given at 720 px image height (like the paper's sigma) and scaled by the spec's
 ``sigma_scale``. Parameters: ``agents/level2_tracking.yaml`` (:class:`TrackingLanderParams`).
 """
@@ -47,6 +55,7 @@ Pixel parameters are given at 720 px image height (like the paper's sigma) and s
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -55,7 +64,7 @@ from pydantic import Field
 
 from marl_land.policies.lander import AvoidingLander, DetectFn, DetectingLanderParams, Detection, LanderSpec
 
-__all__ = ["ConstantVelocityKF", "TrackingLander", "TrackingLanderParams"]
+__all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
 
 
 class TrackingLanderParams(DetectingLanderParams):
@@ -160,6 +169,23 @@ class ConstantVelocityKF:
         return float(math.sqrt(max(np.diag(self.P)[3:])))
 
 
+@dataclass
+class Track:
+    """One drone followed by :class:`TrackingLander`: its filter and what the decision needs."""
+
+    kf: ConstantVelocityKF
+    last_update: float = -math.inf
+    """Time of the last accepted measurement, s."""
+    rest_for: float = 0.0
+    """How long the drone has been at rest on a site, s."""
+    status: str = "none"
+    """``none`` (never started), ``tracking``, ``lost`` or ``done`` (the drone has landed)."""
+    rejected: int = 0
+    """Measurements rejected by the gate."""
+    measurement: np.ndarray | None = None
+    """The last measurement compared with it (accepted or not), world frame, m."""
+
+
 class TrackingLander(AvoidingLander):
     """Level II with a Kalman track of Level I (module docstring). Implements
     :class:`~marl_land.policies.base.Policy`.
@@ -175,18 +201,37 @@ class TrackingLander(AvoidingLander):
     def __init__(
         self, spec: LanderSpec, params: TrackingLanderParams | None = None, detector: DetectFn | None = None
     ) -> None:
+        # Before the base class's __init__, which resets (and reset builds the tracks).
+        self.sites = [np.asarray(s, dtype=float) for s in (spec.higher_sites or (spec.pad,))]
+        """Sites ``(x, y)`` a watched drone may land on: those of every drone of higher priority, m."""
         super().__init__(spec, params or TrackingLanderParams(), detector)
-        self.kf = ConstantVelocityKF(self.params.accel_std)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
-        self.kf = ConstantVelocityKF(self.params.accel_std)
-        self.last_update = -math.inf
-        self.rest_for = 0.0
-        self.rejected = 0
-        self.track_status = "none"
-        self.measurement: np.ndarray | None = None
+        self.tracks = [Track(ConstantVelocityKF(self.params.accel_std)) for _ in self.sites]
         self.ground_weight = 0.0
+
+    # The first track, by the names of the one-drone rule (tests and the debug dict read them).
+    @property
+    def kf(self) -> ConstantVelocityKF:
+        return self.tracks[0].kf
+
+    @property
+    def rest_for(self) -> float:
+        return self.tracks[0].rest_for
+
+    @property
+    def track_status(self) -> str:
+        return self.tracks[0].status
+
+    @property
+    def measurement(self) -> np.ndarray | None:
+        return self.tracks[0].measurement
+
+    @property
+    def rejected(self) -> int:
+        """Measurements rejected by the gate, all tracks."""
+        return sum(t.rejected for t in self.tracks)
 
     # ------------------------------------------------------------------------------------ measurement
     def measure(self, box: np.ndarray, bottom_cut: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
@@ -259,50 +304,79 @@ class TrackingLander(AvoidingLander):
     # ------------------------------------------------------------------------------------------ hooks
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
         p = self.params
-        if self.kf.initialised:
-            self.kf.predict(self.spec.control_dt)
-            if self.time - self.last_update > p.lost_timeout:
-                self.kf.initialised = False  # lost: drop it, start afresh from the next good box
-                self.track_status = "lost"
+        for track in self.tracks:
+            if track.kf.initialised:
+                track.kf.predict(self.spec.control_dt)
+                if self.time - track.last_update > p.lost_timeout and track.status != "done":
+                    track.kf.initialised = False  # lost: drop it, start afresh from the next good box
+                    track.status = "lost"
         if not new_frame:
             return
         usable = [b for b, c in boxes if self._usable(b, c)]
         candidates = [m for b in usable if (m := self.measure(b, self._bottom_cut(b))) is not None]
         if not candidates:
-            self.measurement = None
+            for track in self.tracks:
+                track.measurement = None
             return
-        if not self.kf.initialised:
-            self.measurement, R = candidates[0]  # the most confident usable box
-            self.kf.start(self.measurement, R)
-            self.last_update = self.time
-            self.track_status = "tracking"
-            return
-        d2, (z, R) = min(((self.kf.mahalanobis2(z, R), (z, R)) for z, R in candidates), key=lambda t: t[0])
-        self.measurement = z
-        if d2 > p.gate_chi2:
-            self.rejected += 1  # an outlier: the prediction stands
-            return
-        self.kf.update(z, R)
-        self.last_update = self.time
+        free = list(range(len(candidates)))
+        pairs = sorted(
+            (t.kf.mahalanobis2(z, R), i, j)
+            for i, t in enumerate(self.tracks)
+            if t.kf.initialised
+            for j, (z, R) in enumerate(candidates)
+        )
+        handled: set[int] = set()
+        for d2, i, j in pairs:
+            if i in handled or j not in free:
+                continue
+            handled.add(i)
+            track, (z, R) = self.tracks[i], candidates[j]
+            track.measurement = z
+            if d2 > p.gate_chi2:
+                track.rejected += 1  # an outlier for this track: its prediction stands
+                continue
+            free.remove(j)
+            track.kf.update(z, R)
+            track.last_update = self.time
+        # Measurements left over start tracks in free slots, the most confident first.
+        for track in self.tracks:
+            if not free:
+                break
+            if not track.kf.initialised and track.status != "done":
+                track.measurement, R = candidates[free.pop(0)]
+                track.kf.start(track.measurement, R)
+                track.last_update = self.time
+                track.status = "tracking"
 
     def _level1_landed(self) -> bool:
-        p, kf = self.params, self.kf
-        if kf.initialised and self.time - self.last_update > p.coast_time:
-            return False  # coasting: the rest timer pauses
-        at_rest = (
-            kf.initialised
-            and math.dist(kf.position[:2], self.spec.pad) < p.pad_radius
-            and float(np.linalg.norm(kf.velocity)) < p.rest_speed
-            and kf.speed_std < p.rest_speed
-            and kf.position[2] < p.rest_height
-        )
-        self.rest_for = self.rest_for + self.spec.control_dt if at_rest else 0.0
-        return self.rest_for >= p.rest_time - 1e-9
+        p = self.params
+        for track in self.tracks:
+            kf = track.kf
+            if track.status in ("none", "done") or (
+                kf.initialised and self.time - track.last_update > p.coast_time
+            ):
+                continue  # never started (no evidence), done, or coasting: the rest timer pauses
+            at_rest = (
+                kf.initialised
+                and min(math.dist(kf.position[:2], site) for site in self.sites) < p.pad_radius
+                and float(np.linalg.norm(kf.velocity)) < p.rest_speed
+                and kf.speed_std < p.rest_speed
+                and kf.position[2] < p.rest_height
+            )
+            track.rest_for = track.rest_for + self.spec.control_dt if at_rest else 0.0
+            if track.rest_for >= p.rest_time - 1e-9:
+                track.status = "done"
+        started = [t for t in self.tracks if t.status != "none"]
+        return bool(started) and all(t.status == "done" for t in started)
 
     def _debug_extra(self) -> dict[str, Any]:
         kf = self.kf
-        return {
-            "track": self.track_status if kf.initialised or self.track_status == "lost" else "none",
+        extra = {}
+        if len(self.tracks) > 1:
+            extra["tracks"] = [t.status for t in self.tracks]
+        return extra | {
+            # The filter's state ("done" tracks still follow their drone: tracking).
+            "track": "tracking" if kf.initialised else ("lost" if self.track_status == "lost" else "none"),
             "level1_position": kf.position.round(3).tolist() if kf.initialised else None,
             "level1_velocity": kf.velocity.round(3).tolist() if kf.initialised else None,
             "level1_speed_std": round(kf.speed_std, 3) if kf.initialised else None,

@@ -201,19 +201,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 130
     if args.compare:
         from marl_land.runner.compare import write_comparison
-        from marl_land.runner.run import read_episodes
+        from marl_land.runner.rundir import read_episodes
 
         write_comparison(run_dir, summary, read_episodes(run_dir))
     return _report(args, summary, run_dir, rules)
 
 
 def _report(args: argparse.Namespace, summary: dict[str, Any], run_dir: Path, rules: list[Any]) -> int:
-    import yaml
-
     from marl_land.runner import expect as ex
-    from marl_land.runner.run import CONFIG_FILE, read_episodes
+    from marl_land.runner.rundir import read_config, read_episodes
 
-    stored = yaml.safe_load((run_dir / CONFIG_FILE).read_text(encoding="utf-8"))
+    stored = read_config(run_dir)
+    assert stored is not None  # run_experiment wrote it
     expectations = ex.parse_block(stored["experiment"].get("expect") or {}) + rules
     if args.check and not expectations:
         raise ValueError("--check: the experiment has no expect: block and no --expect was given")

@@ -1,23 +1,34 @@
 """One episode: the policies fly the drones through the PettingZoo parallel API; metrics come from ``infos``.
 
 Policies get observations only. The runner reads the ground truth in ``infos`` (and the policies' ``debug``
-dicts, for their decisions) to score the episode; nothing flows back. Per-episode metrics
-(:func:`run_episode`'s ``"metrics"``; times in s from the episode start, distances in m):
+dicts, for their decisions) to score the episode; nothing flows back. The drones are the world's, highest
+priority first; ``<d>`` below is a drone's name without its underscore (``level1`` for ``level_1``). The
+*focus* drone is the first drone whose agent file the experiment compares (``level_2`` in the paper's
+experiments): the state, decision and detector figures are its. Per-episode metrics (:func:`run_episode`'s
+``"metrics"``; times in s from the episode start, distances in m):
 
-* ``level{1,2}_landed`` / ``_on_target`` / ``_landing_error_m`` (horizontal distance from the drone's centre
-  to its site's centre at touch-down) / ``_landed_at_s`` (touch-down time) / ``_crashed``;
-* ``success``: both landed on target, no crash, no contact; ``contact``: any drone-drone contact;
-* ``min_separation_m`` / ``min_separation_xy_m``: smallest 3D / horizontal distance between the drones'
-  centres while Level I is airborne; ``intrusion_s``: time Level II spent in Level I's safety cylinder;
-* ``level2_state_s``: time Level II's policy spent in each state; ``level2_waiting_s``;
-* ``level2_sees_level1_s``: Level II's policy first switched to ``waiting`` (it detected Level I);
-* ``decision_at_s``: when Level II's policy decided Level I had landed (first switch to ``moving``);
-  ``decision_latency_s`` = that minus Level I's true touch-down (negative: a premature, unsafe decision);
-* ``detector``: over Level II's new frames while its policy looks for Level I (states ``normal`` and
-  ``waiting``), ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
+* ``<d>_landed`` / ``_on_target`` / ``_landing_error_m`` (horizontal distance from the drone's centre to its
+  site's centre at touch-down) / ``_landed_at_s`` (touch-down time) / ``_crashed``, for every drone;
+* ``success``: every drone landed on target, no crash, no contact; ``contact``: any drone-drone contact;
+* ``min_separation_m`` / ``min_separation_xy_m``: smallest 3D / horizontal distance between two drones'
+  centres while the higher-priority one of the pair is airborne (over all pairs); ``intrusion_s``: time the
+  drones spent in the safety cylinder of an airborne higher-priority drone;
+* ``pairs``: per pair ``"<higher>|<lower>"``: ``min_separation_m``, ``min_separation_xy_m`` (while the
+  higher one is airborne), ``contacts`` (count) and ``lower_first`` (the lower-priority drone touched down
+  while the higher-priority one was flying: the hazard the priority scheme exists to avoid);
+  ``lower_first``: any pair's;
+* ``level2_state_s``: time the focus drone's policy spent in each state; ``level2_waiting_s``;
+* ``level2_sees_level1_s``: the focus drone's policy first switched to ``waiting`` (it detected Level I);
+* ``decision_at_s``: when the focus drone's policy decided Level I had landed (first switch to
+  ``moving``); ``decision_latency_s`` = that minus Level I's true touch-down (negative: a premature, unsafe
+  decision);
+* ``detector``: over the focus drone's new frames while its policy looks for Level I (states ``normal``
+  and ``waiting``), ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
   ``misses`` (true box, no such box), ``false_positives`` (kept boxes matching no true box), ``frames``.
-* ``detector_backend``: the runtime of Level II's YOLO forward (``"torch"`` or ``"onnx"``; None when no
-  YOLO detector ran: oracle, no avoidance).
+* ``detector_backend``: the runtime of the focus drone's YOLO forward (``"torch"`` or ``"onnx"``; None when
+  no YOLO detector ran: oracle, no avoidance).
+
+"Level I" is the highest-priority drone (the paper's).
 """
 
 from __future__ import annotations
@@ -42,29 +53,42 @@ def _iou(a: Any, b: Any) -> float:
     return float(box_iou([a], [b])[0, 0])
 
 
+def short(name: str) -> str:
+    """A drone's name as metric keys write it: ``level_1`` -> ``level1`` (no underscore)."""
+    return name.replace("_", "")
+
+
 @dataclass
 class _Log:
     """Per-step records of an episode (the trajectory file and the plots are made from these)."""
 
+    names: list[str]
     t: list[float] = field(default_factory=list)
-    pos: dict[str, list[list[float]]] = field(default_factory=lambda: {"level_1": [], "level_2": []})
-    vel: dict[str, list[list[float]]] = field(default_factory=lambda: {"level_1": [], "level_2": []})
+    pos: dict[str, list[list[float]]] = field(default_factory=dict)
+    vel: dict[str, list[list[float]]] = field(default_factory=dict)
+    flying: dict[str, list[bool]] = field(default_factory=dict)
     state: list[str] = field(default_factory=list)
     f: list[float] = field(default_factory=list)
     box: list[list[float]] = field(default_factory=list)
     true_box: list[list[float]] = field(default_factory=list)
     separation: list[float] = field(default_factory=list)
     l1_airborne: list[bool] = field(default_factory=list)
-    intrusion: list[bool] = field(default_factory=list)
+    intrusion: list[int] = field(default_factory=list)
+    """How many drones are inside the safety cylinder of an airborne higher-priority drone, per step."""
+
+    def __post_init__(self) -> None:
+        for name in self.names:
+            self.pos[name], self.vel[name], self.flying[name] = [], [], []
 
     def arrays(self) -> dict[str, np.ndarray]:
         states = sorted(set(self.state))
+        per_drone = {}
+        for name in self.names:
+            per_drone[f"{short(name)}_position"] = np.asarray(self.pos[name]).reshape(-1, 3)
+            per_drone[f"{short(name)}_velocity"] = np.asarray(self.vel[name]).reshape(-1, 3)
         return {
             "t": np.asarray(self.t),
-            "level1_position": np.asarray(self.pos["level_1"]),
-            "level2_position": np.asarray(self.pos["level_2"]),
-            "level1_velocity": np.asarray(self.vel["level_1"]),
-            "level2_velocity": np.asarray(self.vel["level_2"]),
+            **per_drone,
             "level2_state": np.asarray([states.index(s) for s in self.state], np.int16),
             "level2_state_names": np.asarray(states),
             "f_px": np.asarray(self.f),
@@ -72,7 +96,7 @@ class _Log:
             "true_box": np.asarray(self.true_box).reshape(-1, 4),
             "separation_m": np.asarray(self.separation),
             "level1_airborne": np.asarray(self.l1_airborne),
-            "intrusion": np.asarray(self.intrusion),
+            "intrusion": np.asarray(self.intrusion) > 0,
         }
 
 
@@ -127,7 +151,7 @@ def run_episode(
     (the detector on ONNX Runtime): that import alone is ~1.5 s.
     """
     from marl_land.env.landing import LandingEnv
-    from marl_land.env.specs import build_policy
+    from marl_land.policies.registry import build_policy
 
     torch = sys.modules.get("torch")
     if torch is not None:
@@ -136,8 +160,12 @@ def run_episode(
     seed = spec.seed + index
     wall0 = time.perf_counter()
     control_dt = 1.0 / resolved.world.physics.control_hz
+    world = resolved.world
+    names = world.names
+    focus = spec.compared[0]
+    first = names[0]  # Level I
     policies = {
-        role: build_policy(agent, resolved.world, control_dt) for role, agent in variant.agents.items()
+        drone: build_policy(agent, world, control_dt, drone) for drone, agent in variant.agents.items()
     }
     oracle = any("oracle_bbox" in getattr(pol, "privileged_keys", ()) for pol in policies.values())
     env = LandingEnv(
@@ -156,8 +184,8 @@ def run_episode(
         obs, infos = env.reset(seed=seed)
         last_info = dict(infos)
         # Detector figures only for policies that run one (a lander without avoidance reports no boxes).
-        detects = hasattr(getattr(policies["level_2"], "params", None), "detector")
-        log = _Log()
+        detects = hasattr(getattr(policies[focus], "params", None), "detector")
+        log = _Log(names)
         events: list[dict[str, Any]] = []
         det = {"frames": 0, "hits": 0, "misses": 0, "false_positives": 0}
         states: dict[str, float] = {}
@@ -170,21 +198,22 @@ def run_episode(
         last_f = None
         while env.agents:
             actions = {a: policies[a].act(obs[a]) for a in env.agents}
-            t = float(last_info["level_2"]["time"])
-            dbg2 = policies["level_2"].debug
+            focus_info = last_info[focus]
+            t = float(focus_info["time"])
+            dbg2 = policies[focus].debug
             state = _level2_state(dbg2)
             sigma = dbg2.get("sigma_px", sigma)
-            if "level_2" in env.agents:
+            if focus in env.agents:
                 states[state] = states.get(state, 0.0) + control_dt
                 if decision_at is None and state == "moving":
                     decision_at = t
                 if seen_at is None and state == "waiting":
                     seen_at = t
-                stamp = float(obs["level_2"]["image_stamp"][0])
+                stamp = float(obs[focus]["image_stamp"][0])
                 # The rules run the detector only until they decide (normal flight and waiting).
                 if stamp != last_stamp and detects and state in ("normal", "waiting"):
                     last_stamp = stamp
-                    truth = last_info["level_2"]["level_1_bbox"]
+                    truth = focus_info["true_boxes"][first]
                     kept = [b for b, _ in dbg2["boxes"] or []]
                     det["frames"] += 1
                     matched = truth is not None and any(_iou(b, truth) >= MATCH_IOU for b in kept)
@@ -193,11 +222,12 @@ def run_episode(
                     det["false_positives"] += len(kept) - int(matched)
             if record_video and t + 1e-9 >= next_frame_t:
                 next_frame_t += 1.0 / spec.video_fps
-                frames.append(_video_frame(env.render(), _annotated_camera(obs["level_2"], dbg2, sigma, t)))
+                frames.append(_video_frame(env.render(), _annotated_camera(obs[focus], dbg2, sigma, t)))
             log.t.append(t)
-            for role in ("level_1", "level_2"):
-                log.pos[role].append(list(last_info[role]["pose"]["position"]))
-                log.vel[role].append(list(last_info[role]["velocity"]))
+            for name in names:
+                log.pos[name].append(list(last_info[name]["pose"]["position"]))
+                log.vel[name].append(list(last_info[name]["velocity"]))
+                log.flying[name].append(last_info[name]["mode"] == "flying")
             log.state.append(state)
             # f(t) where a sample computed a new value (the debug dict holds the last one in between).
             f = dbg2.get("f")
@@ -205,16 +235,17 @@ def run_episode(
             last_f = f
             boxes = dbg2.get("boxes") or []
             log.box.append(list(boxes[0][0]) if boxes else [math.nan] * 4)
-            truth = last_info["level_2"]["level_1_bbox"]
+            truth = focus_info["true_boxes"][first]
             log.true_box.append(list(truth) if truth is not None else [math.nan] * 4)
-            log.separation.append(last_info["level_2"]["separation"]["xyz"])
-            log.l1_airborne.append(last_info["level_2"]["other_airborne"])
-            log.intrusion.append(bool(last_info["level_2"]["in_safety_cylinder"]))
+            log.separation.append(focus_info["separation"]["xyz"])
+            log.l1_airborne.append(bool(focus_info["higher_airborne"]))
+            log.intrusion.append(sum(bool(last_info[n].get("in_safety_cylinder")) for n in names[1:]))
             obs_new, _, _, _, infos = env.step(actions)
-            for role, info in infos.items():
-                last_info[role] = info
-                if role == "level_2" or "level_2" not in infos:
-                    events.extend(info["events"])
+            # The world's events of a step are in every live agent's info: take them from one of them.
+            if infos:
+                events.extend(next(iter(infos.values()))["events"])
+            for name, info in infos.items():
+                last_info[name] = info
             obs = {**obs, **obs_new}
         metrics = _metrics(resolved, last_info, log, events, states, decision_at, det)
         metrics.update(
@@ -224,12 +255,12 @@ def run_episode(
                 "cell": variant.cell,
                 "episode": index,
                 "seed": seed,
-                "scenario": last_info["level_2"]["scenario"],
+                "scenario": last_info[names[-1]]["scenario"],
                 "level2_sees_level1_s": None if seen_at is None else round(seen_at, 4),
                 "sigma_px": sigma,
                 # Which runtime ran Level II's detector ("torch" / "onnx"; None: no YOLO detector ran).
-                "detector_backend": getattr(policies["level_2"], "detector_backend", None),
-                "sim_time_s": round(float(last_info["level_2"]["time"]), 4),
+                "detector_backend": getattr(policies[focus], "detector_backend", None),
+                "sim_time_s": round(max(float(i["time"]) for i in last_info.values()), 4),
                 "wall_time_s": round(time.perf_counter() - wall0, 2),
             }
         )
@@ -248,38 +279,53 @@ def _metrics(
     det: dict[str, int],
 ) -> dict[str, Any]:
     world = resolved.world
+    names = world.names
     out: dict[str, Any] = {}
-    for role, short, site in (
-        ("level_1", "level1", world.pad.position),
-        ("level_2", "level2", world.zone.position),
-    ):
-        info = last_info[role]
-        landed = [e for e in events if e["type"] == "landed" and e["drone"] == role]
+    for name in names:
+        info, key, site = last_info[name], short(name), world.site(name).position
+        landed = [e for e in events if e["type"] == "landed" and e["drone"] == name]
         x, y, _ = info["pose"]["position"]
-        out[f"{short}_landed"] = bool(info["landed"])
-        out[f"{short}_on_target"] = bool(info["landed"] and info["on_target"])
-        out[f"{short}_crashed"] = bool(info["crashed"] or info["out_of_bounds"])
-        out[f"{short}_landing_error_m"] = (
+        out[f"{key}_landed"] = bool(info["landed"])
+        out[f"{key}_on_target"] = bool(info["landed"] and info["on_target"])
+        out[f"{key}_crashed"] = bool(info["crashed"] or info["out_of_bounds"])
+        out[f"{key}_landing_error_m"] = (
             round(math.hypot(x - site[0], y - site[1]), 4) if info["landed"] else None
         )
-        out[f"{short}_landed_at_s"] = round(landed[-1]["time"], 4) if landed and info["landed"] else None
-    contact = any(e["type"] == "contact" for e in events)
-    out["contact"] = contact
+        out[f"{key}_landed_at_s"] = round(landed[-1]["time"], 4) if landed and info["landed"] else None
+    contacts = [e for e in events if e["type"] == "contact"]
+    out["contact"] = bool(contacts)
     out["success"] = bool(
-        out["level1_on_target"] and out["level2_on_target"] and not contact
-        and not out["level1_crashed"] and not out["level2_crashed"]
-    )  # fmt: skip
-    sep = np.asarray(log.separation)
-    airborne = np.asarray(log.l1_airborne, dtype=bool)
-    p1, p2 = np.asarray(log.pos["level_1"]), np.asarray(log.pos["level_2"])
-    sep_xy = np.hypot(*(p1[:, :2] - p2[:, :2]).T) if len(p1) else np.zeros(0)
-    out["min_separation_m"] = round(float(sep[airborne].min()), 4) if airborne.any() else None
-    out["min_separation_xy_m"] = round(float(sep_xy[airborne].min()), 4) if airborne.any() else None
+        all(out[f"{short(n)}_on_target"] and not out[f"{short(n)}_crashed"] for n in names) and not contacts
+    )
+    t = np.asarray(log.t)
+    pos = {n: np.asarray(log.pos[n]).reshape(-1, 3) for n in names}
+    flying = {n: np.asarray(log.flying[n], dtype=bool) for n in names}
+    pairs: dict[str, dict[str, Any]] = {}
+    for i, upper in enumerate(names):
+        for lower in names[i + 1 :]:
+            d = pos[lower] - pos[upper]
+            airborne = flying[upper]
+            sep, sep_xy = np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1])
+            down = out[f"{short(lower)}_landed_at_s"]
+            # Touch-down while the higher drone flew: its state at the last logged step before touch-down.
+            k = int(np.searchsorted(t, down, side="right")) - 1 if down is not None and len(t) else -1
+            pairs[f"{upper}|{lower}"] = {
+                "min_separation_m": round(float(sep[airborne].min()), 4) if airborne.any() else None,
+                "min_separation_xy_m": round(float(sep_xy[airborne].min()), 4) if airborne.any() else None,
+                "contacts": sum(1 for e in contacts if e.get("drones") == [upper, lower]),
+                "lower_first": bool(k >= 0 and flying[upper][k]),
+            }
+    out["pairs"] = pairs
+    out["lower_first"] = any(p["lower_first"] for p in pairs.values())
+    seps = [p["min_separation_m"] for p in pairs.values() if p["min_separation_m"] is not None]
+    seps_xy = [p["min_separation_xy_m"] for p in pairs.values() if p["min_separation_xy_m"] is not None]
+    out["min_separation_m"] = min(seps) if seps else None
+    out["min_separation_xy_m"] = min(seps_xy) if seps_xy else None
     out["intrusion_s"] = round(sum(log.intrusion) / world.physics.control_hz, 4)
     out["level2_state_s"] = {k: round(v, 4) for k, v in sorted(states.items())}
     out["level2_waiting_s"] = round(states.get("waiting", 0.0), 4)
     out["decision_at_s"] = None if decision_at is None else round(decision_at, 4)
-    l1_down = out["level1_landed_at_s"]
+    l1_down = out[f"{short(names[0])}_landed_at_s"]
     out["decision_latency_s"] = (
         None if decision_at is None or l1_down is None else round(decision_at - l1_down, 4)
     )

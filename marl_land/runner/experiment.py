@@ -1,6 +1,7 @@
 """An experiment resolved into what its episodes need: the world, the agents of each variant, the seeds.
 
-A *variant* is one Level II agent file crossed with one cell of the sweep grid; every variant flies the
+A *variant* is one policy of the experiment (an agent file per drone; the files of the compared drones
+vary) crossed with one cell of the sweep grid; every variant flies the
 same episodes (episode ``i`` seeded ``seed + i``), so variants differ only in what is being compared.
 The resolved form is self-contained (world and agent files embedded): it is what ``config.yaml`` stores,
 so ``--resume`` replays exactly what was started even if the files changed since.
@@ -28,9 +29,9 @@ class Variant:
     """One policy configuration of an experiment.
 
     Attributes:
-        name: unique, readable: the Level II agent's name, plus ``[param=value, ...]`` for a sweep cell.
-        policy: name of the Level II agent file (what summaries group by).
-        agents: the agent spec per role, with the experiment's parameter overrides applied.
+        name: unique, readable: the compared drone's agent name, plus ``[param=value, ...]`` for a sweep cell.
+        policy: name of the compared drone's agent file (what summaries group by).
+        agents: the agent spec per drone, with the experiment's parameter overrides applied.
         cell: the sweep values of this variant (``{"level_2.sigma_px": 150, ...}``).
     """
 
@@ -88,28 +89,32 @@ def _with_params(agent: AgentSpec, params: dict[str, Any]) -> AgentSpec:
 
 
 def resolve(spec: ExperimentSpec, source: str | Path = "<experiment>") -> Resolved:
-    """Load the experiment's world and agents and expand its Level II agents x sweep cells."""
+    """Load the experiment's world and agents and expand its policies x sweep cells.
+
+    Raises:
+        ValueError: the agents, params or sweep name drones the world does not fly (or miss one).
+    """
     world = load_world(spec.world)
-    level1 = load_agent(spec.agents["level_1"])  # type: ignore[arg-type]
+    spec.check_drones(world)
     keys = list(spec.sweep)
     cells = [dict(zip(keys, values, strict=True)) for values in itertools.product(*spec.sweep.values())]
+    loaded: dict[str, AgentSpec] = {}
     variants = []
-    for ref in spec.level2_agents:
-        level2 = load_agent(ref)
-        policy = Path(ref).stem
+    for files in spec.policies():
+        agents = {d: loaded.setdefault(ref, load_agent(ref)) for d, ref in files.items()}
+        policy = Path(files[spec.compared[0]]).stem
         for cell in cells:
-            overrides: dict[str, dict[str, Any]] = {"level_1": {}, "level_2": {}}
+            overrides: dict[str, dict[str, Any]] = {d: {} for d in agents}
             for key, value in {**spec.params, **cell}.items():
-                role, _, param = key.partition(".")
-                overrides[role][param] = value
+                drone, _, param = key.partition(".")
+                overrides[drone][param] = value
             label = ", ".join(f"{k.split('.', 1)[1]}={v}" for k, v in cell.items())
             variants.append(
                 Variant(
                     f"{policy}[{label}]" if label else policy,
                     policy,
-                    {"level_1": _with_params(level1, overrides["level_1"]),
-                     "level_2": _with_params(level2, overrides["level_2"])},
+                    {d: _with_params(a, overrides[d]) for d, a in agents.items()},
                     cell,
                 )
-            )  # fmt: skip
+            )
     return Resolved(spec, world, variants, str(source))

@@ -1,6 +1,6 @@
 """The Ray backend of the runner: every (variant, episode) as a Ray task over a cluster or a local instance.
 
-Each task takes one CPU and flies its episode with the process pool's ``run._work`` into a temporary
+Each task takes one CPU and flies its episode with :func:`~marl_land.runner.task.fly_episode` into a temporary
 directory on its node, then returns the metrics together with the bytes of the files it wrote (the
 trajectory ``.npz``, the video ``.mp4``). The driver writes those files into the run directory and then
 appends the episode's line, as the pool path does, so results stream back one episode at a time and the
@@ -18,12 +18,12 @@ import signal
 import socket
 import tempfile
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from marl_land.runner.run import _work
+from marl_land.runner.task import EpisodeTask, Finished, fly_episode
 from marl_land.runner.workers import THREAD_ENV
 
 INSTALL_HINT = 'pip install -e ".[ray]" (or pip install "marl_land[ray]")'
@@ -117,9 +117,9 @@ def describe() -> str:
 
 
 def _episode(config: dict[str, Any], variant: str, index: int, video: bool) -> tuple[dict, dict[str, bytes]]:
-    """Ray task: one episode via ``run._work`` into a scratch directory; its metrics and files' bytes."""
+    """Ray task: one episode via ``fly_episode`` into a scratch directory; its metrics and files' bytes."""
     with tempfile.TemporaryDirectory(prefix="marl_land-episode-") as tmp:
-        metrics = _work((config, variant, index, video, tmp))
+        metrics = fly_episode(config, EpisodeTask(variant, index, video), tmp)
         root = Path(tmp)
         files = {
             p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
@@ -139,16 +139,17 @@ def _write(run_dir: Path, relative: str, data: bytes) -> None:
 
 def run_tasks(
     config: dict[str, Any],
-    tasks: list[tuple[str, int, bool]],
+    tasks: Sequence[EpisodeTask],
     run_dir: Path,
-    finished: Callable[[dict[str, Any]], None],
-    bar: Any,
+    finished: Finished,
+    workers: int,
 ) -> None:
-    """Fly ``tasks`` (variant name, episode index, video) as Ray tasks in the connected session.
+    """Fly ``tasks`` as Ray tasks in the connected session (:class:`~marl_land.runner.task.RunTasks`).
 
     Each finished episode's files are written and ``finished`` is called as it arrives (any order). On an
     exception (Ctrl-C, SIGTERM, a failed episode) the outstanding tasks are cancelled and it propagates;
-    what was already handed to ``finished`` stays.
+    what was already handed to ``finished`` stays. ``workers`` is not read here: it sized the local Ray
+    instance of the :func:`session` (a cluster has its own CPUs), and each task takes one CPU.
     """
     if not tasks:
         return  # nothing to fly: no session was opened (and ray.put would start one)
@@ -167,8 +168,6 @@ def run_tasks(
                 for relative, data in files.items():
                     _write(run_dir, relative, data)
                 finished(metrics)
-                if bar is not None:
-                    bar.update()
     except BaseException:
         for ref in pending:
             with contextlib.suppress(Exception):

@@ -8,13 +8,14 @@ recorded in ``episodes.jsonl``.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from marl_land.runner.experiment import Resolved
-from marl_land.runner.run import CONFIG_FILE, _slug, _work, read_episodes
+from marl_land.runner.report import write_report
+from marl_land.runner.rundir import CONFIG_FILE, episode_stem, jsonable, read_config, read_episodes
+from marl_land.runner.task import EpisodeTask, fly_episode
 
 NONDETERMINISTIC = ("wall_time_s",)
 """Metrics that legitimately differ between a run and its replay."""
@@ -25,10 +26,10 @@ def replay(
 ) -> dict[str, Any]:
     """Replay episode ``episode`` of ``variant`` (default: the run's first); returns
     ``{"metrics", "recorded", "matches", "output_dir", "differences"}``."""
-    config = run_dir / CONFIG_FILE
-    if not config.is_file():
+    stored = read_config(run_dir)
+    if stored is None:
         raise ValueError(f"{run_dir}: not a run directory (no {CONFIG_FILE})")
-    resolved = Resolved.from_dict(yaml.safe_load(config.read_text(encoding="utf-8")), str(config))
+    resolved = Resolved.from_dict(stored, str(run_dir / CONFIG_FILE))
     names = [v.name for v in resolved.variants]
     name = variant or names[0]
     if name not in names:
@@ -38,22 +39,16 @@ def replay(
         name = matches[0]
     if not 0 <= episode < resolved.spec.episodes:
         raise ValueError(f"--episode: {episode} is outside 0..{resolved.spec.episodes - 1}")
-    target = out or run_dir / "replay" / f"{_slug(name)}__{episode:04d}"
+    target = out or run_dir / "replay" / episode_stem(name, episode)
     target.mkdir(parents=True, exist_ok=True)
-    metrics = _work((resolved.to_dict(), name, episode, True, str(target)))
-    from marl_land.runner.report import write_report
-
+    metrics = fly_episode(resolved.to_dict(), EpisodeTask(name, episode, True), target)
     write_report(resolved, target, [metrics])
     recorded = next(
         (e for e in read_episodes(run_dir) if e["variant"] == name and e["episode"] == episode), None
     )
     diff = []
     if recorded is not None:
-        import json
-
-        from marl_land.runner.run import _jsonable
-
-        a = json.loads(json.dumps(_jsonable(metrics), sort_keys=True))
+        a = json.loads(json.dumps(jsonable(metrics), sort_keys=True))
         diff = [
             k
             for k in sorted(set(a) | set(recorded))

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from marl_land.runner.experiment import Resolved
+from marl_land.runner.rundir import slug, trajectory_path
 
 PAPER_TIMELINE = {"level2_sees_level1_s": 11.0, "decision_at_s": 37.0}
 """The paper's flight (Section III, Fig. 8): Level I detected after 11 s; "landed" decided at 37 s."""
@@ -216,9 +217,7 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
 
 
 def _load_trajectory(run_dir: Path, variant: str, episode: int) -> dict[str, np.ndarray] | None:
-    from marl_land.runner.run import _slug
-
-    path = run_dir / "trajectories" / f"{_slug(variant)}__{episode:04d}.npz"
+    path = trajectory_path(run_dir, variant, episode)
     if not path.is_file():
         return None
     with np.load(path, allow_pickle=False) as data:
@@ -247,8 +246,6 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from marl_land.runner.run import _slug
-
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)
     written: list[Path] = []
@@ -257,7 +254,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
         tr = _load_trajectory(run_dir, name, ep["episode"])
         if tr is None or len(tr["t"]) == 0:
             continue
-        slug = _slug(name)
+        stem = slug(name)
         t, names, states = tr["t"], tr["level2_state_names"], tr["level2_state"]
 
         fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -268,7 +265,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
         ax.set(xlabel="time (s)", ylabel="cm/s", title=f"Level II x, y velocity (world) - {name}")
         ax.legend(loc="upper right", fontsize=8, ncol=2)
         fig.tight_layout()
-        written.append(out / f"{slug}__velocity.png")
+        written.append(out / f"{stem}__velocity.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
 
@@ -282,7 +279,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
                 ax.axhline(ep["sigma_px"], color="tab:red", ls="--", label="sigma")
             ax.legend(loc="upper right", fontsize=8)
             fig.tight_layout()
-            written.append(out / f"{slug}__f.png")
+            written.append(out / f"{stem}__f.png")
             fig.savefig(written[-1], dpi=120)
             plt.close(fig)
 
@@ -299,24 +296,34 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
                    title="Level I box centre in Level II's image")  # fmt: skip
             ax.legend(loc="lower left", fontsize=8)
             fig.tight_layout()
-            written.append(out / f"{slug}__box_track.png")
+            written.append(out / f"{stem}__box_track.png")
             fig.savefig(written[-1], dpi=120)
             plt.close(fig)
 
         fig, ax = plt.subplots(figsize=(5.5, 5))
-        p1, p2 = tr["level1_position"], tr["level2_position"]
-        pad, zone = world.pad, world.zone
-        ax.add_patch(plt.Rectangle((pad.position[0] - pad.size[0] / 2, pad.position[1] - pad.size[1] / 2),
-                                   *pad.size, color="0.85", label="pad (tag 6)"))  # fmt: skip
-        ax.add_patch(plt.Circle(zone.position[:2], zone.radius, color="#9bb7e0", label="zone"))
-        ax.plot(p1[:, 0], p1[:, 1], color="tab:orange", label="Level I")
-        ax.plot(p2[:, 0], p2[:, 1], color="tab:blue", label="Level II")
+        for k, site in enumerate(d.site for d in world.drones.values()):
+            if site.kind == "pad":
+                corner = (site.position[0] - site.size[0] / 2, site.position[1] - site.size[1] / 2)
+                label = f"pad (tag {site.tag_id})"
+                ax.add_patch(plt.Rectangle(corner, *site.size, color="0.85", label=label))
+            else:
+                ax.add_patch(plt.Circle(site.position[:2], site.radius, color="#9bb7e0",
+                                        label="zone" if k <= 1 else None))  # fmt: skip
+        colours = ["tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
+        for k, drone in enumerate(world.names):
+            path = tr[f"{drone.replace('_', '')}_position"]
+            label = (
+                {"level_1": "Level I", "level_2": "Level II"}.get(drone, drone)
+                if len(world.names) == 2
+                else drone
+            )
+            ax.plot(path[:, 0], path[:, 1], color=colours[k % len(colours)], label=label)
         for tag in world.tags:
             ax.plot(tag.position[0], tag.position[1], "ks", ms=4)
         ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", title="top-down paths (tags: squares)")
         ax.legend(loc="lower right", fontsize=8)
         fig.tight_layout()
-        written.append(out / f"{slug}__paths.png")
+        written.append(out / f"{stem}__paths.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
 
@@ -329,7 +336,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
         ax.set(xlabel="time (s)", ylabel="m", title=f"separation of the drones - {name}", ylim=(0, None))
         ax.legend(loc="upper right", fontsize=8)
         fig.tight_layout()
-        written.append(out / f"{slug}__separation.png")
+        written.append(out / f"{stem}__separation.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
     return written

@@ -1,16 +1,17 @@
 """Run an experiment: every (variant, episode) once, in parallel, resumable, then the report.
 
-Outputs in the run directory (DESIGN.md "Run outputs"): ``config.yaml`` (the fully resolved experiment),
-``episodes.jsonl`` (one complete JSON line per finished episode, appended with one ``write`` + ``fsync``),
-``trajectories/<variant>__<episode>.npz``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
+Outputs in the run directory (:mod:`marl_land.runner.rundir`): ``config.yaml`` (the fully resolved
+experiment), ``episodes.jsonl`` (one complete JSON line per finished episode, appended with one ``write`` +
+``fsync``), ``trajectories/<variant>__<episode>.npz``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
 ``videos/*.mp4``.
 
-Backends: ``local`` flies episodes in a process pool of ``workers`` processes (by default one per core
-this process may use, at most one per episode to run; :mod:`marl_land.runner.workers`), or in this process
-when that is 1; ``ray`` spreads them as Ray tasks over a cluster (:mod:`marl_land.runner.ray_backend`: the
-driver writes every file, so the nodes need no shared filesystem). Both hand each finished episode to the
-same code, which appends its line. Worker processes (pool and Ray) run torch, BLAS and llvmpipe on one
-thread each.
+Backends (one interface, :class:`marl_land.runner.task.RunTasks`): ``local``
+(:mod:`marl_land.runner.local`) flies episodes in a process pool of ``workers`` processes (by default one
+per core this process may use, at most one per episode to run; :mod:`marl_land.runner.workers`), or in this
+process when that is 1; ``ray`` spreads them as Ray tasks over a cluster (:mod:`marl_land.runner.ray_backend`:
+the driver writes every file, so the nodes need no shared filesystem). Both hand each finished episode to
+the same code here, which appends its line. Worker processes (pool and Ray) run torch, BLAS and llvmpipe on
+one thread each.
 
 Interrupts: Ctrl-C or SIGTERM stops the pool (cancels the Ray tasks), keeps every finished line and exits;
 ``--resume RUN_DIR`` re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and
@@ -20,102 +21,28 @@ runs only what is missing. Each episode depends only on its variant and seed, so
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import dataclasses
-import json
-import math
-import multiprocessing as mp
-import os
-import re
 import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
-
 from marl_land.runner.experiment import Resolved, Variant
-from marl_land.runner.workers import check_workers, pool_initializer, usable_cores, worker_count
+from marl_land.runner.report import write_report
+from marl_land.runner.rundir import (
+    CONFIG_FILE,
+    EPISODES_FILE,
+    append_episode,
+    read_config,
+    read_episodes,
+    write_config,
+)
+from marl_land.runner.task import EpisodeTask, RunTasks
+from marl_land.runner.workers import check_workers, usable_cores, worker_count
 
-EPISODES_FILE = "episodes.jsonl"
-CONFIG_FILE = "config.yaml"
 BACKENDS = ("local", "ray")
-
-
-def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", name).strip("_")
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def read_episodes(run_dir: Path, repair: bool = False) -> list[dict[str, Any]]:
-    """The finished episodes of a run. With ``repair``, a torn last line (no newline: the process died
-    while writing it) is cut off the file so that appending continues cleanly."""
-    path = run_dir / EPISODES_FILE
-    if not path.is_file():
-        return []
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        if repair:
-            with open(path, "r+b") as f:
-                f.truncate(cut)
-        data = data[:cut]
-    out = []
-    for number, line in enumerate(data.decode("utf-8").splitlines(), 1):
-        if line.strip():
-            try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{path}: line {number}: not JSON ({exc.msg})") from None
-    return out
-
-
-def _append(path: Path, record: dict[str, Any]) -> None:
-    line = (json.dumps(_jsonable(record), sort_keys=True) + "\n").encode("utf-8")
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        os.write(fd, line)  # one write of a whole line: readers never see half of it
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _work(args: tuple[dict[str, Any], str, int, bool, str]) -> dict[str, Any]:
-    """Process-pool (and Ray) task: one episode; saves its trajectory (and video) and returns its metrics."""
-    resolved_dict, variant_name, index, video, run_dir = args
-    from marl_land.runner.episode import run_episode
-
-    resolved = Resolved.from_dict(resolved_dict)
-    variant = next(v for v in resolved.variants if v.name == variant_name)
-    result = run_episode(resolved, variant, index, record_video=video)
-    out = Path(run_dir)
-    stem = f"{_slug(variant.name)}__{index:04d}"
-    traj = out / "trajectories"
-    traj.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(traj / f"{stem}.npz", **result["trajectory"])
-    if video and result["frames"]:
-        import imageio.v2 as imageio
-
-        (out / "videos").mkdir(exist_ok=True)
-        fps = resolved.spec.video_fps
-        with imageio.get_writer(out / "videos" / f"{stem}.mp4", fps=fps, macro_block_size=2) as writer:
-            for frame in result["frames"]:
-                writer.append_data(frame)
-    return result["metrics"]
 
 
 class _Stop(KeyboardInterrupt):
@@ -158,8 +85,6 @@ def run_experiment(
             (before anything is written).
         KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
     """
-    from marl_land.runner.report import write_report
-
     if workers is not None:
         check_workers(workers)  # a bad count fails before any file is read
     if backend not in BACKENDS:
@@ -168,11 +93,10 @@ def run_experiment(
         raise ValueError("--address: a Ray cluster's address, only with --backend ray")
     config_path = run_dir / CONFIG_FILE
     if resume:
-        if not config_path.is_file():
+        stored = read_config(run_dir)
+        if stored is None:
             raise ValueError(f"{run_dir}: not a run directory (no {CONFIG_FILE}); nothing to resume")
-        resolved = Resolved.from_dict(
-            yaml.safe_load(config_path.read_text(encoding="utf-8")), str(config_path)
-        )
+        resolved = Resolved.from_dict(stored, str(config_path))
         if extend_to is not None:
             if extend_to < resolved.spec.episodes:
                 raise ValueError(
@@ -224,17 +148,15 @@ def _fly(
     """Write the config (a new or extended run), then fly ``todo``, appending each finished episode's line."""
     run_dir.mkdir(parents=True, exist_ok=True)
     if not keep_config:
-        tmp = (run_dir / CONFIG_FILE).with_suffix(".tmp")
-        tmp.write_text(yaml.safe_dump(resolved.to_dict(), sort_keys=False), encoding="utf-8")
-        tmp.replace(run_dir / CONFIG_FILE)
+        write_config(run_dir, resolved.to_dict())
     done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir, repair=True)}
     spec = resolved.spec
     total = len(resolved.variants) * spec.episodes
-    episodes_path = run_dir / EPISODES_FILE
     tty = progress and sys.stderr.isatty()
+    bar = None
 
     def finished(metrics: dict[str, Any]) -> None:
-        _append(episodes_path, metrics)
+        append_episode(run_dir, metrics)
         n = len(done) + 1
         done.add((metrics["variant"], metrics["episode"]))
         if progress and not tty:
@@ -247,32 +169,20 @@ def _fly(
             )
         if on_episode is not None:
             on_episode(metrics)
+        if bar is not None:
+            bar.update()
 
     def stop(signum: int, frame: object) -> None:
         raise _Stop
 
     previous = signal.signal(signal.SIGTERM, stop) if _main_thread() else None
-    bar = None
     if tty and todo:
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=total - len(todo), unit="episode", desc=spec.name)
     try:
-        tasks = [(resolved, v, i, spec.video and i == 0) for v, i in todo]
-        if backend == "ray":
-            from marl_land.runner import ray_backend
-
-            config = resolved.to_dict()
-            ray_backend.run_tasks(
-                config, [(v.name, i, video) for _, v, i, video in tasks], run_dir, finished, bar
-            )
-        elif workers <= 1:
-            for res, v, i, video in tasks:
-                finished(_work((res.to_dict(), v.name, i, video, str(run_dir))))
-                if bar is not None:
-                    bar.update()
-        else:
-            _run_pool(tasks, run_dir, workers, finished, bar)
+        tasks = [EpisodeTask(v.name, i, spec.video and i == 0) for v, i in todo]
+        _backend(backend)(resolved.to_dict(), tasks, run_dir, finished, workers)
     except (KeyboardInterrupt, _Stop):
         raise KeyboardInterrupt(f"{len(done)}/{total} episodes saved in {run_dir}") from None
     finally:
@@ -282,43 +192,18 @@ def _fly(
             signal.signal(signal.SIGTERM, previous)
 
 
+def _backend(name: str) -> RunTasks:
+    """The ``run_tasks`` of backend ``name`` (one of :data:`BACKENDS`); Ray's is imported only when named."""
+    if name == "ray":
+        from marl_land.runner import ray_backend
+
+        return ray_backend.run_tasks
+    from marl_land.runner import local
+
+    return local.run_tasks
+
+
 def _main_thread() -> bool:
     import threading
 
     return threading.current_thread() is threading.main_thread()
-
-
-def _run_pool(
-    tasks: list[tuple[Resolved, Variant, int, bool]],
-    run_dir: Path,
-    workers: int,
-    finished: Callable[[dict[str, Any]], None],
-    bar: Any,
-) -> None:
-    config = tasks[0][0].to_dict() if tasks else {}
-    pool = _pool(workers)
-    try:
-        futures = [pool.submit(_work, (config, v.name, i, video, str(run_dir))) for _, v, i, video in tasks]
-        for future in cf.as_completed(futures):
-            finished(future.result())
-            if bar is not None:
-                bar.update()
-    except BaseException:
-        # Taken before shutdown, which drops the executor's table of processes (None afterwards).
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            proc.terminate()  # running episodes stop now; their lines were never written
-        raise
-    pool.shutdown()
-
-
-def _pool(workers: int) -> cf.ProcessPoolExecutor:
-    """The local backend's pool: ``workers`` processes, each single-threaded and deaf to Ctrl-C.
-
-    spawn: a fresh interpreter per worker (no PyBullet client, GL context or torch thread pool inherited by
-    fork), which imports only the light :mod:`marl_land.runner.workers` before its initializer runs, so the
-    thread limits hold before numpy, torch or a GL context are loaded.
-    """
-    ctx = mp.get_context("spawn")
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_initializer)

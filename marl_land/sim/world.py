@@ -1,9 +1,10 @@
 """The simulated scene: a :class:`~marl_land.config.WorldSpec` built in PyBullet and stepped.
 
 :class:`World` owns one PyBullet client (``DIRECT`` unless a GUI is asked for), the static scene (floor,
-tag boards, tags, Level I's pad, Level II's zone marking), the two :class:`Quadrotor` bodies and their
-cameras. :meth:`World.step` advances one control period: the firmware of each drone turns its ``rc``
-command into motor commands, then ``physics_hz / control_hz`` rigid-body steps run with all aerodynamic
+tag boards, tags, each drone's landing site: a pad with its tag or a zone marking), one :class:`Quadrotor`
+body per drone of the world file (two in the paper's lab, any number >= 2) and their cameras.
+:meth:`World.step` advances one control period: the firmware of each drone turns its ``rc`` command into
+motor commands, then ``physics_hz / control_hz`` rigid-body steps run with all aerodynamic
 effects. Forces are updated once per control period (``physics.force_update = "control"``, PyBullet holding
 them through its sub-steps) or before every physics step (``"physics"``); contact checks follow each update.
 
@@ -12,10 +13,11 @@ nothing of policies, perception or learning.
 
 Events (``World.events``, appended in time order, each a dict with ``"time"`` in s and ``"type"``):
 
-* ``"contact"`` -- the two drones touched (``"position"``: a contact point, world frame).
+* ``"contact"`` -- two drones touched (``"drones"``: their names, in priority order; ``"position"``: a
+  contact point, world frame).
 * ``"landed"`` -- a drone cut its motors resting on a surface (``"drone"``, ``"surface"``: ``"ground"``,
-  ``"pad"``, ``"board"`` or the other drone's name; ``"position"``: its centre of mass, world frame;
-  ``"on_target"``: inside its own pad (level_1) or zone (level_2)).
+  ``"pad"``, ``"board"`` or another drone's name; ``"position"``: its centre of mass, world frame;
+  ``"on_target"``: inside its own site, pad or zone).
 * ``"crash"`` -- tilt beyond 90 deg or an impact faster than the airframe's ``crash_speed``
   (``"drone"``, ``"reason"``, ``"speed"``).
 * ``"takeoff"`` -- a drone started its motors (``"drone"``).
@@ -31,7 +33,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from marl_land.config import CameraSpec, WorldSpec, load_world
+from marl_land.config import CameraSpec, PadSpec, WorldSpec, load_world
 from marl_land.geometry import camera_mount
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
@@ -49,6 +51,7 @@ from marl_land.sim.renderer import c_stdout_to_stderr, enable_egl, forget_client
 from marl_land.sim.tags import create_tag_body
 
 DRONES = ("level_1", "level_2")
+"""The drone names of the paper's lab (``worlds/paper_lab.yaml``); a world may name any others."""
 CONTACT_TOLERANCE = 1e-3
 """Contact points farther apart than this (m) are Bullet's look-ahead margin, not touching."""
 _ZERO_RC = (0.0, 0.0, 0.0, 0.0)
@@ -121,7 +124,9 @@ class World:
         gains = gains or {}
         self.drones: dict[str, Quadrotor] = {}
         self.cameras: dict[str, Camera] = {}
-        for name in DRONES:
+        self.names = self.spec.names
+        """The drone names, highest priority first."""
+        for name in self.names:
             ds = self.spec.drones[name]
             quad = Quadrotor(
                 c,
@@ -135,8 +140,8 @@ class World:
             self._surfaces[quad.body_id] = name
         # One seed drives everything random: gusts first, then each camera's noise stream.
         self.rng = np.random.default_rng(seed)
-        camera_rngs = dict(zip(DRONES, self.rng.spawn(len(DRONES)), strict=True))
-        for name in DRONES:
+        camera_rngs = dict(zip(self.names, self.rng.spawn(len(self.names)), strict=True))
+        for name in self.names:
             cam = self.spec.drones[name].camera
             fx = cam.effects
             self.cameras[name] = Camera(
@@ -157,8 +162,8 @@ class World:
         # implicit default light lies outside it, and the detector then misses Level I more often).
         self.lighting = Lighting()
         self.events: list[dict[str, Any]] = []
-        self._in_contact = dict.fromkeys(DRONES, False)
-        self._drones_touching = False
+        self._in_contact = dict.fromkeys(self.names, False)
+        self._touching_pairs: set[tuple[str, str]] = set()
         self.wind = tuple(phys.wind.steady)
         for quad in self.drones.values():
             quad.read_state()
@@ -187,7 +192,30 @@ class World:
         self.tag_bodies = [
             create_tag_body(c, t.id, t.size, t.position, p.getQuaternionFromEuler(t.rpy)) for t in s.tags
         ]
-        pad = s.pad
+        self.site_bodies: dict[str, int] = {}
+        """Drone name -> the body of its landing site (a pad's tile or a zone's marking)."""
+        self.pad_tag_bodies: dict[str, int] = {}
+        """Drone name -> the tag body at the centre of its pad (drones landing on a pad)."""
+        for name, drone in s.drones.items():
+            site = drone.site
+            if site.kind == "pad":
+                self.site_bodies[name], self.pad_tag_bodies[name] = self._build_pad(site)
+            else:
+                zx, zy, zz = site.position
+                zone_vis = p.createVisualShape(
+                    p.GEOM_CYLINDER,
+                    radius=site.radius,
+                    length=0.002,
+                    rgbaColor=[0.2, 0.45, 0.85, 1],
+                    physicsClientId=c,
+                )
+                self.site_bodies[name] = p.createMultiBody(
+                    0, -1, zone_vis, [zx, zy, zz + 0.0012], physicsClientId=c
+                )
+
+    def _build_pad(self, pad: PadSpec) -> tuple[int, int]:
+        """A pad's tile (a surface drones land on) and its tag; returns their body ids."""
+        c = self.client
         (pw, pl), th = pad.size, pad.thickness
         q = p.getQuaternionFromEuler([0, 0, pad.yaw])
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[pw / 2, pl / 2, th / 2], physicsClientId=c)
@@ -198,19 +226,10 @@ class World:
             physicsClientId=c,
         )
         x, y, z = pad.position
-        self.pad_id = p.createMultiBody(0, col, vis, [x, y, z + th / 2], q, physicsClientId=c)
-        p.changeDynamics(self.pad_id, -1, lateralFriction=0.8, physicsClientId=c)
-        self._surfaces[self.pad_id] = "pad"
-        self.pad_tag_body = create_tag_body(c, pad.tag_id, pad.tag_size, (x, y, z + th + 5e-4), q)
-        zx, zy, zz = s.zone.position
-        zone_vis = p.createVisualShape(
-            p.GEOM_CYLINDER,
-            radius=s.zone.radius,
-            length=0.002,
-            rgbaColor=[0.2, 0.45, 0.85, 1],
-            physicsClientId=c,
-        )
-        self.zone_id = p.createMultiBody(0, -1, zone_vis, [zx, zy, zz + 0.0012], physicsClientId=c)
+        body = p.createMultiBody(0, col, vis, [x, y, z + th / 2], q, physicsClientId=c)
+        p.changeDynamics(body, -1, lateralFriction=0.8, physicsClientId=c)
+        self._surfaces[body] = "pad"
+        return body, create_tag_body(c, pad.tag_id, pad.tag_size, (x, y, z + th + 5e-4), q)
 
     # ---------------------------------------------------------------------------------------- stepping
     def step(self, commands: dict[str, np.ndarray] | None = None) -> None:
@@ -242,44 +261,57 @@ class World:
         dt = self.force_dt
         gust = self.gusts.step(dt)
         wind = (self.wind[0] + gust[0], self.wind[1] + gust[1], self.wind[2] + gust[2])
-        l1, l2 = self.drones["level_1"], self.drones["level_2"]
-        dw1 = dw2 = 0.0
+        quads = [self.drones[n] for n in self.names]
+        downwash = [0.0] * len(quads)
         if eff.downwash:
-            # Each drone in the other's wake; the wake uses the upper drone's thrust of the previous update.
-            (x1, y1, z1), (x2, y2, z2) = l1.position, l2.position
-            d_xy = math.hypot(x2 - x1, y2 - y1)
-            dz = z1 + l1.airframe.rotor_height - (z2 + l2.airframe.rotor_height)  # > 0: level_1 above
-            a1, a2 = l1.airframe.disc_area, l2.airframe.disc_area
-            dw2 = aero.downwash_force(l1.thrust, a1, a2, dz, d_xy)
-            dw1 = aero.downwash_force(l2.thrust, a2, a1, -dz, d_xy)
-        l1.apply_forces(dt, wind, dw1, eff.drag, eff.ground_effect, phys.air_density)
-        l2.apply_forces(dt, wind, dw2, eff.drag, eff.ground_effect, phys.air_density)
-        pre_velocity = {"level_1": l1.velocity, "level_2": l2.velocity}
+            # Each drone in every other's wake; a wake uses the upper drone's thrust of the previous update.
+            for i, lower in enumerate(quads):
+                x2, y2, z2 = lower.position
+                for upper in quads:
+                    if upper is lower:
+                        continue
+                    x1, y1, z1 = upper.position
+                    d_xy = math.hypot(x2 - x1, y2 - y1)
+                    dz = z1 + upper.airframe.rotor_height - (z2 + lower.airframe.rotor_height)  # > 0: above
+                    downwash[i] += aero.downwash_force(
+                        upper.thrust, upper.airframe.disc_area, lower.airframe.disc_area, dz, d_xy
+                    )
+        for quad, dw in zip(quads, downwash, strict=True):
+            quad.apply_forces(dt, wind, dw, eff.drag, eff.ground_effect, phys.air_density)
+        pre_velocity = {n: q.velocity for n, q in zip(self.names, quads, strict=True)}
         p.stepSimulation(physicsClientId=self.client)
         self.time += dt
-        l1.read_state()
-        l2.read_state()
+        for quad in quads:
+            quad.read_state()
         self._check_contacts(pre_velocity)
 
     def _check_contacts(self, pre_velocity: dict[str, tuple[float, float, float]]) -> None:
         c = self.client
-        l1, l2 = self.drones["level_1"], self.drones["level_2"]
-        # Level I's contact list includes those with Level II: one query serves both checks.
-        contacts_l1 = _touching(p.getContactPoints(bodyA=l1.body_id, physicsClientId=c))
-        touching = [k for k in contacts_l1 if k[2] == l2.body_id]
-        if touching and not self._drones_touching:
-            self.events.append({"time": self.time, "type": "contact", "position": list(touching[0][5])})
-        self._drones_touching = bool(touching)
+        by_body = {self.drones[n].body_id: n for n in self.names}
+        contacts = {
+            n: _touching(p.getContactPoints(bodyA=self.drones[n].body_id, physicsClientId=c))
+            for n in self.names
+        }
+        order = {n: i for i, n in enumerate(self.names)}
+        pairs: dict[tuple[str, str], tuple] = {}
+        for name, points in contacts.items():
+            for k in points:
+                other = by_body.get(k[2])
+                if other is not None and order[other] > order[name]:
+                    pairs.setdefault((name, other), k)
+        for pair, k in pairs.items():
+            if pair not in self._touching_pairs:
+                self.events.append(
+                    {"time": self.time, "type": "contact", "drones": list(pair), "position": list(k[5])}
+                )
+        self._touching_pairs = set(pairs)
         for name, quad in self.drones.items():
             if quad.mode == "crashed":
                 continue
             if quad.rotation[8] < 0.0:
                 self._crash(name, "tilt beyond 90 deg", 0.0)
                 continue
-            if quad is l1:
-                now = bool(contacts_l1)
-            else:
-                now = bool(_touching(p.getContactPoints(bodyA=quad.body_id, physicsClientId=c)))
+            now = bool(contacts[name])
             if now and not self._in_contact[name]:
                 speed = math.sqrt(sum(v * v for v in pre_velocity[name]))
                 if speed > quad.airframe.crash_speed:
@@ -334,21 +366,24 @@ class World:
         return self._surfaces.get(hit[0], "ground")
 
     def on_target(self, name: str) -> bool:
-        """Whether the drone's centre is over its own landing site (level_1: the pad, level_2: the zone)."""
+        """Whether the drone's centre is over its own landing site (inside its pad's tile or zone's disc)."""
         x, y, _ = self.drones[name].position
-        if name == "level_1":
-            pad = self.spec.pad
-            c, s = math.cos(-pad.yaw), math.sin(-pad.yaw)
-            dx, dy = x - pad.position[0], y - pad.position[1]
+        site = self.spec.site(name)
+        if site.kind == "pad":
+            c, s = math.cos(-site.yaw), math.sin(-site.yaw)
+            dx, dy = x - site.position[0], y - site.position[1]
             lx, ly = c * dx - s * dy, s * dx + c * dy
-            return abs(lx) <= pad.size[0] / 2 and abs(ly) <= pad.size[1] / 2
-        zone = self.spec.zone
-        return math.dist((x, y), zone.position[:2]) <= zone.radius
+            return abs(lx) <= site.size[0] / 2 and abs(ly) <= site.size[1] / 2
+        return math.dist((x, y), site.position[:2]) <= site.radius
 
     @property
     def drones_touching(self) -> bool:
-        """Whether the two drones touched at the last contact check (after the last physics step)."""
-        return self._drones_touching
+        """Whether any two drones touched at the last contact check (after the last physics step)."""
+        return bool(self._touching_pairs)
+
+    def touching(self, name: str) -> list[str]:
+        """The drones ``name`` touched at the last contact check."""
+        return [b if a == name else a for a, b in self._touching_pairs if name in (a, b)]
 
     def T_world_body(self, name: str) -> np.ndarray:
         """Ground-truth pose of a drone's body frame, 4x4."""
@@ -369,11 +404,13 @@ class World:
     ) -> np.ndarray:
         """An RGB overview frame of the scene from a fixed external camera (uint8 HxWx3).
 
-        By default it looks at the landing sites from behind and to the left of the drones' starts.
+        By default it looks at the landing sites (their centroid) from behind and to the left of the drones'
+        starts.
         """
         if target is None:
-            (px, py, _), (zx, zy, _) = self.spec.pad.position, self.spec.zone.position
-            target = ((px + zx) / 2, (py + zy) / 2 - 0.4, 0.5)
+            sites = np.array([d.site.position for d in self.spec.drones.values()])
+            cx, cy = sites[:, :2].mean(axis=0)
+            target = (float(cx), float(cy) - 0.4, 0.5)
         if eye is None:
             eye = (target[0] - 2.6, target[1] - 3.6, 2.4)
         intr = Intrinsics.from_fov(width, height, fov_deg, axis="horizontal")
