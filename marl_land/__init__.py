@@ -1,7 +1,8 @@
 """marl_land: vision-based multi-UAV landing with collision avoidance in PyBullet.
 
 ``marl_land.parallel_env(**kwargs)`` (PettingZoo ``ParallelEnv``) and ``marl_land.env(**kwargs)`` (AEC) build
-the two-drone landing scene; see :mod:`marl_land.env.landing` for spaces, rewards and arguments.
+the landing scene (the paper lab's two drones, or a world's N); see :mod:`marl_land.envs.landing` for spaces,
+rewards and arguments.
 ``marl_land.single_agent_env(role, **kwargs)`` is one drone as a Gymnasium env for single-agent learners;
 ``import marl_land`` registers the paper lab's two with Gymnasium:
 ``gymnasium.make("marl_land/Level2Landing-v0")`` (the learner flies Level II) and
@@ -11,8 +12,6 @@ the two-drone landing scene; see :mod:`marl_land.env.landing` for spaces, reward
 
 from typing import Any
 
-from marl_land import env
-
 __version__ = "0.1.0"
 __all__ = ["GYM_IDS", "__version__", "env", "parallel_env", "single_agent_env"]
 
@@ -20,9 +19,17 @@ GYM_IDS = {"level_1": "marl_land/Level1Landing-v0", "level_2": "marl_land/Level2
 """Gymnasium ids of the single-agent views (drone name -> id); registered on import."""
 
 
+def env(**kwargs: Any) -> Any:
+    """The landing scene as a PettingZoo AEC env, with the clip and order-enforcing wrappers
+    (:func:`marl_land.envs.landing.env`)."""
+    from marl_land.envs.landing import env as make
+
+    return make(**kwargs)
+
+
 def parallel_env(**kwargs: Any) -> Any:
-    """The landing scene as a PettingZoo ``ParallelEnv`` (:func:`marl_land.env.landing.parallel_env`)."""
-    from marl_land.env.landing import parallel_env as make
+    """The landing scene as a PettingZoo ``ParallelEnv`` (:func:`marl_land.envs.landing.parallel_env`)."""
+    from marl_land.envs.landing import parallel_env as make
 
     return make(**kwargs)
 

@@ -1,4 +1,4 @@
-"""Validated specifications of the files users write: worlds (and, later, agents and experiments).
+"""Validated specifications of the files users write: worlds, agent files and experiments.
 
 Every file is YAML, parsed into a pydantic model with ``extra="forbid"``, so a typo is an error rather
 than a silently ignored key. :func:`load_world` turns any problem into one ``ValueError`` line of the form
@@ -398,7 +398,7 @@ class ScenarioSpec(_Range):
 
 
 class RewardSpec(_Spec):
-    """Reward weights of the landing environment (see :mod:`marl_land.env.landing` for the terms)."""
+    """Reward weights of the landing environment (see :mod:`marl_land.envs.landing` for the terms)."""
 
     progress: FiniteFloat = 1.0
     """Per metre of 3D distance gained towards the own landing site."""
@@ -517,7 +517,7 @@ def validate_params(model: type[BaseModel], agent: AgentSpec) -> BaseModel:
 
 # ----------------------------------------------------------------------------------------- experiments
 class EnvOptionsSpec(_Spec):
-    """Environment options of an experiment (see :mod:`marl_land.env.landing`)."""
+    """Environment options of an experiment (see :mod:`marl_land.envs.landing`)."""
 
     render_cameras: bool = True
     reward: RewardSpec = RewardSpec()

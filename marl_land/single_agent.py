@@ -12,7 +12,7 @@ info (for evaluation, never for the policy).
 
 The episode ends when the drone terminates or is truncated, even if others still fly.
 
-It lives above :mod:`marl_land.env` because it composes the environment with policies (the environment
+It lives above :mod:`marl_land.envs` because it composes the environment with policies (the environment
 itself never imports one: ``tests/test_layering.py``).
 """
 
@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 from marl_land.config import load_agent
-from marl_land.env.landing import LandingEnv
+from marl_land.envs.landing import LandingEnv
 
 DEFAULT_AGENTS = {"level_1": "level1_tag_follower", "level_2": "level2_paper_rule"}
 """The agent file flying a drone of each role (:data:`marl_land.config.ROLES`) when it is not the learner's
@@ -33,7 +33,7 @@ and none is given."""
 
 
 class SingleAgentLandingEnv(gym.Env):
-    """See the module docstring. Other keyword arguments go to :class:`~marl_land.env.landing.LandingEnv`."""
+    """See the module docstring. Other keyword arguments go to :class:`~marl_land.envs.landing.LandingEnv`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -70,8 +70,9 @@ class SingleAgentLandingEnv(gym.Env):
             self.other_policies[name] = build_policy(agent, world, probe.control_dt, name)
         probe.close()
         oracle = any("oracle_bbox" in getattr(p, "privileged_keys", ()) for p in self.other_policies.values())
-        self.env = LandingEnv(**{**env_kwargs, "oracle_bbox": env_kwargs.get("oracle_bbox") or oracle,
-                                 "agents": files})  # fmt: skip
+        self.env = LandingEnv(**{**env_kwargs, "oracle_bbox": env_kwargs.get("oracle_bbox") or oracle})
+        self.agent_files = files
+        """Drone -> agent file (the learner's own drone's entry is not flown: the learner flies it)."""
         self.observation_space = self.env.observation_space(role)
         self.action_space = self.env.action_space(role)
         self._other_obs: dict[str, dict[str, np.ndarray]] | None = None

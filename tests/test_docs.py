@@ -290,7 +290,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.slow
 def test_env_page_lists_every_argument(site: Path) -> None:
-    from marl_land.env.landing import LandingEnv
+    from marl_land.envs.landing import LandingEnv
 
     html = (site / "environment.html").read_text(encoding="utf-8")
     arguments = [name for name in inspect.signature(LandingEnv.__init__).parameters if name != "self"]

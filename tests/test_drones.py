@@ -53,7 +53,7 @@ def test_agents_and_priority_come_from_the_world(n: int) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [3, 4])
 def test_pettingzoo_api_seed_and_render(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    from marl_land.env import landing
+    from marl_land.envs import landing
 
     # No display here: the GUI mirror is replaced (tests/test_env.py tests the human path itself).
     monkeypatch.setattr(landing.LandingEnv, "_show", lambda self: None)

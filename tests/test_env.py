@@ -17,8 +17,8 @@ from pettingzoo.test import (
 )
 
 import marl_land
-from marl_land.env import landing
-from marl_land.env.sensors import projected_box
+from marl_land.envs import landing
+from marl_land.envs.sensors import projected_box
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning:pettingzoo")
 
@@ -169,7 +169,7 @@ def test_true_box_of_level1_matches_mask_when_in_view() -> None:
 
 
 def test_mask_box_is_the_box_of_the_masks_pixels() -> None:
-    from marl_land.env.sensors import MIN_BOX_PX, MIN_VISIBLE_PX, mask_box
+    from marl_land.envs.sensors import MIN_BOX_PX, MIN_VISIBLE_PX, mask_box
 
     def reference(mask: np.ndarray, body_id: int) -> tuple[float, float, float, float] | None:
         ys, xs = np.nonzero(mask == body_id)  # the definition: the extremes of the body's pixels

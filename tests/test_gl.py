@@ -199,7 +199,7 @@ def test_cameras_of_different_sizes_interleaved_render_as_alone(monkeypatch) -> 
 
 @needs_gl
 def test_level1_true_box_is_the_same_from_both_renderers(monkeypatch) -> None:
-    from marl_land.env.sensors import mask_box
+    from marl_land.envs.sensors import mask_box
 
     boxes = {}
     for renderer in ("tiny", "gl"):
@@ -382,7 +382,7 @@ def test_no_renderer_offered_gives_a_blank_or_featureless_camera(renderer: str, 
         pytest.skip(f"no OpenGL context: {why}")
     if renderer == "egl" and not rend_mod._egl_probe()[0]:
         pytest.skip("EGL plugin unavailable")
-    from marl_land.env.landing import LandingEnv
+    from marl_land.envs.landing import LandingEnv
     from marl_land.perception.apriltag import TagDetector
 
     monkeypatch.setenv("MARL_LAND_RENDERER", renderer)

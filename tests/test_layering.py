@@ -21,14 +21,14 @@ FORBIDDEN = {
         "marl_land.perception",
         "marl_land.detection",
         "marl_land.policies",
-        "marl_land.env",
+        "marl_land.envs",
         "marl_land.runner",
     ),
-    "perception": ("marl_land.sim", "marl_land.env", "marl_land.policies", "pybullet"),
-    "policies": ("marl_land.sim", "marl_land.env", "pybullet"),
-    "detection": ("marl_land.sim", "marl_land.env", "marl_land.policies", "pybullet"),
+    "perception": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet"),
+    "policies": ("marl_land.sim", "marl_land.envs", "pybullet"),
+    "detection": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet"),
     # The environment simulates and senses; deciding is the policies' (a runner or a learner composes both).
-    "env": ("marl_land.policies",),
+    "envs": ("marl_land.policies",),
 }
 
 
@@ -39,8 +39,8 @@ EXEMPT = {"detection/dataset.py"}
 NEVER_REACHES = {
     "marl_land.config": ("marl_land.runner",),
     # The environment's core (the PettingZoo env and its sensors) never reaches a policy.
-    "marl_land.env.landing": ("marl_land.policies",),
-    "marl_land.env.sensors": ("marl_land.policies",),
+    "marl_land.envs.landing": ("marl_land.policies",),
+    "marl_land.envs.sensors": ("marl_land.policies",),
     # Inference must not import training (torch's optimisers, SB3's trainers, the training data).
     "marl_land.detection.detector": ("marl_land.detection.train", "marl_land.baseline.train"),
     **{

@@ -465,7 +465,7 @@ def one_torch_thread():
 
 @pytest.mark.slow
 def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thread):
-    from marl_land.env.sensors import Sensors
+    from marl_land.envs.sensors import Sensors
     from marl_land.sim.world import World
 
     t0 = time.perf_counter()

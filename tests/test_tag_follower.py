@@ -8,7 +8,7 @@ import pytest
 
 from marl_land.bench.landing import level1_episode, with_level1_start
 from marl_land.config import load_agent, load_world, validate_params
-from marl_land.env.sensors import Sensors
+from marl_land.envs.sensors import Sensors
 from marl_land.policies.base import Policy
 from marl_land.policies.registry import tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower, TagFollowerParams

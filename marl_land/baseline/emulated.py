@@ -4,7 +4,7 @@ TRAINING ONLY, and PRIVILEGED by construction: the learned policy is always *eva
 rendered pipeline (``marl-land run`` with ``agents/level2_ppo.yaml``). This env stands in for rendering,
 AprilTag PnP and the YOLO detector so that PPO gets ~100x more experience per CPU second.
 
-* The scene is :class:`~marl_land.env.landing.LandingEnv` with ``render_cameras=False`` (same physics,
+* The scene is :class:`~marl_land.envs.landing.LandingEnv` with ``render_cameras=False`` (same physics,
   firmware, scenario draws, rewards and ``infos``); the scenario defaults to ``compare_level2``'s
   randomisation (Level I take-off delay 0-8 s, start jitter, wind to 0.5 m/s, image latency 0-0.1 s).
 * **Level I** flies a SCRIPTED ground-truth mission (:class:`ScriptedLevel1`, reading its true pose from
@@ -79,7 +79,7 @@ import gymnasium as gym
 import numpy as np
 
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec, load_agent, load_experiment, validate_params
-from marl_land.env.landing import LandingEnv
+from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import TOUCHDOWN_HEIGHT, Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams

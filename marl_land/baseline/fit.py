@@ -50,7 +50,7 @@ def record(
 
     from marl_land.config import load_agent, load_experiment
     from marl_land.detection import Detector
-    from marl_land.env.landing import LandingEnv
+    from marl_land.envs.landing import LandingEnv
     from marl_land.policies.registry import build_policy
     from marl_land.runner.experiment import resolve
 
@@ -302,8 +302,8 @@ def tag_decode_sizes(
 def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
     """The projected collision-bounds box (``projected_box``, the emulator's truth) against the mask box (the
     fit's truth), over a scripted ground-truth flight with Level I in Level II's view, latency 0."""
-    from marl_land.env.landing import LandingEnv
-    from marl_land.env.sensors import projected_box
+    from marl_land.envs.landing import LandingEnv
+    from marl_land.envs.sensors import projected_box
     from marl_land.scripted import waypoint_rc, yaw_of
 
     env = LandingEnv(render_cameras=True)

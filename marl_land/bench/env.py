@@ -34,7 +34,7 @@ from marl_land.sim.renderer import available_renderers, resolve_renderer, using
 
 
 def _stepping(render: bool, seconds: float, world: str) -> float:
-    from marl_land.env.landing import LandingEnv
+    from marl_land.envs.landing import LandingEnv
 
     env = LandingEnv(world=world, render_cameras=render)
     env.reset(seed=0)

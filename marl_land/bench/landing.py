@@ -4,7 +4,7 @@ Each episode: the paper lab with Level I started on the floor at a random point 
 random heading, its approach waypoint off the pad centre by up to ``approach_error`` (1.5 m by default:
 beyond the down camera's footprint of about +-1 m at cruise height, so that many flights have to search
 for the tag), Level II parked. The :class:`TagFollower` flies on its own
-observations (:class:`~marl_land.env.sensors.Sensors`) until the firmware reports a landing, a crash, or
+observations (:class:`~marl_land.envs.sensors.Sensors`) until the firmware reports a landing, a crash, or
 ``max_time`` passes.
 
 * ``level1_landing_error_m``: horizontal distance from Level I's centre of mass to the tag centre at
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from marl_land.config import AgentSpec, WorldSpec, load_agent, load_world, validate_params
-from marl_land.env.sensors import Sensors
+from marl_land.envs.sensors import Sensors
 from marl_land.policies.registry import tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower, TagFollowerParams
 from marl_land.sim.world import World

@@ -1,7 +1,7 @@
 """Level II's learned detector of Level I and its post-processing (the paper's Section II-B/C).
 
 Boxes everywhere are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels, image origin top-left
-(docs/architecture.md). Nothing here imports :mod:`marl_land.sim`, :mod:`marl_land.env`,
+(docs/architecture.md). Nothing here imports :mod:`marl_land.sim`, :mod:`marl_land.envs`,
 :mod:`marl_land.policies` or PyBullet: a detector sees only images.
 """
 

@@ -2,7 +2,7 @@
 
 Level II (the Tello) knows, before the flight, only its :class:`LanderSpec`: calibrated intrinsics, the
 camera mount, the board tags' world corners, its take-off point, its landing zone and Level I's pad. At
-run time it sees its observation (:mod:`marl_land.env.sensors`: front-camera ``"image"`` with its
+run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``"image"`` with its
 ``"image_stamp"``, ``"imu"``, ``"height"``). The machinery here is what every Level II policy needs:
 
 * **Self-localisation** (the paper's Section II-A): on each new frame the board tags (ids 0-5 in the

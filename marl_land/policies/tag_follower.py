@@ -2,7 +2,7 @@
 
 The paper's Level I "captures the AprilTag (id 6) by its down camera within the limited range, and lands
 on" it. This policy sees only its observation (down-camera image, IMU, height; see
-:mod:`marl_land.env.sensors`) and its static spec (:class:`TagFollowerSpec`: calibrated intrinsics, the
+:mod:`marl_land.envs.sensors`) and its static spec (:class:`TagFollowerSpec`: calibrated intrinsics, the
 camera's mount, tag id and size, its take-off point and an approach waypoint). Parameters come from
 ``agents/level1_tag_follower.yaml`` (:class:`TagFollowerParams`).
 

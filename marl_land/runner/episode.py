@@ -150,7 +150,7 @@ def run_episode(
     policy run their forward on one thread). torch is not imported for an episode that does not need it
     (the detector on ONNX Runtime): that import alone is ~1.5 s.
     """
-    from marl_land.env.landing import LandingEnv
+    from marl_land.envs.landing import LandingEnv
     from marl_land.policies.registry import build_policy
 
     torch = sys.modules.get("torch")
@@ -176,7 +176,6 @@ def run_episode(
         render_mode="rgb_array" if record_video else None,
         render_cameras=spec.env.render_cameras,
         oracle_bbox=oracle,
-        agents={role: a.source for role, a in variant.agents.items()},
     )
     try:
         for pol in policies.values():

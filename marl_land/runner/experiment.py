@@ -32,7 +32,7 @@ class Variant:
         name: unique, readable: the compared drone's agent name, plus ``[param=value, ...]`` for a sweep cell.
         policy: name of the compared drone's agent file (what summaries group by).
         agents: the agent spec per drone, with the experiment's parameter overrides applied.
-        cell: the sweep values of this variant (``{"level_2.sigma_px": 150, ...}``).
+        cell: the sweep values of this variant (``{"level_2.sigma": 150, ...}``).
     """
 
     name: str

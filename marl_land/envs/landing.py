@@ -5,7 +5,7 @@ AprilTag 6; Level II (light, low priority) lands in its zone beside the pad, whi
 Level I is still coming down. A world file may list more drones (``worlds/three_drones.yaml``: Level I and
 two Tellos): the agents are the world's drones, in priority order, and each lower-priority drone must not
 land while a higher-priority one flies. No communication: each agent observes only its own sensors
-(:mod:`marl_land.env.sensors`); the ground truth is in ``infos``.
+(:mod:`marl_land.envs.sensors`); the ground truth is in ``infos``.
 
 ====================  ==========================================================================
 Import                ``from marl_land import parallel_env, env``
@@ -68,10 +68,10 @@ highest-priority drone's take-off delay, wind, gusts, image noise and latency, c
 (``None``, ``"rgb_array"``: an overview frame; ``"human"``: the PyBullet GUI, opened on the first
 :meth:`render`), ``render_cameras`` (``False``: black images, for learning from other features; about 30x
 faster), ``oracle_bbox`` (add the higher-priority drones' true boxes to the observation of each drone of
-role ``level_2``), ``agents`` (drone -> agent file, kept for the runner and single-agent view; it does not
-change the scene).
+role ``level_2``).
 
-Version history: v0 -- first release.
+Version history: v0 -- first release; v0, roles as data -- the agents are the world file's drones (the
+paper lab's are unchanged), infos gain the per-pair keys, the unused ``agents`` argument is gone.
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
-from marl_land.env.sensors import Box, Sensors, observation_space
+from marl_land.envs.sensors import Box, Sensors, observation_space
 from marl_land.sim.world import World
 
 ARENA_MARGIN = 2.0
@@ -205,11 +205,8 @@ class LandingEnv(ParallelEnv, EzPickle):
         render_mode: str | None = None,
         render_cameras: bool = True,
         oracle_bbox: bool = False,
-        agents: Mapping[str, str] | None = None,
     ) -> None:
-        EzPickle.__init__(
-            self, world, scenario, reward, max_cycles, render_mode, render_cameras, oracle_bbox, agents
-        )
+        EzPickle.__init__(self, world, scenario, reward, max_cycles, render_mode, render_cameras, oracle_bbox)
         if render_mode not in (None, "human", "rgb_array"):
             raise ValueError(f"render_mode: expected None, 'human' or 'rgb_array', got {render_mode!r}")
         if not isinstance(max_cycles, int) or isinstance(max_cycles, bool) or max_cycles < 1:
@@ -221,8 +218,6 @@ class LandingEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.render_cameras = bool(render_cameras)
         self.oracle_bbox = bool(oracle_bbox)
-        self.agent_files = dict(agents or {})
-        """Drone -> agent file this env was built for (the runner builds the policies from them)."""
         names = self.world_spec.names
         self.possible_agents = list(names)
         self.agents: list[str] = []
