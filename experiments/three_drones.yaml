@@ -13,7 +13,7 @@ agents:
   level_3: [level2_paper_rule, level2_tracking, level2_no_avoidance, level2_paper_oracle]
 episodes: 50
 seed: 3000
-max_time: 120.0
+max_time: 90.0
 params:
   # Level I's descent as in `paper` and `compare_level2`; the Tellos start when compare_level2's Level II
   # does, Level III a little later (it queues behind Level II).

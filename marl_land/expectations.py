@@ -25,7 +25,7 @@ METRICS = (
     "min_separation_m", "min_separation_worst_m", "decision_latency_s", "decision_latency_min_s",
     "level1_landed_at_s", "level2_landed_at_s", "both_landed_at_s", "level2_waiting_s", "intrusion_s",
     "level1_landing_error_m", "level2_landing_error_m", "detector_recall",
-    "detector_false_positives_per_frame",
+    "detector_false_positives_per_frame", "lower_first_rate", "all_on_target_rate",
 )  # fmt: skip
 """Summary metrics an expectation may bound (see :func:`marl_land.runner.report.summarise`)."""
 

@@ -213,3 +213,63 @@ def test_paper_rule_with_one_drone_above_ignores_a_second_box(k2_spec: LanderSpe
     for _ in range(48):
         lander.act(feed())
     assert lander.state == "moving"
+
+
+# ------------------------------------------------------------------------------- runner and report
+def test_three_drone_experiment_runs_and_reports_every_pair(tmp_path) -> None:
+    """Two Tellos flying one rule (lists side by side), headless; metrics and summary per pair."""
+    import yaml
+
+    from marl_land.cli import main
+    from marl_land.runner.rundir import read_episodes
+
+    spec = {
+        "name": "three_quick",
+        "world": "three_drones",
+        "agents": {
+            "level_1": "level1_tag_follower",
+            "level_2": ["level2_no_avoidance"],
+            "level_3": ["level2_no_avoidance"],
+        },
+        "episodes": 2,
+        "seed": 5,
+        "max_time": 4.0,
+        "env": {"render_cameras": False},
+        "scenario": {"start_jitter": {"level_3": {"radius": [0, 0.1]}}},
+        "video": False,
+    }
+    path = tmp_path / "three.yaml"
+    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    eps = read_episodes(out)
+    assert len(eps) == 2
+    for e in eps:
+        assert set(e["pairs"]) == {"level_1|level_2", "level_1|level_3", "level_2|level_3"}
+        assert {"level1_landed", "level2_landed", "level3_landed"} <= set(e)
+        assert e["min_separation_m"] == min(
+            p["min_separation_m"] for p in e["pairs"].values() if p["min_separation_m"] is not None
+        )
+    summary = (out / "summary.md").read_text(encoding="utf-8")
+    assert "## Pairs (higher > lower priority)" in summary and "level_2 > level_3" in summary
+
+
+def test_experiment_naming_a_drone_the_world_lacks_is_one_line(tmp_path, capsys) -> None:
+    import yaml
+
+    from marl_land.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "world": "paper_lab",
+                "agents": {"level_1": "level1_tag_follower", "level_9": "level2_paper_rule"},
+            }
+        ),
+        encoding="utf-8",
+    )
+    assert main(["run", str(path), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "level_9" in err and "level_2" in err, err
+    assert not (tmp_path / "run").exists()

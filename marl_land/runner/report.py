@@ -112,8 +112,42 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "detector_false_positives_per_frame": round(det["false_positives"] / det["frames"], 4)
             if det["frames"]
             else None,
+            **_pairwise(eps),
         }
     return out
+
+
+def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
+    """The priority figures of episodes with ``pairs`` (every world, run by this version): per pair
+    ``"<higher>|<lower>"`` the rate at which the lower drone touched down while the higher one flew
+    (``lower_first``), the contact rate and the minimum separation; and over all pairs, ``lower_first_rate``
+    and ``all_on_target_rate`` (every drone landed on its own site)."""
+    if not eps or "pairs" not in eps[0]:
+        return {}
+    names = list(eps[0]["pairs"])
+    pairs = {}
+    for pair in names:
+        got = [e["pairs"][pair] for e in eps]
+        first, contact = _rate([g["lower_first"] for g in got]), _rate([g["contacts"] > 0 for g in got])
+        seps = [g["min_separation_m"] for g in got if g["min_separation_m"] is not None]
+        pairs[pair] = {
+            "lower_first_rate": first["rate"],
+            "lower_first_ci95": first["ci95"],
+            "contact_rate": contact["rate"],
+            "contact_ci95": contact["ci95"],
+            "min_separation_m": _mean(seps),
+            "min_separation_worst_m": min(seps, default=None),
+        }
+    first = _rate([e["lower_first"] for e in eps])
+    drones = sorted({k.removesuffix("_on_target") for e in eps for k in e if k.endswith("_on_target")})
+    on = _rate([all(e[f"{d}_on_target"] for d in drones) for e in eps])
+    return {
+        "lower_first_rate": first["rate"],
+        "lower_first_ci95": first["ci95"],
+        "all_on_target_rate": on["rate"],
+        "all_on_target_ci95": on["ci95"],
+        "pairs": pairs,
+    }
 
 
 def _level2_first(e: dict[str, Any]) -> bool:
@@ -182,6 +216,29 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
             f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
             f"{_fmt(row['level2_waiting_s'])} | {_fmt(row['detector_recall'])} |"
         )
+    if any(len(row.get("pairs", {})) > 1 for row in policies.values()):
+        lines += [
+            "",
+            "## Pairs (higher > lower priority)",
+            "",
+            "`lower first`: the lower-priority drone touched down while the higher-priority one flew. "
+            "`all on site`: every drone landed on its own site. Separations while the higher one flies.",
+            "",
+            "| variant | all on site | any lower first | pair | lower first | contact | min sep. (m) "
+            "| worst min sep. (m) |",
+            "| --- | --- | --- | --- | --- | --- | ---: | ---: |",
+        ]
+        for name, row in policies.items():
+            for k, (pair, pr) in enumerate(row.get("pairs", {}).items()):
+                head = (
+                    f"{name} | {rate(row, 'all_on_target')} | {rate(row, 'lower_first')}"
+                    if k == 0
+                    else " | |"
+                )
+                lines.append(
+                    f"| {head} | {pair.replace('|', ' > ')} | {rate(pr, 'lower_first')} | {rate(pr, 'contact')} | "
+                    f"{_fmt(pr['min_separation_m'])} | {_fmt(pr['min_separation_worst_m'])} |"
+                )
     # The first episode of each variant (episode 0 in a run; the replayed one in a replay).
     firsts: dict[str, dict[str, Any]] = {}
     for e in sorted(episodes, key=lambda e: e["episode"]):
