@@ -93,6 +93,7 @@ def test_single_tag_ippe_recovers_the_pose(seed: int, k: int, tag_id: int) -> No
 
 @EXACT
 @given(st.integers(0, 2**32 - 1), st.sampled_from(range(len(KS))))
+@example(seed=1592881, k=0)  # SQPnP on the inliers settles in the wrong basin: IPPE recovers it
 def test_ransac_on_exact_data_and_a_random_mount(seed: int, k: int) -> None:
     rng = np.random.default_rng(seed)
     mount = g.pose(g.rpy_to_matrix(rng.uniform(-0.3, 0.3, 3)) @ g.MOUNT_TO_OPTICAL, rng.uniform(-0.1, 0.1, 3))
@@ -100,7 +101,7 @@ def test_ransac_on_exact_data_and_a_random_mount(seed: int, k: int) -> None:
     T = random_body_pose(rng) @ T_BODY_CAMERA @ g.invert_pose(mount)
     fix = Localizer(KS[k], None, mount, BOARD, ransac=True).locate(detections_from(T @ mount, KS[k]))
     assert_pose(fix, T, 1e-6, mount)
-    assert fix.method == "ransac+sqpnp+lm" and fix.n_points == 24
+    assert fix.method in ("ransac+sqpnp+lm", "ransac+ippe+lm") and fix.n_points == 24
 
 
 def test_prior_picks_between_the_two_single_tag_solutions() -> None:
