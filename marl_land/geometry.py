@@ -29,6 +29,8 @@ __all__ = [
     "MOUNT_TO_OPTICAL",
     "PAD_TAG_LIFT",
     "camera_mount",
+    "pinhole",
+    "scale_K",
     "invert_pose",
     "matrix_to_rpy",
     "nominal_K",
@@ -263,6 +265,42 @@ def nominal_K(spec: CameraSpec) -> tuple[np.ndarray, tuple[int, int]]:
     return _fov_K(w, h, spec.fov_deg, spec.fov_axis), (int(w), int(h))
 
 
+def pinhole(
+    K: np.ndarray, T_world_camera: np.ndarray, points_world: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``K [R | t]``: the one pinhole projection of the project (no input checks: callers check theirs).
+
+    Args:
+        K: 3x3 camera matrix, px.
+        T_world_camera: 4x4 pose of the OpenCV optical frame (x right, y down, z forward) in the world, m.
+        points_world: (N, 3) world points, m.
+
+    Returns:
+        ``(uv (N, 2) px, depth (N,) m)``: pixel coordinates (OpenCV convention) and the camera-frame z of
+        each point; ``uv`` is meaningless where ``depth <= 0`` (behind the camera), which callers mask.
+    """
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    pc = (np.asarray(points_world, dtype=np.float64) - t) @ R  # world -> camera: R^T (p - t), row-wise
+    uvw = pc @ np.asarray(K, dtype=np.float64).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = uvw[:, :2] / uvw[:, 2:3]
+    return uv, pc[:, 2]
+
+
+def scale_K(K: np.ndarray, size: tuple[int, int], new_size: tuple[int, int]) -> np.ndarray:
+    """The camera matrix of the same camera imaged at ``new_size`` instead of ``size`` (width, height; same
+    field of view). Pixel edges scale, pixel centres do not: ``c' = (c + 0.5) s - 0.5``."""
+    sx, sy = new_size[0] / size[0], new_size[1] / size[1]
+    return np.array(
+        [
+            [K[0, 0] * sx, 0.0, (K[0, 2] + 0.5) * sx - 0.5],
+            [0.0, K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5],
+            [0.0, 0.0, 1.0],
+        ],
+        dtype=np.float64,
+    )
+
+
 def render_K(spec: CameraSpec) -> tuple[np.ndarray, tuple[int, int]]:
     """Camera matrix (3x3, pixels) of the images the simulator actually RENDERS, and (width, height).
 
@@ -274,16 +312,7 @@ def render_K(spec: CameraSpec) -> tuple[np.ndarray, tuple[int, int]]:
     if spec.render_resolution is None:
         return K, (w, h)
     rw, rh = spec.render_resolution
-    sx, sy = rw / w, rh / h
-    out = np.array(
-        [
-            [K[0, 0] * sx, 0.0, (K[0, 2] + 0.5) * sx - 0.5],
-            [0.0, K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5],
-            [0, 0, 1],
-        ],
-        dtype=np.float64,
-    )
-    return out, (int(rw), int(rh))
+    return scale_K(K, (w, h), (rw, rh)), (int(rw), int(rh))
 
 
 def tag_edges_in_view(
@@ -309,15 +338,12 @@ def tag_edges_in_view(
     Returns:
         ``{id: shortest edge px}`` of the tags wholly in view (the others are absent).
     """
-    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
     width, height = image_size
     out: dict[int, float] = {}
     for tag_id, c in corners.items():
-        pc = (np.asarray(c, dtype=float) - t) @ R  # world -> camera: R^T (c - t), row-wise
-        if (pc[:, 2] <= 1e-6).any():
+        uv, depth = pinhole(K, T_world_camera, c)
+        if (depth <= 1e-6).any():
             continue
-        uvw = pc @ np.asarray(K, dtype=float).T
-        uv = uvw[:, :2] / uvw[:, 2:3]
         if (uv < margin_px - 0.5).any() or (uv[:, 0] > width - 0.5 - margin_px).any():
             continue
         if (uv[:, 1] > height - 0.5 - margin_px).any():

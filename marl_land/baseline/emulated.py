@@ -79,9 +79,11 @@ import gymnasium as gym
 import numpy as np
 
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec, load_agent, load_experiment, validate_params
+from marl_land.detection.boxes import touches_border
 from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
-from marl_land.policies.lander import TOUCHDOWN_HEIGHT, Detection
+from marl_land.policies.flight import TOUCHDOWN_HEIGHT
+from marl_land.policies.lander import Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
 from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
@@ -311,7 +313,7 @@ class EmulatedLander(LearnedLander):
             if tb[3] / e.truth_size_ratio[1] < e.small_box_px:
                 miss = e.miss_rate_small
             else:
-                miss = e.miss_rate_edge if _at_edge(tb, (width, height)) else e.miss_rate
+                miss = e.miss_rate_edge if touches_border(tb, (width, height)) else e.miss_rate
             if rng.uniform() >= miss:
                 # The mask box from the projected one, then the detector's error against the mask box.
                 mx, my = tb[0] - e.truth_centre_offset[0], tb[1] - e.truth_centre_offset[1]
@@ -333,13 +335,6 @@ class EmulatedLander(LearnedLander):
             dets.append((box, conf))
         self.boxes = sorted(dets, key=lambda d: -d[1])
         return self.boxes
-
-
-def _at_edge(box: tuple[float, float, float, float], image_size: tuple[int, int]) -> bool:
-    """Whether a clipped box touches the image border (within 1 px), as ``marl_land.baseline.fit.at_edge``."""
-    w, h = image_size
-    x, y, bw, bh = box
-    return x - bw / 2 < 1.0 or x + bw / 2 > w - 2.0 or y - bh / 2 < 1.0 or y + bh / 2 > h - 2.0
 
 
 @dataclass

@@ -22,9 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from marl_land.detection.boxes import box_iou
+from marl_land.detection.boxes import MATCH_IOU, box_iou, touches_border
 
-MATCH_IOU = 0.5
 """A kept box is a hit at this IoU with the true box (as the runner counts)."""
 
 
@@ -115,15 +114,9 @@ def record(
     return rows
 
 
-def at_edge(box: Any, image_size: tuple[int, int] = (480, 360)) -> bool:
-    """Whether a (clipped) true box touches the image border (within 1 px): Level I partly out of view."""
-    w, h = image_size
-    x, y, bw, bh = box
-    return x - bw / 2 < 1.0 or x + bw / 2 > w - 2.0 or y - bh / 2 < 1.0 or y + bh / 2 > h - 2.0
-
-
-def summarise(rows: list[dict]) -> dict[str, Any]:
-    """The error figures the emulator uses (pixels at the rendered size, metres)."""
+def summarise(rows: list[dict], image_size: tuple[int, int]) -> dict[str, Any]:
+    """The error figures the emulator uses (pixels at the rendered size ``image_size`` = (width, height),
+    metres)."""
     airborne = [r for r in rows if r["state"] != "takeoff" or r["height"] > 0.05]
     with_truth = [r for r in airborne if r["true_box"] is not None]
     without = [r for r in airborne if r["true_box"] is None]
@@ -170,8 +163,8 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
         missed = [not any(_iou(b, r["true_box"]) >= MATCH_IOU for b, _ in r["dets"]) for r in sel]
         return (round(sum(missed) / len(sel), 4) if sel else None), len(sel)
 
-    inside, n_inside = miss_rate(lambda b: not at_edge(b) and b[3] >= 20)
-    edge, n_edge = miss_rate(lambda b: at_edge(b) and b[3] >= 20)
+    inside, n_inside = miss_rate(lambda b: not touches_border(b, image_size) and b[3] >= 20)
+    edge, n_edge = miss_rate(lambda b: touches_border(b, image_size) and b[3] >= 20)
     return {
         "episodes": len({r["episode"] for r in rows}),
         "frames": len(airborne),
@@ -373,7 +366,13 @@ def main(argv: list[str] | None = None) -> None:
     if args.save:
         with open(args.save, "w", encoding="utf-8") as fh:
             json.dump(rows, fh)
-    out = fix_visibility(rows) if args.fix_visibility else summarise(rows)
+    if args.fix_visibility:
+        out = fix_visibility(rows)
+    else:
+        from marl_land.config import load_experiment, load_world
+
+        camera = load_world(load_experiment(args.experiment)[0].world).drones["level_2"].camera
+        out = summarise(rows, tuple(camera.render_resolution or camera.resolution))
     print(json.dumps(out, indent=None if args.json else 2))
 
 

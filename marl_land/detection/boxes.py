@@ -77,3 +77,21 @@ def box_iou(a: ArrayLike, b: ArrayLike, fmt: BoxFormat = "xywh") -> NDArray[np.f
     union = box_area(a, fmt)[:, None] + box_area(b, fmt)[None, :] - inter
     # Divide only where the union is non-empty: 0/0 would be NaN for pairs of degenerate boxes.
     return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0.0)
+
+
+MATCH_IOU = 0.5
+"""A detection matches a true box at this IoU or more (the detector's mAP50 criterion): the detector's
+evaluation, the runner's detector figures and the emulator's fit all count hits with it."""
+
+
+def touches_border(box: ArrayLike, image_size: tuple[int, int], margin_px: float = 1.0) -> bool:
+    """Whether a (clipped) ``[x, y, w, h]`` box (centre form, px) reaches within ``margin_px`` of the
+    border of an image of ``image_size = (width, height)``: the object is partly out of view."""
+    x, y, bw, bh = (float(v) for v in np.asarray(box, dtype=float).reshape(4))
+    w, h = image_size
+    return (
+        x - bw / 2 < margin_px
+        or x + bw / 2 > w - 1 - margin_px
+        or y - bh / 2 < margin_px
+        or y + bh / 2 > h - 1 - margin_px
+    )

@@ -34,6 +34,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from marl_land.detection.boxes import MATCH_IOU
 from marl_land.detection.detector import Detector
 from marl_land.detection.metrics import map50, map50_95, pr_curve, precision_recall_at
 from marl_land.detection.nms import nms
@@ -43,7 +44,7 @@ __all__ = ["AP_CONF", "MIN_SIDE_PX", "evaluate_detector", "plot_pr_curve"]
 
 AP_CONF = 0.001
 """Confidence threshold of the detections the AP is computed from."""
-PAPER_CONF, PAPER_NMS_IOU, MATCH_IOU = 0.5, 0.4, 0.5
+PAPER_CONF, PAPER_NMS_IOU = 0.5, 0.4
 MIN_SIDE_PX = 16.0
 """``recall_at_conf_0.5_min16px`` counts ground-truth boxes with ``w >= 16`` and ``h >= 16`` (image px)."""
 

@@ -34,6 +34,7 @@ import numpy as np
 import pybullet as p
 from gymnasium import spaces
 
+from marl_land.geometry import pinhole
 from marl_land.sim.world import RANGE_MAX, World
 
 IMU_SIZE = 9
@@ -83,12 +84,10 @@ def projected_box(world: World, camera: str, target: str) -> Box | None:
     cam = world.cameras[camera]
     intr = cam.render_intrinsics
     T = world.T_world_body(camera) @ cam.T_body_camera
-    # Projected here rather than with camera.project_points, whose input checks cost more than this.
-    pc = (corners - T[:3, 3]) @ T[:3, :3]
-    if (pc[:, 2] <= 0.0).any():
+    # The unchecked projection (camera.project_points' input checks cost more than this).
+    uv, depth = pinhole(intr.K, T, corners)
+    if (depth <= 0.0).any():
         return None
-    uvw = pc @ intr.K.T
-    uv = uvw[:, :2] / uvw[:, 2:3]
     u0, v0 = np.clip(uv.min(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
     u1, v1 = np.clip(uv.max(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
     if u1 - u0 < MIN_BOX_PX or v1 - v0 < MIN_BOX_PX:

@@ -23,8 +23,9 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
   only when a new command is due.
 * **Take-off** (after ``takeoff_delay``) to ``cruise_height`` by the height sensor; **landing** by
   descending with the horizontal sticks centred (position hold) until the firmware cuts the motors on
-  contact; the policy calls itself landed after :data:`TOUCHDOWN_CONFIRM` s on the surface (height ~0,
-  no vertical speed), as :class:`~marl_land.policies.tag_follower.TagFollower` does.
+  contact; the policy calls itself landed after :data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s on
+  the surface (:func:`~marl_land.policies.flight.resting`), as
+  :class:`~marl_land.policies.tag_follower.TagFollower` does.
 * **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
   paper's NMS (confidence 0.5, IoU 0.4) on each new frame, or, with ``detector: oracle``, Level I's TRUE
   box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
@@ -48,7 +49,7 @@ from marl_land import assets
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
-from marl_land.policies.tag_follower import TOUCHDOWN_CONFIRM
+from marl_land.policies.flight import TOUCHDOWN_CONFIRM, TOUCHDOWN_HEIGHT, dead_reckon, inside_area, resting
 
 __all__ = [
     "ORACLE_KEY",
@@ -70,10 +71,6 @@ RC_SPEED = 1.0
 """Horizontal and vertical speed of a full ``rc`` stick, m/s (Tello SDK: 100 = 100 cm/s)."""
 RC_YAW_RATE = math.radians(100.0)
 """Yaw rate of a full ``rc`` yaw stick, rad/s (Tello SDK: 100 = 100 deg/s, positive clockwise)."""
-TOUCHDOWN_HEIGHT = 0.01
-"""Height-sensor reading (m) under which the drone counts as resting on the surface."""
-TOUCHDOWN_SPEED = 0.05
-"""Vertical speed (m/s) under which a drone on the surface counts as resting."""
 DETECTOR_THREADS = 1
 """Intra-op threads of the YOLO forward: an episode runs on one core (the runner's rule; several episodes
 fly at once, one per core), as the learned policy runs torch."""
@@ -314,7 +311,7 @@ class Lander:
         self.yaw = float(imu[5])
         self.velocity = self.rotation @ imu[0:3]
         if self.tick > 0:  # the velocity now stands for the last control period's
-            self.position += self.velocity * self.spec.control_dt
+            dead_reckon(self.position, self.velocity, self.spec.control_dt)
         new_frame = self._refix(observation)
         # Height from the range sensor over the lab's flat floor: PnP's z degrades by up to ~0.14 m when
         # Level I hides some of the tags, the sensor does not. The offset from the sensor's zero (the
@@ -454,20 +451,15 @@ class Lander:
         """Descend with the horizontal sticks centred until touch-down is confirmed (state ``landed``)."""
         dt = self.spec.control_dt
         # Keep pushing down on contact: the firmware cuts the motors only while asked to descend.
-        resting = self.height < TOUCHDOWN_HEIGHT and abs(self.velocity[2]) < TOUCHDOWN_SPEED
-        self._down_for = self._down_for + dt if resting else 0.0
+        self._down_for = self._down_for + dt if resting(self.height, self.velocity[2]) else 0.0
         if self._down_for >= TOUCHDOWN_CONFIRM:
             self.state = "landed"
             return np.zeros(4)
         return np.array([0.0, 0.0, -self.params.land_speed / RC_SPEED, 0.0])
 
     def _inside_area(self, xy: Sequence[float]) -> np.ndarray:
-        """``xy`` moved to the nearest point of the flight area (unchanged without one)."""
-        q = np.asarray(xy, dtype=float)
-        if self.spec.flight_area is None:
-            return q
-        x0, x1, y0, y1 = self.spec.flight_area
-        return np.clip(q, (x0, y0), (x1, y1))
+        """``xy`` moved to the nearest point of the flight area (``flight.inside_area``)."""
+        return inside_area(xy, self.spec.flight_area)
 
 
 class AvoidingLander(Lander):

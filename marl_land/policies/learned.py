@@ -12,7 +12,7 @@ The network's action is ``Box(-1, 1, (3,))``: a world-frame (ENU) velocity set-p
 :func:`~marl_land.policies.lander.velocity_rc`, the conversion the rules' cruise uses. A command is held
 ``command_hold`` s (the decision period) before the next decision. Take-off is the Lander's; once the drone
 touches the surface the Lander's touch-down (descend until the firmware cuts the motors, confirmed after
-:data:`~marl_land.policies.tag_follower.TOUCHDOWN_CONFIRM` s) takes over.
+:data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s) takes over.
 
 ``debug["state"]`` for the runner's metrics: ``takeoff``; ``normal`` (Level I never seen, or seen and
 flown past without stopping); ``waiting`` (Level I seen, commanded horizontal speed under
@@ -36,8 +36,8 @@ import numpy as np
 from pydantic import Field
 
 from marl_land import assets
+from marl_land.policies.flight import TOUCHDOWN_HEIGHT
 from marl_land.policies.lander import (
-    TOUCHDOWN_HEIGHT,
     DetectFn,
     DetectingLanderParams,
     Detection,

@@ -44,9 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from marl_land.geometry import rpy_to_matrix, tag_corners_local
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import Localizer
-
-TOUCHDOWN_CONFIRM = 0.5
-"""Time (s) on the surface, still commanding descent, before the policy considers itself landed."""
+from marl_land.policies.flight import TOUCHDOWN_CONFIRM, dead_reckon, inside_area, resting
 
 Phase = Literal["takeoff", "approach", "search", "servo", "lost", "final", "landed"]
 
@@ -156,7 +154,8 @@ class TagFollower:
         r_world_body = rpy_to_matrix(rpy)
         self._yaw = float(rpy[2])
         self.time += dt
-        self.position += (r_world_body @ v_body) * dt
+        velocity = r_world_body @ v_body
+        dead_reckon(self.position, velocity, dt)
         self.position[2] = height
         seen = self._update_tag(observation, r_world_body, v_body, dt)
 
@@ -194,7 +193,7 @@ class TagFollower:
             rc = self._servo(height, final=True)
             # Keep pushing down for a moment on contact: the firmware cuts the motors only while it is
             # asked to descend (a zero command on the ground would hold position with motors running).
-            self._down_for = self._down_for + dt if height < 0.01 and abs(v_body[2]) < 0.05 else 0.0
+            self._down_for = self._down_for + dt if resting(height, velocity[2]) else 0.0
             if self._down_for >= TOUCHDOWN_CONFIRM:
                 self.phase = "landed"
         if self.phase == "landed":
@@ -270,12 +269,8 @@ class TagFollower:
         return np.array([-left, fwd, vz, 0.0])
 
     def _inside_area(self, xy: np.ndarray | tuple[float, float]) -> np.ndarray:
-        """``xy`` moved to the nearest point of the flight area (unchanged without one)."""
-        xy = np.asarray(xy, dtype=float)
-        if self.spec.flight_area is None:
-            return xy
-        x0, x1, y0, y1 = self.spec.flight_area
-        return np.clip(xy, (x0, y0), (x1, y1))
+        """``xy`` moved to the nearest point of the flight area (``flight.inside_area``)."""
+        return inside_area(xy, self.spec.flight_area)
 
     def _start_search(self, centre: np.ndarray | tuple[float, float]) -> None:
         self.phase = "search"

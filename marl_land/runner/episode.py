@@ -41,11 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from marl_land.detection.boxes import box_iou
+from marl_land.detection.boxes import MATCH_IOU, box_iou
 from marl_land.runner.experiment import Resolved, Variant
-
-MATCH_IOU = 0.5
-"""A detection matches Level I's true box at this IoU or more (the detector's mAP50 criterion)."""
 
 
 def _iou(a: Any, b: Any) -> float:

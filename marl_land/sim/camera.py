@@ -39,7 +39,7 @@ import pybullet as p
 
 # MOUNT_TO_OPTICAL (mount frame x forward -> OpenCV optical frame) lives in the neutral marl_land.geometry;
 # re-exported here so that this module's API is unchanged.
-from marl_land.geometry import MOUNT_TO_OPTICAL
+from marl_land.geometry import MOUNT_TO_OPTICAL, pinhole, scale_K
 from marl_land.sim.renderer import (
     PIXEL_SAMPLE_OFFSET,
     Lighting,
@@ -186,10 +186,8 @@ class Intrinsics:
         """
         width = _positive_int("width", width)
         height = _positive_int("height", height)
-        sx, sy = width / self.width, height / self.height
-        return Intrinsics(
-            width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5
-        )
+        K = scale_K(self.K, (self.width, self.height), (width, height))
+        return Intrinsics(width, height, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
 
     def fov_deg(self, axis: FovAxis = "diagonal") -> float:
         """Full field of view across ``axis``, degrees, for a centred principal point."""
@@ -281,12 +279,8 @@ def project_points(K: np.ndarray, T_world_camera: np.ndarray, points_world: np.n
     single = pts.ndim == 1
     if pts.shape[-1:] != (3,) or pts.ndim > 2:
         raise ValueError(f"points_world must have shape (N, 3) or (3,), got {pts.shape}")
-    pts = pts.reshape(-1, 3)
-    cam = (pts - T[:3, 3]) @ T[:3, :3]  # rows: R^T (p - t)
-    uvw = cam @ K.T
-    uv = np.full((len(pts), 2), np.nan)
-    front = cam[:, 2] > 0.0
-    uv[front] = uvw[front, :2] / uvw[front, 2:3]
+    projected, depth = pinhole(K, T, pts.reshape(-1, 3))
+    uv = np.where((depth > 0.0)[:, None], projected, np.nan)
     return uv[0] if single else uv
 
 

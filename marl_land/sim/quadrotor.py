@@ -40,8 +40,9 @@ TAKEOFF_THRESHOLD = 0.2
 """``rc`` up/down above which a landed drone starts its motors and climbs."""
 TOUCHDOWN_HEIGHT = 0.01
 """Bottom clearance (m, height sensor) under which a descending drone is resting and cuts its motors."""
-TOUCHDOWN_SPEED = 0.25
-"""Vertical speed (m/s) under which a drone near a surface is considered resting on it."""
+MOTOR_CUT_SPEED = 0.25
+"""Vertical speed (m/s) under which a descending drone near a surface cuts its motors: the firmware's
+"landed" (a policy's, from its own observation, is ``marl_land.policies.flight.resting``)."""
 
 
 class Quadrotor:
@@ -146,7 +147,7 @@ class Quadrotor:
             self.mode == "flying"
             and ud < 0.0
             and bottom_clearance <= TOUCHDOWN_HEIGHT
-            and abs(self.velocity[2]) < TOUCHDOWN_SPEED
+            and abs(self.velocity[2]) < MOTOR_CUT_SPEED
         ):
             self.mode = "landed"
         if self.mode == "flying":
