@@ -481,7 +481,7 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
             sim.step(actions)
             if not states or states[-1][1] != level2.state:
                 states.append((round(sim.time, 2), level2.state))
-            if level2.state == "landed" and level1.phase == "landed":
+            if level2.state == "landed" and level1.state == "landed":
                 break
         landed = {e["drone"]: e for e in sim.events if e["type"] == "landed"}
         crashed = [e for e in sim.events if e["type"] in ("crash", "contact")]

@@ -50,7 +50,7 @@ def test_losing_the_tag_stops_the_descent_climbs_and_never_lands_blind(agent):
         phases_after: list[str] = []
         while sim.time < 40.0:
             sim.step({"level_1": policy.act(sensors.observe())})
-            if removed_at is None and policy.phase == "servo" and quad.position[2] < 0.9:
+            if removed_at is None and policy.state == "servo" and quad.position[2] < 0.9:
                 # The tag disappears (covered, washed out): move its quad far away.
                 p.resetBasePositionAndOrientation(
                     sim.pad_tag_bodies["level_1"], (30, 30, -5), (0, 0, 0, 1), physicsClientId=sim.client
@@ -59,7 +59,7 @@ def test_losing_the_tag_stops_the_descent_climbs_and_never_lands_blind(agent):
                 low = quad.position[2]
             if removed_at is not None:
                 heights.append(quad.position[2])
-                phases_after.append(policy.phase)
+                phases_after.append(policy.state)
             if removed_at is not None and sim.time > removed_at + 15.0:
                 break
         assert removed_at is not None
@@ -120,9 +120,9 @@ def test_once_landed_the_camera_is_not_read_and_the_command_stays_zero(agent):
             tag_follower_spec(agent, world_spec, sim.control_dt), validate_params(TagFollowerParams, agent)
         )
         sensors = Sensors(sim, "level_1")
-        while sim.time < 40.0 and policy.phase != "landed":
+        while sim.time < 40.0 and policy.state != "landed":
             sim.step({"level_1": policy.act(sensors.observe())})
-        assert policy.phase == "landed"
+        assert policy.state == "landed"
         calls = []
         real = policy.detector.detect
         policy.detector.detect = lambda image: calls.append(1) or real(image)  # type: ignore[method-assign]
@@ -130,4 +130,4 @@ def test_once_landed_the_camera_is_not_read_and_the_command_stays_zero(agent):
             rc = policy.act(sensors.observe())
             assert not rc.any() and policy.debug["tag_seen"] is False
             sim.step({"level_1": rc})
-        assert calls == [] and policy.phase == "landed"
+        assert calls == [] and policy.state == "landed"

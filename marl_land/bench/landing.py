@@ -55,7 +55,7 @@ def level1_episode(
         while sim.time < max_time:
             rc = policy.act(sensors.observe())
             sim.step({"level_1": rc})
-            phase = policy.debug["phase"]
+            phase = policy.debug["state"]
             if not phases or phases[-1] != phase:
                 phases.append(phase)
             flown = flown or quad.mode == "flying"
@@ -63,7 +63,7 @@ def level1_episode(
                 break
             # Down for good: the policy says so, or the drone has sat on a surface for 2 s.
             landed_for = landed_for + sim.control_dt if flown and quad.mode == "landed" else 0.0
-            if landed_for > 0.0 and (policy.phase == "landed" or landed_for > 2.0):
+            if landed_for > 0.0 and (policy.state == "landed" or landed_for > 2.0):
                 break
         landed = [e for e in sim.events if e["type"] == "landed" and e["drone"] == "level_1"]
         crashed = any(e["type"] == "crash" and e["drone"] == "level_1" for e in sim.events)

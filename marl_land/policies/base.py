@@ -1,26 +1,62 @@
-"""The ``Policy`` protocol: what every decision-maker in marl_land offers.
+"""The ``Policy`` protocol: what every decision-maker in marl_land offers, and its typed per-step
+:class:`Report`.
 
 A policy is built from its agent file's parameters and the agent's *static spec* (what the real drone
-knows before flight: calibrated intrinsics, the tag map, pad and zone positions). At run time it sees only
-its own observation, never simulator state, and returns the normalised ``rc`` action in [-1, 1]^4
-(``[left/right, forward/back, up/down, yaw]``, docs/architecture.md). ``debug`` exposes internal state for
-logging.
+knows before flight: calibrated intrinsics, the tag map, the sites of its own and of the drones above it).
+At run time it sees only its own observation, never simulator state, and returns the normalised ``rc``
+action in [-1, 1]^4 (``[left/right, forward/back, up/down, yaw]``, docs/architecture.md). :attr:`report`
+says what it did, in fields the runner scores and the video annotates; ``debug`` adds free-form internals
+for logging.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+Detection = tuple[np.ndarray, float]
+"""One kept detection: ``(box [x, y, w, h] pixels, confidence)``."""
+
+
+@dataclass(frozen=True)
+class Report:
+    """What a policy did in its last :meth:`Policy.act` (the same name for every policy's fields).
+
+    Attributes:
+        state: its state machine's state (``takeoff``, ``normal``, ``waiting``, ``moving``, ``landing``,
+            ``landed`` for the Level II landers; ``takeoff``, ``approach``, ``search``, ``servo``,
+            ``lost``, ``final``, ``landed`` for Level I's tag follower).
+        boxes: the kept detections it used this step (after NMS, best first; empty when it does not
+            detect or saw nothing), pixels of its own image.
+        decided_at: when it decided that every drone above it has landed, s since its reset (None: not
+            yet, or it never decides).
+        f_px: the paper's rule: the last f(t), pixels of its image (None before the first).
+        sigma_px: the paper's rule: its landing threshold at its image size, pixels.
+    """
+
+    state: str
+    boxes: tuple[Detection, ...] = ()
+    decided_at: float | None = None
+    f_px: float | None = None
+    sigma_px: float | None = None
 
 
 @runtime_checkable
 class Policy(Protocol):
     """Observation in, normalised ``rc`` action out."""
 
+    detects: bool
+    """Whether it runs a drone detector whose hits and misses are worth scoring (the runner's detector
+    figures count only such policies)."""
+
+    report: Report
+    """What it did in its last :meth:`act` (before the first: its initial state)."""
+
     debug: dict[str, Any]
-    """What the policy is doing (state machine state, detections, ...), refreshed by every :meth:`act`."""
+    """Internals for logging (estimates, tracks, ...), refreshed by every :meth:`act`."""
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode (clear state; seed any randomness)."""

@@ -49,6 +49,7 @@ from marl_land import assets
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
+from marl_land.policies.base import Detection, Report
 from marl_land.policies.flight import TOUCHDOWN_CONFIRM, TOUCHDOWN_HEIGHT, dead_reckon, inside_area, resting
 
 __all__ = [
@@ -83,8 +84,6 @@ waits for K > 1. Ground truth that a real drone never has: it exists to separate
 from decision errors when evaluating a rule. The environment provides it only when built with
 ``oracle_bbox=True``."""
 
-Detection = tuple[np.ndarray, float]
-"""One kept detection: ``(box [x, y, w, h] pixels, confidence)``."""
 DetectFn = Callable[[np.ndarray], list[Detection]]
 """A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
 
@@ -232,11 +231,14 @@ class Lander:
 
     privileged_keys: tuple[str, ...] = ()
     """Observation keys beyond the sensors' that this policy needs (the env must be built to add them)."""
+    detects: bool = False
+    """Whether it runs a drone detector (a :class:`DetectingLanderParams` policy, YOLO or oracle)."""
 
     def __init__(self, spec: LanderSpec, params: LanderParams, detector: DetectFn | None = None) -> None:
         self.spec = spec
         self.params = params
         self._detector = detector
+        self.detects = isinstance(params, DetectingLanderParams)
         if isinstance(params, DetectingLanderParams) and params.detector == "oracle":
             self.privileged_keys = (ORACLE_KEY,)
         self.tag_detector = TagDetector(backend=params.tag_backend)
@@ -269,6 +271,7 @@ class Lander:
         self._hold_until = 0
         self._down_for = 0.0
         self.debug = {"state": self.state}
+        self.report = Report(self.state)
 
     @property
     def time(self) -> float:
@@ -291,8 +294,15 @@ class Lander:
             "decision_time": self.decision_time,
             **self._debug_extra(),
         }
+        self.report = Report(
+            self.state, tuple(self.boxes), self.decision_time, *self._report_extra()
+        )
         self.tick += 1
         return np.clip(rc, -1.0, 1.0).astype(np.float32)
+
+    def _report_extra(self) -> tuple[float | None, float | None]:
+        """``(f_px, sigma_px)`` of :class:`~marl_land.policies.base.Report` (the paper's rule has them)."""
+        return None, None
 
     # ------------------------------------------------------------------------------------------ hooks
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:

@@ -146,6 +146,9 @@ class PaperLander(AvoidingLander):
             self.f = max(fs)
         return not samples and self.tracks_done > 0
 
+    def _report_extra(self) -> tuple[float | None, float | None]:
+        return self.f, self.sigma_px
+
     def _debug_extra(self) -> dict[str, Any]:
         return {
             "box_centre": None if self.centre is None else self.centre.round(1).tolist(),

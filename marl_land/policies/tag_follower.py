@@ -6,7 +6,7 @@ on" it. This policy sees only its observation (down-camera image, IMU, height; s
 camera's mount, tag id and size, its take-off point and an approach waypoint). Parameters come from
 ``agents/level1_tag_follower.yaml`` (:class:`TagFollowerParams`).
 
-Phases (``debug["phase"]``)::
+States (``debug["state"]``, :attr:`report`)::
 
     takeoff -> approach -> search -> servo -> final -> landed
                   |           ^        |
@@ -44,9 +44,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from marl_land.geometry import rpy_to_matrix, tag_corners_local
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import Localizer
+from marl_land.policies.base import Report
 from marl_land.policies.flight import TOUCHDOWN_CONFIRM, dead_reckon, inside_area, resting
 
-Phase = Literal["takeoff", "approach", "search", "servo", "lost", "final", "landed"]
+State = Literal["takeoff", "approach", "search", "servo", "lost", "final", "landed"]
 
 
 class TagFollowerParams(BaseModel):
@@ -120,6 +121,8 @@ class _Estimate:
 class TagFollower:
     """The Level I policy (see the module docstring). Implements :class:`~marl_land.policies.base.Policy`."""
 
+    detects = False  # it finds a tag, not drones
+
     def __init__(self, spec: TagFollowerSpec, params: TagFollowerParams | None = None) -> None:
         self.spec = spec
         self.params = params or TagFollowerParams()
@@ -135,7 +138,7 @@ class TagFollower:
 
     # ---------------------------------------------------------------------------------------- protocol
     def reset(self, seed: int | None = None) -> None:
-        self.phase: Phase = "takeoff"
+        self.state: State = "takeoff"
         self.time = 0.0
         self.position = np.array(self.spec.home, dtype=float)  # dead-reckoned, world frame
         self.tag = _Estimate()
@@ -144,7 +147,8 @@ class TagFollower:
         self._search_centre = self._inside_area(self.spec.approach)
         self._yaw = 0.0
         self._down_for = 0.0
-        self.debug = {"phase": self.phase}
+        self.debug = {"state": self.state}
+        self.report = Report(self.state)
 
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         p, dt = self.params, self.spec.control_dt
@@ -159,51 +163,52 @@ class TagFollower:
         self.position[2] = height
         seen = self._update_tag(observation, r_world_body, v_body, dt)
 
-        if self.phase == "takeoff":
+        if self.state == "takeoff":
             rc = self._transit(self.position[:2], height, p.cruise_height)  # climb in place
             if height >= p.cruise_height - 0.05:
-                self.phase = "approach"
-        if self.phase == "approach":
+                self.state = "approach"
+        if self.state == "approach":
             approach = self._inside_area(self.spec.approach)
             rc = self._transit(approach, height, p.cruise_height)
             if seen:
-                self.phase = "servo"
+                self.state = "servo"
             elif np.hypot(*(self.position[:2] - approach)) < p.approach_tolerance:
                 self._start_search(approach)
-        if self.phase == "search":
+        if self.state == "search":
             if seen:
-                self.phase = "servo"
+                self.state = "servo"
             else:
                 rc = self._search(height)
-        if self.phase == "lost":
+        if self.state == "lost":
             if seen:
-                self.phase = "servo"
+                self.state = "servo"
             else:
                 rc = self._transit(self.position[:2], height, p.reacquire_height)
                 if height >= p.reacquire_height - 0.05:
                     self._start_search(self.position[:2])
                     rc = self._search(height)
-        if self.phase == "servo":
+        if self.state == "servo":
             if self.time - self.tag.last_seen > p.lost_timeout:
-                self.phase = "lost"
+                self.state = "lost"
                 rc = self._transit(self.position[:2], height, p.reacquire_height)
             else:
                 rc = self._servo(height)
-        if self.phase == "final":
+        if self.state == "final":
             rc = self._servo(height, final=True)
             # Keep pushing down for a moment on contact: the firmware cuts the motors only while it is
             # asked to descend (a zero command on the ground would hold position with motors running).
             self._down_for = self._down_for + dt if resting(height, velocity[2]) else 0.0
             if self._down_for >= TOUCHDOWN_CONFIRM:
-                self.phase = "landed"
-        if self.phase == "landed":
+                self.state = "landed"
+        if self.state == "landed":
             rc = np.zeros(4)
         self.debug = {
-            "phase": self.phase,
+            "state": self.state,
             "tag_seen": seen,
             "tag_offset": self.tag.offset.round(4).tolist(),
             "position_estimate": self.position.round(3).tolist(),
         }
+        self.report = Report(self.state)
         return np.clip(rc, -1.0, 1.0).astype(np.float32)
 
     # --------------------------------------------------------------------------------------- helpers
@@ -211,7 +216,7 @@ class TagFollower:
         self, observation: Mapping[str, np.ndarray], r_world_body: np.ndarray, v_body: np.ndarray, dt: float
     ) -> bool:
         """Re-fix from a new frame, or propagate the estimate with the IMU between frames."""
-        if self.phase == "landed":
+        if self.state == "landed":
             return False  # down for good (rc is zero from here on): no more looking at the tag
         stamp = float(observation["image_stamp"][0])
         if stamp != self._last_stamp:
@@ -245,7 +250,7 @@ class TagFollower:
         if final:
             vz = -p.final_speed
         elif height <= p.final_height and err <= p.final_tolerance:
-            self.phase = "final"
+            self.state = "final"
             vz = -p.final_speed
         elif err < max(p.final_tolerance, p.cone_slope * height):
             vz = -p.descent_speed
@@ -264,7 +269,7 @@ class TagFollower:
         yaw = self._yaw
         fwd, left = math.cos(yaw) * vx + math.sin(yaw) * vy, -math.sin(yaw) * vx + math.cos(yaw) * vy
         vz = float(np.clip(1.5 * (target_h - height), -p.climb_speed, p.climb_speed))
-        if self.phase == "takeoff":
+        if self.state == "takeoff":
             vz = max(vz, 0.3)  # above the firmware's take-off threshold until airborne
         return np.array([-left, fwd, vz, 0.0])
 
@@ -273,7 +278,7 @@ class TagFollower:
         return inside_area(xy, self.spec.flight_area)
 
     def _start_search(self, centre: np.ndarray | tuple[float, float]) -> None:
-        self.phase = "search"
+        self.state = "search"
         self._search_centre = np.array(centre, dtype=float)
         points = [
             self._search_centre + off

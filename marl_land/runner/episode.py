@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from marl_land.detection.boxes import MATCH_IOU, box_iou
+from marl_land.policies.base import Report
 from marl_land.runner.experiment import Resolved, Variant
 
 
@@ -97,26 +98,22 @@ class _Log:
         }
 
 
-def _level2_state(debug: dict[str, Any]) -> str:
-    return str(debug.get("state", debug.get("phase", "n/a")))
-
-
 def _annotated_camera(
-    obs: dict[str, np.ndarray], debug: dict[str, Any], sigma: float | None, t: float
+    obs: dict[str, np.ndarray], report: Report, sigma: float | None, t: float
 ) -> np.ndarray:
     import cv2
 
     img = np.ascontiguousarray(obs["image"]).copy()
     if img.shape[2] == 1:
         img = np.repeat(img, 3, axis=2)
-    for box, conf in debug.get("boxes") or []:
+    for box, conf in report.boxes:
         x, y, w, h = (float(v) for v in box)
         cv2.rectangle(
             img, (int(x - w / 2), int(y - h / 2)), (int(x + w / 2), int(y + h / 2)), (255, 40, 40), 2
         )
         cv2.putText(img, f"{conf:.2f}", (int(x - w / 2), int(y - h / 2) - 4), 0, 0.45, (255, 40, 40), 1)
-    f = debug.get("f")
-    lines = [f"t = {t:5.1f} s   state: {_level2_state(debug)}"]
+    f = report.f_px
+    lines = [f"t = {t:5.1f} s   state: {report.state}"]
     if f is not None:
         lines.append(f"f(t) = {f:.0f} px" + (f" (sigma {sigma:.0f})" if sigma else ""))
     for i, text in enumerate(lines):
@@ -134,6 +131,93 @@ def _video_frame(overview: np.ndarray, camera: np.ndarray) -> np.ndarray:
     frame = np.concatenate([overview, cam], axis=1)
     # Even sizes for H.264.
     return frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]
+
+
+class _Recorder:
+    """What the runner keeps of each step: the trajectory (:class:`_Log`) and the focus drone's figures
+    (time per state, first sighting and decision, detector hits and misses on its new frames).
+
+    Args:
+        names: the drones, highest priority first (the first is Level I).
+        focus: the drone whose policy's report is scored.
+        control_dt: the control period, s.
+        detects: whether the focus policy runs a detector (else no detector figures).
+    """
+
+    def __init__(self, names: list[str], focus: str, control_dt: float, detects: bool) -> None:
+        self.names, self.focus, self.first = names, focus, names[0]
+        self.control_dt, self.detects = control_dt, detects
+        self.log = _Log(names)
+        self.det = {"frames": 0, "hits": 0, "misses": 0, "false_positives": 0}
+        self.states: dict[str, float] = {}
+        self.decision_at: float | None = None
+        self.seen_at: float | None = None
+        self.sigma: float | None = None
+        self._last_stamp = -1.0
+        self._last_f: float | None = None
+
+    def record(
+        self, infos: dict[str, dict[str, Any]], report: Report, obs: dict[str, np.ndarray], alive: bool
+    ) -> float:
+        """Record one step (``infos``: every drone's latest info; ``report`` and ``obs``: the focus
+        drone's); returns its time, s."""
+        info = infos[self.focus]
+        t = float(info["time"])
+        state = report.state
+        if report.sigma_px is not None:
+            self.sigma = report.sigma_px
+        truth = info["true_boxes"][self.first]
+        if alive:
+            self.states[state] = self.states.get(state, 0.0) + self.control_dt
+            if self.decision_at is None and state == "moving":
+                self.decision_at = t
+            if self.seen_at is None and state == "waiting":
+                self.seen_at = t
+            stamp = float(obs["image_stamp"][0])
+            # The rules run the detector only until they decide (normal flight and waiting).
+            if stamp != self._last_stamp and self.detects and state in ("normal", "waiting"):
+                self._last_stamp = stamp
+                kept = [b for b, _ in report.boxes]
+                matched = truth is not None and any(_iou(b, truth) >= MATCH_IOU for b in kept)
+                self.det["frames"] += 1
+                self.det["hits"] += int(matched)
+                self.det["misses"] += int(truth is not None and not matched)
+                self.det["false_positives"] += len(kept) - int(matched)
+        log = self.log
+        log.t.append(t)
+        for name in self.names:
+            log.pos[name].append(list(infos[name]["pose"]["position"]))
+            log.vel[name].append(list(infos[name]["velocity"]))
+            log.flying[name].append(infos[name]["mode"] == "flying")
+        log.state.append(state)
+        # f(t) where a sample computed a new value (the report holds the last one in between).
+        f = report.f_px
+        log.f.append(math.nan if f is None or f == self._last_f else float(f))
+        self._last_f = f
+        log.box.append([float(v) for v in report.boxes[0][0]] if report.boxes else [math.nan] * 4)
+        log.true_box.append(list(truth) if truth is not None else [math.nan] * 4)
+        log.separation.append(info["separation"]["xyz"])
+        log.l1_airborne.append(bool(info["higher_airborne"]))
+        log.intrusion.append(sum(bool(infos[n].get("in_safety_cylinder")) for n in self.names[1:]))
+        return t
+
+
+class _Video:
+    """The episode's video frames: the overview beside the focus drone's annotated camera, at ``fps``
+    (None: no video)."""
+
+    def __init__(self, fps: float | None) -> None:
+        self.fps = fps
+        self.frames: list[np.ndarray] = []
+        self._next = 0.0
+
+    def add(
+        self, t: float, env: Any, obs: dict[str, np.ndarray], report: Report, sigma: float | None
+    ) -> None:
+        if self.fps is None or t + 1e-9 < self._next:
+            return
+        self._next += 1.0 / self.fps
+        self.frames.append(_video_frame(env.render(), _annotated_camera(obs, report, sigma, t)))
 
 
 def run_episode(
@@ -160,7 +244,6 @@ def run_episode(
     world = resolved.world
     names = world.names
     focus = spec.compared[0]
-    first = names[0]  # Level I
     policies = {
         drone: build_policy(agent, world, control_dt, drone) for drone, agent in variant.agents.items()
     }
@@ -179,70 +262,28 @@ def run_episode(
             pol.reset(seed)
         obs, infos = env.reset(seed=seed)
         last_info = dict(infos)
-        # Detector figures only for policies that run one (a lander without avoidance reports no boxes).
-        detects = hasattr(getattr(policies[focus], "params", None), "detector")
-        log = _Log(names)
+        rec = _Recorder(names, focus, control_dt, policies[focus].detects)
+        video = _Video(spec.video_fps if record_video else None)
         events: list[dict[str, Any]] = []
-        det = {"frames": 0, "hits": 0, "misses": 0, "false_positives": 0}
-        states: dict[str, float] = {}
-        decision_at: float | None = None
-        seen_at: float | None = None
-        last_stamp = -1.0
-        frames: list[np.ndarray] = []
-        next_frame_t = 0.0
-        sigma = None
-        last_f = None
         while env.agents:
             actions = {a: policies[a].act(obs[a]) for a in env.agents}
-            focus_info = last_info[focus]
-            t = float(focus_info["time"])
-            dbg2 = policies[focus].debug
-            state = _level2_state(dbg2)
-            sigma = dbg2.get("sigma_px", sigma)
-            if focus in env.agents:
-                states[state] = states.get(state, 0.0) + control_dt
-                if decision_at is None and state == "moving":
-                    decision_at = t
-                if seen_at is None and state == "waiting":
-                    seen_at = t
-                stamp = float(obs[focus]["image_stamp"][0])
-                # The rules run the detector only until they decide (normal flight and waiting).
-                if stamp != last_stamp and detects and state in ("normal", "waiting"):
-                    last_stamp = stamp
-                    truth = focus_info["true_boxes"][first]
-                    kept = [b for b, _ in dbg2["boxes"] or []]
-                    det["frames"] += 1
-                    matched = truth is not None and any(_iou(b, truth) >= MATCH_IOU for b in kept)
-                    det["hits"] += int(matched)
-                    det["misses"] += int(truth is not None and not matched)
-                    det["false_positives"] += len(kept) - int(matched)
-            if record_video and t + 1e-9 >= next_frame_t:
-                next_frame_t += 1.0 / spec.video_fps
-                frames.append(_video_frame(env.render(), _annotated_camera(obs[focus], dbg2, sigma, t)))
-            log.t.append(t)
-            for name in names:
-                log.pos[name].append(list(last_info[name]["pose"]["position"]))
-                log.vel[name].append(list(last_info[name]["velocity"]))
-                log.flying[name].append(last_info[name]["mode"] == "flying")
-            log.state.append(state)
-            # f(t) where a sample computed a new value (the debug dict holds the last one in between).
-            f = dbg2.get("f")
-            log.f.append(math.nan if f is None or f == last_f else float(f))
-            last_f = f
-            boxes = dbg2.get("boxes") or []
-            log.box.append(list(boxes[0][0]) if boxes else [math.nan] * 4)
-            truth = focus_info["true_boxes"][first]
-            log.true_box.append(list(truth) if truth is not None else [math.nan] * 4)
-            log.separation.append(focus_info["separation"]["xyz"])
-            log.l1_airborne.append(bool(focus_info["higher_airborne"]))
-            log.intrusion.append(sum(bool(last_info[n].get("in_safety_cylinder")) for n in names[1:]))
+            report = policies[focus].report
+            t = rec.record(last_info, report, obs[focus], alive=focus in env.agents)
+            video.add(t, env, obs[focus], report, rec.sigma)
             obs_new, _, _, _, infos = env.step(actions)
             # The world's events of a step are in every live agent's info: take them from one of them.
             if infos:
                 events.extend(next(iter(infos.values()))["events"])
-            for name, info in infos.items():
-                last_info[name] = info
+            last_info.update(infos)
             obs = {**obs, **obs_new}
+        log, states, decision_at, seen_at, det, sigma = (
+            rec.log,
+            rec.states,
+            rec.decision_at,
+            rec.seen_at,
+            rec.det,
+            rec.sigma,
+        )
         metrics = _metrics(resolved, last_info, log, events, states, decision_at, det)
         metrics.update(
             {
@@ -260,7 +301,7 @@ def run_episode(
                 "wall_time_s": round(time.perf_counter() - wall0, 2),
             }
         )
-        return {"metrics": metrics, "trajectory": log.arrays(), "frames": frames}
+        return {"metrics": metrics, "trajectory": log.arrays(), "frames": video.frames}
     finally:
         env.close()
 
