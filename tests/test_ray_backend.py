@@ -191,3 +191,47 @@ def test_episode_task_returns_its_files_not_a_path(tmp_path: Path) -> None:
     ]
     with pytest.raises(ValueError, match="outside the run directory"):
         ray_backend._write(tmp_path / "run", "../escape.npz", b"")
+
+
+def _failing(kind: str, index: int):
+    """A stand-in for the backend's ``_episode`` that fails episode ``index`` (``raise`` or ``kill``); a
+    closure, so Ray ships it to its workers by value."""
+    import os
+    import signal
+
+    real = ray_backend._episode
+
+    def episode(config: dict, variant: str, i: int, video: bool):
+        if i == index and kind == "raise":
+            raise RuntimeError(f"injected fault in episode {i}")
+        if i == index and kind == "kill":
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(config, variant, i, video)
+
+    return episode
+
+
+@pytest.mark.parametrize("kind", ["raise", "kill"])
+def test_a_task_that_raises_or_dies_is_a_failed_line(tmp_path: Path, ray_local, monkeypatch, kind) -> None:
+    spec, path = load_experiment(_tiny(tmp_path, episodes=3, sweep={}, video=False, max_time=1.0))
+    run_dir = tmp_path / "run"
+    monkeypatch.setattr(ray_backend, "_episode", _failing(kind, 1))
+    summary = run_experiment(resolve(spec, path), run_dir, progress=False, backend="ray")
+    lines = read_episodes(run_dir)
+    failed = [e for e in lines if e.get("failed")]
+    assert len(lines) == 3 and [e["episode"] for e in failed] == [1] and failed[0]["seed"] == 12
+    if kind == "raise":
+        assert (
+            failed[0]["error_type"] == "RuntimeError" and failed[0]["error"] == "injected fault in episode 1"
+        )
+    else:
+        assert failed[0]["error_type"] == "WorkerDied"
+    trace = (run_dir / failed[0]["traceback"]).read_text(encoding="utf-8")
+    assert ("injected fault" in trace) if kind == "raise" else ("died" in trace)
+    assert summary["policies"]["level2_no_avoidance"]["failed_episodes"] == 1
+    monkeypatch.undo()
+    before = {e["episode"]: e for e in lines if not e.get("failed")}
+    summary = run_experiment(None, run_dir, resume=True, retry_failed=True, progress=False, backend="ray")
+    lines = read_episodes(run_dir)
+    assert len(lines) == 3 and not any(e.get("failed") for e in lines) and summary["failed"] == []
+    assert {e["episode"]: e for e in lines if e["episode"] != 1} == before

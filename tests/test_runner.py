@@ -100,8 +100,9 @@ def test_same_seed_same_metrics_and_independent_of_workers(tmp_path: Path) -> No
 # ------------------------------------------------------------------------------ workers: default, threads
 
 
-class _Flown(Exception):
-    """Raised by the stand-ins below once they have seen how the episodes would be flown."""
+class _Flown(BaseException):
+    """Raised by the stand-ins below once they have seen how the episodes would be flown (not an
+    ``Exception``: the backends turn those into failed episodes and go on)."""
 
 
 def _cores(monkeypatch: pytest.MonkeyPatch, n: int) -> None:
@@ -113,7 +114,7 @@ def _spy(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int, int]]:
     """Record (``"pool"``, workers, episodes) or (``"here"``, pid, 1) instead of flying anything."""
     seen: list[tuple[str, int, int]] = []
 
-    def pool(config: dict, tasks: list, run_dir: Path, workers: int, finished: Any) -> None:
+    def pool(config: dict, tasks: list, run_dir: Path, workers: int, finished: Any, failed: Any) -> None:
         seen.append(("pool", workers, len(tasks)))
         raise _Flown
 

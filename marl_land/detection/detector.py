@@ -143,7 +143,10 @@ class OnnxForward:
         try:
             self.session = ort.InferenceSession(str(file), options, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own Fail / InvalidProtobuf / ... types
-            raise ValueError(f"{file}: not a loadable ONNX model: {type(exc).__name__}: {exc}") from None
+            raise ValueError(
+                f"{file}: not a loadable ONNX model ({_first_sentence(exc)}); re-export it with "
+                "`marl-land detector export`"
+            ) from None
         self.file = file
         self.metadata: dict[str, str] = dict(self.session.get_modelmeta().custom_metadata_map)
         inputs = self.session.get_inputs()
@@ -282,7 +285,10 @@ class Detector:
         try:
             ckpt = torch.load(file, map_location="cpu", weights_only=True)
         except Exception as exc:  # torch raises several types for a corrupt or foreign file
-            raise ValueError(f"{file}: not a loadable weights file: {type(exc).__name__}: {exc}") from None
+            raise ValueError(
+                f"{file}: not a loadable weights file ({_first_sentence(exc)}): not a torch checkpoint, or a "
+                "corrupt one; use one written by `marl-land detector train` (or the shipped weights)"
+            ) from None
         if not isinstance(ckpt, dict) or not {"model", "model_config", "anchors"} <= set(ckpt):
             raise ValueError(
                 f"{file}: not a marl_land detector checkpoint (needs model, model_config, anchors)"
@@ -389,6 +395,18 @@ def _top_candidates(det: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     scores = det[:, 4] * det[:, 5:].max(1)
     keep = np.argsort(-scores, kind="stable")[: min(k, scores.size)]
     return det[keep, :4].astype(np.float64), scores[keep].astype(np.float64)
+
+
+def _first_sentence(exc: BaseException) -> str:
+    """``Type: first sentence of the message``, on one line: torch and onnxruntime explain a file they cannot
+    read in paragraphs, and a user error is one line."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    text = lines[0] if lines else ""
+    cut = text.find(". ")
+    text = text[: cut + 1] if cut >= 0 else text
+    if len(text) > 160:
+        text = text[:157].rstrip() + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _check_threads(value: object) -> int:

@@ -1,7 +1,9 @@
 """``marl-land run``, ``compare`` and ``replay``: experiment files in, run directories out, CI exit codes.
 
-Exit codes: 0 done (and every expectation holds), 1 an expectation failed, 2 a usage or file error,
-130 interrupted (finished episodes are kept; ``--resume`` finishes the rest).
+Exit codes: 0 done (and every expectation holds), 1 an expectation failed or an episode failed to fly (an
+exception or a dead worker: recorded, the run went on; ``--resume RUN_DIR --retry-failed`` flies those
+again), 2 a usage or file error (a run directory locked by a live run included), 130 interrupted
+(finished episodes are kept; ``--resume`` finishes the rest).
 
 Options also read from the environment when not given (so CI jobs can set them once):
 ``MARL_LAND_WORKERS``, ``MARL_LAND_EPISODES``, ``MARL_LAND_SEED``, ``MARL_LAND_OUT``, ``MARL_LAND_JUNIT``,
@@ -50,6 +52,10 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
         metavar="RUN_DIR",
         help="finish an interrupted run in RUN_DIR (with --episodes N: grow it to N)",
     )
+    run.add_argument(
+        "--retry-failed", action="store_true",
+        help="with --resume: fly the run's failed episodes (exception, dead worker) again",
+    )  # fmt: skip
     run.add_argument("--no-video", action="store_true", help="skip the MP4 of episode 0")
     run.add_argument("--check", action="store_true", help="check the expectations; exit 1 if one fails")
     run.add_argument(
@@ -164,6 +170,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         import_ray()  # Ray missing: one error line before any file is read or written
     rules = [ex.parse_rule(r) for r in args.expect]
+    if args.retry_failed and not args.resume:
+        raise ValueError("--retry-failed: only with --resume RUN_DIR (it flies a run's failed episodes)")
     if args.resume:
         if args.experiment or args.seed is not None:
             raise ValueError("--resume RUN_DIR takes no experiment or --seed (--episodes N extends the run)")
@@ -194,6 +202,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             backend=args.backend,
             address=args.address,
             extend_to=args.episodes if args.resume else None,
+            retry_failed=args.retry_failed,
         )
     except KeyboardInterrupt as exc:
         hint = f"finish with: marl-land run --resume {run_dir}"
@@ -230,19 +239,32 @@ def _report(args: argparse.Namespace, summary: dict[str, Any], run_dir: Path, ru
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"{summary['experiment']}: {summary['episodes']} episodes; outputs in {run_dir}")
+        failed = summary["failed"]
+        print(
+            f"{summary['experiment']}: {summary['episodes']} episodes"
+            + (f", {len(failed)} FAILED" if failed else "")
+            + f"; outputs in {run_dir}"
+        )
         for name, row in summary["policies"].items():
             print(
                 f"  {name}: success {row['success_rate']} collision {row['collision_rate']} "
                 f"premature {row['premature_rate']} min separation {row['min_separation_m']} m "
                 f"decision latency {row['decision_latency_s']} s"
+                + (f" ({row['failed_episodes']} failed)" if row["failed_episodes"] else "")
             )
+        for e in failed:
+            print(
+                f"  FAILED {e['variant']} episode {e['episode']} (seed {e['seed']}): {e['error_type']}: "
+                f"{e['error']} (traceback: {run_dir / e['traceback']})"
+            )
+        if failed:
+            print(f"  fly them again: marl-land run --resume {run_dir} --retry-failed")
         print(f"  report: {run_dir / 'summary.md'}")
         if outcomes:
             print(ex.table(outcomes))
         if args.junit:
             print(f"  junit: {args.junit}")
-    return 0 if all(o.passed for o in outcomes) else 1
+    return 0 if all(o.passed for o in outcomes) and not summary["failed"] else 1
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -253,13 +275,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2, default=str))
     else:
         m = result["metrics"]
-        print(f"replayed {result['variant']} episode {result['episode']} (seed {m['seed']}): outputs in "
-              f"{result['output_dir']}")  # fmt: skip
-        print(f"  success {m['success']} contact {m['contact']} decision latency {m['decision_latency_s']} s")
+        print(f"replayed {result['variant']} episode {result['episode']} (seed {result['seed']}): outputs "
+              f"in {result['output_dir']}")  # fmt: skip
+        if result["failed"]:
+            trace = Path(result["output_dir"]) / "traceback.txt"
+            print(f"  FAILED {result['error_type']}: {result['error']} (traceback: {trace})")
+        else:
+            latency = m["decision_latency_s"]
+            print(f"  success {m['success']} contact {m['contact']} decision latency {latency} s")
         if not result["recorded"]:
             print("  (no recorded line for this episode to compare with)")
+        elif result["matches"] and result["recorded_failed"]:
+            print("  it fails as recorded (the same exception type)")
         elif result["matches"]:
             print("  metrics match the recorded episode")
+        elif result["recorded_failed"]:
+            print("  it was recorded as FAILED; now: " + ("a different exception" if result["failed"] else
+                  "it flies"))  # fmt: skip
         else:
             print(f"  metrics DIFFER from the recorded episode: {', '.join(result['differences'])}")
-    return 0 if result["matches"] or not result["recorded"] else 1
+    return 0 if (result["matches"] or not result["recorded"]) and not result["failed"] else 1

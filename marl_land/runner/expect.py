@@ -12,6 +12,8 @@ An experiment file's ``expect:`` block (parsed by :func:`marl_land.expectations.
 ``marl-land run ... --expect 'collision_rate<=0'`` adds one (``policy:metric>=value`` scopes it; operators
 ``<=``, ``>=``, ``<``, ``>``, ``==``). A metric that a policy does not define (``None``, e.g. a decision
 latency for a policy that never decides) fails its expectation: CI must not pass on what was not measured.
+Nor on what failed: every expectation of a policy with failed episodes (an exception or a dead worker)
+fails, whatever the measured episodes give.
 """
 
 from __future__ import annotations
@@ -47,12 +49,14 @@ def parse_rule(text: str) -> Expectation:
 
 @dataclass(frozen=True)
 class Outcome:
-    """One expectation checked against one policy's summary."""
+    """One expectation checked against one policy's summary (``failed``: the policy's failed episodes,
+    which fail the expectation)."""
 
     expectation: Expectation
     policy: str
     actual: float | None
     passed: bool
+    failed: int = 0
 
 
 def check(expectations: list[Expectation], policies: Mapping[str, Mapping[str, Any]]) -> list[Outcome]:
@@ -68,8 +72,9 @@ def check(expectations: list[Expectation], policies: Mapping[str, Mapping[str, A
             raise ValueError(f"expectation {exp}: no policy {exp.policy!r} in this run (policies: {known})")
         for name in targets:
             actual = policies[name].get(exp.metric)
-            passed = actual is not None and bool(OPS[exp.op](float(actual), exp.value))
-            outcomes.append(Outcome(exp, name, None if actual is None else float(actual), passed))
+            failed = int(policies[name].get("failed_episodes") or 0)
+            passed = not failed and actual is not None and bool(OPS[exp.op](float(actual), exp.value))
+            outcomes.append(Outcome(exp, name, None if actual is None else float(actual), passed, failed))
     return outcomes
 
 
@@ -78,6 +83,8 @@ def table(outcomes: list[Outcome]) -> str:
     rows = [("result", "policy", "expectation", "actual")]
     for o in outcomes:
         actual = "not measured" if o.actual is None else f"{o.actual:.4g}"
+        if o.failed:
+            actual += f" ({o.failed} episode{'s' if o.failed > 1 else ''} failed)"
         bound = f"{o.expectation.metric} {o.expectation.op} {o.expectation.value:g}"
         rows.append(("PASS" if o.passed else "FAIL", o.policy, bound, actual))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]

@@ -1,21 +1,33 @@
-"""The local backend of the runner: episodes in a process pool on this machine, or in this process.
+"""The local backend of the runner: episodes in worker processes on this machine, or in this process.
 
 ``workers`` processes (:mod:`marl_land.runner.workers`: each single-threaded) fly one episode each at a time
 and write its files straight into the run directory; with ``workers == 1`` the episodes are flown one after
 the other in this process, with the caller's threads. The interface is
 :class:`~marl_land.runner.task.RunTasks`.
+
+Failures are results: an episode that raises is handed to ``failed`` with its (remote) traceback and its
+worker flies the next one. Each worker is a pool of one process (a *slot*), so when a worker dies (SIGKILL,
+the OOM killer, a segfault in C code) the episode it was flying is known exactly: that one is handed to
+``failed`` as :data:`~marl_land.runner.task.WORKER_DIED` (with the signal or exit code), the slot gets a
+fresh process, and the episodes in the other slots run on untouched.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
+import signal
+from collections import deque
 from collections.abc import Sequence
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from marl_land.runner.task import EpisodeTask, Finished, fly_episode
+from marl_land.runner.task import WORKER_DIED, EpisodeFailure, EpisodeTask, Failed, Finished, fly_episode
 from marl_land.runner.workers import pool_initializer
+
+EXIT_WAIT_S = 5.0
+"""How long to wait for a dead worker's exit code (it is already gone; this only reaps it)."""
 
 
 def run_tasks(
@@ -24,14 +36,67 @@ def run_tasks(
     run_dir: Path,
     finished: Finished,
     workers: int,
+    failed: Failed,
 ) -> None:
     """Fly ``tasks`` in ``workers`` processes (1: in this process); see
     :class:`~marl_land.runner.task.RunTasks`."""
     if workers <= 1:
         for task in tasks:
-            finished(fly_episode(config, task, str(run_dir)))
+            try:
+                metrics = fly_episode(config, task, str(run_dir))
+            except Exception as exc:  # a failed episode is a result; Ctrl-C and SIGTERM are not Exceptions
+                failed(EpisodeFailure.from_exception(task, exc))
+            else:
+                finished(metrics)
     else:
-        _run_pool(config, tasks, run_dir, workers, finished)
+        _run_pool(config, tasks, run_dir, workers, finished, failed)
+
+
+class _Slot:
+    """One worker process (a pool of one) and the episode it flies."""
+
+    def __init__(self) -> None:
+        self.pool = process_pool(1)
+        self.task: EpisodeTask | None = None
+        self.process: mp.process.BaseProcess | None = None
+
+    def submit(self, config: dict[str, Any], task: EpisodeTask, run_dir: Path) -> cf.Future:
+        future = self.pool.submit(fly_episode, config, task, str(run_dir))
+        self.task = task
+        # The pool starts its process on the first submit; kept to read its exit code if it dies.
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.process = procs[0] if procs else self.process
+        return future
+
+    def death(self) -> str:
+        """Why the worker died, from its exit code (a signal's name where it was killed by one)."""
+        proc = self.process
+        code = None
+        if proc is not None:
+            proc.join(EXIT_WAIT_S)
+            code = proc.exitcode
+        if code is None:
+            return "the worker process flying this episode died"
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            return f"the worker process flying this episode was killed by {name}"
+        return f"the worker process flying this episode exited with code {code}"
+
+    def replace(self) -> None:
+        """A fresh process after this one died (the broken pool cannot take more work)."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.pool = process_pool(1)
+        self.process = None
+
+    def stop(self) -> None:
+        """Stop now: the running episode's line is never written."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
 
 
 def _run_pool(
@@ -40,24 +105,44 @@ def _run_pool(
     run_dir: Path,
     workers: int,
     finished: Finished,
+    failed: Failed,
 ) -> None:
-    pool = process_pool(workers)
+    queue = deque(tasks)
+    slots = [_Slot() for _ in range(min(workers, len(queue)))]
+    running: dict[cf.Future, _Slot] = {}
     try:
-        futures = [pool.submit(fly_episode, config, task, str(run_dir)) for task in tasks]
-        for future in cf.as_completed(futures):
-            finished(future.result())
+        for slot in slots:
+            if queue:
+                running[slot.submit(config, queue.popleft(), run_dir)] = slot
+        while running:
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                slot = running.pop(future)
+                task = slot.task
+                assert task is not None
+                try:
+                    metrics = future.result()
+                except BrokenProcessPool as exc:
+                    why = slot.death()
+                    slot.replace()
+                    failed(EpisodeFailure(task, WORKER_DIED, why, f"{why}\n{type(exc).__name__}: {exc}\n"))
+                except Exception as exc:
+                    failed(EpisodeFailure.from_exception(task, exc))
+                else:
+                    finished(metrics)
+                if queue:
+                    running[slot.submit(config, queue.popleft(), run_dir)] = slot
     except BaseException:
-        # Taken before shutdown, which drops the executor's table of processes (None afterwards).
-        processes = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            proc.terminate()  # running episodes stop now; their lines were never written
+        for slot in slots:
+            slot.stop()  # running episodes stop now; their lines were never written
         raise
-    pool.shutdown()
+    for slot in slots:
+        slot.pool.shutdown()
 
 
 def process_pool(workers: int) -> cf.ProcessPoolExecutor:
-    """The local backend's pool: ``workers`` processes, each single-threaded and deaf to Ctrl-C.
+    """A pool of ``workers`` processes, each single-threaded and deaf to Ctrl-C (the backend uses pools of
+    one, a slot each).
 
     spawn: a fresh interpreter per worker (no PyBullet client, GL context or torch thread pool inherited by
     fork), which imports only the light :mod:`marl_land.runner.workers` before its initializer runs, so the

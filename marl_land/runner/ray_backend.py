@@ -7,6 +7,12 @@ appends the episode's line, as the pool path does, so results stream back one ep
 nodes need no shared filesystem. They do need marl_land installed (the same version): ``config.yaml``
 embeds the world and the agents, but agent files name their weights relative to the installed ``agents/``.
 
+A task that raises, or whose worker process or node dies, is a failed episode: it is handed to ``failed``
+(the exception's type and message and the remote traceback; :data:`~marl_land.runner.task.WORKER_DIED` for a
+dead worker) and the other tasks go on. Tasks are not retried (``max_retries=0``): an episode depends only
+on its seed, so one that kills its worker would kill it again; ``--resume RUN_DIR --retry-failed`` flies the
+failed ones again when that is wanted.
+
 Ray is optional (``pip install -e ".[ray]"``) and imported only here, only when this backend is used.
 """
 
@@ -23,7 +29,15 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from marl_land.runner.task import EpisodeTask, Finished, fly_episode
+from marl_land.runner.task import (
+    WORKER_DIED,
+    EpisodeFailure,
+    EpisodeTask,
+    Failed,
+    Finished,
+    fly_episode,
+    one_line,
+)
 from marl_land.runner.workers import THREAD_ENV
 
 INSTALL_HINT = 'pip install -e ".[ray]" (or pip install "marl_land[ray]")'
@@ -137,19 +151,40 @@ def _write(run_dir: Path, relative: str, data: bytes) -> None:
     tmp.replace(path)  # a file appears whole or not at all, like the episode's line
 
 
+def _failure(task: EpisodeTask, exc: BaseException) -> EpisodeFailure:
+    """The failed episode of a task whose ``ray.get`` raised ``exc``.
+
+    ``RayTaskError``: the episode raised; its ``cause`` is the original exception (the type and message
+    recorded) and its text holds the remote traceback. Anything else (``WorkerCrashedError``,
+    ``NodeDiedError``, ``ObjectLostError``, ...): the worker or its node died.
+    """
+    import ray.exceptions
+
+    if isinstance(exc, ray.exceptions.RayTaskError):
+        cause = getattr(exc, "cause", None)
+        kind = type(cause).__name__ if isinstance(cause, BaseException) else exc.__class__.__name__
+        message = one_line(str(cause)) if isinstance(cause, BaseException) else ""
+        return EpisodeFailure(task, kind, message or kind, str(exc))
+    lines = [ln for ln in str(exc).strip().splitlines() if ln.strip()]
+    why = f"the Ray worker flying this episode died ({type(exc).__name__}: {lines[0] if lines else ''})"
+    return EpisodeFailure(task, WORKER_DIED, why, f"{why}\n{exc}\n")
+
+
 def run_tasks(
     config: dict[str, Any],
     tasks: Sequence[EpisodeTask],
     run_dir: Path,
     finished: Finished,
     workers: int,
+    failed: Failed,
 ) -> None:
     """Fly ``tasks`` as Ray tasks in the connected session (:class:`~marl_land.runner.task.RunTasks`).
 
-    Each finished episode's files are written and ``finished`` is called as it arrives (any order). On an
-    exception (Ctrl-C, SIGTERM, a failed episode) the outstanding tasks are cancelled and it propagates;
-    what was already handed to ``finished`` stays. ``workers`` is not read here: it sized the local Ray
-    instance of the :func:`session` (a cluster has its own CPUs), and each task takes one CPU.
+    Each finished episode's files are written and ``finished`` is called as it arrives (any order); a task
+    that raised or died goes to ``failed`` and the others go on. On Ctrl-C or SIGTERM the outstanding tasks
+    are cancelled and the interrupt propagates; what was already handed to ``finished`` and ``failed``
+    stays. ``workers`` is not read here: it sized the local Ray instance of the :func:`session` (a cluster
+    has its own CPUs), and each task takes one CPU.
     """
     if not tasks:
         return  # nothing to fly: no session was opened (and ray.put would start one)
@@ -157,14 +192,19 @@ def run_tasks(
 
     # Each task has one CPU: the pool's THREAD_ENV (torch, BLAS, llvmpipe on one thread), set by Ray when it
     # starts the worker process, before the worker imports anything.
-    remote = ray.remote(_episode).options(num_cpus=1, runtime_env={"env_vars": THREAD_ENV})
+    remote = ray.remote(_episode).options(num_cpus=1, max_retries=0, runtime_env={"env_vars": THREAD_ENV})
     config_ref = ray.put(config)  # once in the object store, not once per task
-    pending = [remote.remote(config_ref, variant, index, video) for variant, index, video in tasks]
+    of = {remote.remote(config_ref, *task): task for task in tasks}
+    pending = list(of)
     try:
         while pending:
             ready, pending = ray.wait(pending, num_returns=1, timeout=POLL_S)
             for ref in ready:
-                metrics, files = ray.get(ref)
+                try:
+                    metrics, files = ray.get(ref)
+                except ray.exceptions.RayError as exc:
+                    failed(_failure(of[ref], exc))
+                    continue
                 for relative, data in files.items():
                     _write(run_dir, relative, data)
                 finished(metrics)

@@ -3,7 +3,9 @@
 A failing CI episode becomes something a person can watch: ``marl-land replay RUN_DIR --episode K`` reads
 ``RUN_DIR/config.yaml`` (the fully resolved experiment) and flies episode ``K`` again, writing its
 trajectory, plots and MP4 to ``RUN_DIR/replay/<variant>__<K>/`` and comparing its metrics with the line
-recorded in ``episodes.jsonl``.
+recorded in ``episodes.jsonl``. An episode recorded as failed (``"failed": true``) is re-flown the same way:
+if it raises again, its traceback goes to ``<output>/traceback.txt`` and the result says so (``failed``,
+``error_type``, ``error``); it matches the record when it fails with the same exception type.
 """
 
 from __future__ import annotations
@@ -14,8 +16,16 @@ from typing import Any
 
 from marl_land.runner.experiment import Resolved
 from marl_land.runner.report import write_report
-from marl_land.runner.rundir import CONFIG_FILE, episode_stem, jsonable, read_config, read_episodes
-from marl_land.runner.task import EpisodeTask, fly_episode
+from marl_land.runner.rundir import (
+    CONFIG_FILE,
+    episode_stem,
+    is_failed,
+    jsonable,
+    read_config,
+    read_episodes,
+    write_atomic,
+)
+from marl_land.runner.task import EpisodeFailure, EpisodeTask, fly_episode
 
 NONDETERMINISTIC = ("wall_time_s",)
 """Metrics that legitimately differ between a run and its replay."""
@@ -25,7 +35,8 @@ def replay(
     run_dir: Path, episode: int, variant: str | None = None, out: Path | None = None
 ) -> dict[str, Any]:
     """Replay episode ``episode`` of ``variant`` (default: the run's first); returns
-    ``{"metrics", "recorded", "matches", "output_dir", "differences"}``."""
+    ``{"variant", "episode", "seed", "output_dir", "recorded", "recorded_failed", "failed", "error_type",
+    "error", "matches", "differences", "metrics"}`` (``metrics`` is ``None`` when the replay raised)."""
     stored = read_config(run_dir)
     if stored is None:
         raise ValueError(f"{run_dir}: not a run directory (no {CONFIG_FILE})")
@@ -41,24 +52,45 @@ def replay(
         raise ValueError(f"--episode: {episode} is outside 0..{resolved.spec.episodes - 1}")
     target = out or run_dir / "replay" / episode_stem(name, episode)
     target.mkdir(parents=True, exist_ok=True)
-    metrics = fly_episode(resolved.to_dict(), EpisodeTask(name, episode, True), target)
-    write_report(resolved, target, [metrics])
+    task = EpisodeTask(name, episode, True)
     recorded = next(
         (e for e in read_episodes(run_dir) if e["variant"] == name and e["episode"] == episode), None
     )
-    diff = []
-    if recorded is not None:
-        a = json.loads(json.dumps(jsonable(metrics), sort_keys=True))
-        diff = [
-            k
-            for k in sorted(set(a) | set(recorded))
-            if k not in NONDETERMINISTIC and a.get(k) != recorded.get(k)
-        ]
+    failure: EpisodeFailure | None = None
+    metrics: dict[str, Any] | None = None
+    try:
+        metrics = fly_episode(resolved.to_dict(), task, target)
+    except Exception as exc:  # re-flying a failed episode: its failure is the result
+        failure = EpisodeFailure.from_exception(task, exc)
+        write_atomic(
+            target / "traceback.txt", f"{failure.error_type}: {failure.error}\n\n{failure.traceback}"
+        )
+    else:
+        write_report(resolved, target, [metrics])
+    diff: list[str] = []
+    if recorded is not None and is_failed(recorded):
+        if failure is None or failure.error_type != recorded["error_type"]:
+            diff = ["failed"] if failure is None else ["error_type"]
+    elif recorded is not None:
+        if failure is not None:
+            diff = ["failed"]
+        else:
+            a = json.loads(json.dumps(jsonable(metrics), sort_keys=True))
+            diff = [
+                k
+                for k in sorted(set(a) | set(recorded))
+                if k not in NONDETERMINISTIC and a.get(k) != recorded.get(k)
+            ]
     return {
         "variant": name,
         "episode": episode,
+        "seed": resolved.spec.seed + episode,
         "output_dir": str(target),
         "recorded": recorded is not None,
+        "recorded_failed": recorded is not None and is_failed(recorded),
+        "failed": failure is not None,
+        "error_type": None if failure is None else failure.error_type,
+        "error": None if failure is None else failure.error,
         "matches": recorded is not None and not diff,
         "differences": diff,
         "metrics": metrics,

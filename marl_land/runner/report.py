@@ -4,7 +4,10 @@
 (``success_rate``, ``collision_rate`` = any drone-drone contact, ``premature_rate`` = Level II decided before
 Level I's touch-down, ``level{1,2}_on_target_rate``) with Wilson score intervals (they stay inside [0, 1]
 and behave at 0 and N successes, unlike the normal approximation); other metrics are means over the
-episodes where they are defined (e.g. a landing time only where the drone landed).
+episodes where they are defined (e.g. a landing time only where the drone landed). Failed episodes (an
+exception or a dead worker: ``"failed": true`` lines) measure nothing: they are left out of every rate and
+mean and counted per variant (``failed_episodes``); ``summary.md`` lists them with their errors, tracebacks
+and the command that re-flies each.
 
 Plots (``plots/``, the first episode of each variant): Level II's x, y velocity with its states shaded (the
 paper's Fig. 8), f(t) against sigma, the box centre's track in Level II's image, top-down paths of both
@@ -21,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from marl_land.runner.experiment import Resolved
-from marl_land.runner.rundir import slug, trajectory_path
+from marl_land.runner.rundir import is_failed, slug, trajectory_path
 
 PAPER_TIMELINE = {"level2_sees_level1_s": 11.0, "decision_at_s": 37.0}
 """The paper's flight (Section III, Fig. 8): Level I detected after 11 s; "landed" decided at 37 s."""
@@ -60,11 +63,20 @@ def _rate(flags: list[bool]) -> dict[str, Any]:
 
 
 def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per-variant figures of a list of episode metrics (the ``policies`` map of the JSON output)."""
+    """Per-variant figures of a list of episode lines (the ``policies`` map of the JSON output).
+
+    Failed lines are counted (``failed_episodes``) and otherwise skipped: ``episodes`` and every rate and
+    mean are over the measured episodes only (a variant whose episodes all failed has ``None`` figures).
+    """
     out: dict[str, Any] = {}
     names = list(dict.fromkeys(e["variant"] for e in sorted(episodes, key=lambda e: e["episode"])))
     for name in names:
-        eps = sorted((e for e in episodes if e["variant"] == name), key=lambda e: e["episode"])
+        lines = [e for e in episodes if e["variant"] == name]
+        failed = sorted(e["episode"] for e in lines if is_failed(e))
+        eps = sorted((e for e in lines if not is_failed(e)), key=lambda e: e["episode"])
+        if not eps:
+            out[name] = _unmeasured(lines[0], failed)
+            continue
         success = _rate([e["success"] for e in eps])
         collision = _rate([e["contact"] for e in eps])
         premature = _rate([e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps])
@@ -83,6 +95,8 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "policy": eps[0]["policy"],
             "cell": eps[0]["cell"],
             "episodes": len(eps),
+            "failed_episodes": len(failed),
+            "failed_episode_indices": failed,
             "success_rate": success["rate"],
             "success_ci95": success["ci95"],
             "collision_rate": collision["rate"],
@@ -115,6 +129,20 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             **_pairwise(eps),
         }
     return out
+
+
+def _unmeasured(line: dict[str, Any], failed: list[int]) -> dict[str, Any]:
+    """The row of a variant whose every episode failed: its counts, and ``None`` for every figure."""
+    from marl_land.expectations import METRICS
+
+    nothing = {"rate": None, "ci95": [None, None]}
+    row: dict[str, Any] = {"policy": line.get("policy"), "cell": line.get("cell", {}), "episodes": 0}
+    row.update({"failed_episodes": len(failed), "failed_episode_indices": failed})
+    row.update(dict.fromkeys(METRICS))
+    row["level2_first_rate"] = None
+    for key in ("success", "collision", "premature", "level2_first"):
+        row[f"{key}_ci95"] = nothing["ci95"]
+    return row
 
 
 def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
@@ -187,9 +215,19 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     ]  # fmt: skip
     with open(run_dir / "summary.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
-        writer.writerow(["variant", "episodes", *columns, "success_ci95_low", "success_ci95_high"])
+        writer.writerow(
+            ["variant", "episodes", "failed_episodes", *columns, "success_ci95_low", "success_ci95_high"]
+        )
         for name, row in policies.items():
-            writer.writerow([name, row["episodes"], *(row[c] for c in columns), *row["success_ci95"]])
+            writer.writerow(
+                [
+                    name,
+                    row["episodes"],
+                    row["failed_episodes"],
+                    *(row[c] for c in columns),
+                    *row["success_ci95"],
+                ]
+            )
     spec = resolved.spec
     lines = [f"# {spec.name}", ""]
     if spec.description:
@@ -197,11 +235,12 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     lines += [
         f"World `{spec.world}`, {spec.episodes} episode(s) per variant, "
         f"seeds {spec.seed}..{spec.seed + spec.episodes - 1} (identical across variants). "
-        "Rates with Wilson 95 % intervals; times in s from the start.",
+        "Rates with Wilson 95 % intervals; times in s from the start. `episodes`: measured; `failed`: "
+        "episodes that raised or whose worker died (left out of every figure).",
         "",
-        "| variant | episodes | success | collision | premature | L2 down first | min sep. (m) "
+        "| variant | episodes | failed | success | collision | premature | L2 down first | min sep. (m) "
         "| decision latency (s) | L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |",
-        "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| --- | ---: | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
 
     def rate(row: dict[str, Any], key: str) -> str:
@@ -210,7 +249,8 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
 
     for name, row in policies.items():
         lines.append(
-            f"| {name} | {row['episodes']} | {rate(row, 'success')} | {rate(row, 'collision')} | "
+            f"| {name} | {row['episodes']} | {row['failed_episodes']} | {rate(row, 'success')} | "
+            f"{rate(row, 'collision')} | "
             f"{rate(row, 'premature')} | {rate(row, 'level2_first')} | {_fmt(row['min_separation_m'])} | "
             f"{_fmt(row['decision_latency_s'])} | "
             f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
@@ -236,13 +276,34 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
                     else " | |"
                 )
                 lines.append(
-                    f"| {head} | {pair.replace('|', ' > ')} | {rate(pr, 'lower_first')} | {rate(pr, 'contact')} | "
+                    f"| {head} | {pair.replace('|', ' > ')} | {rate(pr, 'lower_first')} | "
+                    f"{rate(pr, 'contact')} | "
                     f"{_fmt(pr['min_separation_m'])} | {_fmt(pr['min_separation_worst_m'])} |"
                 )
-    # The first episode of each variant (episode 0 in a run; the replayed one in a replay).
+    failures = [e for e in episodes if is_failed(e)]
+    if failures:
+        lines += [
+            "",
+            f"## Failed episodes ({len(failures)})",
+            "",
+            "Each raised an exception or lost its worker process; the traceback is in the run directory. "
+            f"`marl-land run --resume {run_dir} --retry-failed` flies them again; the command beside each "
+            "re-flies one with video.",
+            "",
+            "| variant | episode | seed | error | traceback | replay |",
+            "| --- | ---: | ---: | --- | --- | --- |",
+        ]
+        for e in failures:
+            error = f"{e['error_type']}: {e['error']}".replace("|", "\\|")
+            lines.append(
+                f"| {e['variant']} | {e['episode']} | {e['seed']} | {error} | `{e['traceback']}` | "
+                f"`{replay_command(run_dir, e)}` |"
+            )
+    # The first measured episode of each variant (episode 0 in a run; the replayed one in a replay).
     firsts: dict[str, dict[str, Any]] = {}
     for e in sorted(episodes, key=lambda e: e["episode"]):
-        firsts.setdefault(e["variant"], e)
+        if not is_failed(e):
+            firsts.setdefault(e["variant"], e)
     if firsts:
         lines += ["", f"## Timeline of episode {min(e['episode'] for e in firsts.values())}", ""]
         lines += ["| variant | sees Level I | decides landed | L1 touch-down | L2 touch-down |"]
@@ -268,9 +329,19 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
     return {
         "experiment": spec.name,
         "episodes": len(episodes),
+        "failed_episodes": len(failures),
+        "failed": [
+            {k: e.get(k) for k in ("variant", "episode", "seed", "error_type", "error", "traceback")}
+            for e in failures
+        ],
         "output_dir": str(run_dir),
         "policies": policies,
     }
+
+
+def replay_command(run_dir: Path, episode: dict[str, Any]) -> str:
+    """The command that re-flies one recorded episode (with video and plots)."""
+    return f"marl-land replay {run_dir} --episode {episode['episode']} --variant '{episode['variant']}'"
 
 
 def _load_trajectory(run_dir: Path, variant: str, episode: int) -> dict[str, np.ndarray] | None:

@@ -17,6 +17,17 @@ Interrupts: Ctrl-C or SIGTERM stops the pool (cancels the Ray tasks), keeps ever
 ``--resume RUN_DIR`` re-reads ``config.yaml``, drops a torn last line if the process died mid-write, and
 runs only what is missing. Each episode depends only on its variant and seed, so results depend neither on
 ``--workers`` nor on the backend.
+
+Failures are results: an episode that raises, or whose worker process (Ray task) dies, becomes a line
+marked ``"failed": true`` (variant, policy, cell, episode, seed, ``error_type``, ``error``, ``traceback``:
+``failures/<variant>__<episode>.txt``, which holds the traceback) and the run goes on. The report counts
+them per variant (``failed_episodes``) and leaves them out of every rate and mean; a resumed run keeps them
+as they are, ``retry_failed`` (``--resume RUN_DIR --retry-failed``) flies only them again.
+
+Nothing is half-written: the experiment's policies, calibrations, detector weights and models are checked
+(:mod:`marl_land.runner.preflight`) before the run directory is made, and the directory is locked
+(``run.lock``, :func:`marl_land.runner.rundir.lock`) while the run writes it, so a second run or
+``--resume`` of it is refused.
 """
 
 from __future__ import annotations
@@ -34,12 +45,18 @@ from marl_land.runner.report import write_report
 from marl_land.runner.rundir import (
     CONFIG_FILE,
     EPISODES_FILE,
+    FAILURES_DIR,
     append_episode,
+    failure_path,
+    is_failed,
+    lock,
     read_config,
     read_episodes,
+    rewrite_episodes,
+    write_atomic,
     write_config,
 )
-from marl_land.runner.task import EpisodeTask, RunTasks
+from marl_land.runner.task import EpisodeFailure, EpisodeTask, RunTasks
 from marl_land.runner.workers import check_workers, usable_cores, worker_count
 
 BACKENDS = ("local", "ray")
@@ -62,6 +79,7 @@ def run_experiment(
     backend: str = "local",
     address: str | None = None,
     extend_to: int | None = None,
+    retry_failed: bool = False,
 ) -> dict[str, Any]:
     """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
 
@@ -73,16 +91,20 @@ def run_experiment(
             this process may use (its CPU affinity), at most the number of episodes still to run.
         resume: continue a run in ``run_dir`` (its ``config.yaml`` is used, not ``resolved``).
         progress: show a progress bar on a terminal (one line per episode otherwise).
-        on_episode: called with each finished episode's metrics (after its line is written).
+        on_episode: called with each finished episode's line (metrics, or a failed episode's record) after
+            it is written.
         backend: ``"local"`` or ``"ray"`` (one Ray task per episode, see :mod:`runner.ray_backend`).
         address: ``ray`` only: the cluster to use (``"auto"``, ``HOST:PORT``); ``None`` starts a local one.
             An already initialised Ray is used as it is.
         extend_to: ``resume`` only: raise the run's episodes per variant to this many (episode ``i`` keeps
             seed ``seed + i``, so the first ones are those already flown); ``config.yaml`` is updated.
+        retry_failed: ``resume`` only: fly the episodes recorded as failed again (their lines and
+            tracebacks are replaced by the new outcome).
 
     Raises:
-        ValueError: a bad argument (``workers < 1`` included) or run directory, Ray missing or unreachable
-            (before anything is written).
+        ValueError: a bad argument (``workers < 1`` included) or run directory, an agent file, calibration,
+            weights or model that does not load, a run directory locked by a live run, Ray missing or
+            unreachable (all before anything is written).
         KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
     """
     if workers is not None:
@@ -107,22 +129,56 @@ def run_experiment(
             resolved = dataclasses.replace(resolved, spec=spec)
     elif extend_to is not None:
         raise ValueError("run_experiment: extend_to is for resuming a run")
+    elif retry_failed:
+        raise ValueError("--retry-failed: only with --resume RUN_DIR (it flies a run's failed episodes)")
     elif resolved is None:
         raise ValueError("run_experiment: an experiment is needed unless resuming")
-    elif config_path.exists() or (run_dir / EPISODES_FILE).exists():
-        raise ValueError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
+    else:
+        _check_new(run_dir)
+    from marl_land.runner import preflight
+
+    preflight.check(resolved)  # agents, calibrations, weights: before the run directory is made
     # Read only: nothing is written before the backend is up (a cluster that cannot be reached leaves the
     # run directory as it was).
-    done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir)}
-    spec = resolved.spec
-    # Episode-major: the variants advance together, so a run stopped part-way compares them on the same seeds.
-    todo = [(v, i) for i in range(spec.episodes) for v in resolved.variants if (v.name, i) not in done]
+    todo = _todo(resolved, read_episodes(run_dir), retry_failed)
     workers = worker_count(workers, len(todo))
+    if backend == "ray":
+        from marl_land.runner import ray_backend
+
+        ray_backend.import_ray()
+    created = not run_dir.exists()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        return _locked(resolved, run_dir, workers, resume, progress, on_episode, backend, address, extend_to,
+                       retry_failed)  # fmt: skip
+    except BaseException:
+        if created and not any(run_dir.iterdir()):
+            run_dir.rmdir()  # failed before writing anything (Ray unreachable): leave no empty directory
+        raise
+
+
+def _locked(
+    resolved: Resolved,
+    run_dir: Path,
+    workers: int,
+    resume: bool,
+    progress: bool,
+    on_episode: Callable[[dict[str, Any]], None] | None,
+    backend: str,
+    address: str | None,
+    extend_to: int | None,
+    retry_failed: bool,
+) -> dict[str, Any]:
+    """The run itself, with ``run_dir`` locked: the backend, the episodes, the report."""
     with contextlib.ExitStack() as stack:
+        stack.enter_context(lock(run_dir))
+        if not resume:
+            _check_new(run_dir)  # another run may have started here since the first look
+        # Under the lock: what another run finished meanwhile is not flown again.
+        todo = _todo(resolved, read_episodes(run_dir), retry_failed)
         if backend == "ray":
             from marl_land.runner import ray_backend
 
-            ray_backend.import_ray()
             if todo:
                 stack.enter_context(ray_backend.session(address, workers))
                 if progress:
@@ -131,8 +187,42 @@ def run_experiment(
             # Says what the default chose (or what was asked), as the Ray backend describes its cluster.
             cores = usable_cores()
             print(f"local: {workers} worker processes ({cores} usable cores)", file=sys.stderr, flush=True)
-        _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, resume and extend_to is None)
-    return write_report(resolved, run_dir, read_episodes(run_dir))
+        keep_config = resume and extend_to is None
+        _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, keep_config, retry_failed)
+        return write_report(resolved, run_dir, read_episodes(run_dir))
+
+
+def _check_new(run_dir: Path) -> None:
+    """A new run's directory must not hold another run."""
+    if (run_dir / CONFIG_FILE).exists() or (run_dir / EPISODES_FILE).exists():
+        raise ValueError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
+
+
+def _todo(
+    resolved: Resolved, episodes: list[dict[str, Any]], retry_failed: bool
+) -> list[tuple[Variant, int]]:
+    """The ``(variant, episode)`` pairs to fly: those without a line (and the failed ones to retry)."""
+    done = {(e["variant"], e["episode"]) for e in episodes if not (retry_failed and is_failed(e))}
+    # Episode-major: the variants advance together, so a run stopped part-way compares them on the same seeds.
+    spec = resolved.spec
+    return [(v, i) for i in range(spec.episodes) for v in resolved.variants if (v.name, i) not in done]
+
+
+def failure_record(resolved: Resolved, failure: EpisodeFailure) -> dict[str, Any]:
+    """The line of a failed episode (without writing anything): what failed, where its traceback goes."""
+    task = failure.task
+    variant = next(v for v in resolved.variants if v.name == task.variant)
+    return {
+        "variant": variant.name,
+        "policy": variant.policy,
+        "cell": variant.cell,
+        "episode": task.index,
+        "seed": resolved.spec.seed + task.index,
+        "failed": True,
+        "error_type": failure.error_type,
+        "error": failure.error,
+        "traceback": f"{FAILURES_DIR}/{failure_path(Path(), variant.name, task.index).name}",
+    }
 
 
 def _fly(
@@ -144,12 +234,24 @@ def _fly(
     progress: bool,
     on_episode: Callable[[dict[str, Any]], None] | None,
     keep_config: bool,
+    retry_failed: bool = False,
 ) -> None:
-    """Write the config (a new or extended run), then fly ``todo``, appending each finished episode's line."""
-    run_dir.mkdir(parents=True, exist_ok=True)
+    """Write the config (a new or extended run), then fly ``todo``, appending each episode's line (finished
+    or failed)."""
     if not keep_config:
         write_config(run_dir, resolved.to_dict())
-    done = {(e["variant"], e["episode"]) for e in read_episodes(run_dir, repair=True)}
+    episodes = read_episodes(run_dir, repair=True)
+    if retry_failed:
+        retry = {(v.name, i) for v, i in todo}
+        dropped = [e for e in episodes if (e["variant"], e["episode"]) in retry]
+        if dropped:
+            # Flown again: their failed lines and tracebacks go now (a missing episode is what --resume
+            # finishes, should this run be interrupted in turn).
+            episodes = [e for e in episodes if (e["variant"], e["episode"]) not in retry]
+            rewrite_episodes(run_dir, episodes)
+            for e in dropped:
+                failure_path(run_dir, e["variant"], e["episode"]).unlink(missing_ok=True)
+    done = {(e["variant"], e["episode"]) for e in episodes}
     spec = resolved.spec
     total = len(resolved.variants) * spec.episodes
     tty = progress and sys.stderr.isatty()
@@ -172,6 +274,28 @@ def _fly(
         if bar is not None:
             bar.update()
 
+    def failed(failure: EpisodeFailure) -> None:
+        record = failure_record(resolved, failure)
+        path = run_dir / record["traceback"]
+        head = f"{record['variant']} episode {record['episode']} (seed {record['seed']})"
+        write_atomic(path, f"{head}: {failure.error_type}: {failure.error}\n\n{failure.traceback}")
+        append_episode(run_dir, record)
+        n = len(done) + 1
+        done.add((record["variant"], record["episode"]))
+        if progress and not tty:
+            print(
+                f"episode {n}/{total}: {record['variant']} #{record['episode']} seed {record['seed']}: "
+                f"FAILED {failure.error_type}: {failure.error} (traceback: {path})",
+                file=sys.stderr,
+                flush=True,
+            )
+        elif bar is not None:
+            bar.write(f"FAILED {head}: {failure.error_type}: {failure.error} (traceback: {path})")
+        if on_episode is not None:
+            on_episode(record)
+        if bar is not None:
+            bar.update()
+
     def stop(signum: int, frame: object) -> None:
         raise _Stop
 
@@ -182,7 +306,7 @@ def _fly(
         bar = tqdm(total=total, initial=total - len(todo), unit="episode", desc=spec.name)
     try:
         tasks = [EpisodeTask(v.name, i, spec.video and i == 0) for v, i in todo]
-        _backend(backend)(resolved.to_dict(), tasks, run_dir, finished, workers)
+        _backend(backend)(resolved.to_dict(), tasks, run_dir, finished, workers, failed)
     except (KeyboardInterrupt, _Stop):
         raise KeyboardInterrupt(f"{len(done)}/{total} episodes saved in {run_dir}") from None
     finally:

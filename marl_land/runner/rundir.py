@@ -2,17 +2,22 @@
 
 A run directory holds ``config.yaml`` (the fully resolved experiment), ``episodes.jsonl`` (one complete JSON
 line per finished episode), ``trajectories/<variant>__<episode>.npz``, ``videos/<variant>__<episode>.mp4``,
-``summary.md`` / ``summary.csv`` and ``plots/*.png`` (docs/architecture.md, "Run outputs"). Everything that
-names one of these files or reads or appends ``episodes.jsonl`` is here; the runner, its backends, the
-report and the replay import it, and it imports nothing of theirs.
+``summary.md`` / ``summary.csv``, ``plots/*.png``, ``failures/<variant>__<episode>.txt`` (the traceback of
+an episode that failed: its line in ``episodes.jsonl`` says ``"failed": true``) and ``run.lock`` while a run
+writes the directory (docs/architecture.md, "Run outputs"). Everything that names one of these files or
+reads or appends ``episodes.jsonl`` is here; the runner, its backends, the report and the replay import it,
+and it imports nothing of theirs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import re
+import socket
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +28,8 @@ EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.yaml"
 TRAJECTORIES_DIR = "trajectories"
 VIDEOS_DIR = "videos"
+FAILURES_DIR = "failures"
+LOCK_FILE = "run.lock"
 
 
 def slug(name: str) -> str:
@@ -43,6 +50,16 @@ def trajectory_path(run_dir: Path, variant: str, episode: int) -> Path:
 def video_path(run_dir: Path, variant: str, episode: int) -> Path:
     """Where an episode's ``.mp4`` lives in ``run_dir``."""
     return run_dir / VIDEOS_DIR / f"{episode_stem(variant, episode)}.mp4"
+
+
+def failure_path(run_dir: Path, variant: str, episode: int) -> Path:
+    """Where the traceback of a failed episode lives in ``run_dir``."""
+    return run_dir / FAILURES_DIR / f"{episode_stem(variant, episode)}.txt"
+
+
+def is_failed(record: dict[str, Any]) -> bool:
+    """Whether a line of ``episodes.jsonl`` records a failed episode (an exception or a dead worker)."""
+    return bool(record.get("failed"))
 
 
 def jsonable(value: Any) -> Any:
@@ -93,6 +110,101 @@ def append_episode(run_dir: Path, record: dict[str, Any]) -> None:
     try:
         os.write(fd, line)  # one write of a whole line: readers never see half of it
         os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def rewrite_episodes(run_dir: Path, records: list[dict[str, Any]]) -> None:
+    """Replace ``episodes.jsonl`` by ``records`` whole or not at all (a temporary file, an ``fsync``, a
+    rename): ``--retry-failed`` drops the failed lines it is about to fly again."""
+    path = run_dir / EPISODES_FILE
+    tmp = path.with_name(path.name + ".tmp")
+    data = "".join(json.dumps(jsonable(r), sort_keys=True) + "\n" for r in records).encode("utf-8")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    tmp.replace(path)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all (a temporary file beside it, then a rename); parents created."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process with this id runs on this machine (one we may not signal counts as alive)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _holder(path: Path) -> tuple[int, str] | None:
+    """``(pid, host)`` recorded in a lock file, or ``None`` if it holds neither (empty, torn, foreign)."""
+    try:
+        fields = path.read_text(encoding="utf-8").split()
+        return int(fields[0]), fields[1] if len(fields) > 1 else ""
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+@contextlib.contextmanager
+def lock(run_dir: Path) -> Iterator[Path]:
+    """Hold ``run_dir/run.lock`` while a run writes the directory (which must exist).
+
+    The lock file holds ``"<pid> <host>"``. It is taken with an exclusive ``flock`` where the OS has one
+    (released by the kernel when the process dies, however it dies), and refused while the recorded process
+    still runs on this host: a second run or ``--resume`` of the directory fails instead of interleaving
+    its lines with the first. A lock left by a process that is gone (killed, crashed) is stale and taken
+    over. Removed on exit.
+
+    Raises:
+        ValueError: another live process holds the lock (one line: who, and what to do).
+    """
+    path = run_dir / LOCK_FILE
+    host = socket.gethostname()
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: the recorded pid alone decides
+            fcntl = None  # type: ignore[assignment]
+        busy = False
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                busy = True
+            else:  # the file may have been removed by its last holder since we opened it
+                with contextlib.suppress(OSError):
+                    busy = os.stat(path).st_ino != os.fstat(fd).st_ino
+        held = _holder(path)
+        if not busy and held is not None:
+            pid, where = held
+            busy = pid != os.getpid() and where in ("", host) and _alive(pid)
+        if busy:
+            who = f"pid {held[0]}" if held else "another process"
+            raise ValueError(
+                f"{run_dir}: locked by a run that is still writing it ({who}, {path}); wait for it to "
+                f"finish, or delete {path} if no such run is alive"
+            )
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {host}\n".encode(), 0)
+        os.fsync(fd)
+        try:
+            yield path
+        finally:
+            if _holder(path) == (os.getpid(), host):
+                path.unlink(missing_ok=True)
     finally:
         os.close(fd)
 

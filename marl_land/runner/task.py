@@ -7,11 +7,14 @@ the local process pool, the in-process path, Ray tasks and ``marl-land replay`` 
 
 A backend is a function with the signature of :class:`RunTasks` (:func:`marl_land.runner.local.run_tasks`,
 :func:`marl_land.runner.ray_backend.run_tasks`): it flies the tasks and hands each finished episode's
-metrics to ``finished`` once its files are in the run directory; the caller appends the line.
+metrics to ``finished`` once its files are in the run directory, and each episode that raised or whose
+worker died to ``failed`` as an :class:`EpisodeFailure`; the caller appends the line either way, and the
+backend goes on with the other tasks.
 """
 
 from __future__ import annotations
 
+import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple, Protocol
@@ -33,6 +36,34 @@ class EpisodeTask(NamedTuple):
     video: bool
 
 
+WORKER_DIED = "WorkerDied"
+"""``error_type`` of an episode whose worker process died (killed by a signal or for memory, a crash in C)."""
+
+
+class EpisodeFailure(NamedTuple):
+    """An episode that did not finish: its task, the exception's type name and message, the traceback."""
+
+    task: EpisodeTask
+    error_type: str
+    error: str
+    traceback: str
+
+    @classmethod
+    def from_exception(cls, task: EpisodeTask, exc: BaseException) -> EpisodeFailure:
+        """The failure of ``task`` that raised ``exc`` (its traceback, a worker's remote one included)."""
+        text = "".join(traceback.format_exception(exc))
+        return cls(task, type(exc).__name__, one_line(str(exc)) or type(exc).__name__, text)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: its non-empty lines stripped and joined with a space."""
+    return " ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
+Failed = Callable[[EpisodeFailure], None]
+"""Called with each episode that raised or whose worker died (the run goes on)."""
+
+
 class RunTasks(Protocol):
     """The interface of a backend: fly ``tasks`` of the experiment ``config`` into ``run_dir``.
 
@@ -43,9 +74,11 @@ class RunTasks(Protocol):
             ``finished`` is called with its metrics.
         finished: called once per finished episode.
         workers: episodes flown at once (the local backend: processes; 1 flies them in this process).
+        failed: called once per episode that raised an ``Exception`` or whose worker died; the other
+            episodes go on (a dead worker is replaced).
 
-    On an exception (Ctrl-C, SIGTERM, a failed episode) the episodes still running are stopped and the
-    exception propagates; what was handed to ``finished`` stays.
+    On Ctrl-C or SIGTERM (an exception from ``finished`` or ``failed`` too) the episodes still running are
+    stopped and the exception propagates; what was handed to ``finished`` and ``failed`` stays.
     """
 
     def __call__(
@@ -55,13 +88,16 @@ class RunTasks(Protocol):
         run_dir: Path,
         finished: Finished,
         workers: int,
+        failed: Failed,
     ) -> None: ...
 
 
 def fly_episode(config: dict[str, Any], task: EpisodeTask, out_dir: str | Path) -> dict[str, Any]:
     """Fly one episode; save its trajectory (and video) under ``out_dir``; return its metrics.
 
-    A top-level function of plain arguments, so that a spawned pool worker or a Ray task can run it.
+    A top-level function of plain arguments, so that a spawned pool worker or a Ray task can run it. Each
+    file appears whole or not at all (written beside its place, then renamed): a worker killed mid-write
+    leaves no torn trajectory.
     """
     from marl_land.runner.episode import run_episode
     from marl_land.runner.experiment import Resolved
@@ -72,14 +108,19 @@ def fly_episode(config: dict[str, Any], task: EpisodeTask, out_dir: str | Path) 
     out = Path(out_dir)
     traj = trajectory_path(out, variant.name, task.index)
     traj.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(traj, **result["trajectory"])
+    part = traj.with_name(traj.name + ".part")
+    with open(part, "wb") as f:
+        np.savez_compressed(f, **result["trajectory"])
+    part.replace(traj)
     if task.video and result["frames"]:
         import imageio.v2 as imageio
 
         video = video_path(out, variant.name, task.index)
         video.parent.mkdir(exist_ok=True)
+        part = video.with_name(f"{video.stem}.part{video.suffix}")  # the suffix names the format
         fps = resolved.spec.video_fps
-        with imageio.get_writer(video, fps=fps, macro_block_size=2) as writer:
+        with imageio.get_writer(part, fps=fps, macro_block_size=2) as writer:
             for frame in result["frames"]:
                 writer.append_data(frame)
+        part.replace(video)
     return result["metrics"]
