@@ -124,6 +124,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from marl_land.bench import detector
 
         result = detector.run(frames=args.frames or 100, world=args.world)
+    elif args.what == "soak":
+        from marl_land.bench import soak
+
+        result = soak.run(
+            args.world,
+            episodes=args.soak_episodes,
+            render_episodes=args.render_episodes,
+            steps=args.steps,
+            episodes_per_env=args.episodes_per_env,
+        )
     else:
         from marl_land.bench import control
 
@@ -207,6 +217,17 @@ def _cmd_detector_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer >= 1 (argparse's one-line usage error otherwise)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="marl-land",
@@ -223,7 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
-    bench.add_argument("what", choices=["physics", "render", "control", "perception", "detector", "env"])
+    bench.add_argument(
+        "what", choices=["physics", "render", "control", "perception", "detector", "env", "soak"]
+    )
     bench.add_argument("--world", default="paper_lab")
     bench.add_argument(
         "--seconds", type=float, default=4.0, help="physics, env: simulated seconds per repeat (stepping)"
@@ -239,6 +262,19 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--renderers", help="render, env: comma-separated renderers to measure (default: all that run here)"
     )
+    bench.add_argument(
+        "--soak-episodes", type=_positive, default=500, help="soak: episodes without rendering (default 500)"
+    )
+    bench.add_argument(
+        "--render-episodes", type=_positive, default=50, help="soak: episodes with rendering (default 50)"
+    )
+    bench.add_argument(
+        "--steps", type=_positive, default=96, help="soak: control steps per episode (default 96: 2 s)"
+    )
+    bench.add_argument(
+        "--episodes-per-env", type=_positive, default=10,
+        help="soak: episodes (resets) of one env before it is closed and a new one made (default 10)",
+    )  # fmt: skip
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
 
@@ -312,6 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_run(sub)
     add_baseline(sub)
+    from marl_land.tello.command import add_parser as add_tello
+
+    add_tello(sub)
 
     for kind in assets.KINDS:
         p = sub.add_parser(kind, help=f"list the {kind} that ship with marl_land")
@@ -331,8 +370,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             load_world(args.world)
         return int(args.func(args))
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"marl-land: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:
+        # One line, whatever the message: a library's multi-line explanation is joined, not printed as is.
+        text = " ".join(line.strip() for line in str(exc).splitlines() if line.strip()) or type(exc).__name__
+        print(f"marl-land: error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("marl-land: interrupted", file=sys.stderr)

@@ -294,7 +294,8 @@ def test_env_page_lists_every_argument(site: Path) -> None:
 
     html = (site / "environment.html").read_text(encoding="utf-8")
     arguments = [name for name in inspect.signature(LandingEnv.__init__).parameters if name != "self"]
-    assert len(arguments) >= 8
+    # world, scenario, reward, max_cycles, render_mode, render_cameras, oracle_bbox
+    assert len(arguments) >= 7
     missing = [name for name in arguments if f'<span class="n"><span class="pre">{name}</span>' not in html]
     assert not missing, missing
 

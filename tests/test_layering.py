@@ -23,12 +23,14 @@ FORBIDDEN = {
         "marl_land.policies",
         "marl_land.envs",
         "marl_land.runner",
+        "marl_land.tello",
     ),
-    "perception": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet"),
-    "policies": ("marl_land.sim", "marl_land.envs", "pybullet"),
-    "detection": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet"),
+    "perception": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", "marl_land.tello"),
+    "policies": ("marl_land.sim", "marl_land.envs", "pybullet", "marl_land.tello"),
+    "detection": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", "marl_land.tello"),
     # The environment simulates and senses; deciding is the policies' (a runner or a learner composes both).
-    "envs": ("marl_land.policies",),
+    # The Tello twin sits on top (it composes the world, the env's sensors and the policies, as the runner).
+    "envs": ("marl_land.policies", "marl_land.tello"),
 }
 
 

@@ -294,9 +294,7 @@ class Lander:
             "decision_time": self.decision_time,
             **self._debug_extra(),
         }
-        self.report = Report(
-            self.state, tuple(self.boxes), self.decision_time, *self._report_extra()
-        )
+        self.report = Report(self.state, tuple(self.boxes), self.decision_time, *self._report_extra())
         self.tick += 1
         return np.clip(rc, -1.0, 1.0).astype(np.float32)
 

@@ -57,7 +57,7 @@ def short(name: str) -> str:
 
 
 @dataclass
-class _Log:
+class EpisodeLog:
     """Per-step records of an episode (the trajectory file and the plots are made from these)."""
 
     names: list[str]
@@ -122,7 +122,9 @@ def _annotated_camera(
     return img
 
 
-def _video_frame(overview: np.ndarray, camera: np.ndarray) -> np.ndarray:
+def video_frame(overview: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """One video frame: the overview beside a drone's (annotated) camera, scaled to its height, even-sized
+    for H.264 (the runner's videos and the Tello twin's)."""
     import cv2
 
     h = overview.shape[0]
@@ -134,7 +136,7 @@ def _video_frame(overview: np.ndarray, camera: np.ndarray) -> np.ndarray:
 
 
 class _Recorder:
-    """What the runner keeps of each step: the trajectory (:class:`_Log`) and the focus drone's figures
+    """What the runner keeps of each step: the trajectory (:class:`EpisodeLog`) and the focus drone's figures
     (time per state, first sighting and decision, detector hits and misses on its new frames).
 
     Args:
@@ -147,7 +149,7 @@ class _Recorder:
     def __init__(self, names: list[str], focus: str, control_dt: float, detects: bool) -> None:
         self.names, self.focus, self.first = names, focus, names[0]
         self.control_dt, self.detects = control_dt, detects
-        self.log = _Log(names)
+        self.log = EpisodeLog(names)
         self.det = {"frames": 0, "hits": 0, "misses": 0, "false_positives": 0}
         self.states: dict[str, float] = {}
         self.decision_at: float | None = None
@@ -217,7 +219,7 @@ class _Video:
         if self.fps is None or t + 1e-9 < self._next:
             return
         self._next += 1.0 / self.fps
-        self.frames.append(_video_frame(env.render(), _annotated_camera(obs, report, sigma, t)))
+        self.frames.append(video_frame(env.render(), _annotated_camera(obs, report, sigma, t)))
 
 
 def run_episode(
@@ -284,7 +286,7 @@ def run_episode(
             rec.det,
             rec.sigma,
         )
-        metrics = _metrics(resolved, last_info, log, events, states, decision_at, det)
+        metrics = episode_metrics(resolved, last_info, log, events, states, decision_at, det)
         metrics.update(
             {
                 "variant": variant.name,
@@ -306,15 +308,17 @@ def run_episode(
         env.close()
 
 
-def _metrics(
+def episode_metrics(
     resolved: Resolved,
     last_info: dict[str, dict[str, Any]],
-    log: _Log,
+    log: EpisodeLog,
     events: list[dict[str, Any]],
     states: dict[str, float],
     decision_at: float | None,
     det: dict[str, int],
 ) -> dict[str, Any]:
+    """The episode's metrics (the module docstring lists them) from its last infos, log and counts: what
+    the runner and the Tello twin score a flight with."""
     world = resolved.world
     names = world.names
     out: dict[str, Any] = {}
