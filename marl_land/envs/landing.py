@@ -101,8 +101,6 @@ ARENA_CEILING = 6.0
 """A drone higher than this is out of the arena, m."""
 FLOWN_CLEARANCE = 0.1
 """A drone has flown (and can then land) once its height sensor read more than this while flying, m."""
-OTHER = {"level_1": "level_2", "level_2": "level_1"}
-"""The other drone of each in the paper's two-drone lab."""
 
 
 def _spec(value: object, model: type, what: str) -> Any:
@@ -224,13 +222,14 @@ class LandingEnv(ParallelEnv, EzPickle):
         self.priority = self.world_spec.priority
         """Drone -> priority (1: highest), from the world file."""
         self._first = names[0]  # the highest priority: the paper's Level I
-        self._oracle_for = [n for n in names[1:] if self.world_spec.drones[n].role == "level_2"]
+        # The zone drones below the first watch the drones above them: their oracle rows and level_1_bbox.
+        self._watchers = [n for n in names[1:] if self.world_spec.drones[n].role == "level_2"]
         # Spaces do not depend on the episode (cameras and rates only change the content).
         with World(self.world_spec) as probe:
             self.control_dt = probe.control_dt
             self._obs_spaces = {name: observation_space(probe, name) for name in names}
         if self.oracle_bbox:
-            for name in self._oracle_for:
+            for name in self._watchers:
                 rows = len(self.world_spec.higher(name))
                 self._obs_spaces[name] = spaces.Dict(
                     {
@@ -343,7 +342,7 @@ class LandingEnv(ParallelEnv, EzPickle):
     # ------------------------------------------------------------------------------------ observations
     def _observe(self, name: str) -> dict[str, np.ndarray]:
         obs = self.sensors[name].observe()
-        if self.oracle_bbox and name in self._oracle_for:
+        if self.oracle_bbox and name in self._watchers:
             boxes = self.sensors[name].frame_boxes
             rows = [
                 [*b, 1.0] if b else [0, 0, 0, 0, 0.0]
@@ -438,7 +437,7 @@ class LandingEnv(ParallelEnv, EzPickle):
         }
         if higher:
             info["in_safety_cylinder"] = self._in_safety_cylinder(name)
-        if name in self._oracle_for:
+        if name in self._watchers:
             box: Box | None = boxes[self._first]
             info["level_1_bbox"] = None if box is None else list(box)
         if name == self.possible_agents[-1] and (

@@ -9,7 +9,8 @@ experiments): the state, decision and detector figures are its. Per-episode metr
 
 * ``<d>_landed`` / ``_on_target`` / ``_landing_error_m`` (horizontal distance from the drone's centre to its
   site's centre at touch-down) / ``_landed_at_s`` (touch-down time) / ``_crashed``, for every drone;
-* ``success``: every drone landed on target, no crash, no contact; ``contact``: any drone-drone contact;
+* ``all_on_target``: every drone landed on its own site; ``success``: that, no crash and no contact;
+  ``contact``: any drone-drone contact;
 * ``min_separation_m`` / ``min_separation_xy_m``: smallest 3D / horizontal distance between two drones'
   centres while the higher-priority one of the pair is airborne (over all pairs); ``intrusion_s``: time the
   drones spent in the safety cylinder of an airborne higher-priority drone;
@@ -278,15 +279,7 @@ def run_episode(
                 events.extend(next(iter(infos.values()))["events"])
             last_info.update(infos)
             obs = {**obs, **obs_new}
-        log, states, decision_at, seen_at, det, sigma = (
-            rec.log,
-            rec.states,
-            rec.decision_at,
-            rec.seen_at,
-            rec.det,
-            rec.sigma,
-        )
-        metrics = episode_metrics(resolved, last_info, log, events, states, decision_at, det)
+        metrics = episode_metrics(resolved, last_info, rec.log, events, rec.states, rec.decision_at, rec.det)
         metrics.update(
             {
                 "variant": variant.name,
@@ -295,15 +288,15 @@ def run_episode(
                 "episode": index,
                 "seed": seed,
                 "scenario": last_info[names[-1]]["scenario"],
-                "level2_sees_level1_s": None if seen_at is None else round(seen_at, 4),
-                "sigma_px": sigma,
+                "level2_sees_level1_s": None if rec.seen_at is None else round(rec.seen_at, 4),
+                "sigma_px": rec.sigma,
                 # Which runtime ran Level II's detector ("torch" / "onnx"; None: no YOLO detector ran).
                 "detector_backend": getattr(policies[focus], "detector_backend", None),
                 "sim_time_s": round(max(float(i["time"]) for i in last_info.values()), 4),
                 "wall_time_s": round(time.perf_counter() - wall0, 2),
             }
         )
-        return {"metrics": metrics, "trajectory": log.arrays(), "frames": video.frames}
+        return {"metrics": metrics, "trajectory": rec.log.arrays(), "frames": video.frames}
     finally:
         env.close()
 
@@ -335,8 +328,9 @@ def episode_metrics(
         out[f"{key}_landed_at_s"] = round(landed[-1]["time"], 4) if landed and info["landed"] else None
     contacts = [e for e in events if e["type"] == "contact"]
     out["contact"] = bool(contacts)
+    out["all_on_target"] = all(out[f"{short(n)}_on_target"] for n in names)
     out["success"] = bool(
-        all(out[f"{short(n)}_on_target"] and not out[f"{short(n)}_crashed"] for n in names) and not contacts
+        out["all_on_target"] and not any(out[f"{short(n)}_crashed"] for n in names) and not contacts
     )
     t = np.asarray(log.t)
     pos = {n: np.asarray(log.pos[n]).reshape(-1, 3) for n in names}

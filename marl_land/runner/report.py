@@ -167,8 +167,7 @@ def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
             "min_separation_worst_m": min(seps, default=None),
         }
     first = _rate([e["lower_first"] for e in eps])
-    drones = sorted({k.removesuffix("_on_target") for e in eps for k in e if k.endswith("_on_target")})
-    on = _rate([all(e[f"{d}_on_target"] for d in drones) for e in eps])
+    on = _rate([e["all_on_target"] for e in eps])
     return {
         "lower_first_rate": first["rate"],
         "lower_first_ci95": first["ci95"],

@@ -257,44 +257,39 @@ def _fly(
     tty = progress and sys.stderr.isatty()
     bar = None
 
-    def finished(metrics: dict[str, Any]) -> None:
-        append_episode(run_dir, metrics)
+    def record(line: dict[str, Any], outcome: str, bar_note: str | None = None) -> None:
+        """Append one episode's line, count it, and say ``outcome`` (a line per episode without a tty;
+        with the progress bar, only ``bar_note``)."""
+        append_episode(run_dir, line)
         n = len(done) + 1
-        done.add((metrics["variant"], metrics["episode"]))
+        done.add((line["variant"], line["episode"]))
         if progress and not tty:
             print(
-                f"episode {n}/{total}: {metrics['variant']} #{metrics['episode']} seed {metrics['seed']}: "
-                f"success={metrics['success']} contact={metrics['contact']} "
-                f"decision_latency_s={metrics['decision_latency_s']} ({metrics['wall_time_s']} s)",
+                f"episode {n}/{total}: {line['variant']} #{line['episode']} seed {line['seed']}: {outcome}",
                 file=sys.stderr,
                 flush=True,
             )
+        elif bar is not None and bar_note is not None:
+            bar.write(bar_note)
         if on_episode is not None:
-            on_episode(metrics)
+            on_episode(line)
         if bar is not None:
             bar.update()
 
+    def finished(metrics: dict[str, Any]) -> None:
+        record(
+            metrics,
+            f"success={metrics['success']} contact={metrics['contact']} "
+            f"decision_latency_s={metrics['decision_latency_s']} ({metrics['wall_time_s']} s)",
+        )
+
     def failed(failure: EpisodeFailure) -> None:
-        record = failure_record(resolved, failure)
-        path = run_dir / record["traceback"]
-        head = f"{record['variant']} episode {record['episode']} (seed {record['seed']})"
+        line = failure_record(resolved, failure)
+        path = run_dir / line["traceback"]
+        head = f"{line['variant']} episode {line['episode']} (seed {line['seed']})"
         write_atomic(path, f"{head}: {failure.error_type}: {failure.error}\n\n{failure.traceback}")
-        append_episode(run_dir, record)
-        n = len(done) + 1
-        done.add((record["variant"], record["episode"]))
-        if progress and not tty:
-            print(
-                f"episode {n}/{total}: {record['variant']} #{record['episode']} seed {record['seed']}: "
-                f"FAILED {failure.error_type}: {failure.error} (traceback: {path})",
-                file=sys.stderr,
-                flush=True,
-            )
-        elif bar is not None:
-            bar.write(f"FAILED {head}: {failure.error_type}: {failure.error} (traceback: {path})")
-        if on_episode is not None:
-            on_episode(record)
-        if bar is not None:
-            bar.update()
+        what = f"{failure.error_type}: {failure.error} (traceback: {path})"
+        record(line, f"FAILED {what}", bar_note=f"FAILED {head}: {what}")
 
     def stop(signum: int, frame: object) -> None:
         raise _Stop

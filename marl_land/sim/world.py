@@ -50,8 +50,6 @@ from marl_land.sim.quadrotor import Quadrotor
 from marl_land.sim.renderer import c_stdout_to_stderr, enable_egl, forget_client, resolve_renderer
 from marl_land.sim.tags import create_tag_body
 
-DRONES = ("level_1", "level_2")
-"""The drone names of the paper's lab (``worlds/paper_lab.yaml``); a world may name any others."""
 CONTACT_TOLERANCE = 1e-3
 """Contact points farther apart than this (m) are Bullet's look-ahead margin, not touching."""
 _ZERO_RC = (0.0, 0.0, 0.0, 0.0)
@@ -163,6 +161,9 @@ class World:
         self.lighting = Lighting()
         self.events: list[dict[str, Any]] = []
         self._in_contact = dict.fromkeys(self.names, False)
+        # For the contact checks after every force update: body id -> drone, drone -> priority rank.
+        self._drone_of_body = {quad.body_id: name for name, quad in self.drones.items()}
+        self._rank = {name: i for i, name in enumerate(self.names)}
         self._touching_pairs: set[tuple[str, str]] = set()
         self.wind = tuple(phys.wind.steady)
         for quad in self.drones.values():
@@ -287,17 +288,15 @@ class World:
 
     def _check_contacts(self, pre_velocity: dict[str, tuple[float, float, float]]) -> None:
         c = self.client
-        by_body = {self.drones[n].body_id: n for n in self.names}
         contacts = {
             n: _touching(p.getContactPoints(bodyA=self.drones[n].body_id, physicsClientId=c))
             for n in self.names
         }
-        order = {n: i for i, n in enumerate(self.names)}
         pairs: dict[tuple[str, str], tuple] = {}
         for name, points in contacts.items():
             for k in points:
-                other = by_body.get(k[2])
-                if other is not None and order[other] > order[name]:
+                other = self._drone_of_body.get(k[2])
+                if other is not None and self._rank[other] > self._rank[name]:
                     pairs.setdefault((name, other), k)
         for pair, k in pairs.items():
             if pair not in self._touching_pairs:
