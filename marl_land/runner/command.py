@@ -8,7 +8,8 @@ again), 2 a usage or file error (a run directory locked by a live run included),
 Options also read from the environment when not given (so CI jobs can set them once):
 ``MARL_LAND_WORKERS``, ``MARL_LAND_EPISODES``, ``MARL_LAND_SEED``, ``MARL_LAND_OUT``, ``MARL_LAND_JUNIT``,
 ``MARL_LAND_CHECK=1``, ``MARL_LAND_NO_VIDEO=1``, ``MARL_LAND_EXPECT`` (rules separated by ``;``),
-``MARL_LAND_BACKEND`` (``local`` or ``ray``), ``MARL_LAND_RAY_ADDRESS`` (used only with the ``ray`` backend).
+``MARL_LAND_BACKEND`` (``local`` or ``ray``), ``MARL_LAND_RAY_ADDRESS`` (used only with the ``ray`` backend),
+``MARL_LAND_POLICY`` (policy names separated by ``,`` or ``;``; read only when no ``--policy`` is given).
 ``--workers`` and ``MARL_LAND_WORKERS`` unset (or empty) both mean the default: the cores this process may
 use, at most the number of episodes to run (:func:`marl_land.runner.workers.worker_count`).
 """
@@ -21,7 +22,10 @@ import os
 import sys
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from marl_land.config import ExperimentSpec
 
 BACKENDS = ("local", "ray")  # marl_land.runner.run.BACKENDS, not imported: --help stays light
 
@@ -45,6 +49,12 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
         "--address", metavar="ADDR",
         help="with --backend ray: the cluster's head ('auto', HOST:PORT, ray://HOST:PORT); "
         "default: start a local Ray instance for the run",
+    )  # fmt: skip
+    run.add_argument(
+        "--policy", action="append", metavar="NAME",
+        help="fly only this policy of the experiment (repeatable): the stem of the compared drone's agent "
+        "file, e.g. level2_tracking; the run's config.yaml records only the policies flown, so --resume "
+        "needs no --policy (and refuses one)",
     )  # fmt: skip
     run.add_argument("--out", help="run directory (default: runs/<experiment>/<timestamp>/)")
     run.add_argument(
@@ -140,6 +150,41 @@ def _from_env(args: argparse.Namespace) -> None:
     args.no_video = args.no_video or _env_flag("MARL_LAND_NO_VIDEO")
     extra = [r for r in os.environ.get("MARL_LAND_EXPECT", "").split(";") if r.strip()]
     args.expect = [*args.expect, *extra]
+    args.policy_source = "--policy"
+    if args.policy is None:
+        raw = os.environ.get("MARL_LAND_POLICY", "").replace(";", ",")
+        args.policy = [n.strip() for n in raw.split(",") if n.strip()] or None
+        args.policy_source = "MARL_LAND_POLICY"
+
+
+def policy_names(spec: ExperimentSpec) -> list[str]:
+    """The name of each policy of ``spec``, in order: the stem of its compared drone's agent file (what
+    :class:`marl_land.runner.experiment.Variant` ``.policy`` carries)."""
+    return [Path(files[spec.compared[0]]).stem for files in spec.policies()]
+
+
+def select_policies(spec: ExperimentSpec, names: list[str], option: str = "--policy") -> ExperimentSpec:
+    """``spec`` flying only the policies ``names``: every list of agent files keeps the positions of those
+    policies (in the experiment's order), and the ``expect:`` block drops what it says only of the others.
+
+    Raises:
+        ValueError: one line naming ``option`` and the experiment's policies, for a name it does not fly.
+    """
+    from marl_land.config import ExperimentSpec
+
+    listed = policy_names(spec)
+    unknown = [n for n in dict.fromkeys(names) if n not in listed]
+    if unknown:
+        raise ValueError(
+            f"{option}: experiment {spec.name} has no policy {', '.join(map(repr, unknown))} "
+            f"(its policies: {', '.join(dict.fromkeys(listed))})"
+        )
+    keep = [k for k, name in enumerate(listed) if name in names]
+    agents = {d: [a[k] for k in keep] if isinstance(a, list) else a for d, a in spec.agents.items()}
+    dropped = set(listed) - set(names)
+    # A policy's own expectations are keyed by its name or by one of its variants' (``name[param=v]``).
+    expect = {k: v for k, v in spec.expect.items() if k.partition("[")[0] not in dropped}
+    return ExperimentSpec.model_validate({**spec.model_dump(), "agents": agents, "expect": expect})
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
@@ -173,6 +218,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.retry_failed and not args.resume:
         raise ValueError("--retry-failed: only with --resume RUN_DIR (it flies a run's failed episodes)")
     if args.resume:
+        if args.policy:
+            hint = "the run's config.yaml records the policies it flies"
+            raise ValueError(f"{args.policy_source}: not with --resume RUN_DIR ({hint})")
         if args.experiment or args.seed is not None:
             raise ValueError("--resume RUN_DIR takes no experiment or --seed (--episodes N extends the run)")
         run_dir = Path(args.resume)
@@ -189,6 +237,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 spec = ExperimentSpec.model_validate({**spec.model_dump(), **updates})
             except ValidationError as err:
                 raise ValueError(_format_error("command line", err)) from None
+        if args.policy:
+            spec = select_policies(spec, args.policy, args.policy_source)
         resolved = resolve(spec, path)
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = Path(args.out) if args.out else Path("runs") / spec.name / stamp
