@@ -17,6 +17,18 @@ params:
   dt: 1.5                   # s between box-centre samples (the paper's Delta t): one paper loop, its 1 s
                             #   hold plus detector and video latency; Level I descending at 0.33 m/s
                             #   1.5 m away moves ~75 px/s at 360p, so f ~ 1.5 sigma during its descent
+  # -- fault safety (deviations from the paper: it assumes healthy sensors and a detector that sees
+  #    only Level I; see marl_land.policies.paper_lander and .lander)
+  camera_check: true        # a blank (black) or frozen frame gives no fix and no boxes; undecided, hover
+  require_sighting: true    # zone reached without ever seeing Level I: back to the take-off point (the
+                            #   pad in view) and look, instead of landing beside an unseen pad (false:
+                            #   the paper, which lands)
+  site_check: true          # a jump > sigma counts only once the box's bottom centre, back-projected
+                            #   onto the ground through the own pose, lies on Level I's pad (a false
+                            #   positive or a box swap also jumps; false: the paper's rule as published)
+  site_radius: 0.3          # m from the pad centre (half the 0.6 m pad): nominal touch-downs give
+                            #   0.04-0.11 m; a box caught mid-drop (gear ~0.15 m up) lies ~0.37 m out
+                            #   and is confirmed at the next sample
   command_hold: 1.0         # s each velocity command is held (the paper's latency compensation)
   # -- flight
   cruise_height: 0.7        # m (height sensor): low enough to keep Level I in view down to its pad

@@ -34,6 +34,11 @@ params:
   rest_speed: 0.1           # m/s: still below this (estimate and its std)
   rest_height: 0.1          # m: gear height below which it is down
   rest_time: 1.5            # s: on the pad, still and down this long -> landed
+  # -- fault safety (deviations from the paper: see marl_land.policies.lander)
+  camera_check: true        # a blank (black) or frozen frame gives no fix and no boxes; undecided, hover
+  require_sighting: true    # zone reached without ever seeing Level I: back to the take-off point (the
+                            #   pad in view) and look, instead of landing beside an unseen pad (false:
+                            #   the paper, which lands)
   command_hold: 1.0         # s each velocity command is held (as the paper's Level II)
   # -- flight
   cruise_height: 0.7        # m (height sensor): low enough to keep Level I in view down to its pad

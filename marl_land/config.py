@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -368,6 +368,137 @@ class StartJitterSpec(_Range):
     """Magnitude of the heading offset, rad (sign random)."""
 
 
+class _FaultSpec(_Spec):
+    """A fault injected into one episode, drawn per episode like the other scenario ranges.
+
+    It happens with ``probability``; then it starts ``onset`` s after the episode's start and lasts
+    ``duration`` s (both ``[low, high]``, drawn uniformly; a scalar is fixed). Where each kind acts
+    (sensors, perception, actuation, the air) and what the drone then observes:
+    :mod:`marl_land.envs.faults`.
+    """
+
+    _ranges: ClassVar[tuple[str, ...]] = ("onset", "duration")
+    drone: str | None = None
+    """The drone whose sensor, perception or commands fail; ``None``: the lowest-priority drone (the
+    paper's Level II). Unused by ``gust`` (the air moves for every drone)."""
+    onset: NonNegRange = (0.0, 0.0)
+    """Start of the fault after the episode's start, s."""
+    duration: NonNegRange = (1.0, 1.0)
+    """How long it lasts, s."""
+    probability: Annotated[float, Field(ge=0, le=1)] = 1.0
+    """Chance that the fault happens in an episode."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scalars(cls, data: object) -> object:
+        if isinstance(data, dict):  # only the range fields take scalars
+            return {k: _as_range(v) if k in cls._ranges else v for k, v in data.items()}
+        return data
+
+    @model_validator(mode="after")
+    def _ordered(self) -> _FaultSpec:
+        for name in self._ranges:
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: low {lo} exceeds high {hi}")
+        return self
+
+
+class CameraBlackoutFault(_FaultSpec):
+    """The camera delivers black frames (the stream goes on: new frames, every pixel 0)."""
+
+    kind: Literal["camera_blackout"]
+
+
+class FrozenFrameFault(_FaultSpec):
+    """The video freezes: every frame delivered repeats the one delivered at the onset, pixel for pixel,
+    while new frames keep arriving (a decoder that shows its last picture)."""
+
+    kind: Literal["frozen_frame"]
+
+
+class DetectorOutageFault(_FaultSpec):
+    """The drone detector returns no boxes (a policy that runs one)."""
+
+    kind: Literal["detector_outage"]
+
+
+class FalsePositivesFault(_FaultSpec):
+    """The drone detector returns extra, false boxes: each stays where it appeared (a persistent false
+    detection, jittering by a few pixels per frame), with a confidence drawn once."""
+
+    kind: Literal["false_positives"]
+    _ranges: ClassVar[tuple[str, ...]] = ("onset", "duration", "size_px", "confidence")
+    boxes: Annotated[int, Field(ge=1, le=20)] = 1
+    """False boxes per frame."""
+    size_px: tuple[PositiveFloat, PositiveFloat] = (40.0, 160.0)
+    """Width of each false box, px at 720 px image height (scaled to the rendered height); its height is
+    0.4-1 times its width."""
+    confidence: tuple[Annotated[float, Field(gt=0, le=1)], Annotated[float, Field(gt=0, le=1)]] = (0.55, 0.95)
+    """Confidence of each false box."""
+
+
+class PnpLossFault(_FaultSpec):
+    """The self-localisation gets no fix from the tags (the policy dead-reckons)."""
+
+    kind: Literal["pnp_loss"]
+
+
+class ImuBiasFault(_FaultSpec):
+    """A step bias on the IMU: its velocity (horizontal, random direction) and attitude (each of roll,
+    pitch and yaw, random sign) read off by the drawn amounts for ``duration``."""
+
+    kind: Literal["imu_bias"]
+    _ranges: ClassVar[tuple[str, ...]] = ("onset", "duration", "velocity_bias", "attitude_bias")
+    velocity_bias: NonNegRange = (0.05, 0.2)
+    """Magnitude of the body-velocity bias, m/s."""
+    attitude_bias: NonNegRange = (0.0, 0.05)
+    """Magnitude of each attitude angle's bias, rad."""
+
+
+class TofDropoutFault(_FaultSpec):
+    """The downward range sensor has no return: it reads its range limit (``RANGE_MAX``, 10 m)."""
+
+    kind: Literal["tof_dropout"]
+
+
+class CommandLossFault(_FaultSpec):
+    """The drone's commands are not delivered: its firmware flies on with the last ``rc`` it received
+    (the Tello SDK's ``rc`` sets the sticks until the next one)."""
+
+    kind: Literal["command_loss"]
+
+
+class GustFault(_FaultSpec):
+    """A discrete gust: a horizontal wind of ``speed`` peak from a random direction, with the
+    "1 - cosine" profile of the MIL-F-8785C discrete gust over ``duration``, for every drone."""
+
+    kind: Literal["gust"]
+    _ranges: ClassVar[tuple[str, ...]] = ("onset", "duration", "speed")
+    speed: NonNegRange = (4.0, 8.0)
+    """Peak gust speed, m/s."""
+
+
+FaultSpec = Annotated[
+    CameraBlackoutFault
+    | FrozenFrameFault
+    | DetectorOutageFault
+    | FalsePositivesFault
+    | PnpLossFault
+    | ImuBiasFault
+    | TofDropoutFault
+    | CommandLossFault
+    | GustFault,
+    Field(discriminator="kind"),
+]
+"""One fault of a scenario (``kind`` selects which)."""
+
+FAULT_SWEEP = "scenario.faults"
+"""The sweep key that flies one of the scenario's faults per cell."""
+NO_FAULT = "none"
+"""The sweep value of ``scenario.faults`` that flies a cell without any of the scenario's faults."""
+
+
 class ScenarioSpec(_Range):
     """What varies from episode to episode (each ``[low, high]`` drawn uniformly per episode; a scalar is
     fixed). Applied by the environment on :meth:`reset`; the world file gives the nominal scene."""
@@ -387,6 +518,23 @@ class ScenarioSpec(_Range):
     """Delay of both image streams (capture to delivery), s."""
     camera_rate_hz: dict[str, Annotated[float, Field(gt=0, le=240)]] = {}
     """Drone name -> override of its camera's frame rate, Hz."""
+    faults: dict[str, FaultSpec] = {}
+    """Name -> a fault to inject (:class:`_FaultSpec`); every one listed may happen in an episode. An
+    experiment's ``sweep`` key ``scenario.faults`` flies one of them per cell instead (or ``none``)."""
+
+    @field_validator("faults", mode="after")
+    @classmethod
+    def _fault_names(cls, faults: dict[str, object]) -> dict[str, object]:
+        if NO_FAULT in faults:
+            raise ValueError(f"{NO_FAULT!r} names no fault (it is the sweep's value for none)")
+        return faults
+
+    def only(self, fault: str) -> ScenarioSpec:
+        """This scenario with only the fault named ``fault`` (:data:`NO_FAULT`: none of them)."""
+        if fault != NO_FAULT and fault not in self.faults:
+            raise ValueError(f"no fault {fault!r} in the scenario (faults: {sorted(self.faults)})")
+        keep = {} if fault == NO_FAULT else {fault: self.faults[fault]}
+        return self.model_copy(update={"faults": keep})
 
     @model_validator(mode="before")
     @classmethod
@@ -577,7 +725,11 @@ class ExperimentSpec(_Spec):
     @classmethod
     def _sweep_keys(cls, sweep: dict[str, list[object]]) -> dict[str, list[object]]:
         for key, values in sweep.items():
-            _role_param(key)
+            if key.startswith("scenario."):
+                if key != FAULT_SWEEP:
+                    raise ValueError(f"{key!r}: of the scenario only {FAULT_SWEEP!r} can be swept")
+            else:
+                _role_param(key)
             if not values:
                 raise ValueError(f"{key}: needs at least one value")
         return sweep
@@ -589,6 +741,21 @@ class ExperimentSpec(_Spec):
 
         parse_block(block, where="")
         return block
+
+    @model_validator(mode="after")
+    def _swept_faults(self) -> ExperimentSpec:
+        for fault in self.sweep.get(FAULT_SWEEP, []):
+            if fault != NO_FAULT and fault not in self.scenario.faults:
+                raise ValueError(
+                    f"sweep: {FAULT_SWEEP}: {fault!r} is no fault of the scenario "
+                    f"(faults: {sorted(self.scenario.faults)}, or {NO_FAULT!r})"
+                )
+        return self
+
+    def scenario_for(self, cell: dict[str, object]) -> ScenarioSpec:
+        """The scenario of a sweep cell: the file's, with only the cell's fault when it sweeps faults."""
+        fault = cell.get(FAULT_SWEEP)
+        return self.scenario if fault is None else self.scenario.only(str(fault))
 
     @model_validator(mode="after")
     def _policies(self) -> ExperimentSpec:
@@ -626,6 +793,8 @@ class ExperimentSpec(_Spec):
             )
         for what, keys in (("params", self.params), ("sweep", self.sweep)):
             for key in keys:
+                if key == FAULT_SWEEP:
+                    continue
                 drone, _ = _role_param(key)
                 if drone not in world.drones:
                     raise ValueError(f"{what}: {key!r}: no drone {drone!r} in world {world.name}")
@@ -636,6 +805,11 @@ class ExperimentSpec(_Spec):
             for drone in keys:
                 if drone not in world.drones:
                     raise ValueError(f"{what}: no drone {drone!r} in world {world.name}")
+        for name, fault in self.scenario.faults.items():
+            if fault.drone is not None and fault.drone not in world.drones:
+                raise ValueError(
+                    f"scenario.faults.{name}.drone: no drone {fault.drone!r} in world {world.name}"
+                )
 
 
 def _role_param(key: str) -> tuple[str, str]:

@@ -56,14 +56,16 @@ to each other drone and ``"separation"`` to the nearest; ``"other_airborne"`` (a
 ``"higher_airborne"`` (the higher-priority drones flying, names); ``"true_boxes"`` ``{other: [x, y, w, h] |
 None}``: each other drone's true box in the image this drone observes (centre form, pixels, from the
 segmentation mask; ``None``: out of view); ``"events"``: the world events of this step (take-off, landed,
-contact, crash; :mod:`marl_land.sim.world`); ``"reward_terms"``; for a drone below the highest priority also
-``"in_safety_cylinder"``; for a drone of role ``level_2`` also ``"level_1_bbox"`` (the highest-priority
-drone's true box, the paper's Level I); and for the lowest-priority drone, at reset and in the step that
-ends its episode, the episode's ``"scenario"`` as drawn.
+contact, crash; :mod:`marl_land.sim.world`); ``"reward_terms"``; ``"faults"``: the names of the
+scenario's faults acting on this drone now (:mod:`marl_land.envs.faults`); for a drone below the
+highest priority also ``"in_safety_cylinder"``; for a drone of role ``level_2`` also ``"level_1_bbox"``
+(the highest-priority drone's true box, the paper's Level I); and for the lowest-priority drone, at reset
+and in the step that ends its episode, the episode's ``"scenario"`` as drawn.
 
 Arguments (all keyword): ``world`` (name, path or :class:`~marl_land.config.WorldSpec`, default
 ``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, the
-highest-priority drone's take-off delay, wind, gusts, image noise and latency, camera rates), ``reward``
+highest-priority drone's take-off delay, wind, gusts, image noise and latency, camera rates, faults:
+:mod:`marl_land.envs.faults`), ``reward``
 (:class:`~marl_land.config.RewardSpec` or mapping), ``max_cycles`` (default 4320: 90 s), ``render_mode``
 (``None``, ``"rgb_array"``: an overview frame; ``"human"``: the PyBullet GUI, opened on the first
 :meth:`render`), ``render_cameras`` (``False``: black images, for learning from other features; about 30x
@@ -92,6 +94,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
+from marl_land.envs.faults import SENSOR_KINDS, acting, draw_faults, of_drone
 from marl_land.envs.sensors import Box, Sensors, observation_space
 from marl_land.sim.world import World
 
@@ -99,6 +102,7 @@ ARENA_MARGIN = 2.0
 """A drone farther than this outside the world's ``flight_area`` is out of the arena, m."""
 ARENA_CEILING = 6.0
 """A drone higher than this is out of the arena, m."""
+_ZERO_RC = np.zeros(4)
 FLOWN_CLEARANCE = 0.1
 """A drone has flown (and can then land) once its height sensor read more than this while flying, m."""
 
@@ -155,6 +159,11 @@ def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Gener
     )
     drawn["image_latency"] = _uniform(rng, scenario.image_latency)
     drawn["world_seed"] = int(rng.integers(2**31))
+    unknown = sorted({f.drone for f in scenario.faults.values() if f.drone} - set(world.drones))
+    if unknown:
+        raise ValueError(f"scenario.faults: no drone {unknown} in world {world.name} (drones: {world.names})")
+    # Last: a scenario with faults draws everything above exactly as the same scenario without them.
+    drawn["faults"] = draw_faults(world, scenario.faults, rng)
     return drawn
 
 
@@ -267,12 +276,22 @@ class LandingEnv(ParallelEnv, EzPickle):
         self.sim = World(self.episode_world, seed=self.drawn["world_seed"])
         latency = self.drawn["image_latency"]
         names = self.possible_agents
+        faults = self.drawn["faults"]
         self.sensors = {
             name: Sensors(
-                self.sim, name, latency, self.render_cameras, track=tuple(n for n in names if n != name)
+                self.sim,
+                name,
+                latency,
+                self.render_cameras,
+                track=tuple(n for n in names if n != name),
+                faults=of_drone(faults, name, SENSOR_KINDS),
             )
             for name in names
         }
+        for gust in (f for f in faults if f["happens"] and f["kind"] == "gust"):
+            self.sim.add_gust(gust["start"], gust["end"] - gust["start"], gust["peak"])
+        self._command_loss = {name: of_drone(faults, name, frozenset({"command_loss"})) for name in names}
+        self._delivered: dict[str, np.ndarray] = {}
         self.agents = list(self.possible_agents)
         self._ending_now: set[str] = set()
         self.num_cycles = 0
@@ -300,6 +319,11 @@ class LandingEnv(ParallelEnv, EzPickle):
             commands[name] = np.clip(a, -1.0, 1.0)
         if sim.time < self.drawn["level1_takeoff_delay"]:
             commands.pop(self._first, None)  # motors held off: its mission has not started
+        for name in self.agents:
+            if acting(self._command_loss[name], sim.time):
+                # Not delivered: the firmware flies on with the last rc it received (zeros: none yet).
+                commands[name] = self._delivered.get(name, _ZERO_RC)
+            self._delivered[name] = commands.get(name, _ZERO_RC)
         sim.step(commands)
         self.num_cycles += 1
         events = sim.events[self._events_seen :]
@@ -434,6 +458,9 @@ class LandingEnv(ParallelEnv, EzPickle):
             "true_boxes": {o: None if b is None else list(b) for o, b in boxes.items()},
             "events": [dict(e) for e in events],
             "reward_terms": dict(terms),
+            "faults": [
+                f["name"] for f in acting(self.drawn["faults"], sim.time) if f["drone"] in (name, None)
+            ],
         }
         if higher:
             info["in_safety_cylinder"] = self._in_safety_cylinder(name)

@@ -16,7 +16,8 @@ key                shape, dtype     meaning
 
 The velocity in ``"imu"`` is what the Tello's state stream (``vgx, vgy, vgz``) and the QDrone's estimator
 report; it is ideal here (no noise or bias yet). Nothing else -- no position, no other drone's state --
-reaches a policy.
+reaches a policy. A scenario's sensor faults (camera blackout, frozen frame, IMU bias, ToF dropout:
+:mod:`marl_land.envs.faults`) change what is delivered while they act.
 
 Each captured frame also records, as ground truth for evaluation only, the tight box of each other
 drone's visible pixels in it (:attr:`Sensors.frame_boxes`): from the renderer's segmentation mask, so
@@ -29,11 +30,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Any
 
 import numpy as np
 import pybullet as p
 from gymnasium import spaces
 
+from marl_land.envs.faults import acting
 from marl_land.geometry import pinhole
 from marl_land.sim.world import RANGE_MAX, World
 
@@ -107,6 +110,8 @@ class Sensors:
             learning from non-image features).
         track: the other drones whose true boxes are recorded with each frame (:attr:`frame_boxes`); none:
             the frame is rendered without a segmentation mask.
+        faults: the episode's drawn sensor faults of this drone (:mod:`marl_land.envs.faults`: blackout,
+            frozen frame, IMU bias, ToF dropout), applied to what :meth:`observe` delivers.
     """
 
     def __init__(
@@ -116,6 +121,7 @@ class Sensors:
         latency: float = 0.0,
         render: bool = True,
         track: tuple[str, ...] = (),
+        faults: list[dict[str, Any]] | None = None,
     ) -> None:
         if not (math.isfinite(latency) and latency >= 0.0):
             raise ValueError(f"latency must be a finite number >= 0 s, got {latency!r}")
@@ -124,6 +130,7 @@ class Sensors:
         self.latency = float(latency)
         self.render = bool(render)
         self.track = tuple(track)
+        self.faults = list(faults or [])
         self.period = 1.0 / world.spec.drones[name].camera.rate_hz
         space = observation_space(world, name)["image"]
         self._black = np.zeros(space.shape, np.uint8)
@@ -134,6 +141,7 @@ class Sensors:
         # (stamp, image, true boxes of `track`) of frames captured and not yet superseded at delivery.
         self._frames: deque[tuple[float, np.ndarray, dict[str, Box | None]]] = deque()
         self._next_frame = -math.inf
+        self._frozen: np.ndarray | None = None  # the picture a frozen_frame fault repeats
 
     def _capture(self) -> None:
         world, name = self.world, self.name
@@ -185,9 +193,29 @@ class Sensors:
         yaw = math.atan2(r[1, 0], r[0, 0])
         imu = np.array([*v_body, roll, pitch, yaw, *rates], dtype=np.float32)
         height = np.array([world.bottom_clearance(name)], dtype=np.float32)
+        if self.faults:
+            image = self._faulty(image, imu, height)
         return {
             "image": image.copy(),  # a held frame is returned again: callers may keep or edit each one
             "image_stamp": np.array([stamp], dtype=np.float32),
             "imu": imu,
             "height": height,
         }
+
+    def _faulty(self, image: np.ndarray, imu: np.ndarray, height: np.ndarray) -> np.ndarray:
+        """Apply the sensor faults acting now (``imu`` and ``height`` in place); returns the image."""
+        t = self.world.time
+        if acting(self.faults, t, "frozen_frame"):
+            if self._frozen is None:
+                self._frozen = image  # the frame delivered at the onset
+            image = self._frozen
+        else:
+            self._frozen = None
+        if acting(self.faults, t, "camera_blackout"):
+            image = self._black
+        for fault in acting(self.faults, t, "imu_bias"):
+            imu[0:3] += np.asarray(fault["velocity_bias"], np.float32)
+            imu[3:6] += np.asarray(fault["attitude_bias"], np.float32)
+        if acting(self.faults, t, "tof_dropout"):
+            height[0] = RANGE_MAX
+        return image

@@ -35,6 +35,8 @@ class Report:
             yet, or it never decides).
         f_px: the paper's rule: the last f(t), pixels of its image (None before the first).
         sigma_px: the paper's rule: its landing threshold at its image size, pixels.
+        camera_ok: the Level II landers with ``camera_check``: whether its latest new frame was usable
+            (neither blank nor stale); True for policies that do not check.
     """
 
     state: str
@@ -42,6 +44,7 @@ class Report:
     decided_at: float | None = None
     f_px: float | None = None
     sigma_px: float | None = None
+    camera_ok: bool = True
 
 
 @runtime_checkable

@@ -16,6 +16,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+RANGE_MAX = 10.0
+"""What the downward range sensor reads with no return, m (``marl_land.sim.world.RANGE_MAX``; the policies
+do not import the simulator). A lander treats a reading at this limit as invalid (no height)."""
 TOUCHDOWN_HEIGHT = 0.01
 """Height-sensor reading (m) under which the drone counts as on the surface (the firmware's threshold
 too: ``marl_land.sim.quadrotor.TOUCHDOWN_HEIGHT``)."""

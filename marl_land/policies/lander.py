@@ -30,6 +30,31 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
   paper's NMS (confidence 0.5, IoU 0.4) on each new frame, or, with ``detector: oracle``, Level I's TRUE
   box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
 
+What a real pilot does when a sensor fails (the fault-safe deviations; the paper assumes healthy sensors):
+
+* **Height validity**: a range reading at the sensor's limit (``>= RANGE_MAX - 1e-3``: no return) or not
+  finite is invalid; the height estimate then continues from the last valid reading, integrated with
+  the IMU's world vertical velocity. Take-off, cruise, :func:`~marl_land.policies.flight.resting` and the
+  landing use the estimate (so a dropout during the climb does not read as "far too high, descend").
+* **Camera health** (``camera_check``): a new frame is *unusable* when it is *blank* (featureless: the
+  spread of its 20 x 20 px block means is under :data:`BLANK_SPREAD` grey levels, e.g. a black frame)
+  or *stale*: pixel-identical to the previous new frame although the camera moved since (IMU speed above
+  :data:`STILL_SPEED` or yaw rate above :data:`STILL_YAW_RATE` at some control period in between, while
+  the policy itself was commanding motion or had within :data:`SETTLE_TIME`; a frozen decoder). Once
+  stale, identical frames stay stale until one that differs arrives. Identical frames while the camera
+  is still are usable: the sim has no pixel noise by default, so a hovering drone watching a resting
+  Level I sees identical frames. The "commanding motion" condition keeps an IMU velocity bias from
+  calling a hover's frames stale (the firmware holds a centred-stick hover whatever the IMU says). An
+  unusable frame gives no PnP fix (no fix on a frozen picture of an old pose) and no detections. The
+  avoiding landers hover while the camera is unusable and they have not decided (:class:`AvoidingLander`).
+* **Perception faults** (fault injection by the runner, :attr:`Lander.perception_faults`): when set, an
+  object with ``boxes(t, boxes, image_size) -> boxes`` and ``fix(t, fix) -> fix``
+  (:class:`PerceptionFaults`), ``t`` being the policy's own :attr:`Lander.time`. ``boxes`` is applied to
+  the kept detections of each usable new frame (YOLO or oracle; the list is then sorted by confidence,
+  highest first) and ``fix`` to the localiser's result before it is used. It models detector and
+  localiser faults (an outage, false positives, a lost PnP fix); the policy's logic never reads the
+  fault schedule, it sees only what comes out.
+
 Frames: world ENU (z up), metres, seconds, radians; body FLU; camera OpenCV (x right, y down,
 z forward); boxes ``[x, y, w, h]`` with ``(x, y)`` the centre, image pixels.
 """
@@ -40,7 +65,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -50,11 +75,20 @@ from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
 from marl_land.policies.base import Detection, Report
-from marl_land.policies.flight import TOUCHDOWN_CONFIRM, TOUCHDOWN_HEIGHT, dead_reckon, inside_area, resting
+from marl_land.policies.flight import (
+    RANGE_MAX,
+    TOUCHDOWN_CONFIRM,
+    TOUCHDOWN_HEIGHT,
+    dead_reckon,
+    inside_area,
+    resting,
+)
 
 __all__ = [
     "ORACLE_KEY",
     "AvoidingLander",
+    "AvoidingLanderParams",
+    "PerceptionFaults",
     "RC_SPEED",
     "RC_YAW_RATE",
     "DetectFn",
@@ -87,7 +121,32 @@ from decision errors when evaluating a rule. The environment provides it only wh
 DetectFn = Callable[[np.ndarray], list[Detection]]
 """A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
 
-State = Literal["takeoff", "normal", "waiting", "moving", "landing", "landed"]
+State = Literal["takeoff", "normal", "looking", "waiting", "moving", "landing", "landed"]
+
+BLANK_SPREAD = 3.0
+"""A new frame whose 20 x 20 px block means (grey: the mean over channels) span less than this many grey
+levels is blank (featureless: a black frame; a lit scene spans tens of levels)."""
+BLANK_BLOCK = 20
+"""Block size of the blank check, px (block means average pixel noise out)."""
+STILL_SPEED = 0.05
+"""IMU speed (m/s) above which the camera counts as moving (a moving camera must see a change)."""
+STILL_YAW_RATE = 0.05
+"""IMU yaw rate (rad/s) above which the camera counts as moving."""
+SETTLE_TIME = 2.0
+"""How long after its last non-zero command the drone may still be moving (the firmware stopping), s; a
+hover commanded for longer than this is still, whatever an (possibly biased) IMU velocity says."""
+
+
+class PerceptionFaults(Protocol):
+    """Detector and localiser faults, injected by the runner (:attr:`Lander.perception_faults`)."""
+
+    def boxes(self, t: float, boxes: list[Detection], image_size: tuple[int, int]) -> list[Detection]:
+        """The kept detections that the faulty detector returns at policy time ``t`` (s)."""
+        ...
+
+    def fix(self, t: float, fix: PoseFix) -> PoseFix:
+        """The PnP fix that the faulty localiser returns at policy time ``t`` (s)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -157,6 +216,11 @@ class LanderParams(BaseModel):
     """Fewest board tags in view for a PnP fix (two or more avoid the one-tag flip ambiguity)."""
     tag_backend: Literal["pupil", "opencv"] = "pupil"
     """AprilTag detector (see :class:`~marl_land.perception.apriltag.TagDetector`)."""
+    camera_check: bool = False
+    """Check each new frame's health (module docstring): a blank or stale frame gives no fix and no
+    detections, and an avoiding lander that has not decided hovers on it. A deviation from the paper
+    made for fault safety; off by default (a synthetic black test image would read as a blackout), on in
+    the shipped Level II agents."""
 
 
 class DetectingLanderParams(LanderParams):
@@ -175,6 +239,18 @@ class DetectingLanderParams(LanderParams):
     """Runtime of the YOLO forward (:meth:`~marl_land.detection.detector.Detector.load`'s ``backend``):
     ``auto`` runs ONNX Runtime when the weights' export is usable, else torch; the backends agree to float
     rounding. The one that runs is :attr:`Lander.detector_backend` (and the episode's metrics)."""
+
+
+class AvoidingLanderParams(DetectingLanderParams):
+    """A lander that waits for Level I (:class:`AvoidingLander`)."""
+
+    require_sighting: bool = True
+    """Reaching the zone without ever having detected a higher-priority drone, fly back to the vantage
+    point (the take-off point's x, y at cruise height, facing the board: Level I's pad and approach are
+    in view) and hover there looking (state ``looking``) instead of landing beside a pad it has not
+    looked at. False: the paper's published behaviour (land). A deviation from the paper made for
+    fault safety: a detector outage or a blind camera during the transit would otherwise land Level II
+    while Level I may still fly."""
 
 
 def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
@@ -247,6 +323,9 @@ class Lander:
         self.heading = board_heading(spec.tag_map)
         self._hold_ticks = max(1, round(params.command_hold / spec.control_dt))
         self._delay_ticks = round(params.takeoff_delay / spec.control_dt)
+        self._settle_ticks = round(SETTLE_TIME / spec.control_dt)
+        self.perception_faults: PerceptionFaults | None = None
+        """Detector and localiser faults (module docstring): set by the runner, kept across resets."""
         self.debug: dict[str, Any] = {}
         self.reset()
 
@@ -259,7 +338,8 @@ class Lander:
         self.velocity = np.zeros(3)  # world frame, m/s (IMU)
         self.rotation = np.eye(3)  # body -> world (IMU attitude)
         self.yaw = 0.0
-        self.height = 0.0
+        self.height = 0.0  # height estimate: the range sensor's, or dead-reckoned while it is invalid, m
+        self.height_ok = True  # whether the latest range reading was valid
         self.fix: PoseFix = NO_FIX
         self.fixes = 0
         self.last_fix_time: float | None = None
@@ -270,6 +350,13 @@ class Lander:
         self._held: np.ndarray | None = None
         self._hold_until = 0
         self._down_for = 0.0
+        # Camera health (module docstring): the latest new frame's verdict, the previous new frame, and
+        # whether the camera moved (by the IMU, while commanding motion) since it.
+        self.camera_ok = True
+        self.camera_fault: str | None = None  # None, "blank" or "stale"
+        self._last_image: np.ndarray | None = None
+        self._moved = False
+        self._last_command_tick = -(10**9)  # the last tick with a non-zero command
         self.debug = {"state": self.state}
         self.report = Report(self.state)
 
@@ -292,11 +379,19 @@ class Lander:
             "fix_age": None if self.last_fix_time is None else round(self.time - self.last_fix_time, 3),
             "boxes": [(b.round(1).tolist(), round(c, 3)) for b, c in self.boxes],
             "decision_time": self.decision_time,
+            "camera_ok": self.camera_ok,
+            "camera_fault": self.camera_fault,
+            "height_ok": self.height_ok,
             **self._debug_extra(),
         }
-        self.report = Report(self.state, tuple(self.boxes), self.decision_time, *self._report_extra())
+        self.report = Report(
+            self.state, tuple(self.boxes), self.decision_time, *self._report_extra(), camera_ok=self.camera_ok
+        )
+        rc = np.clip(rc, -1.0, 1.0).astype(np.float32)
+        if np.any(np.abs(rc) > 1e-3):
+            self._last_command_tick = self.tick
         self.tick += 1
-        return np.clip(rc, -1.0, 1.0).astype(np.float32)
+        return rc
 
     def _report_extra(self) -> tuple[float | None, float | None]:
         """``(f_px, sigma_px)`` of :class:`~marl_land.policies.base.Report` (the paper's rule has them)."""
@@ -314,12 +409,22 @@ class Lander:
     def _sense(self, observation: Mapping[str, np.ndarray]) -> bool:
         """Dead-reckon, then re-fix from the board tags if the frame is new. Returns whether it is."""
         imu = np.asarray(observation["imu"], dtype=float)
-        self.height = float(observation["height"][0])
         self.rotation = rpy_to_matrix(imu[3:6])
         self.yaw = float(imu[5])
         self.velocity = self.rotation @ imu[0:3]
+        reading = float(observation["height"][0])
+        self.height_ok = math.isfinite(reading) and reading < RANGE_MAX - 1e-3
+        if self.height_ok:
+            self.height = reading
+        elif self.tick > 0:  # no return: continue from the last valid reading with the IMU's vertical speed
+            self.height = max(0.0, self.height + float(self.velocity[2]) * self.spec.control_dt)
         if self.tick > 0:  # the velocity now stands for the last control period's
             dead_reckon(self.position, self.velocity, self.spec.control_dt)
+        # The camera moved since the last new frame: a moving camera must see a change. Only while the
+        # drone commands motion (or within SETTLE_TIME of it): a commanded hover is held by the firmware.
+        commanding = self.tick - self._last_command_tick <= self._settle_ticks
+        moving = float(np.linalg.norm(imu[0:3])) > STILL_SPEED or abs(float(imu[8])) > STILL_YAW_RATE
+        self._moved = self._moved or (commanding and moving)
         new_frame = self._refix(observation)
         # Height from the range sensor over the lab's flat floor: PnP's z degrades by up to ~0.14 m when
         # Level I hides some of the tags, the sensor does not. The offset from the sensor's zero (the
@@ -335,8 +440,14 @@ class Lander:
             return False
         self._last_stamp = stamp
         image = observation["image"]
+        if self.params.camera_check:
+            self._check_camera(image)
+            if not self.camera_ok:
+                return True  # no fix from a blank or frozen picture
         tags = self.tag_detector.detect(image[:, :, 0] if image.shape[2] == 1 else image)
         fix = self.localizer.locate(tags, prior=self.fix if self.fix.ok else None)
+        if self.perception_faults is not None:
+            fix = self.perception_faults.fix(self.time, fix)
         if fix.ok:
             gain = 1.0 if self.fixes == 0 else self.params.fix_gain
             self.position[:2] += gain * (np.asarray(fix.position[:2]) - self.position[:2])
@@ -347,6 +458,21 @@ class Lander:
                 self._ground_z_sum += float(fix.position[2]) - self.height
                 self._ground_fixes += 1
         return True
+
+    def _check_camera(self, image: np.ndarray) -> None:
+        """Set :attr:`camera_ok` / :attr:`camera_fault` for a new frame (module docstring)."""
+        same = self._last_image is not None and np.array_equal(image, self._last_image)
+        if not same:
+            self._last_image = image.copy()
+            b = BLANK_BLOCK
+            h, w = image.shape[0] // b * b, image.shape[1] // b * b
+            blocks = image[:h, :w].reshape(h // b, b, w // b, b, -1).mean(axis=(1, 3, 4))
+            blank = float(blocks.max() - blocks.min()) < BLANK_SPREAD
+            self.camera_fault = "blank" if blank else None
+        elif self.camera_fault is None and self._moved:
+            self.camera_fault = "stale"  # stays stale until a frame that differs arrives
+        self._moved = False
+        self.camera_ok = self.camera_fault is None
 
     @property
     def T_world_camera(self) -> np.ndarray:
@@ -368,6 +494,9 @@ class Lander:
             return self.boxes
         params = self.params
         assert isinstance(params, DetectingLanderParams)
+        if not self.camera_ok:
+            self.boxes = []  # a blank or frozen picture: nothing seen
+            return self.boxes
         if params.detector == "oracle":
             if ORACLE_KEY not in observation:
                 raise ValueError(
@@ -386,6 +515,11 @@ class Lander:
             # Highest confidence first: the rules use the best box when NMS keeps several.
             self.boxes = sorted(
                 ((np.asarray(b, dtype=np.float32), float(c)) for b, c in dets), key=lambda d: -d[1]
+            )
+        if self.perception_faults is not None:
+            faulty = self.perception_faults.boxes(self.time, self.boxes, self.spec.image_size)
+            self.boxes = sorted(
+                ((np.asarray(b, dtype=np.float32), float(c)) for b, c in faulty), key=lambda d: -d[1]
             )
         return self.boxes
 
@@ -474,25 +608,35 @@ class AvoidingLander(Lander):
     """A Level II lander that waits for Level I: the state machine the paper's rule and its successors share.
 
     ``takeoff -> normal --(a kept detection)--> waiting --(Level I judged landed)--> moving -> landing ->
-    landed``, and ``normal -> landing`` when the zone is reached without a detection. While no decision
-    is made (normal, waiting, and a landing begun without one) :meth:`detect` runs on each new frame and
-    a detection outside waiting switches to it, sending ``rc`` zeros at once (hover). In waiting the
-    command is exactly zero every control period. After the decision the detector is no longer run.
-    Subclasses say what a detection means (:meth:`_perceive`) and when Level I has landed
-    (:meth:`_level1_landed`).
+    landed``. Reaching the zone without ever having detected a drone of higher priority, it flies back to
+    the vantage point (:attr:`vantage`: the take-off point's x, y at cruise height, facing the board) and
+    hovers there (``normal -> looking``) until a detection switches it to waiting; with
+    ``require_sighting: false`` (the paper's published rule) it lands instead (``normal -> landing``).
+    While no decision is made (normal, looking, waiting, and a landing begun without one) :meth:`detect`
+    runs on each new frame and a detection outside waiting switches to it, sending ``rc`` zeros at once
+    (hover). In waiting the command is exactly zero every control period. After the decision the
+    detector is no longer run. While the camera is unusable (``camera_check``: a blank or frozen frame)
+    a drone that has not decided hovers (``rc`` zeros: a held command is dropped, an undecided descent
+    stops) and waiting keeps waiting; after the decision it goes on, dead-reckoning. Subclasses say what
+    a detection means (:meth:`_perceive`) and when Level I has landed (:meth:`_level1_landed`).
     """
 
-    params: DetectingLanderParams
+    params: AvoidingLanderParams
+
+    @property
+    def vantage(self) -> tuple[float, float]:
+        """Where a drone that reached its zone without a sighting looks from: the take-off point's x, y."""
+        return float(self.spec.home[0]), float(self.spec.home[1])
 
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
-        looking = self.decision_time is None and self.state in ("normal", "waiting", "landing")
-        if looking:
+        undecided = self.decision_time is None and self.state in ("normal", "looking", "waiting", "landing")
+        if undecided:
             self._perceive(self.detect(observation, new_frame), new_frame)
         else:
             self.boxes = []
         if self.state == "takeoff":
             return self._takeoff()
-        if looking and self.state != "waiting" and self.boxes:
+        if undecided and self.state != "waiting" and self.boxes:
             self.state = "waiting"  # the paper's State 1: 0 cm/s at once
             self._release_hold()
             self._start_waiting()
@@ -502,11 +646,18 @@ class AvoidingLander(Lander):
                 return np.zeros(4)
             self.state = "moving"  # the paper's State 2
             self.decision_time = self.time
+        if self.decision_time is None and not self.camera_ok:
+            self._release_hold()  # blind before the decision: hover where it is
+            return np.zeros(4)
         if self.state in ("normal", "moving"):
             rc = self._cruise(self.spec.zone)
             if rc is not None:
                 return rc
-            self.state = "landing"
+            # In normal flight no drone above was ever detected (a detection switches to waiting for good).
+            self.state = "looking" if self.state == "normal" and self.params.require_sighting else "landing"
+        if self.state == "looking":
+            rc = self._cruise(self.vantage)
+            return np.zeros(4) if rc is None else rc  # hover at the vantage point, looking
         if self.state == "landing":
             return self._land()
         return np.zeros(4)  # landed

@@ -2,30 +2,50 @@
 
 Section II-C and III of the paper, as a state machine (``debug["state"]``)::
 
-    takeoff -> normal --(Level I detected)--> waiting --(f(t) > sigma)--> moving -> landing -> landed
-                 |                                                                  ^
-                 +-----------------(zone reached, Level I never seen)---------------+
+    takeoff -> normal --(Level I detected)--> waiting --(f(t) > sigma [, box on the pad])--> moving
+                 |                                   ^                                         |
+                 +--(zone reached, never seen)--> looking                          landing <---+ -> landed
 
 * **takeoff**: on the ground for ``takeoff_delay``, then climb to ``cruise_height``.
 * **normal** flight: P-control of the x, y velocity towards the landing zone, saturated at
   ``cruise_speed`` (the paper's Fig. 8: "proportional to the difference between current and expected
   position"), at the take-off height; the detector (NMS 0.5 / 0.4) runs on each new frame. Reaching the
-  zone without a detection, it lands (the paper's "otherwise it keeps tracking the iterative images and
-  moves to the landing zone"); a detection during that descent still switches to waiting.
+  zone without a detection, the paper's rule lands (its "otherwise it keeps tracking the iterative
+  images and moves to the landing zone"; ``require_sighting: false``; a detection during that descent
+  still switches to waiting).
+* **looking** (``require_sighting``, a deviation for fault safety): reaching the zone without a
+  detection it flies back to the vantage point (the take-off point, facing the board: Level I's pad and
+  approach are in view) and hovers there until a detection switches it to waiting. Landing beside a pad
+  it has not looked at would trust a detector that may have been out, or a camera that was blind.
 * **waiting** (State 1): on the first kept detection it sends 0 cm/s on every stick (``rc`` zeros: the
-  firmware hovers) and samples the centre ``(x, y)`` of the best (highest-confidence) box every ``dt``
-  seconds, the first sample being the detection that started the wait. Between consecutive samples that
-  both have a box, ``f(t) = sqrt((x(t+dt) - x(t))^2 + (y(t+dt) - y(t))^2)``; when ``f(t) > sigma``
-  (``sigma`` px at 720p, times ``sigma_scale`` for the rendered height: 150 px is 75 px at 360p) Level I
-  is taken to have landed. A sample without a box (Level I out of view, or missed) gives no f(t), and
-  the next sample is not compared with it: the drone KEEPS WAITING -- the paper hovers "until the Level I
-  UAV concludes landing" and has no other way out of State 1.
+  firmware hovers) and samples the centre ``(x, y)`` of the box it follows every ``dt`` seconds, the
+  first sample being the best (highest-confidence) box of the detection that started the wait; at each
+  later sample it follows the kept box NEAREST its last sample (with a single box, that box: the paper's
+  rule; a false positive elsewhere cannot fake a jump while Level I stays detected). Between
+  consecutive samples that both have a box, ``f(t) = sqrt((x(t+dt) - x(t))^2 + (y(t+dt) - y(t))^2)``;
+  when ``f(t) > sigma`` (``sigma`` px at 720p, times ``sigma_scale`` for the rendered height: 150 px
+  is 75 px at 360p) Level I is taken to have landed. A sample without a box (Level I out of view, or
+  missed) gives no f(t), and the next sample is not compared with it: the drone KEEPS WAITING -- the
+  paper hovers "until the Level I UAV concludes landing" and has no other way out of State 1.
+* **site check** (``site_check``, a deviation for fault safety): a jump alone is weak evidence -- a
+  false positive, a box swapping to another object or a detector glitch makes one too. With the check a
+  track whose f(t) exceeds sigma is *pending*: it is done (Level I landed) once its box lies on a
+  higher-priority site -- the box's bottom centre ``(x, y + h/2)`` (Level I's gear) back-projected
+  through the drone's own pose (:attr:`~marl_land.policies.lander.Lander.T_world_camera`, the
+  calibrated ``K`` / ``dist``) onto the ground (z = 0 in the paper lab) within ``site_radius`` of one of
+  :attr:`LanderSpec.higher_sites` -- checked at that sample and every later one (a pending track keeps
+  following its box). In the nominal flight the jump sample already shows Level I on its pad (the
+  decision is not delayed); a box caught mid-drop lies too far (the gear above the ground) and is
+  confirmed at the next sample.
 * **several drones to wait for** (a world with more than two drones, :class:`LanderSpec.higher_sites`
-  naming K of them): one f(t) per detected drone. Each sample takes the K most confident boxes; each
-  open track is compared with its nearest box (pairs taken closest first), and a track whose f(t) exceeds
-  sigma is done (that drone has landed); a box left over starts a new track while fewer than K were seen.
+  naming K of them): one f(t) per detected drone. The wait starts with the K most confident boxes; at
+  each sample each open track is compared with its nearest kept box (pairs taken closest first), and a
+  track whose f(t) exceeds sigma is done (that drone has landed; pending first, with the site check); a
+  box left over (the most confident first) starts a new track while fewer than K were seen.
   The drone moves on when every track it started is done. With K = 1 this is exactly the rule above.
 * **moving** (State 2): fly to the zone as in normal flight, detector off (the decision is made).
+* **camera health and sensor faults** (``camera_check``, :mod:`marl_land.policies.lander`): a blank or
+  frozen frame gives no detections, so its sample has no box (no f(t)); undecided, the drone hovers.
 * **landing** / **landed**: descend onto the zone until the firmware cuts the motors.
 
 ``command_hold`` (the paper's 1 s delay after each velocity command, compensating the detector's
@@ -45,15 +65,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import cv2
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import AvoidingLander, DetectFn, DetectingLanderParams, Detection, LanderSpec
+from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
 
 __all__ = ["PaperLander", "PaperLanderParams"]
 
 
-class PaperLanderParams(DetectingLanderParams):
+class PaperLanderParams(AvoidingLanderParams):
     """The paper's rule (``agents/level2_paper_rule.yaml``). SI units; pixels where stated."""
 
     dt: float = Field(1.5, gt=0.0)
@@ -61,6 +82,17 @@ class PaperLanderParams(DetectingLanderParams):
     one of its loops, the 1 s command hold plus detector and video latency)."""
     sigma: float = Field(150.0, gt=0.0)
     """Landing threshold on f(t), pixels at 720 px image height (the paper: 150)."""
+    site_check: bool = False
+    """A track whose f(t) exceeds sigma is *pending*, not done, until its box lies on a higher-priority
+    site (:attr:`site_radius`), checked at that sample and every later one. False: the paper's rule as
+    published (done at the jump). A deviation from the paper for fault safety (a false positive or a box
+    swap also makes a jump): on in the shipped agents; off by default, so that the defaults are the
+    paper's values."""
+    site_radius: float = Field(0.3, gt=0.0)
+    """With ``site_check``: a box lies on a site when its bottom centre, back-projected through the
+    drone's own pose onto the ground (z = 0), is within this of the site's centre, m. 0.3: half the
+    paper lab's pad; over 10 randomised nominal flights Level I's box at the deciding sample lay 0.04-0.11
+    m from the pad, and a box caught 0.15 s before touch-down (gear some 0.15 m up) 0.37 m."""
 
 
 class PaperLander(AvoidingLander):
@@ -87,11 +119,15 @@ class PaperLander(AvoidingLander):
         self.tracks_max = max(1, len(self.spec.higher_sites))
         """How many drones this one waits for (K), hence at most this many tracks."""
         self.f: float | None = None
+        self.kept: list[np.ndarray] = []
         self.centres: list[np.ndarray] = []
-        # The open tracks' centres at their last sample (None: that sample had no box for it) and how many
-        # tracks are done (their f(t) exceeded sigma: that drone landed).
+        # The open tracks' centres at their last sample (None: that sample had no box for it), whether each
+        # is pending (jumped by more than sigma, its box not yet seen on a site: site_check) and how many
+        # tracks are done (that drone landed).
         self._samples: list[np.ndarray | None] = []
+        self._pending: list[bool] = []
         self.tracks_done = 0
+        self.site_distance: float | None = None
         self._next_sample = 0
 
     @property
@@ -100,13 +136,32 @@ class PaperLander(AvoidingLander):
         return self.centres[0] if self.centres else None
 
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
-        # The K best boxes of the latest frame (held between frames, like the image).
-        self.centres = [b[:2].astype(float) for b, _ in boxes[: self.tracks_max]]
+        # Every kept box of the latest frame, best first (held between frames, like the image): the tracks
+        # take their nearest, so that a second box elsewhere (a false positive) fakes no jump.
+        self.kept = [b.astype(float) for b, _ in boxes]
+        self.centres = [b[:2] for b in self.kept]
 
     def _start_waiting(self) -> None:
         self._samples = list(self.centres[: self.tracks_max])
+        self._pending = [False] * len(self._samples)
         self.tracks_done = 0
         self._next_sample = self.tick + self._sample_ticks
+
+    def on_site(self, box: np.ndarray) -> bool:
+        """Whether ``box``'s bottom centre, back-projected through the drone's own pose onto the ground
+        (z = 0), lies within ``site_radius`` of a higher-priority drone's site (sets
+        :attr:`site_distance`)."""
+        x, y, _, h = (float(v) for v in box)
+        norm = cv2.undistortPoints(np.array([[[x, y + h / 2.0]]]), self.spec.K, self.spec.dist).reshape(2)
+        T = self.T_world_camera
+        ray, origin = T[:3, :3] @ np.array([norm[0], norm[1], 1.0]), T[:3, 3]
+        if ray[2] > -1e-6:
+            self.site_distance = None  # at or above the horizon: not on the ground
+            return False
+        ground = origin + (-origin[2] / ray[2]) * ray
+        sites = self.spec.higher_sites or (self.spec.pad,)
+        self.site_distance = min(math.dist(ground[:2], site) for site in sites)
+        return self.site_distance <= self.params.site_radius
 
     def _level1_landed(self) -> bool:
         if self.tick < self._next_sample:
@@ -126,22 +181,28 @@ class PaperLander(AvoidingLander):
                 match[i] = (f, j)
                 free.remove(j)
         samples: list[np.ndarray | None] = []
+        pending: list[bool] = []
         fs = []
         for i, _ in enumerate(self._samples):
             if i in match:
                 f, j = match[i]
                 fs.append(f)
-                if f > self.sigma_px:
+                jumped = self._pending[i] or f > self.sigma_px
+                # The paper: a jump means landed. With the site check, only once the box is on a site.
+                if jumped and (not self.params.site_check or self.on_site(self.kept[j])):
                     self.tracks_done += 1  # that drone has landed: its track closes
                     continue
                 samples.append(self.centres[j])
+                pending.append(jumped)
             else:
                 # A sample without a box for this track: no f(t); it takes a box left over, if any.
                 samples.append(self.centres[free.pop(0)] if free else None)
+                pending.append(self._pending[i])
         # Boxes still left over: drones seen for the first time, while fewer than K were seen.
         while free and len(samples) + self.tracks_done < self.tracks_max:
             samples.append(self.centres[free.pop(0)])
-        self._samples = samples
+            pending.append(False)
+        self._samples, self._pending = samples, pending
         if fs:
             self.f = max(fs)
         return not samples and self.tracks_done > 0
@@ -156,4 +217,6 @@ class PaperLander(AvoidingLander):
             "sigma_px": self.sigma_px,
             "tracks_open": len(self._samples),
             "tracks_done": self.tracks_done,
+            "tracks_pending": sum(self._pending),
+            "site_distance": None if self.site_distance is None else round(self.site_distance, 3),
         }

@@ -48,6 +48,14 @@ over starts a track in a free slot (never started, or lost). A track is *done* o
 drone's boxes (they start no new track). The drone moves on when every track it started is done: a lost
 track that was not done keeps it waiting, as with one drone. With K = 1 this is exactly the rule above.
 
+**Under faults** (the shared Level II code, :mod:`marl_land.policies.lander`): with ``camera_check`` a
+blank or frozen frame gives no boxes, so the track coasts and then is lost (the drone keeps waiting;
+before the wait it hovers), and no PnP fix; an invalid range reading is bridged by the IMU's vertical
+speed; with ``require_sighting`` a drone that reaches its zone without ever having seen Level I flies
+back to the take-off point and looks (state ``looking``) instead of landing. The decision itself is
+unchanged: its gate, the rest check on a site and the lost-track rule already reject a false positive
+that does not rest on a pad, and a detector outage only delays it.
+
 Pixel parameters are given at 720 px image height (like the paper's sigma) and scaled by the spec's
 ``sigma_scale``. Parameters: ``agents/level2_tracking.yaml`` (:class:`TrackingLanderParams`).
 """
@@ -62,12 +70,12 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import AvoidingLander, DetectFn, DetectingLanderParams, Detection, LanderSpec
+from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
 
 __all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
 
 
-class TrackingLanderParams(DetectingLanderParams):
+class TrackingLanderParams(AvoidingLanderParams):
     """The tracking rule (``agents/level2_tracking.yaml``). SI units; pixels at 720 px image height."""
 
     min_confidence: float = Field(0.6, ge=0.0, le=1.0)

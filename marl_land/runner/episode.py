@@ -23,9 +23,10 @@ experiments): the state, decision and detector figures are its. Per-episode metr
 * ``decision_at_s``: when the focus drone's policy decided Level I had landed (first switch to
   ``moving``); ``decision_latency_s`` = that minus Level I's true touch-down (negative: a premature, unsafe
   decision);
-* ``detector``: over the focus drone's new frames while its policy looks for Level I (states ``normal``
-  and ``waiting``), ``hits`` (a kept box with IoU >= 0.5 with Level I's true box),
-  ``misses`` (true box, no such box), ``false_positives`` (kept boxes matching no true box), ``frames``.
+* ``detector``: over the focus drone's new frames while its policy looks for Level I (states ``normal``,
+  ``looking`` and ``waiting``; not the frames its camera check found unusable), ``hits`` (a kept box
+  with IoU >= 0.5 with Level I's true box), ``misses`` (true box, no such box), ``false_positives``
+  (kept boxes matching no true box), ``frames``.
 * ``detector_backend``: the runtime of the focus drone's YOLO forward (``"torch"`` or ``"onnx"``; None when
   no YOLO detector ran: oracle, no avoidance).
 
@@ -177,8 +178,14 @@ class _Recorder:
             if self.seen_at is None and state == "waiting":
                 self.seen_at = t
             stamp = float(obs["image_stamp"][0])
-            # The rules run the detector only until they decide (normal flight and waiting).
-            if stamp != self._last_stamp and self.detects and state in ("normal", "waiting"):
+            # The rules run the detector only until they decide (normal flight, looking and waiting); a
+            # frame the policy found unusable (blank, frozen) was not given to it.
+            if (
+                stamp != self._last_stamp
+                and self.detects
+                and state in ("normal", "looking", "waiting")
+                and report.camera_ok
+            ):
                 self._last_stamp = stamp
                 kept = [b for b, _ in report.boxes]
                 matched = truth is not None and any(_iou(b, truth) >= MATCH_IOU for b in kept)
@@ -234,7 +241,9 @@ def run_episode(
     policy run their forward on one thread). torch is not imported for an episode that does not need it
     (the detector on ONNX Runtime): that import alone is ~1.5 s.
     """
+    from marl_land.envs.faults import PERCEPTION_KINDS, of_drone
     from marl_land.envs.landing import LandingEnv
+    from marl_land.perception.faults import PerceptionFaults
     from marl_land.policies.registry import build_policy
 
     torch = sys.modules.get("torch")
@@ -253,7 +262,7 @@ def run_episode(
     oracle = any("oracle_bbox" in getattr(pol, "privileged_keys", ()) for pol in policies.values())
     env = LandingEnv(
         world=resolved.world,
-        scenario=spec.scenario,
+        scenario=spec.scenario_for(variant.cell),
         reward=spec.env.reward,
         max_cycles=max(1, round(spec.max_time / control_dt)),
         render_mode="rgb_array" if record_video else None,
@@ -264,6 +273,10 @@ def run_episode(
         for pol in policies.values():
             pol.reset(seed)
         obs, infos = env.reset(seed=seed)
+        for drone, pol in policies.items():  # the scenario's perception faults, through the policy's seam
+            faults = PerceptionFaults(of_drone(env.drawn["faults"], drone, PERCEPTION_KINDS))
+            if faults:
+                pol.perception_faults = faults  # type: ignore[attr-defined]  # preflight checked the seam
         last_info = dict(infos)
         rec = _Recorder(names, focus, control_dt, policies[focus].detects)
         video = _Video(spec.video_fps if record_video else None)

@@ -2,7 +2,8 @@
 
 :func:`check` resolves the world's renderer (``gl`` named where it cannot run is an error), builds every
 drone's policy of every variant (the policy name, role, ``params`` and the
-calibration, checked against the world's cameras) and loads what they would otherwise load lazily on their
+calibration, checked against the world's cameras; a perception fault of the scenario must target a policy
+that has perception to inject it into) and loads what they would otherwise load lazily on their
 first frame, each file once: the detector's weights (with the runtime the agent file asks for; a file torch
 or ONNX Runtime cannot read is one error line) and the learned policy's model file. A mistake in an agent
 file, a weights file or a calibration then ends the command with one ``marl-land: error:`` line before
@@ -33,6 +34,7 @@ def check(resolved: Resolved) -> None:
     Raises:
         ValueError: one line naming the agent file or the file that does not load, and what is wrong.
     """
+    from marl_land.envs.faults import PERCEPTION_KINDS
     from marl_land.policies.registry import build_policy
     from marl_land.sim.renderer import resolve_renderer
 
@@ -44,9 +46,21 @@ def check(resolved: Resolved) -> None:
     detectors: dict[tuple[str | None, str], str] = {}
     models: dict[Path, str] = {}
     for variant in resolved.variants:
+        scenario = resolved.spec.scenario_for(variant.cell)
         for drone, agent in variant.agents.items():
             policy = build_policy(agent, world, control_dt, drone)
             source = agent.source or "<agent>"
+            for name, fault in scenario.faults.items():
+                target = fault.drone or world.names[-1]
+                if (
+                    fault.kind in PERCEPTION_KINDS
+                    and target == drone
+                    and not hasattr(policy, "perception_faults")
+                ):
+                    raise ValueError(
+                        f"scenario.faults.{name}: {fault.kind} acts in a policy's perception, and {source} "
+                        f"(policy {agent.policy}) flying {drone} has none to inject it into"
+                    )
             params = getattr(policy, "params", None)
             if getattr(params, "detector", None) == "yolo":
                 key = (params.weights, params.detector_backend)  # type: ignore[union-attr]

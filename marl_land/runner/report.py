@@ -33,6 +33,7 @@ Z95 = 1.959963984540054
 STATE_COLOURS = {
     "takeoff": "#dddddd",
     "normal": "#e8f1fb",
+    "looking": "#f6f0c8",
     "waiting": "#fde2b8",
     "moving": "#cdeccd",
     "landing": "#d9d2f0",

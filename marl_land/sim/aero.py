@@ -24,7 +24,8 @@ hand-computed values and called from the 240 Hz physics loop without numpy's per
   enter, so the ~12x mass difference is honoured: Level I 0.5 m above the Tello pushes it down with about
   1 N (more than its weight), the Tello 0.5 m above Level I with 0.4 N (4 % of Level I's weight).
 * **Wind** -- steady vector plus gusts, an Ornstein-Uhlenbeck process per axis (exactly discretised), a
-  simple stand-in for the Dryden spectrum's first-order shaping.
+  simple stand-in for the Dryden spectrum's first-order shaping; plus discrete gusts
+  (:func:`discrete_gust`), the "1 - cosine" shape of MIL-F-8785C, a scenario's ``gust`` fault.
 """
 
 from __future__ import annotations
@@ -197,3 +198,12 @@ class Gusts:
         x, y, z = self.value
         self.value = (a * x + b * sx * n[0], a * y + b * sy * n[1], a * z + b * sz * n[2])
         return self.value
+
+
+def discrete_gust(t: float, start: float, duration: float, peak: float) -> float:
+    """The "1 - cosine" discrete gust (MIL-F-8785C, 3.7.5): ``peak / 2 * (1 - cos(2 pi (t - start) /
+    duration))`` from ``start`` for ``duration`` s, else 0; peak at the middle, smooth at both ends.
+    Velocities in m/s, times in s."""
+    if duration <= 0.0 or not start <= t < start + duration:
+        return 0.0
+    return 0.5 * peak * (1.0 - math.cos(2.0 * math.pi * (t - start) / duration))

@@ -166,8 +166,19 @@ class World:
         self._rank = {name: i for i, name in enumerate(self.names)}
         self._touching_pairs: set[tuple[str, str]] = set()
         self.wind = tuple(phys.wind.steady)
+        self._gusts: list[tuple[float, float, tuple[float, float, float]]] = []
         for quad in self.drones.values():
             quad.read_state()
+
+    def add_gust(self, start: float, duration: float, peak: tuple[float, float, float] | list[float]) -> None:
+        """Add a discrete gust (:func:`~marl_land.sim.aero.discrete_gust`, "1 - cosine") to the wind:
+        from ``start`` for ``duration`` s (simulated time), ``peak`` the world-frame velocity at its
+        middle, m/s. A scenario's ``gust`` fault (:mod:`marl_land.envs.faults`)."""
+        if not (math.isfinite(start) and math.isfinite(duration) and duration > 0) or len(peak) != 3:
+            raise ValueError(
+                f"gust: expected finite start, duration > 0 and a 3-vector, got {start, duration, peak}"
+            )
+        self._gusts.append((float(start), float(duration), (float(peak[0]), float(peak[1]), float(peak[2]))))
 
     # ------------------------------------------------------------------------------------------ scene
     def _build_scene(self) -> None:
@@ -262,6 +273,10 @@ class World:
         dt = self.force_dt
         gust = self.gusts.step(dt)
         wind = (self.wind[0] + gust[0], self.wind[1] + gust[1], self.wind[2] + gust[2])
+        for start, duration, peak in self._gusts:
+            k = aero.discrete_gust(self.time, start, duration, 1.0)
+            if k:
+                wind = (wind[0] + k * peak[0], wind[1] + k * peak[1], wind[2] + k * peak[2])
         quads = [self.drones[n] for n in self.names]
         downwash = [0.0] * len(quads)
         if eff.downwash:
