@@ -9,7 +9,8 @@ experiments): the state, decision and detector figures are its. Per-episode metr
 
 * ``<d>_landed`` / ``_on_target`` / ``_landing_error_m`` (horizontal distance from the drone's centre to its
   site's centre at touch-down) / ``_landed_at_s`` (touch-down time) / ``_crashed``, for every drone;
-* ``all_on_target``: every drone landed on its own site; ``success``: that, no crash and no contact;
+* ``all_on_target``: every drone landed on its own site; ``success``, the mission: that, no crash, no
+  contact, and no drone down while a drone of higher priority still flew (``lower_first`` below);
   ``contact``: any drone-drone contact;
 * ``min_separation_m`` / ``min_separation_xy_m``: smallest 3D / horizontal distance between two drones'
   centres while the higher-priority one of the pair is airborne (over all pairs); ``intrusion_s``: time the
@@ -342,9 +343,6 @@ def episode_metrics(
     contacts = [e for e in events if e["type"] == "contact"]
     out["contact"] = bool(contacts)
     out["all_on_target"] = all(out[f"{short(n)}_on_target"] for n in names)
-    out["success"] = bool(
-        out["all_on_target"] and not any(out[f"{short(n)}_crashed"] for n in names) and not contacts
-    )
     t = np.asarray(log.t)
     pos = {n: np.asarray(log.pos[n]).reshape(-1, 3) for n in names}
     flying = {n: np.asarray(log.flying[n], dtype=bool) for n in names}
@@ -365,6 +363,13 @@ def episode_metrics(
             }
     out["pairs"] = pairs
     out["lower_first"] = any(p["lower_first"] for p in pairs.values())
+    # The mission, not only its landings: the priority scheme exists to keep lower drones from landing first.
+    out["success"] = bool(
+        out["all_on_target"]
+        and not any(out[f"{short(n)}_crashed"] for n in names)
+        and not contacts
+        and not out["lower_first"]
+    )
     seps = [p["min_separation_m"] for p in pairs.values() if p["min_separation_m"] is not None]
     seps_xy = [p["min_separation_xy_m"] for p in pairs.values() if p["min_separation_xy_m"] is not None]
     out["min_separation_m"] = min(seps) if seps else None

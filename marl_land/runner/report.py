@@ -1,9 +1,11 @@
 """The report of a run: per-policy rates with Wilson 95 % intervals, plots of episode 0, the summary dict.
 
 ``summary.md`` / ``summary.csv`` hold one row per variant (policy x sweep cell). Rates are over episodes
-(``success_rate``, ``collision_rate`` = any drone-drone contact, ``premature_rate`` = Level II decided before
-Level I's touch-down, ``level{1,2}_on_target_rate``) with Wilson score intervals (they stay inside [0, 1]
-and behave at 0 and N successes, unlike the normal approximation); other metrics are means over the
+(``success_rate`` = the mission: every drone on its own site, no crash, no contact, no drone down while a
+higher-priority one flew; ``collision_rate`` = any drone-drone contact, ``premature_rate`` = Level II
+decided before Level I's touch-down, ``level{1,2}_on_target_rate``) with Wilson score intervals (they
+stay inside [0, 1] and behave at 0 and N successes, unlike the normal approximation); other metrics are
+means over the
 episodes where they are defined (e.g. a landing time only where the drone landed). Failed episodes (an
 exception or a dead worker: ``"failed": true`` lines) measure nothing: they are left out of every rate and
 mean and counted per variant (``failed_episodes``); ``summary.md`` lists them with their errors, tracebacks
