@@ -177,6 +177,7 @@ def _cmd_detector_dataset(args: argparse.Namespace) -> int:
         mission_fraction=args.mission_fraction,
         renderers=tuple(r.strip() for r in args.renderers.split(",") if r.strip()),
         distractor_shapes=args.distractor_shapes,
+        tello_fraction=args.tello_fraction,
     )
     out = Path(args.out)
     summary = generate(cfg, out, workers=args.workers, progress=not args.json)
@@ -317,6 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["pool", "per_image"],
         default="pool",
         help="pool: a fixed set of shapes from the seed (default); per_image: new shapes in every image",
+    )
+    ds.add_argument(
+        "--tello-fraction",
+        type=float,
+        default=0.0,
+        help="fraction of frames with a Tello (class 1), alone or with Level I (default 0: Level I only)",
     )
     ds.add_argument("--json", action="store_true")
     ds.set_defaults(func=_cmd_detector_dataset)

@@ -141,3 +141,54 @@ def test_per_image_distractor_shapes_change_the_images_not_the_level1_labels(one
         b = cv2.imread(str(tmp_path / "shapes" / "images" / "val" / f"{i:06d}.png"))
         changed += int(not np.array_equal(a, b))
     assert changed >= cfg.n_images // 2
+
+
+def test_tello_frames_label_the_tello_as_class_1_alone_or_with_level1(one_worker, tmp_path):
+    out, _ = one_worker
+    cfg = DatasetConfig(**{**CFG.__dict__, "n_images": 8, "tello_fraction": 1.0, "tello_rest_fraction": 0.5})
+    summary = generate(cfg, tmp_path / "t", workers=1, progress=False)
+    assert summary["tello"] == 8 and 0 < summary["tello_with_level1"] < 8
+    coco = json.loads((tmp_path / "t" / "annotations" / "val.json").read_text())
+    assert coco["categories"] == [{"id": 1, "name": "level_1"}, {"id": 2, "name": "tello"}]
+    W, H = coco["images"][0]["width"], coco["images"][0]["height"]
+    by_image: dict[int, list[int]] = {}
+    for a in coco["annotations"]:
+        by_image.setdefault(a["image_id"], []).append(a["category_id"])
+        x0, y0, bw, bh = a["bbox"]
+        assert bw >= 4 and bh >= 4 and x0 >= 0 and y0 >= 0 and x0 + bw <= W and y0 + bh <= H
+        if a["category_id"] == 2:
+            assert a["attributes"]["visible_px"] >= 16 and 0.3 < a["attributes"]["distance_m"] < 6.0
+    assert all(2 in cats for cats in by_image.values()) and len(by_image) == 8
+    for i in range(8):
+        rows = [
+            line.split()
+            for line in (tmp_path / "t" / "labels" / "val" / f"{i:06d}.txt").read_text().splitlines()
+        ]
+        classes = sorted(int(r[0]) for r in rows)
+        assert classes == sorted(c - 1 for c in by_image[i]) and classes.count(1) == 1
+        for r in rows:
+            cx, cy, w, h = map(float, r[1:])
+            x0, x1, y0, y1 = cx - w / 2, cx + w / 2, cy - h / 2, cy + h / 2
+            assert min(x0, y0) > -1e-6 and max(x1, y1) < 1 + 1e-6  # the box lies inside the image
+    assert "1: tello" in (tmp_path / "t" / "data.yaml").read_text()
+
+
+def test_tello_fraction_0_leaves_the_dataset_unchanged(one_worker, tmp_path):
+    out, _ = one_worker
+    generate(
+        DatasetConfig(**{**CFG.__dict__, "tello_fraction": 0.0}), tmp_path / "z", workers=1, progress=False
+    )
+    for sub in ("labels", "images"):
+        a = sorted((out / sub / "val").iterdir())
+        b = sorted((tmp_path / "z" / sub / "val").iterdir())
+        assert [p.read_bytes() for p in a] == [p.read_bytes() for p in b]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"tello_fraction": 1.5}, "tello_fraction"), ({"tello_with_level1": -0.1}, "tello_with_level1"),
+     ({"tello_distance": (2.0, 1.0)}, "tello_distance")],
+)  # fmt: skip
+def test_bad_tello_options_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        DatasetConfig(**kwargs)

@@ -126,3 +126,30 @@ def test_inference_size_comes_from_the_checkpoint_and_can_be_overridden(tmp_path
     torch.save(ckpt, plain)
     with pytest.raises(ValueError, match="plain.pt: inference_size"):
         Detector.load(plain)
+
+
+def test_two_class_detector_returns_each_detections_class(tmp_path):
+    det = Detector.load(_checkpoint(tmp_path / "w2.pt", num_classes=2), backend="torch", conf_threshold=0.0)
+    assert det.class_names == ("level_1", "tello")
+    image = np.random.default_rng(2).integers(0, 255, (90, 120, 3), dtype=np.uint8)
+    with_classes = det.detect_with_classes(image)
+    plain = det(image)  # the (box, confidence) contract is unchanged
+    assert with_classes and len(plain) == len(with_classes) == len(det.last_classes)
+    for (box, conf), (box_c, conf_c, cls), last in zip(plain, with_classes, det.last_classes, strict=True):
+        np.testing.assert_array_equal(box, box_c)
+        assert conf == conf_c and cls == last and cls in (0, 1)
+    # Each class is the best class score's: its confidence is objectness * that score.
+    _, scores, classes = det.candidates_with_classes(image)
+    assert set(np.unique(classes)) <= {0, 1} and len(scores) == len(classes)
+    # Class-agnostic NMS: the kept boxes are those of the 1-class contract, whatever their class.
+    boxes, scores = det.candidates(image)
+    from marl_land.detection.nms import nms
+
+    assert len(nms(boxes, scores, 0.0, det.iou_threshold)) == len(plain)
+
+
+def test_one_class_detector_gives_class_zero(tmp_path):
+    det = Detector.load(_checkpoint(tmp_path / "w.pt"), backend="torch", conf_threshold=0.0)
+    assert det.class_names == ("level_1",)
+    out = det.detect_with_classes(np.zeros((60, 80, 3), np.uint8))
+    assert out and {cls for _, _, cls in out} == {0} and (det.last_classes == 0).all()

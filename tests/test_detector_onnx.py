@@ -205,13 +205,27 @@ def test_numpy_top_candidates_are_torch_topk():
 
     rng = np.random.default_rng(0)
     det = rng.random((2535, 6), dtype=np.float32)  # distinct scores: topk's order is defined
-    boxes, scores = _top_candidates(det, 300)
+    boxes, scores, classes = _top_candidates(det, 300)
     t = torch.from_numpy(det)
     t_scores = t[:, 4] * t[:, 5:].max(1).values
     keep = torch.topk(t_scores, 300).indices
     np.testing.assert_array_equal(boxes, t[keep, :4].double().numpy())
     np.testing.assert_array_equal(scores, t_scores[keep].double().numpy())
+    np.testing.assert_array_equal(classes, np.zeros(300))  # one class
     assert _top_candidates(det[:10], 300)[0].shape == (10, 4)
+
+
+def test_numpy_top_candidates_give_the_best_class_of_two():
+    from marl_land.detection.detector import _top_candidates
+
+    rng = np.random.default_rng(1)
+    det = rng.random((500, 7), dtype=np.float32)  # 2 classes
+    boxes, scores, classes = _top_candidates(det, 50)
+    t = torch.from_numpy(det)
+    best = t[:, 5:].max(1)
+    keep = torch.topk(t[:, 4] * best.values, 50).indices
+    np.testing.assert_array_equal(classes, best.indices[keep].numpy())
+    np.testing.assert_array_equal(scores, (t[:, 4] * best.values)[keep].double().numpy())
 
 
 # ------------------------------------------------------------------ errors that need no onnxruntime

@@ -114,3 +114,65 @@ def test_train_checkpoints_and_exact_resume(tmp_path):
     for key in ("model", "train_model"):
         for k, v in last[key].items():
             torch.testing.assert_close(resumed[key][k], v, rtol=0, atol=0, msg=f"{key}.{k}")
+
+
+def test_one_class_checkpoint_initialises_a_two_class_model(tmp_path):
+    from marl_land.detection.train import expand_class_channels
+    from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig, decode
+
+    anchors = ((10.0, 14.0), (23.0, 27.0), (37.0, 58.0), (81.0, 82.0), (135.0, 169.0), (200.0, 200.0))
+    one = YoloV4TinyConfig(num_classes=1, input_size=64, width=0.25, anchors=anchors)
+    two = YoloV4TinyConfig(num_classes=2, input_size=64, width=0.25, anchors=anchors)
+    torch.manual_seed(0)
+    old = YoloV4Tiny(one).eval()
+    with torch.no_grad():  # non-trivial head biases, so that a copy is distinguishable from a fresh init
+        for conv in (old.head1[-1], old.head2[-1]):
+            conv.bias.normal_()
+    x = torch.rand(2, 3, 64, 64, generator=torch.Generator().manual_seed(1))
+    for init in ("prior", "copy"):
+        new = YoloV4Tiny(two)
+        new.load_state_dict(expand_class_channels(old.state_dict(), 1, 2, init))
+        new.eval()
+        with torch.no_grad():
+            a = [r.view(2, 3, 6, *r.shape[2:]) for r in old(x)]
+            b = [r.view(2, 3, 7, *r.shape[2:]) for r in new(x)]
+        for ra, rb in zip(a, b, strict=True):
+            torch.testing.assert_close(rb[:, :, :6], ra, rtol=0, atol=0)  # box, objectness, class 0
+            if init == "copy":
+                torch.testing.assert_close(rb[:, :, 6], ra[:, :, 5], rtol=0, atol=0)
+            else:
+                torch.testing.assert_close(
+                    rb[:, :, 6], torch.full_like(rb[:, :, 6], -4.59512), atol=1e-5, rtol=0
+                )
+        if (
+            init == "prior"
+        ):  # decoded confidences: objectness * best class, the old one's where it is above 1 %
+            da, db = decode(old(x), one), decode(new(x), two)
+            torch.testing.assert_close(db[..., :6], da, rtol=0, atol=0)
+    with pytest.raises(ValueError, match="cannot widen"):
+        expand_class_channels(old.state_dict(), 2, 1)
+
+
+@pytest.mark.slow
+def test_fine_tune_from_one_class_weights_trains_a_two_class_model(tmp_path):
+    data, ckpt_dir = tmp_path / "data", tmp_path / "ckpt"
+    _make_dataset(data, n_train=4, n_val=2)
+    # One box of class 1 (the Tello), so that the per-class validation has both classes.
+    (data / "labels" / "val" / "000001.txt").write_text("1 0.5 0.5 0.3 0.3\n", encoding="utf-8")
+    init = tmp_path / "one.pt"
+    src = DetectorTrainConfig(**{**_cfg(data, tmp_path / "src").model_dump(), "epochs": 1})
+    train(src, progress=False)
+    (tmp_path / "src" / "last.pt").rename(init)
+    old = torch.load(init, weights_only=True)
+    cfg = DetectorTrainConfig(
+        **{**_cfg(data, ckpt_dir).model_dump(), "epochs": 1, "num_classes": 2, "init_weights": str(init)}
+    )
+    result = train(cfg, progress=False)
+    assert result["anchors"] == old["anchors"]  # kept from the checkpoint
+    assert set(result["metrics"]) >= {"map50", "ap50_level_1", "ap50_tello", "map50_classes"}
+    new = torch.load(ckpt_dir / "last.pt", weights_only=True)
+    assert new["model_config"]["num_classes"] == 2 and new["class_names"] == ["level_1", "tello"]
+    assert new["model"]["head1.1.weight"].shape[0] == 3 * 7
+    with pytest.raises(ValueError, match="more than num_classes"):
+        bad = {**cfg.model_dump(), "num_classes": 1, "init_weights": str(ckpt_dir / "last.pt")}
+        train(DetectorTrainConfig(**{**bad, "checkpoint_dir": str(tmp_path / "bad")}), progress=False)

@@ -13,18 +13,24 @@ paper labelled real frames by hand, Section II-B). Each image is rendered by Lev
   cylinders of random size and colour (from a pool drawn once from the seed, or drawn per image with
   ``distractor_shapes="per_image"``), and camera noise, blur and exposure;
 * the renderer (``renderers``: the world's ``auto`` by default, or a mix such as ``gl`` and ``tiny``
-  drawn per image), recorded per image in the COCO file.
+  drawn per image), recorded per image in the COCO file;
+* for ``tello_fraction`` of the frames (a random stream of its own, so ``0``, the default, reproduces the
+  datasets made before the option existed), a Tello (``worlds/models/tello.urdf``, class 1) seen by a
+  level camera: flying 0.3-2 m up at 0.5-4 m, or resting on the floor or on a landing zone; alone (Level I
+  out of view) or, for ``tello_with_level1`` of them, together with Level I (each labelled with its class).
 
-**Labels come from geometry**: the segmentation buffer gives Level I's visible pixels, and the label is
-their tight box in the paper's centre form ``[x, y, w, h]`` (pixels, pixel centres at integers, so a box
-spanning columns ``u0..u1`` has ``x = (u0 + u1) / 2`` and ``w = u1 - u0 + 1``). **Rule for small or hidden
-instances**: a placement whose visible box is under ``min_box_px`` (4 px) wide or high, or that shows fewer
-than ``min_visible_px`` (16) pixels, is drawn again, so every frame is a clean positive or a clean
-negative. Instances touching the image border are kept and flagged ``truncated``.
+**Labels come from geometry**: the segmentation buffer gives Level I's visible pixels (and the Tello's),
+and the label is their tight box in the paper's centre form ``[x, y, w, h]`` (pixels, pixel centres at
+integers, so a box spanning columns ``u0..u1`` has ``x = (u0 + u1) / 2`` and ``w = u1 - u0 + 1``). **Rule
+for small or hidden instances**: a placement whose visible box (of either drone) is under ``min_box_px``
+(4 px) wide or high, or that shows fewer than ``min_visible_px`` (16) pixels, is drawn again, so every
+frame is a clean positive or a clean negative. Instances touching the image border are kept and flagged
+``truncated``.
 
 Output (``out_dir``): ``images/<split>/NNNNNN.png``, ``labels/<split>/NNNNNN.txt`` (YOLO: ``class cx cy w h``
-normalised to the image size), ``annotations/<split>.json`` (COCO: ``bbox`` is ``[x_min, y_min, w, h]`` in
-pixels, COCO's own convention), and ``data.yaml`` (the YOLO data file). Image ``i`` depends only on
+normalised to the image size; class 0 Level I, 1 the Tello: :data:`CLASS_NAMES`),
+``annotations/<split>.json`` (COCO: ``bbox`` is ``[x_min, y_min, w, h]`` in pixels, COCO's own convention;
+category ``class + 1``), and ``data.yaml`` (the YOLO data file). Image ``i`` depends only on
 ``(seed, i)``: the result is identical for any number of workers. Propellers are drawn as discs, so rotor
 speed does not change the appearance.
 
@@ -47,11 +53,17 @@ import pybullet as p
 from tqdm import tqdm
 
 from marl_land.config import load_world
+from marl_land.detection.yolo_config import CLASS_NAMES
+from marl_land.sim.airframe import Airframe
 from marl_land.sim.camera import Camera, ImageEffects, Lighting, apply_image_effects
+from marl_land.sim.quadrotor import Quadrotor
 from marl_land.sim.renderer import resolve_renderer
 from marl_land.sim.world import World
 
-CLASS_NAMES = ("level_1",)
+__all__ = ["CLASS_NAMES", "TELLO_CLASS", "DatasetConfig", "Sample", "generate"]
+
+TELLO_CLASS = 1
+"""The Tello's class (:data:`CLASS_NAMES`: class ``i`` of the YOLO labels is COCO category ``i + 1``)."""
 
 
 @dataclass(frozen=True)
@@ -83,12 +95,35 @@ class DatasetConfig:
     distractor_shapes: str = "pool"
     """``"pool"``: the distractors are a fixed pool of shapes drawn from the seed, placed and coloured per
     image; ``"per_image"``: each image draws its own shapes (kind, size) too, so no shape recurs."""
+    tello_fraction: float = 0.0
+    """Fraction of the frames showing a Tello (class 1), seen by a level camera (drawn from a separate
+    random stream, so ``0`` reproduces datasets made before the option existed)."""
+    tello_with_level1: float = 0.5
+    """Fraction of the Tello frames that show Level I too (the others keep Level I out of view)."""
+    tello_rest_fraction: float = 0.3
+    """Fraction of the Tello frames with the Tello resting (motors off): half on the floor, half on a
+    landing zone of the world (on the floor where the world has none)."""
+    tello_distance: tuple[float, float] = (0.5, 4.0)
+    """Horizontal distance from the camera to the Tello, m (a zone view: 0.8-4 m)."""
+    tello_height: tuple[float, float] = (0.3, 2.0)
+    """Height of a flying Tello's bottom above the floor, m."""
 
     def __post_init__(self) -> None:
         if self.n_images < 1:
             raise ValueError(f"n_images must be >= 1, got {self.n_images}")
         if not 0.0 <= self.mission_fraction <= 1.0:
             raise ValueError(f"mission_fraction must be in [0, 1], got {self.mission_fraction}")
+        for name in ("tello_fraction", "tello_with_level1", "tello_rest_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 0 < self.tello_distance[0] < self.tello_distance[1]:
+            raise ValueError(
+                f"tello_distance must be (near, far) with 0 < near < far, got {self.tello_distance}"
+            )
+        if not 0 <= self.tello_height[0] <= self.tello_height[1]:
+            raise ValueError(
+                f"tello_height must be (low, high) with 0 <= low <= high, got {self.tello_height}"
+            )
         if not 0.0 <= self.negative_fraction <= 1.0:
             raise ValueError(f"negative_fraction must be in [0, 1], got {self.negative_fraction}")
         if not 0 < self.distance[0] < self.distance[1]:
@@ -121,6 +156,11 @@ class Sample:
     distance_m: float | None
     renderer: str = ""
     """The renderer that drew the image (``gl`` or ``tiny``)."""
+    tello_box: tuple[float, float, float, float] | None = None
+    """The Tello's visible box (class 1), None when the frame has no Tello."""
+    tello_visible_px: int = 0
+    tello_truncated: bool = False
+    tello_distance_m: float | None = None
 
 
 class _Renderer:
@@ -164,6 +204,27 @@ class _Renderer:
         self.area = area
         i = self.camera.render_intrinsics
         self.K, self.size = i.K, (i.width, i.height)
+        # The Tello to be seen (class 1), loaded as the world loads its drones, last (so that the other
+        # bodies keep their ids) and only when asked for (so that the scene is the one before the option).
+        self.tello: int | None = None
+        if cfg.tello_fraction > 0:
+            airframe = Airframe.from_urdf("tello")
+            self.tello = Quadrotor(c, airframe, (260.0, 260.0, 0.0), 0.0).body_id
+            self.tello_bottom = airframe.bottom
+            self._park_tello()
+            self.zones = [
+                (np.asarray(d.site.position, dtype=float), float(d.site.radius))
+                for d in w.spec.drones.values()
+                if d.site.kind == "zone"
+            ]
+        # Half the field of view's tangents (horizontal, vertical) at the render size.
+        self.tan_half = (self.size[0] / 2 / self.K[0, 0], self.size[1] / 2 / self.K[1, 1])
+
+    def _park_tello(self) -> None:
+        if self.tello is not None:
+            p.resetBasePositionAndOrientation(
+                self.tello, (260, 260, -50), (0, 0, 0, 1), physicsClientId=self.world.client
+            )
 
     def _new_distractor_shapes(self, rng: np.random.Generator) -> None:
         """Replace the distractor bodies with new ones: kind (box or cylinder) and size (0.2-1.5 m)."""
@@ -197,7 +258,19 @@ class _Renderer:
         extra_rng = np.random.default_rng([cfg.seed, index, 2])  # renderer and per-image shapes
         renderer = self.renderer_names[int(extra_rng.integers(len(self.renderer_names)))]
         camera = self.cameras[renderer]
+        # The Tello's own stream: whether it is in the frame, how, and where.
+        tello_rng = np.random.default_rng([cfg.seed, index, 3])
+        tello = self.tello is not None and tello_rng.uniform() < cfg.tello_fraction
         T_body = self._camera_body_pose(rng)
+        if tello:
+            with_level1 = bool(tello_rng.uniform() < cfg.tello_with_level1)
+            r = tello_rng.uniform()
+            tello_mode = (
+                "flying" if r >= cfg.tello_rest_fraction
+                else "floor" if r < cfg.tello_rest_fraction / 2 or not self.zones
+                else "zone"
+            )  # fmt: skip
+            T_body = self._level_camera(tello_rng, T_body)
         T_cam = self.camera.T_world_camera(T_body)
         self._scenery(rng, T_cam, extra_rng)
         lighting = Lighting(
@@ -207,25 +280,41 @@ class _Renderer:
             specular=float(rng.uniform(0.0, 0.2)),
         )
         negative = rng.uniform() < cfg.negative_fraction
+        if tello:
+            negative = not with_level1  # a Tello alone: Level I out of view
         mission = mission and not negative
+        tello_found: tuple[tuple[float, float, float, float], tuple[int, int, int, int]] | None = None
+        tello_visible, tello_distance = 0, None
         for _ in range(50):
             if mission:
                 T_body, distance = self._mission_pose(mission_rng)
-            else:
+            if tello and tello_mode == "zone":
+                on_zone = self._tello_on_zone(tello_rng)
+                if not mission:  # a level camera looking at the zone, as the next drone sees it
+                    T_body = self._view_of(tello_rng, on_zone)
+                    T_cam = self.camera.T_world_camera(T_body)
+            if not mission:
                 distance = self._place_level1(rng, T_cam, negative)
+            if tello:
+                cam_pos = self.camera.T_world_camera(T_body)
+                if tello_mode == "zone":
+                    tello_distance = float(np.linalg.norm(on_zone - cam_pos[:3, 3]))
+                else:
+                    tello_distance = self._place_tello(tello_rng, cam_pos, on_floor=tello_mode == "floor")
             image, seg = camera.render_with_mask(T_body, lighting)
-            ys, xs = np.nonzero(seg == self.level1)
-            if negative and xs.size == 0:
+            n_px, found = self._visible(seg, self.level1)
+            if tello:
+                tello_visible, tello_found = self._visible(seg, self.tello)
+                if tello_found is None:
+                    continue
+            if negative and n_px == 0:
                 box, visible = None, 0
                 break
-            if not negative and xs.size >= cfg.min_visible_px:
-                u0, u1, v0, v1 = xs.min(), xs.max(), ys.min(), ys.max()
-                if u1 - u0 + 1 >= cfg.min_box_px and v1 - v0 + 1 >= cfg.min_box_px:
-                    box = ((u0 + u1) / 2, (v0 + v1) / 2, float(u1 - u0 + 1), float(v1 - v0 + 1))
-                    visible = int(xs.size)
-                    break
+            if not negative and found is not None:
+                (box, (u0, u1, v0, v1)), visible = found, n_px
+                break
         else:
-            raise RuntimeError(f"image {index}: no valid placement of Level I in 50 tries")
+            raise RuntimeError(f"image {index}: no valid placement of Level I (or the Tello) in 50 tries")
         effects = ImageEffects(
             noise_std=float(rng.uniform(0.0, 8.0)),
             blur_sigma_px=float(rng.choice([0.0, rng.uniform(0.3, 1.5)])),
@@ -238,15 +327,39 @@ class _Renderer:
         )
         width, height = self.size
         truncated = box is not None and bool(u0 == 0 or v0 == 0 or u1 == width - 1 or v1 == height - 1)
+        tello_box = tello_found[0] if tello_found is not None else None
+        tello_truncated = False
+        if tello_found is not None:
+            t0, t1, s0, s1 = tello_found[1]
+            tello_truncated = bool(t0 == 0 or s0 == 0 or t1 == width - 1 or s1 == height - 1)
         with open(out_dir / "labels" / cfg.split / f"{name}.txt", "w", encoding="utf-8") as f:
-            if box is not None:
-                x, y, w, h = box
-                f.write(f"0 {x / width:.6f} {y / height:.6f} {w / width:.6f} {h / height:.6f}\n")
+            for cls, b in ((0, box), (TELLO_CLASS, tello_box)):
+                if b is not None:
+                    x, y, w, h = b
+                    f.write(f"{cls} {x / width:.6f} {y / height:.6f} {w / width:.6f} {h / height:.6f}\n")
         p.resetBasePositionAndOrientation(self.level1, (250, 250, -50), (0, 0, 0, 1), physicsClientId=c)
+        self._park_tello()
         return Sample(
             index, f"images/{cfg.split}/{name}.png", width, height, box, visible, truncated,
-            None if negative else round(distance, 3), renderer,
+            None if negative else round(distance, 3), renderer, tello_box,
+            tello_visible if tello_box is not None else 0, tello_truncated,
+            None if tello_distance is None else round(tello_distance, 3),
         )  # fmt: skip
+
+    def _visible(
+        self, seg: np.ndarray, body: int
+    ) -> tuple[int, tuple[tuple[float, float, float, float], tuple[int, int, int, int]] | None]:
+        """``body``'s visible pixel count and, unless the small/hidden-instance rule rejects it, its box
+        ``[x, y, w, h]`` with the extreme columns and rows ``(u0, u1, v0, v1)``."""
+        cfg = self.cfg
+        ys, xs = np.nonzero(seg == body)
+        if xs.size < cfg.min_visible_px:
+            return int(xs.size), None
+        u0, u1, v0, v1 = xs.min(), xs.max(), ys.min(), ys.max()
+        if u1 - u0 + 1 < cfg.min_box_px or v1 - v0 + 1 < cfg.min_box_px:
+            return int(xs.size), None
+        box = ((u0 + u1) / 2, (v0 + v1) / 2, float(u1 - u0 + 1), float(v1 - v0 + 1))
+        return int(xs.size), (box, (int(u0), int(u1), int(v0), int(v1)))
 
     # ------------------------------------------------------------------------------------------ poses
     def _camera_body_pose(self, rng: np.random.Generator) -> np.ndarray:
@@ -261,6 +374,76 @@ class _Renderer:
         T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(rpy))).reshape(3, 3)
         T[:3, 3] = pos
         return T
+
+    @staticmethod
+    def _body_pose(position: Any, rpy: tuple[float, float, float]) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(rpy))).reshape(3, 3)
+        T[:3, 3] = position
+        return T
+
+    def _level_camera(self, rng: np.random.Generator, T_body: np.ndarray) -> np.ndarray:
+        """The camera of a Tello frame: ``T_body``'s place and heading, 0.2-1.8 m up, level to within a few
+        degrees (as a drone hovering or waiting sees)."""
+        yaw = math.atan2(T_body[1, 0], T_body[0, 0])
+        rpy = (math.radians(rng.uniform(-5, 5)), math.radians(rng.uniform(-8, 8)), yaw)
+        return self._body_pose((T_body[0, 3], T_body[1, 3], rng.uniform(0.2, 1.8)), rpy)
+
+    def _place_tello(self, rng: np.random.Generator, T_cam: np.ndarray, on_floor: bool) -> float:
+        """The Tello somewhere across the frame of a level camera: flying (``tello_height`` above the floor,
+        within the vertical field of view) or resting on the floor (where a level camera sees the floor),
+        ``tello_distance`` away horizontally. Returns the distance from the camera, m."""
+        cfg = self.cfg
+        m, width = cfg.frame_margin, self.size[0]
+        u = rng.uniform(-m * width, (1 + m) * width)
+        ray = T_cam[:3, :3] @ np.linalg.solve(self.K, [u, self.K[1, 2], 1.0])
+        ahead = ray[:2] / (np.linalg.norm(ray[:2]) + 1e-9)
+        cam = T_cam[:3, 3]
+        near, far = cfg.tello_distance
+        tan_v = self.tan_half[1]
+        if on_floor:
+            z = self.tello_bottom
+            near = min(max(near, (cam[2] - z) / (0.9 * tan_v)), far)
+            dh, tilt = rng.uniform(near, far), 0.0
+        else:
+            dh, tilt = rng.uniform(near, far), math.radians(15)
+            lo, hi = (self.tello_bottom + h for h in cfg.tello_height)
+            lo_v, hi_v = max(lo, cam[2] - dh * tan_v * (1 + m)), min(hi, cam[2] + dh * tan_v * (1 + m))
+            z = rng.uniform(lo_v, hi_v) if lo_v < hi_v else rng.uniform(lo, hi)
+        rpy = (
+            float(np.clip(rng.normal(0, tilt / 2.5), -tilt, tilt)) if tilt else 0.0,
+            float(np.clip(rng.normal(0, tilt / 2.5), -tilt, tilt)) if tilt else 0.0,
+            rng.uniform(-math.pi, math.pi),
+        )
+        pos = (float(cam[0] + dh * ahead[0]), float(cam[1] + dh * ahead[1]), float(z))
+        assert self.tello is not None
+        p.resetBasePositionAndOrientation(
+            self.tello, pos, p.getQuaternionFromEuler(rpy), physicsClientId=self.world.client
+        )
+        return float(np.linalg.norm(np.subtract(pos, cam)))
+
+    def _tello_on_zone(self, rng: np.random.Generator) -> np.ndarray:
+        """The Tello resting (level, any heading) inside one of the world's landing zones; its position."""
+        centre, radius = self.zones[int(rng.integers(len(self.zones)))]
+        r, a = radius * 0.6 * math.sqrt(rng.uniform()), rng.uniform(-math.pi, math.pi)
+        # The zone's marking is a 2 mm disc lifted 1.2 mm: its top is 2.2 mm above the floor.
+        pos = np.array([centre[0] + r * math.cos(a), centre[1] + r * math.sin(a),
+                        centre[2] + 0.0022 + self.tello_bottom])  # fmt: skip
+        q = p.getQuaternionFromEuler((0.0, 0.0, rng.uniform(-math.pi, math.pi)))
+        assert self.tello is not None
+        p.resetBasePositionAndOrientation(self.tello, tuple(pos), q, physicsClientId=self.world.client)
+        return pos
+
+    def _view_of(self, rng: np.random.Generator, target: np.ndarray) -> np.ndarray:
+        """A level camera 0.2-1.8 m up on the start side of ``target`` (bearing within 60 deg of -y), far
+        enough to see it below the horizon, 0.8-4 m, heading at it give or take 30 deg; its body pose."""
+        h = rng.uniform(0.2, 1.8)
+        near = max(0.8, (h - target[2]) / (0.9 * self.tan_half[1]))
+        d = rng.uniform(near, max(near, 4.0))
+        bearing = -math.pi / 2 + rng.uniform(-math.pi / 3, math.pi / 3)
+        cam = np.array([target[0] + d * math.cos(bearing), target[1] + d * math.sin(bearing), h])
+        yaw = math.atan2(target[1] - cam[1], target[0] - cam[0]) + rng.uniform(-0.5, 0.5)
+        return self._body_pose(cam, (math.radians(rng.uniform(-5, 5)), math.radians(rng.uniform(-8, 8)), yaw))
 
     def _mission_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         """Level I on or over its pad and a level camera looking roughly at it from the start side, as
@@ -382,12 +565,13 @@ def generate(
     _write_coco(out / "annotations" / f"{cfg.split}.json", samples, cfg)
     _write_data_yaml(out, cfg.split)
     boxes = np.array([s["box"] for s in samples if s["box"] is not None]).reshape(-1, 4)
-    return {
+    tellos = sum(s["tello_box"] is not None for s in samples)
+    summary = {
         "out_dir": str(out),
         "split": cfg.split,
         "images": len(samples),
         "positives": int(len(boxes)),
-        "negatives": int(len(samples) - len(boxes)),
+        "negatives": sum(s["box"] is None and s["tello_box"] is None for s in samples),
         "truncated": int(sum(s["truncated"] for s in samples)),
         "renderers": {
             r: sum(s["renderer"] == r for s in samples) for r in sorted({s["renderer"] for s in samples})
@@ -396,6 +580,16 @@ def generate(
             {q: round(float(np.quantile(boxes[:, 3], q / 100)), 1) for q in (5, 50, 95)} if len(boxes) else {}
         ),
     }
+    if cfg.tello_fraction > 0:  # ``positives`` counts Level I's boxes, these the Tello's
+        heights = np.array([s["tello_box"][3] for s in samples if s["tello_box"] is not None])
+        summary["tello"] = int(tellos)
+        summary["tello_with_level1"] = sum(
+            s["tello_box"] is not None and s["box"] is not None for s in samples
+        )
+        summary["tello_box_height_px_quantiles"] = (
+            {q: round(float(np.quantile(heights, q / 100)), 1) for q in (5, 50, 95)} if len(heights) else {}
+        )
+    return summary
 
 
 def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -> None:
@@ -405,26 +599,29 @@ def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -
             {"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"],
              "renderer": s["renderer"]}
         )  # fmt: skip
-        if s["box"] is not None:
-            x, y, w, h = s["box"]
+        for category, prefix in ((1, ""), (1 + TELLO_CLASS, "tello_")):
+            if s[f"{prefix}box"] is None:
+                continue
+            x, y, w, h = s[f"{prefix}box"]
             annotations.append(
                 {
                     "id": len(annotations) + 1,
                     "image_id": s["index"],
-                    "category_id": 1,
+                    "category_id": category,
                     # COCO's convention: pixel i covers [i, i + 1), bbox = [x_min, y_min, w, h].
                     "bbox": [x - (w - 1) / 2, y - (h - 1) / 2, w, h],
                     "area": w * h,
                     "iscrowd": 0,
-                    "attributes": {"truncated": s["truncated"], "visible_px": s["visible_px"],
-                                   "distance_m": s["distance_m"]},
+                    "attributes": {"truncated": s[f"{prefix}truncated"],
+                                   "visible_px": s[f"{prefix}visible_px"],
+                                   "distance_m": s[f"{prefix}distance_m"]},
                 }
             )  # fmt: skip
     coco = {
-        "info": {"description": "marl_land synthetic Level I dataset", "config": asdict(cfg)},
+        "info": {"description": "marl_land synthetic Level I (and Tello) dataset", "config": asdict(cfg)},
         "images": images,
         "annotations": annotations,
-        "categories": [{"id": 1, "name": CLASS_NAMES[0]}],
+        "categories": [{"id": i + 1, "name": n} for i, n in enumerate(CLASS_NAMES)],
     }
     path.write_text(json.dumps(coco), encoding="utf-8")
 

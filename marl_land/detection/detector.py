@@ -6,6 +6,12 @@ calling the detector on an RGB uint8 image returns ``[(box, confidence), ...]`` 
 ``[x, y, w, h]`` (centre, pixels of the given image) and ``confidence = objectness * class score``,
 after ``nms(conf_threshold=0.5, iou_threshold=0.4)`` (the paper's values, configurable).
 
+Classes: the NMS is class-agnostic, as the paper's (a drone is a drone, whatever its airframe); each kept
+detection's class is its best class score's (``0`` Level I, ``1`` the Tello for a 2-class network,
+:attr:`Detector.class_names`). The call keeps its ``(box, confidence)`` pairs; the classes of the last call
+are :attr:`Detector.last_classes`, and :meth:`Detector.detect_with_classes` returns
+``(box, confidence, class)`` triples. A 1-class network's detections are all class 0.
+
 One call: letterbox to the network's input size (as in training), forward, decode, map back to image
 pixels, NMS. Two backends run the forward: ``"torch"`` (the checkpoint's ``nn.Module``, eval mode, no grad)
 and ``"onnx"`` (ONNX Runtime on the ``.onnx`` file that ``marl-land detector export`` writes beside the
@@ -39,7 +45,7 @@ import numpy as np
 from marl_land import assets
 from marl_land.detection.letterbox import letterbox
 from marl_land.detection.nms import nms
-from marl_land.detection.yolo_config import YoloV4TinyConfig, decode_numpy
+from marl_land.detection.yolo_config import CLASS_NAMES, YoloV4TinyConfig, decode_numpy
 
 if TYPE_CHECKING:  # torch is imported only by the torch backend
     from marl_land.detection.yolo import YoloV4Tiny
@@ -183,6 +189,14 @@ class Detector:
         self.conf_threshold = conf_threshold
         self.iou_threshold = iou_threshold
         self.max_candidates = max_candidates
+        self.last_classes: np.ndarray = np.zeros(0, dtype=np.int64)
+        """The class of each detection the last call returned (int64, aligned with its list)."""
+
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        """The network's class names, class ``i`` first (``("level_1",)`` or ``("level_1", "tello")``)."""
+        c = self.config.num_classes
+        return tuple(CLASS_NAMES[i] if i < len(CLASS_NAMES) else f"class{i}" for i in range(c))
 
     @classmethod
     def load(
@@ -356,45 +370,67 @@ class Detector:
         Returns ``(boxes, scores)``: float64 ``(K, 4)`` ``[x, y, w, h]`` in the image's pixels and ``(K,)``
         confidences (objectness * class score), in decreasing score order.
         """
+        boxes, scores, _ = self.candidates_with_classes(image)
+        return boxes, scores
+
+    def candidates_with_classes(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`candidates` and the int64 ``(K,)`` class of each (its best class score's)."""
         self._check_image(image)
         x, ratio, (pad_x, pad_y) = preprocess(image, self.config.input_size)
         if isinstance(self.model, OnnxForward):
             det = decode_numpy(self.model(x), self.config)[0]
-            boxes, scores = _top_candidates(det, self.max_candidates)
+            boxes, scores, classes = _top_candidates(det, self.max_candidates)
         else:
-            boxes, scores = self._torch_candidates(x)
+            boxes, scores, classes = self._torch_candidates(x)
         # Back to the image's pixels (the inverse of the letterbox).
         boxes[:, 0] = (boxes[:, 0] - pad_x) / ratio
         boxes[:, 1] = (boxes[:, 1] - pad_y) / ratio
         boxes[:, 2:] /= ratio
-        return boxes, scores
+        return boxes, scores, classes
 
-    def _torch_candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Forward, decode and top-k in torch: float64 ``(K, 4)`` letterbox boxes and ``(K,)`` scores."""
+    def _torch_candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Forward, decode and top-k in torch: float64 ``(K, 4)`` letterbox boxes, ``(K,)`` scores and
+        int64 ``(K,)`` classes."""
         import torch
 
         from marl_land.detection.yolo import decode
 
         with torch.no_grad():
             det = decode(self.model(torch.from_numpy(x)), self.config)[0]
-            scores = det[:, 4] * det[:, 5:].max(1).values
+            best = det[:, 5:].max(1)
+            scores = det[:, 4] * best.values
             keep = torch.topk(scores, min(self.max_candidates, scores.numel())).indices
-            return det[keep, :4].double().numpy(), scores[keep].double().numpy()
+            return (
+                det[keep, :4].double().numpy(),
+                scores[keep].double().numpy(),
+                best.indices[keep].numpy().astype(np.int64),
+            )
+
+    def detect_with_classes(self, image: np.ndarray) -> list[tuple[np.ndarray, float, int]]:
+        """Kept detections of an RGB uint8 image with their classes: ``[(box, confidence, class)]``, the
+        same boxes and order as a call (class-agnostic NMS), class ``i`` named ``class_names[i]``."""
+        boxes, scores, classes = self.candidates_with_classes(image)
+        kept = nms(boxes, scores, self.conf_threshold, self.iou_threshold)
+        self.last_classes = classes[kept].astype(np.int64)
+        return [(boxes[i].astype(np.float32), float(scores[i]), int(classes[i])) for i in kept]
 
     def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """Kept detections of an RGB uint8 image (H, W, 3): ``[(box [x, y, w, h] pixels, confidence)]``."""
-        boxes, scores = self.candidates(image)
-        kept = nms(boxes, scores, self.conf_threshold, self.iou_threshold)
-        return [(boxes[i].astype(np.float32), float(scores[i])) for i in kept]
+        """Kept detections of an RGB uint8 image (H, W, 3): ``[(box [x, y, w, h] pixels, confidence)]``.
+
+        Their classes are in :attr:`last_classes` afterwards."""
+        return [(box, conf) for box, conf, _ in self.detect_with_classes(image)]
 
 
-def _top_candidates(det: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def _top_candidates(det: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``k`` highest-scoring rows of decoded ``(N, 5 + C)`` float32 detections, as torch.topk picks
-    them: float64 ``(k, 4)`` letterbox boxes and ``(k,)`` scores (objectness * best class score), best
-    first (ties by lower index: torch leaves their order unspecified)."""
-    scores = det[:, 4] * det[:, 5:].max(1)
+    them: float64 ``(k, 4)`` letterbox boxes, ``(k,)`` scores (objectness * best class score) and int64
+    ``(k,)`` classes (the best class), best first (ties by lower index: torch leaves their order
+    unspecified)."""
+    cls_scores = det[:, 5:]
+    classes = cls_scores.argmax(1)
+    scores = det[:, 4] * cls_scores.max(1)
     keep = np.argsort(-scores, kind="stable")[: min(k, scores.size)]
-    return det[keep, :4].astype(np.float64), scores[keep].astype(np.float64)
+    return det[keep, :4].astype(np.float64), scores[keep].astype(np.float64), classes[keep].astype(np.int64)
 
 
 def _first_sentence(exc: BaseException) -> str:

@@ -19,6 +19,12 @@ Figures (COCO matching rules of :mod:`.metrics`):
 - ``latency_ms_median`` / ``_p95``: wall time of one operating-point call per image (the work of
   ``Detector.__call__``: candidates + the paper's NMS), image decoding from disk excluded.
 
+- ``per_class``: per class name (the detector's classes and any class the labels hold), ``ap50``,
+  ``precision_at_conf_0.5`` and ``recall_at_conf_0.5`` with each detection labelled with its best class and
+  matched to that class's boxes only, ``recall_any_class_at_conf_0.5`` (the class's boxes found by a
+  detection of any class: "a drone was found"), ``positives`` and ``detections``.
+
+The figures above ``per_class`` are class-agnostic: a detection of any class matches a box of any class.
 The operating point is fixed at the paper's values, whatever thresholds the detector was built with, so
 the keys mean what they say.
 """
@@ -36,7 +42,7 @@ import numpy as np
 
 from marl_land.detection.boxes import MATCH_IOU
 from marl_land.detection.detector import Detector
-from marl_land.detection.metrics import map50, map50_95, pr_curve, precision_recall_at
+from marl_land.detection.metrics import map50, map50_95, per_class_metrics, pr_curve, precision_recall_at
 from marl_land.detection.nms import nms
 from marl_land.detection.train import DetectorTrainConfig, YoloDataset
 
@@ -87,6 +93,9 @@ def evaluate_detector(
     low: Dets = []
     paper: Dets = []
     gts: list[np.ndarray] = []
+    paper_cls: list[np.ndarray] = []
+    low_cls: list[np.ndarray] = []
+    gt_cls: list[np.ndarray] = []
     latency_ms: list[float] = []
     indices: Any = range(len(ds))
     if progress:
@@ -100,13 +109,17 @@ def evaluate_detector(
         rgb = np.ascontiguousarray(bgr[:, :, ::-1])
         h, w = rgb.shape[:2]
         t0 = time.perf_counter()
-        boxes, scores = detector.candidates(rgb)
+        boxes, scores, classes = detector.candidates_with_classes(rgb)
         keep = nms(boxes, scores, PAPER_CONF, PAPER_NMS_IOU)
         latency_ms.append((time.perf_counter() - t0) * 1e3)
         paper.append((boxes[keep], scores[keep]))
+        paper_cls.append(classes[keep])
         k = nms(boxes, scores, AP_CONF, PAPER_NMS_IOU)
         low.append((boxes[k], scores[k]))
-        gts.append(ds.labels_pixels(i, (w, h))[:, 1:5])
+        low_cls.append(classes[k])
+        labels = ds.labels_pixels(i, (w, h))
+        gts.append(labels[:, 1:5])
+        gt_cls.append(labels[:, 0].astype(np.int64))
 
     pr = precision_recall_at(paper, gts, conf=PAPER_CONF, iou=MATCH_IOU)
     large = [g[(g[:, 2] >= MIN_SIDE_PX) & (g[:, 3] >= MIN_SIDE_PX)] for g in gts]
@@ -127,6 +140,7 @@ def evaluate_detector(
         "false_positives": pr.false_positives,
         "latency_ms_median": round(float(np.median(latency_ms)), 2),
         "latency_ms_p95": round(float(np.percentile(latency_ms, 95)), 2),
+        "per_class": _per_class(paper, paper_cls, low, low_cls, gts, gt_cls, detector.class_names),
         "backend": detector.backend,
         "data": str(ds.root),
         "split": split,
@@ -135,6 +149,36 @@ def evaluate_detector(
         plot_pr_curve(low, gts, plot, operating_point=(pr.recall, pr.precision), title=f"{split} split")
         result["plot"] = str(plot)
     return result
+
+
+def _per_class(
+    paper: Dets,
+    paper_cls: list[np.ndarray],
+    low: Dets,
+    low_cls: list[np.ndarray],
+    gts: list[np.ndarray],
+    gt_cls: list[np.ndarray],
+    names: Sequence[str],
+) -> dict[str, dict[str, Any]]:
+    """The ``per_class`` table (see the module docstring)."""
+    n = max([len(names), *(int(c.max()) + 1 for c in gt_cls if c.size)])
+    names = [*names, *(f"class{c}" for c in range(len(names), n))]
+    low_m = per_class_metrics(low, low_cls, gts, gt_cls, n, conf=AP_CONF, iou=MATCH_IOU)
+    paper_m = per_class_metrics(paper, paper_cls, gts, gt_cls, n, conf=PAPER_CONF, iou=MATCH_IOU)
+    table: dict[str, dict[str, Any]] = {}
+    for c, name in enumerate(names):
+        own = [g[k == c] for g, k in zip(gts, gt_cls, strict=True)]
+        found = precision_recall_at(paper, own, conf=PAPER_CONF, iou=MATCH_IOU)  # recall only: any class
+        positives = int(paper_m[c]["positives"])
+        table[name] = {
+            "ap50": _round(float(low_m[c]["ap50"])),
+            "precision_at_conf_0.5": _round(float(paper_m[c]["precision"])),
+            "recall_at_conf_0.5": _round(float(paper_m[c]["recall"])) if positives else None,
+            "recall_any_class_at_conf_0.5": _round(found.recall) if positives else None,
+            "positives": positives,
+            "detections": int(paper_m[c]["detections"]),
+        }
+    return table
 
 
 def plot_pr_curve(

@@ -11,6 +11,10 @@ detections, highest score first, each take the still-unmatched ground-truth box 
 that IoU is ``>= iou_threshold`` (COCO's inclusive test). Average precision is the mean of the
 monotone-envelope precision sampled at the 101 recall points 0, 0.01, ..., 1 (0 where a recall point is
 never reached), so it agrees with ``COCOeval`` to rounding.
+
+More classes: :func:`per_class` keeps one class's detections and ground truth (detections labelled with a
+class, e.g. their best class score), so that each function here gives that class's figure, as COCOeval does
+per category; :func:`per_class_metrics` gives AP50 and the operating point's precision / recall per class.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ __all__ = [
     "average_precision",
     "map50",
     "map50_95",
+    "per_class",
+    "per_class_metrics",
     "pr_curve",
     "precision_recall_at",
 ]
@@ -223,3 +229,64 @@ def precision_recall_at(
         false_positives=fp,
         false_negatives=num_gt - tp,
     )
+
+
+def per_class(
+    detections_per_image: Detections,
+    detection_classes: Sequence[ArrayLike],
+    ground_truth_per_image: GroundTruth,
+    ground_truth_classes: Sequence[ArrayLike],
+    class_id: int,
+) -> tuple[list[tuple[NDArray[np.float64], NDArray[np.float64]]], list[NDArray[np.float64]]]:
+    """The detections and ground-truth boxes of class ``class_id`` only, per image.
+
+    ``detection_classes[i]``: ``(D_i,)`` class of each detection of image ``i``; ``ground_truth_classes[i]``:
+    ``(G_i,)`` class of each ground-truth box. Returns ``(detections, ground_truth)`` in the form the other
+    functions of this module take.
+    """
+    n = len(detections_per_image)
+    if not n == len(detection_classes) == len(ground_truth_per_image) == len(ground_truth_classes):
+        raise ValueError("detections, their classes, ground truth and its classes must list the same images")
+    dets: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+    gts: list[NDArray[np.float64]] = []
+    for i in range(n):
+        boxes, scores, gt = _image_inputs(detections_per_image[i], ground_truth_per_image[i], i)
+        dc = np.asarray(_numpy(detection_classes[i])).reshape(-1)
+        gc = np.asarray(_numpy(ground_truth_classes[i])).reshape(-1)
+        if dc.shape[0] != boxes.shape[0] or gc.shape[0] != gt.shape[0]:
+            raise ValueError(f"image {i}: one class per detection and per ground-truth box expected")
+        d, g = dc.astype(np.int64) == class_id, gc.astype(np.int64) == class_id
+        dets.append((boxes[d], scores[d]))
+        gts.append(gt[g])
+    return dets, gts
+
+
+def per_class_metrics(
+    detections_per_image: Detections,
+    detection_classes: Sequence[ArrayLike],
+    ground_truth_per_image: GroundTruth,
+    ground_truth_classes: Sequence[ArrayLike],
+    num_classes: int,
+    conf: float = 0.5,
+    iou: float = 0.5,
+) -> list[dict[str, float | int]]:
+    """Per class ``c`` (``0 .. num_classes - 1``): ``ap50`` (NaN without ground truth), ``precision`` and
+    ``recall`` of the detections scoring above ``conf`` (COCO matching at IoU ``>= iou``), ``positives``
+    (ground-truth boxes) and ``detections`` (above ``conf``), from class-labelled detections (see
+    :func:`per_class`)."""
+    out: list[dict[str, float | int]] = []
+    for c in range(num_classes):
+        d, g = per_class(
+            detections_per_image, detection_classes, ground_truth_per_image, ground_truth_classes, c
+        )
+        pr = precision_recall_at(d, g, conf=conf, iou=iou)
+        out.append(
+            {
+                "ap50": map50(d, g),
+                "precision": pr.precision,
+                "recall": pr.recall,
+                "positives": int(sum(len(x) for x in g)),
+                "detections": pr.true_positives + pr.false_positives,
+            }
+        )
+    return out

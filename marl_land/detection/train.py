@@ -11,6 +11,14 @@ warm-up then cosine decay per iteration, YOLOv5-style weight EMA. Every epoch wr
 validation mAP50 (EMA weights) writes ``best.pt``. Checkpoints hold only tensors and plain Python values, so
 ``torch.load(path, weights_only=True)`` reads them.
 
+Fine-tuning (``init_weights``) from a checkpoint with fewer classes than ``num_classes`` (the 1-class Level I
+detector to the 2-class Level I + Tello one): every layer is loaded; in the two head convs each anchor's box,
+objectness and existing class channels are copied and the new class channels start from zero weights and
+the head's 1 % prior bias (``init_new_classes: prior``) or from class 0's (``copy``), see
+:func:`expand_class_channels`. The checkpoint's anchors are kept. With more than one class the validation
+adds AP50 per class (``ap50_<name>``, detections labelled with their best class) and ``best.pt`` follows
+their mean (``map50_classes``); ``map50`` stays class-agnostic ("a drone was found").
+
 Augmentation randomness is a function of ``(seed, epoch, index)`` and the shuffle of ``(seed, epoch)``,
 so ``resume=True`` continues exactly where an uninterrupted run would be.
 """
@@ -32,9 +40,10 @@ from torch.utils.data import DataLoader, Dataset
 
 from marl_land.config import _format_error, read_yaml
 from marl_land.detection.letterbox import PAD_VALUE, letterbox, letterbox_boxes
-from marl_land.detection.metrics import map50, map50_95, precision_recall_at
+from marl_land.detection.metrics import map50, map50_95, per_class, precision_recall_at
 from marl_land.detection.nms import nms
 from marl_land.detection.yolo import YoloLoss, YoloV4Tiny, YoloV4TinyConfig, decode, kmeans_anchors
+from marl_land.detection.yolo_config import CLASS_NAMES
 
 __all__ = [
     "ModelEMA",
@@ -42,6 +51,7 @@ __all__ = [
     "YoloDataset",
     "collate",
     "evaluate",
+    "expand_class_channels",
     "letterbox",
     "letterbox_boxes",
     "load_train_config",
@@ -90,7 +100,10 @@ class DetectorTrainConfig(BaseModel):
     checkpoint_dir: str = "runs/detector"
     init_weights: str | None = None
     """Fine-tune: start from this checkpoint's (EMA) weights and keep its anchors (relative to the working
-    directory); ``None`` trains from scratch."""
+    directory); ``None`` trains from scratch. It may have fewer classes than ``num_classes``."""
+    init_new_classes: Literal["prior", "copy"] = "prior"
+    """Head channels of the classes ``init_weights`` lacks: ``prior`` (zero weights, bias at a 1 %
+    probability: the shared outputs and the confidences start as the checkpoint's) or ``copy`` (class 0's)."""
 
     @field_validator("anchors")
     @classmethod
@@ -251,6 +264,55 @@ def kmeans_from_labels(ds: YoloDataset, seed: int = 0) -> list[list[float]] | No
 
 
 # ---------------------------------------------------------------------------------------------------------
+# Fine-tuning to more classes
+
+HEAD_CONVS = ("head1.1", "head2.1")
+"""The two 1x1 output convs (stride 32, stride 16) whose channels are ``3 x (5 + C)``."""
+
+
+def expand_class_channels(
+    state: dict[str, torch.Tensor], old_classes: int, new_classes: int, init: str = "prior"
+) -> dict[str, torch.Tensor]:
+    """A copy of a :class:`YoloV4Tiny` state dict of ``old_classes`` widened to ``new_classes``.
+
+    Every tensor is kept except the two head convs' weight and bias: per anchor, channels
+    ``[tx, ty, tw, th, obj, cls_0 .. cls_{old-1}]`` are copied and the new class channels get zero weights
+    and the bias of a 1 % class probability (``init="prior"``), or class 0's weights and bias
+    (``init="copy"``). With ``prior`` the widened network's shared channels equal the old network's, and
+    ``objectness * best class`` too wherever the old class score is above 1 %.
+    """
+    if not 1 <= old_classes <= new_classes:
+        raise ValueError(f"cannot widen a {old_classes}-class head to {new_classes} classes")
+    if init not in ("prior", "copy"):
+        raise ValueError(f"init_new_classes must be 'prior' or 'copy', got {init!r}")
+    out = dict(state)
+    old_n, new_n = 5 + old_classes, 5 + new_classes
+    for name in HEAD_CONVS:
+        for part in ("weight", "bias"):
+            key = f"{name}.{part}"
+            old = state[key]
+            if old.shape[0] != 3 * old_n:
+                raise ValueError(f"{key}: {old.shape[0]} channels, expected 3 x (5 + {old_classes})")
+            view = old.reshape(3, old_n, *old.shape[1:])
+            if init == "copy":
+                extra = view[:, 5:6].expand(3, new_classes - old_classes, *old.shape[1:])
+            else:
+                extra = torch.zeros((3, new_classes - old_classes, *old.shape[1:]), dtype=old.dtype)
+                if part == "bias":
+                    extra.fill_(math.log(0.01 / 0.99))
+            out[key] = torch.cat([view, extra], 1).reshape(3 * new_n, *old.shape[1:]).contiguous()
+    return out
+
+
+def _init_state(init: dict[str, Any], cfg: DetectorTrainConfig, path: Path) -> dict[str, torch.Tensor]:
+    """The ``init_weights`` checkpoint's weights for a ``cfg.num_classes`` network (widened if needed)."""
+    old = int(init.get("model_config", {}).get("num_classes", cfg.num_classes))
+    if old > cfg.num_classes:
+        raise ValueError(f"init_weights: {path} has {old} classes, more than num_classes {cfg.num_classes}")
+    return expand_class_channels(init["model"], old, cfg.num_classes, cfg.init_new_classes)
+
+
+# ---------------------------------------------------------------------------------------------------------
 # EMA / optimiser / schedule
 
 
@@ -318,31 +380,54 @@ def evaluate(
     model: nn.Module, loader: DataLoader, model_cfg: YoloV4TinyConfig, device: torch.device
 ) -> dict[str, float]:
     """mAP50 / mAP50-95 (low-threshold NMS 0.001 / 0.6) and precision / recall at the paper's operating
-    point (NMS 0.5 / 0.4, conf > 0.5, IoU 0.5) on ``loader`` (no augmentation)."""
+    point (NMS 0.5 / 0.4, conf > 0.5, IoU 0.5) on ``loader`` (no augmentation), class-agnostic.
+
+    With more than one class also ``ap50_<name>`` per class (each kept detection labelled with its best
+    class, matched to that class's boxes; NaN for a class without boxes) and ``map50_classes``, their mean
+    over the classes with boxes."""
     model.eval()
     low: list[tuple[np.ndarray, np.ndarray]] = []
     paper: list[tuple[np.ndarray, np.ndarray]] = []
     gts: list[np.ndarray] = []
+    low_cls: list[np.ndarray] = []
+    gt_cls: list[np.ndarray] = []
     for images, targets in loader:
         out = decode(model(images.to(device)), model_cfg).float().cpu()
         for det, tgt in zip(out, targets, strict=True):
-            scores = det[:, 4] * det[:, 5:].max(1).values
+            best = det[:, 5:].max(1)
+            scores = det[:, 4] * best.values
             cand = torch.nonzero(scores > 0.001).flatten()
             if len(cand) > 3000:
                 cand = cand[torch.topk(scores[cand], 3000).indices]
             boxes, sc = det[cand, :4].numpy(), scores[cand].numpy()
             k = nms(boxes, sc, 0.001, 0.6)[:300]
             low.append((boxes[k], sc[k]))
+            low_cls.append(best.indices[cand].numpy()[k])
             k = nms(boxes, sc, 0.5, 0.4)
             paper.append((boxes[k], sc[k]))
             gts.append(tgt[:, 1:5].numpy())
+            gt_cls.append(tgt[:, 0].numpy())
     pr = precision_recall_at(paper, gts, conf=0.5, iou=0.5)
-    return {
+    metrics = {
         "map50": map50(low, gts),
         "map50_95": map50_95(low, gts),
         "precision": pr.precision,
         "recall": pr.recall,
     }
+    if model_cfg.num_classes > 1:
+        aps = []
+        for c in range(model_cfg.num_classes):
+            d, g = per_class(low, low_cls, gts, gt_cls, c)
+            ap = map50(d, g)
+            metrics[f"ap50_{_class_name(c)}"] = ap
+            if math.isfinite(ap):
+                aps.append(ap)
+        metrics["map50_classes"] = float(np.mean(aps)) if aps else float("nan")
+    return metrics
+
+
+def _class_name(c: int) -> str:
+    return CLASS_NAMES[c] if c < len(CLASS_NAMES) else f"class{c}"
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -419,7 +504,13 @@ def train(
     torch.manual_seed(cfg.seed)
     model = YoloV4Tiny(model_cfg).to(device)
     if state is None and cfg.init_weights is not None:
-        model.load_state_dict(init["model"])
+        try:
+            model.load_state_dict(_init_state(init, cfg, init_path))
+        except RuntimeError as exc:
+            first = str(exc).strip().splitlines()[1:2] or [str(exc)]
+            raise ValueError(
+                f"init_weights: {init_path} does not fit the network: {first[0].strip()}"
+            ) from None
     loss_fn = YoloLoss(model_cfg)
     optimizer = _optimizer(model, cfg)
     steps_per_epoch = math.ceil(len(train_ds) / cfg.batch_size)
@@ -478,8 +569,9 @@ def train(
         if (epoch + 1) % cfg.val_every == 0 or epoch + 1 == end_epoch:
             metrics = evaluate(ema.ema, val_loader, model_cfg, device)
             record.update(metrics)
-            if _finite(metrics["map50"]) > best_map or not best_path.exists():
-                best_map, is_best = max(best_map, _finite(metrics["map50"])), True
+            score = _finite(metrics.get("map50_classes", metrics["map50"]))  # per-class mean with classes
+            if score > best_map or not best_path.exists():
+                best_map, is_best = max(best_map, score), True
         history.append(record)
         if progress:
             shown = {k: round(v, 4) for k, v in record.items() if isinstance(v, float)}
@@ -497,6 +589,7 @@ def train(
                 "input_size": model_cfg.input_size,
                 "width": model_cfg.width,
             },
+            "class_names": [_class_name(c) for c in range(model_cfg.num_classes)],
             "anchors": anchors,
             "metrics": dict(metrics),
             "best_map50": best_map,

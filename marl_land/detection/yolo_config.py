@@ -18,6 +18,10 @@ import numpy as np
 if TYPE_CHECKING:
     import torch
 
+CLASS_NAMES: tuple[str, ...] = ("level_1", "tello")
+"""Names of the detector's classes, class ``i`` first: Level I's ``level1_quad`` (the 1-class detector's only
+class) and the Tello. A network of ``C`` classes has the first ``C``."""
+
 # yolov4-tiny.cfg anchors (w, h) in pixels at 416 x 416, smallest first.
 DARKNET_ANCHORS_416: tuple[tuple[float, float], ...] = (
     (10.0, 14.0),
