@@ -17,7 +17,7 @@ from marl_land.config import load_agent, load_world
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.pnp import NO_FIX, PoseFix
 from marl_land.policies.flight import RANGE_MAX
-from marl_land.policies.lander import SETTLE_TIME, LanderSpec
+from marl_land.policies.lander import STALE_TIME, LanderSpec
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
 from marl_land.policies.registry import lander_spec
 from marl_land.policies.tracking_lander import TrackingLander, TrackingLanderParams
@@ -154,16 +154,17 @@ def test_frozen_frame_while_moving_is_stale_until_a_frame_differs(spec):
     fly(lander, feed, 0.5, moving_texture=True)
     assert lander.state == "normal" and lander.camera_ok
     fixes = loc.calls
-    frozen = fly(lander, feed, 0.5)  # the decoder repeats its last picture while the drone moves
+    frozen = fly(lander, feed, STALE_TIME + 0.3)  # the decoder repeats its last picture while it cruises
     assert lander.debug["camera_fault"] == "stale" and not lander.camera_ok
-    assert loc.calls <= fixes + 1  # the repeated frames give no fix ...
-    assert all(np.array_equal(a, ZEROS) for a in frozen[3:])  # ... and it hovers
+    fixes_frozen = loc.calls  # fixes only until the picture counted as stale ...
+    assert fixes_frozen <= fixes + round(STALE_TIME / DT) + 1
+    assert all(np.array_equal(a, ZEROS) for a in frozen[-5:])  # ... and then it hovers
     feed.velocity_body = np.zeros(3)  # now still: the identical frames stay stale (latched)
-    fly(lander, feed, SETTLE_TIME + 1.0)
-    assert lander.debug["camera_fault"] == "stale" and loc.calls == fixes
+    fly(lander, feed, 3.0)
+    assert lander.debug["camera_fault"] == "stale" and loc.calls == fixes_frozen
     feed.image = texture(2)  # a frame that differs: usable again
     fly(lander, feed, 0.1)
-    assert lander.camera_ok and loc.calls > fixes
+    assert lander.camera_ok and loc.calls > fixes_frozen
 
 
 def test_identical_frames_while_still_are_not_stale_and_the_tracking_rule_measures_them(spec):
@@ -182,7 +183,7 @@ def test_an_imu_velocity_bias_does_not_make_a_commanded_hover_stale(spec):
     feed = Feed()
     feed.velocity_body = np.array([0.15, 0.0, 0.0])  # the bias: the drone comes to rest, then is still
     det.boxes = [((240.0, 100.0, 40.0, 20.0), 0.9)]
-    fly(lander, feed, SETTLE_TIME + 0.2, moving_texture=True)  # Level I seen; stopping: the view changes
+    fly(lander, feed, 2.2, moving_texture=True)  # Level I seen; stopping: the view changes
     assert lander.state == "waiting" and lander.camera_ok
     fly(lander, feed, 2.0)  # at rest: identical frames, the IMU still says 0.15 m/s
     assert lander.state == "waiting" and lander.camera_ok

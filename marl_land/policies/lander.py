@@ -38,15 +38,15 @@ What a real pilot does when a sensor fails (the fault-safe deviations; the paper
   landing use the estimate (so a dropout during the climb does not read as "far too high, descend").
 * **Camera health** (``camera_check``): a new frame is *unusable* when it is *blank* (featureless: the
   spread of its 20 x 20 px block means is under :data:`BLANK_SPREAD` grey levels, e.g. a black frame)
-  or *stale*: pixel-identical to the previous new frame although the camera moved since (IMU speed above
-  :data:`STILL_SPEED` or yaw rate above :data:`STILL_YAW_RATE` at some control period in between, while
-  the policy itself was commanding motion or had within :data:`SETTLE_TIME`; a frozen decoder). Once
-  stale, identical frames stay stale until one that differs arrives. Identical frames while the camera
-  is still are usable: the sim has no pixel noise by default, so a hovering drone watching a resting
-  Level I sees identical frames. The "commanding motion" condition keeps an IMU velocity bias from
-  calling a hover's frames stale (the firmware holds a centred-stick hover whatever the IMU says). An
-  unusable frame gives no PnP fix (no fix on a frozen picture of an old pose) and no detections. The
-  avoiding landers hover while the camera is unusable and they have not decided (:class:`AvoidingLander`).
+  or *stale*: the picture has not changed for :data:`STALE_TIME` although the policy commanded motion
+  all along (a horizontal, yaw or climb stick of at least :data:`MOTION_STICK`: at 0.1 m/s the camera
+  moves 5 cm in that time, which changes the picture); a frozen decoder. Once stale, identical frames
+  stay stale until one that differs arrives. Identical frames otherwise are usable: the sim has no
+  pixel noise by default, so a hovering drone watching a resting Level I sees identical frames. The
+  test rests on the policy's own commands, not the IMU: a biased IMU velocity would make a hover look
+  like motion. An unusable frame gives no PnP fix (no fix on a frozen picture of an old pose) and no
+  detections. The avoiding landers hover while the camera is unusable and they have not decided
+  (:class:`AvoidingLander`).
 * **Perception faults** (fault injection by the runner, :attr:`Lander.perception_faults`): when set, an
   object with ``boxes(t, boxes, image_size) -> boxes`` and ``fix(t, fix) -> fix``
   (:class:`PerceptionFaults`), ``t`` being the policy's own :attr:`Lander.time`. ``boxes`` is applied to
@@ -128,13 +128,11 @@ BLANK_SPREAD = 3.0
 levels is blank (featureless: a black frame; a lit scene spans tens of levels)."""
 BLANK_BLOCK = 20
 """Block size of the blank check, px (block means average pixel noise out)."""
-STILL_SPEED = 0.05
-"""IMU speed (m/s) above which the camera counts as moving (a moving camera must see a change)."""
-STILL_YAW_RATE = 0.05
-"""IMU yaw rate (rad/s) above which the camera counts as moving."""
-SETTLE_TIME = 2.0
-"""How long after its last non-zero command the drone may still be moving (the firmware stopping), s; a
-hover commanded for longer than this is still, whatever an (possibly biased) IMU velocity says."""
+MOTION_STICK = 0.1
+"""A command with a horizontal or yaw stick, or a climb, of at least this (rc units: 10 cm/s, 10 deg/s)
+moves the camera: a picture unchanged for :data:`STALE_TIME` under it is stale."""
+STALE_TIME = 0.5
+"""How long the picture must stay unchanged under commanded motion to be stale, s."""
 
 
 class PerceptionFaults(Protocol):
@@ -323,7 +321,6 @@ class Lander:
         self.heading = board_heading(spec.tag_map)
         self._hold_ticks = max(1, round(params.command_hold / spec.control_dt))
         self._delay_ticks = round(params.takeoff_delay / spec.control_dt)
-        self._settle_ticks = round(SETTLE_TIME / spec.control_dt)
         self.perception_faults: PerceptionFaults | None = None
         """Detector and localiser faults (module docstring): set by the runner, kept across resets."""
         self.debug: dict[str, Any] = {}
@@ -350,13 +347,13 @@ class Lander:
         self._held: np.ndarray | None = None
         self._hold_until = 0
         self._down_for = 0.0
-        # Camera health (module docstring): the latest new frame's verdict, the previous new frame, and
-        # whether the camera moved (by the IMU, while commanding motion) since it.
+        # Camera health (module docstring): the latest new frame's verdict, the last distinct picture and
+        # when it arrived, and since when motion has been commanded without a break (None: not now).
         self.camera_ok = True
         self.camera_fault: str | None = None  # None, "blank" or "stale"
         self._last_image: np.ndarray | None = None
-        self._moved = False
-        self._last_command_tick = -(10**9)  # the last tick with a non-zero command
+        self._distinct_at = 0.0
+        self._motion_since: float | None = None
         self.debug = {"state": self.state}
         self.report = Report(self.state)
 
@@ -388,8 +385,11 @@ class Lander:
             self.state, tuple(self.boxes), self.decision_time, *self._report_extra(), camera_ok=self.camera_ok
         )
         rc = np.clip(rc, -1.0, 1.0).astype(np.float32)
-        if np.any(np.abs(rc) > 1e-3):
-            self._last_command_tick = self.tick
+        moving = max(abs(float(rc[0])), abs(float(rc[1])), abs(float(rc[3])), float(rc[2])) >= MOTION_STICK
+        if not moving:
+            self._motion_since = None
+        elif self._motion_since is None:
+            self._motion_since = self.time
         self.tick += 1
         return rc
 
@@ -420,11 +420,6 @@ class Lander:
             self.height = max(0.0, self.height + float(self.velocity[2]) * self.spec.control_dt)
         if self.tick > 0:  # the velocity now stands for the last control period's
             dead_reckon(self.position, self.velocity, self.spec.control_dt)
-        # The camera moved since the last new frame: a moving camera must see a change. Only while the
-        # drone commands motion (or within SETTLE_TIME of it): a commanded hover is held by the firmware.
-        commanding = self.tick - self._last_command_tick <= self._settle_ticks
-        moving = float(np.linalg.norm(imu[0:3])) > STILL_SPEED or abs(float(imu[8])) > STILL_YAW_RATE
-        self._moved = self._moved or (commanding and moving)
         new_frame = self._refix(observation)
         # Height from the range sensor over the lab's flat floor: PnP's z degrades by up to ~0.14 m when
         # Level I hides some of the tags, the sensor does not. The offset from the sensor's zero (the
@@ -464,14 +459,19 @@ class Lander:
         same = self._last_image is not None and np.array_equal(image, self._last_image)
         if not same:
             self._last_image = image.copy()
+            self._distinct_at = self.time
             b = BLANK_BLOCK
             h, w = image.shape[0] // b * b, image.shape[1] // b * b
             blocks = image[:h, :w].reshape(h // b, b, w // b, b, -1).mean(axis=(1, 3, 4))
             blank = float(blocks.max() - blocks.min()) < BLANK_SPREAD
             self.camera_fault = "blank" if blank else None
-        elif self.camera_fault is None and self._moved:
-            self.camera_fault = "stale"  # stays stale until a frame that differs arrives
-        self._moved = False
+        elif (
+            self.camera_fault is None
+            and self._motion_since is not None
+            and self._motion_since <= self._distinct_at
+            and self.time - self._distinct_at >= STALE_TIME
+        ):
+            self.camera_fault = "stale"  # unchanged under commanded motion; until a frame that differs
         self.camera_ok = self.camera_fault is None
 
     @property
