@@ -43,4 +43,6 @@ params:
   heading_gain: 1.0         # 1/s: yaw rate per radian off facing the tag board
   fix_gain: 0.5             # weight of each PnP fix against dead reckoning
   min_tags: 2               # board tags in view for a PnP fix
+  fix_timeout: 3.0         # s without a PnP fix: stop the cruise and hover until one returns (dead
+                            #   reckoning on a biased IMU drifts without bound; null: the paper's)
   tag_backend: pupil        # pupil (AprilTag 3) or opencv (aruco)

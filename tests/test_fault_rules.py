@@ -401,3 +401,35 @@ def test_the_perception_fault_seam_is_applied_and_kept_across_reset(spec):
         oracle.act(obs)
     assert oracle.perception_faults.box_calls
     assert [c for _, c in oracle.boxes] == [1.0, pytest.approx(0.97)]
+
+
+# ----------------------------------------------------------------------------------------- lost fixes
+class LostLocalizer(Localizer):
+    """Fixes while ``ok``, none otherwise."""
+
+    ok = True
+
+    def locate(self, tags, prior=None) -> PoseFix:
+        fix = super().locate(tags, prior)
+        return fix if self.ok else NO_FIX
+
+
+def test_without_a_fix_for_fix_timeout_the_cruise_stops_and_hovers_until_one_returns(spec):
+    lander, _ = paper(spec, fix_timeout=1.0)
+    lander.localizer = loc = LostLocalizer()
+    feed = Feed()
+    feed.velocity_body = np.array([-0.12, 0.0, 0.0])  # a biased IMU: it reads a backward drift
+    cruising = fly(lander, feed, 0.5, moving_texture=True)
+    assert lander.state == "normal" and cruising[-1][1] > 0.1
+    loc.ok = False
+    lost = fly(lander, feed, 2.0, moving_texture=True)
+    assert any(a[1] > 0.1 for a in lost[: round(0.9 / DT)])  # dead reckoning, within the timeout ...
+    assert all(np.array_equal(a, ZEROS) for a in lost[round(1.2 / DT) :])  # ... then it hovers
+    loc.ok = True
+    back = fly(lander, feed, 0.3, moving_texture=True)
+    assert back[-1][1] > 0.1  # a fix again: cruising
+    lander2, _ = paper(spec)  # the default (the paper's): dead-reckon for as long as it takes
+    lander2.localizer = loc2 = LostLocalizer()
+    fly(lander2, feed, 0.5, moving_texture=True)
+    loc2.ok = False
+    assert fly(lander2, feed, 2.0, moving_texture=True)[-1][1] > 0.1

@@ -212,6 +212,11 @@ class LanderParams(BaseModel):
     """Weight of a new PnP fix against the dead-reckoned position (1: take the fix as is)."""
     min_tags: int = Field(2, ge=1, le=6)
     """Fewest board tags in view for a PnP fix (two or more avoid the one-tag flip ambiguity)."""
+    fix_timeout: float | None = Field(None, gt=0.0)
+    """Without a PnP fix for this long, a cruise stops: the drone hovers (the firmware holds it) until a
+    fix returns, s. Dead reckoning on an IMU whose bias is unknown drifts without bound: under a 0.12 m/s
+    velocity bias the estimate stood still while the drone flew on into the tag board. None: dead-reckon
+    for as long as it takes (the paper's assumption of a healthy IMU); 3.0 in the shipped agents."""
     tag_backend: Literal["pupil", "opencv"] = "pupil"
     """AprilTag detector (see :class:`~marl_land.perception.apriltag.TagDetector`)."""
     camera_check: bool = False
@@ -571,11 +576,18 @@ class Lander:
         """The held velocity command towards ``target`` (x, y), or None once within arrive_tolerance.
 
         A new command is computed only when the last one has been held for ``command_hold``; arrival is
-        checked then too.
+        checked then too. Without a fix for ``fix_timeout`` it hovers (zeros) instead.
         """
+        p = self.params
+        if (
+            p.fix_timeout is not None
+            and self.last_fix_time is not None
+            and self.time - self.last_fix_time > p.fix_timeout
+        ):
+            self._release_hold()  # lost: hover until a fix returns, rather than fly on a drifting estimate
+            return np.zeros(4)
         if self._held is not None and self.tick < self._hold_until:
             return self._held
-        p = self.params
         err = self._inside_area(target) - self.position[:2]
         if float(np.linalg.norm(err)) < p.arrive_tolerance:
             self._release_hold()
