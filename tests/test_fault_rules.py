@@ -17,7 +17,7 @@ from marl_land.config import load_agent, load_world
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.pnp import NO_FIX, PoseFix
 from marl_land.policies.flight import RANGE_MAX
-from marl_land.policies.lander import STALE_TIME, LanderSpec
+from marl_land.policies.lander import RECOVER_TIME, STALE_TIME, LanderSpec
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
 from marl_land.policies.registry import lander_spec
 from marl_land.policies.tracking_lander import TrackingLander, TrackingLanderParams
@@ -424,7 +424,9 @@ def test_without_a_fix_for_fix_timeout_the_cruise_stops_and_hovers_until_one_ret
     loc.ok = False
     lost = fly(lander, feed, 2.0, moving_texture=True)
     assert any(a[1] > 0.1 for a in lost[: round(0.9 / DT)])  # dead reckoning, within the timeout ...
-    assert all(np.array_equal(a, ZEROS) for a in lost[round(1.2 / DT) :])  # ... then it hovers
+    assert all(a[1] < -0.05 for a in lost[round(1.1 / DT) :])  # ... then it backs away from the board ...
+    hover = fly(lander, feed, RECOVER_TIME, moving_texture=True)
+    assert all(np.array_equal(a, ZEROS) for a in hover[round(3.2 / DT) :])  # ... then hovers
     loc.ok = True
     back = fly(lander, feed, 0.3, moving_texture=True)
     assert back[-1][1] > 0.1  # a fix again: cruising

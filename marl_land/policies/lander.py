@@ -128,6 +128,10 @@ BLANK_SPREAD = 3.0
 levels is blank (featureless: a black frame; a lit scene spans tens of levels)."""
 BLANK_BLOCK = 20
 """Block size of the blank check, px (block means average pixel noise out)."""
+RECOVER_SPEED = 0.1
+"""Speed at which a drone without a fix for ``fix_timeout`` backs away from the tag board, m/s."""
+RECOVER_TIME = 4.0
+"""How long it backs away before it hovers and waits for a fix, s (0.4 m at :data:`RECOVER_SPEED`)."""
 MOTION_STICK = 0.1
 """A command with a horizontal or yaw stick, or a climb, of at least this (rc units: 10 cm/s, 10 deg/s)
 moves the camera: a picture unchanged for :data:`STALE_TIME` under it is stale."""
@@ -213,10 +217,12 @@ class LanderParams(BaseModel):
     min_tags: int = Field(2, ge=1, le=6)
     """Fewest board tags in view for a PnP fix (two or more avoid the one-tag flip ambiguity)."""
     fix_timeout: float | None = Field(None, gt=0.0)
-    """Without a PnP fix for this long, a cruise stops: the drone hovers (the firmware holds it) until a
-    fix returns, s. Dead reckoning on an IMU whose bias is unknown drifts without bound: under a 0.12 m/s
-    velocity bias the estimate stood still while the drone flew on into the tag board. None: dead-reckon
-    for as long as it takes (the paper's assumption of a healthy IMU); 3.0 in the shipped agents."""
+    """Without a PnP fix for this long, a cruise stops: the drone backs away from the board at
+    :data:`RECOVER_SPEED` for :data:`RECOVER_TIME` (more tags come into view), then hovers (the firmware
+    holds it) until a fix returns, s. Dead reckoning on an IMU whose bias is unknown drifts without bound:
+    under a 0.12 m/s velocity bias the estimate stood still while the drone flew on into the tag board.
+    None: dead-reckon for as long as it takes (the paper's assumption of a healthy IMU); 3.0 in the
+    shipped agents."""
     tag_backend: Literal["pupil", "opencv"] = "pupil"
     """AprilTag detector (see :class:`~marl_land.perception.apriltag.TagDetector`)."""
     camera_check: bool = False
@@ -576,16 +582,19 @@ class Lander:
         """The held velocity command towards ``target`` (x, y), or None once within arrive_tolerance.
 
         A new command is computed only when the last one has been held for ``command_hold``; arrival is
-        checked then too. Without a fix for ``fix_timeout`` it hovers (zeros) instead.
+        checked then too. Without a fix for ``fix_timeout`` it backs away from the board, then hovers.
         """
         p = self.params
-        if (
-            p.fix_timeout is not None
-            and self.last_fix_time is not None
-            and self.time - self.last_fix_time > p.fix_timeout
-        ):
-            self._release_hold()  # lost: hover until a fix returns, rather than fly on a drifting estimate
-            return np.zeros(4)
+        if p.fix_timeout is not None and self.last_fix_time is not None:
+            lost_for = self.time - self.last_fix_time - p.fix_timeout
+            if lost_for > 0.0:
+                # Lost: not on a drifting estimate. Back away from the board (it then shows more tags),
+                # then hover until a fix returns.
+                self._release_hold()
+                if lost_for > RECOVER_TIME:
+                    return np.zeros(4)
+                back = (-RECOVER_SPEED * math.cos(self.heading), -RECOVER_SPEED * math.sin(self.heading), 0.0)
+                return velocity_rc(back, self.yaw, self.heading, p.heading_gain)
         if self._held is not None and self.tick < self._hold_until:
             return self._held
         err = self._inside_area(target) - self.position[:2]
