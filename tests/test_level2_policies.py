@@ -496,10 +496,11 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
         if name in landed
     }
     print(f"\nLevel II states (s): {states}; Level I landed at {landed.get('level_1', {}).get('time')}")
-    print(f"decision: f = {level2.f} px > sigma = {level2.sigma_px} px at {level2.decision_time} s")
+    print(f"decision: jump f = {level2.jump_f} px > sigma = {level2.sigma_px} px at {level2.decision_time} s")
     print(f"landing errors (m): {error}; wall {wall:.1f} s for {sim.time:.1f} s simulated")
     assert sequence == ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
-    assert level2.f is not None and level2.f > level2.sigma_px
+    # The jump exceeded sigma (with the shipped site check it may be confirmed a sample later).
+    assert level2.jump_f is not None and level2.jump_f > level2.sigma_px
     assert level2.detector_backend in ("onnx", "torch")
     assert not crashed
     assert landed["level_1"]["on_target"] and landed["level_1"]["surface"] == "pad"

@@ -70,6 +70,7 @@ def assert_pose(
 @EXACT
 @given(st.integers(0, 2**32 - 1), st.sampled_from(range(len(KS))))
 @example(seed=43664, k=2)  # a grazing view where SQPnP settles at 6 px RMS: IPPE recovers it
+@example(seed=306764, k=3)  # SQPnP's wrong basin at only 1.2 px RMS on the 120 deg lens, 5 m off
 def test_all_tags_exact_projections_recover_the_pose(seed: int, k: int) -> None:
     T = random_body_pose(np.random.default_rng(seed))
     fix = Localizer(KS[k], None, T_BODY_CAMERA, BOARD).locate(detections_from(T @ T_BODY_CAMERA, KS[k]))

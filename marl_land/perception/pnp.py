@@ -43,6 +43,10 @@ __all__ = ["NO_FIX", "Localizer", "PoseFix"]
 # SolvePnPMethod docs): top-left, top-right, bottom-right, bottom-left, i.e. the documented
 # (BL, BR, TR, TL) order reversed.
 _IPPE_ORDER = [3, 2, 1, 0]
+
+SUSPECT_RMSE_PX = 0.5
+"""A multi-tag SQPnP solution fitting worse than this (RMS, pixels) is checked against IPPE's planar
+solutions, which replace it when they fit at least twice as well (a wrong basin)."""
 # solvePnPRefineLM's default stop (20 iterations, FLT_EPSILON change) leaves SQPnP's own ~1e-3 m slack
 # in some wide-angle views; a tighter stop costs a few more iterations on 24 points.
 _LM_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-12)
@@ -388,18 +392,15 @@ class Localizer:
         rvec, tvec = cv2.solvePnPRefineLM(
             obj[inliers], img[inliers], self.K, self.dist, rvec, tvec, _LM_CRITERIA
         )
-        if (
-            self.max_rmse_px is not None
-            and self._rmse(obj[inliers], img[inliers], rvec, tvec) > self.max_rmse_px
-        ):
-            # SQPnP can settle in the wrong basin for a planar board seen at a grazing angle (one exact,
-            # noise-free view in some 10^4 random ones: 6 px RMS); IPPE solves the planar case in closed
-            # form and gives both of its solutions. Tried only where the fix would be rejected otherwise,
-            # so every fix SQPnP gets right stays bit for bit the same.
+        rmse = self._rmse(obj[inliers], img[inliers], rvec, tvec)
+        if rmse > SUSPECT_RMSE_PX:
+            # SQPnP can settle in the wrong basin for a planar board seen at a grazing angle (exact,
+            # noise-free views: 6 px RMS in one of some 10^4, 1.2 px on a 120 deg lens, 5 m off); IPPE
+            # solves the planar case in closed form and gives both of its solutions. Taken only when it
+            # fits at least twice as well, so a fix SQPnP gets right (IPPE then finds the same minimum)
+            # stays bit for bit the same.
             better = self._planar(obj[inliers], img[inliers])
-            if better is not None and self._rmse(obj[inliers], img[inliers], *better) < self._rmse(
-                obj[inliers], img[inliers], rvec, tvec
-            ):
+            if better is not None and self._rmse(obj[inliers], img[inliers], *better) < 0.5 * rmse:
                 rvec, tvec = better
                 method = method.replace("sqpnp", "ippe")
         return rvec, tvec, inliers, method

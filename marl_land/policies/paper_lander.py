@@ -119,6 +119,9 @@ class PaperLander(AvoidingLander):
         self.tracks_max = max(1, len(self.spec.higher_sites))
         """How many drones this one waits for (K), hence at most this many tracks."""
         self.f: float | None = None
+        self.jump_f: float | None = None
+        """The largest f(t) above sigma of the wait, px (the jump a decision rests on; the site check may
+        confirm it at a later sample, whose f is then small)."""
         self.kept: list[np.ndarray] = []
         self.centres: list[np.ndarray] = []
         # The open tracks' centres at their last sample (None: that sample had no box for it), whether each
@@ -187,6 +190,8 @@ class PaperLander(AvoidingLander):
             if i in match:
                 f, j = match[i]
                 fs.append(f)
+                if f > self.sigma_px:
+                    self.jump_f = max(f, self.jump_f or 0.0)
                 jumped = self._pending[i] or f > self.sigma_px
                 # The paper: a jump means landed. With the site check, only once the box is on a site.
                 if jumped and (not self.params.site_check or self.on_site(self.kept[j])):
