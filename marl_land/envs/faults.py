@@ -57,6 +57,8 @@ WORLD_KINDS = frozenset({"gust"})
 
 
 def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    """A uniform draw from ``[low, high]``, without consuming the generator when the range is a point
+    (the scenario draws of :mod:`marl_land.envs.landing` use it too)."""
     lo, hi = bounds
     return float(lo) if lo == hi else float(rng.uniform(lo, hi))
 

@@ -94,7 +94,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
-from marl_land.envs.faults import SENSOR_KINDS, acting, draw_faults, of_drone
+from marl_land.envs.faults import SENSOR_KINDS, _uniform, acting, draw_faults, of_drone
 from marl_land.envs.sensors import Box, Sensors, observation_space
 from marl_land.sim.world import World
 
@@ -122,11 +122,6 @@ def _spec(value: object, model: type, what: str) -> Any:
         except ValidationError as err:
             raise ValueError(_format_error(what, err)) from None
     raise ValueError(f"{what}: expected a mapping or {model.__name__}, got {type(value).__name__}")
-
-
-def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
-    lo, hi = bounds
-    return float(lo) if lo == hi else float(rng.uniform(lo, hi))
 
 
 def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Generator) -> dict[str, Any]:
