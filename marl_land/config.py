@@ -186,6 +186,177 @@ class CameraSpec(_Spec):
         return self
 
 
+# --------------------------------------------------------------------------------------------- sensors
+# Errors of the sensors a policy reads (marl_land.envs.sensor_models applies IMU, range and barometer
+# errors, marl_land.envs.video_link the video link and motion blur, marl_land.sim.estimator the firmware's
+# drifting position estimate). Each model is off (ideal) unless given; each field's default
+# is the documented figure of the part named in its docstring or, where the drone's part is not published,
+# an assumption, marked as such. ``SensorsSpec.documented(airframe)`` turns on every model the airframe has.
+DEG = math.pi / 180.0
+
+
+class ImuSpec(_Spec):
+    """Errors of the ``"imu"`` observation's attitude and body rates (the firmware's estimator).
+
+    Gyro figures are the Bosch BMI160's (the IMU of the Intel Aero compute board a QDrone carries; the
+    Tello's IMU part is not published, so it is assumed to be of the same consumer-MEMS class).
+    """
+
+    gyro_noise_density: NonNegFloat = 0.007 * DEG
+    """White rate noise, rad/s/sqrt(Hz) (BMI160 datasheet: 0.007 deg/s/sqrt(Hz)); the per-sample standard
+    deviation is this times sqrt(sample rate)."""
+    gyro_bias_std: NonNegFloat = 0.1 * DEG
+    """Residual rate bias after the firmware's at-rest calibration, rad/s, drawn per episode and axis
+    (assumption: the BMI160's +-3 deg/s zero-rate offset is calibrated out at power-on to about 0.1 deg/s)."""
+    gyro_bias_walk: NonNegFloat = 0.0005 * DEG
+    """Bias random walk, rad/s/sqrt(s) (assumption: consumer-MEMS class; the datasheet gives none)."""
+    tilt_error_std: NonNegFloat = 0.5 * DEG
+    """Roll and pitch error of the attitude estimator (gyro + accelerometer fusion), rad, a first-order
+    Gauss-Markov process (assumption: a complementary filter's error under the accelerations of
+    indoor flight)."""
+    tilt_error_time: PositiveFloat = 5.0
+    """Correlation time of the roll and pitch error, s (assumption)."""
+    yaw_drift: bool = True
+    """Yaw is the integrated z rate with its bias (no magnetometer heading indoors), so it drifts."""
+    velocity_noise_std: NonNegFloat = 0.03
+    """White noise on the reported horizontal body velocity, m/s per sample (assumption: optical-flow
+    velocity at 1 m height). Its drift is the position estimate's (:class:`PositionEstimateSpec`)."""
+    vertical_velocity_noise_std: NonNegFloat = 0.01
+    """White noise on the reported vertical velocity, m/s per sample (assumption: ToF and barometer
+    fused, smoother than flow)."""
+
+
+class RangeSpec(_Spec):
+    """The downward time-of-flight range sensor behind ``"height"``.
+
+    The Tello's ToF part is not published: figures of ST's VL53L1X (datasheet DS12385), a sensor of its
+    class, are assumed. A reading it cannot make reads :data:`~marl_land.sim.world.RANGE_MAX` (no return),
+    as a ToF dropout fault does.
+    """
+
+    noise_std: NonNegFloat = 0.005
+    """Ranging noise, m (1 sigma; VL53L1X: about 5 mm repeatability)."""
+    noise_fraction: NonNegFloat = 0.01
+    """Noise growing with range, fraction of it (VL53L1X: ranging error within about 1-3 % of range)."""
+    min_range: NonNegFloat = 0.0
+    """Closer than this it reads this, m. The VL53L1X's 4 cm are from its face; readings here are from the
+    lowest collider, and the sensor sits higher than that on both airframes, so 0 (assumption)."""
+    max_range: PositiveFloat = 4.0
+    """Beyond this no return, m (VL53L1X long-distance mode, dark: 4 m)."""
+    fov_deg: Annotated[float, Field(ge=0, lt=90)] = 27.0
+    """Full cone of the footprint, deg (VL53L1X: 27 deg); its centre and four rays on its rim are cast."""
+    edge_tolerance: PositiveFloat = 0.1
+    """A footprint that is not one plane by more than this fraction of the range (an edge, a step, another
+    drone under part of it) gives a mixed return, which reads invalid (assumption: the sensor flags a
+    mixed return rather than averaging it)."""
+    dropout_prob: Annotated[float, Field(ge=0, le=1)] = 0.01
+    """Chance that a reading gives no return, per sample (assumption)."""
+
+
+class BaroSpec(_Spec):
+    """The barometer behind ``"baro"`` (pressure altitude above the take-off point, m).
+
+    Figures of the TE MS5611 (the Intel Aero board's barometer; the Tello's part is not published and is
+    assumed of the same class)."""
+
+    noise_std: NonNegFloat = 0.1
+    """White altitude noise, m (MS5611: 0.012 mbar RMS at OSR 4096, about 0.10 m)."""
+    drift_walk: NonNegFloat = 0.01
+    """Random walk of the reference (room pressure, sensor temperature), m/sqrt(s) (assumption: 0.3 m
+    over 15 minutes of flight)."""
+
+
+class PositionEstimateSpec(_Spec):
+    """The firmware's horizontal position and velocity estimate from downward optical flow (the Tello's
+    vision positioning system). The firmware holds and tracks the *estimate*, so the drone drifts; the
+    ``"imu"`` velocity is the same estimate.
+
+    The error is a leaky integral of a Gauss-Markov velocity error: stationary spread ``drift_std`` at
+    ``height_ref``, proportional to height above it (flow measures angle; height scales it).
+    """
+
+    drift_std: NonNegFloat = 0.15
+    """Stationary standard deviation of the horizontal position error at ``height_ref``, m (DJI's Tello
+    spec: hovering accuracy +-0.3 m horizontal with vision positioning, read as 2 sigma)."""
+    velocity_time: PositiveFloat = 2.0
+    """Correlation time of the velocity error, s (assumption)."""
+    position_time: PositiveFloat = 20.0
+    """Time over which the position error is pulled back (the flow tracks features it can re-find), s
+    (assumption)."""
+    height_ref: PositiveFloat = 1.0
+    """Height at which ``drift_std`` holds, m; below ``min_height`` the error scales as at it."""
+    min_height: PositiveFloat = 0.3
+    """Lower edge of the vision positioning range, m (DJI's Tello spec: 0.3-6 m)."""
+
+
+class VideoLinkSpec(_Spec):
+    """The video link between camera and policy: the Tello's Wi-Fi H.264 stream.
+
+    Applied to the rendered frame in this order: H.264 encode and decode at the bitrate (scaled to the
+    render size), then loss of frames in bursts, then a latency per frame.
+    """
+
+    bitrate_kbps: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = 3000.0
+    """H.264 bitrate at the camera's nominal resolution, kbit/s; ``None`` skips the codec (assumption: DJI
+    does not publish the Tello stream's; 3 Mbit/s at 960x720 30 fps, the figure the Tello twin's stream
+    uses, :data:`marl_land.tello.video.BITRATE`)."""
+    gop: Annotated[int, Field(ge=1, le=600)] = 30
+    """Frames between key frames."""
+    drop_prob: Annotated[float, Field(ge=0, le=1)] = 0.02
+    """Chance that a frame is lost outside a burst (assumption)."""
+    burst_prob: Annotated[float, Field(ge=0, le=1)] = 0.005
+    """Chance per frame that a loss burst starts (assumption: Wi-Fi interference)."""
+    burst_frames: Annotated[float, Field(ge=1, le=300)] = 10.0
+    """Mean length of a loss burst, frames (geometric; assumption)."""
+    latency: NonNegFloat = 0.12
+    """Mean capture-to-policy delay, s (assumption: 100-150 ms of encode, Wi-Fi and decode reported for
+    the Tello stream); added to the scenario's ``image_latency``."""
+    jitter: NonNegFloat = 0.02
+    """Standard deviation of the delay per frame, s (frames never overtake each other; assumption)."""
+
+
+class MotionBlurSpec(_Spec):
+    """Blur of the image during the exposure from the camera's rotation (a line kernel along the image
+    motion at the image centre)."""
+
+    exposure: Annotated[float, Field(ge=0, le=0.1)] = 0.008
+    """Exposure time, s (assumption: indoor auto-exposure; the OV7251 and the Tello's sensor publish
+    none)."""
+
+
+class SensorsSpec(_Spec):
+    """Which sensor errors a drone has; each ``None`` is ideal (the truth, as the first version had)."""
+
+    imu: ImuSpec | None = None
+    range: RangeSpec | None = None
+    baro: BaroSpec | None = None
+    position_estimate: PositionEstimateSpec | None = None
+    video: VideoLinkSpec | None = None
+    motion_blur: MotionBlurSpec | None = None
+
+    @classmethod
+    def documented(cls, airframe: str) -> SensorsSpec:
+        """Every model the airframe's drone has, at the documented values: a Tello has all of them; the
+        QDrone-like ``level1_quad`` has its IMU, range sensor, barometer and motion blur, but no flow
+        positioning (the paper's lab gives it motion capture) and no video link (its camera is wired to
+        its onboard computer)."""
+        if airframe == "tello":
+            return cls(
+                imu=ImuSpec(),
+                range=RangeSpec(),
+                baro=BaroSpec(),
+                position_estimate=PositionEstimateSpec(),
+                video=VideoLinkSpec(),
+                motion_blur=MotionBlurSpec(),
+            )
+        return cls(imu=ImuSpec(), range=RangeSpec(), baro=BaroSpec(), motion_blur=MotionBlurSpec())
+
+    @property
+    def ideal(self) -> bool:
+        """No model is on."""
+        return all(getattr(self, f) is None for f in type(self).model_fields)
+
+
 class StartSpec(_Spec):
     position: FiniteVec3
     """World position of the body origin, m; z = 0 starts the drone resting on the ground."""
@@ -201,6 +372,8 @@ class DroneSpec(_Spec):
     camera: CameraSpec
     site: SiteSpec
     """Where this drone lands (its pad or zone)."""
+    sensors: SensorsSpec = SensorsSpec()
+    """Errors of the drone's sensors (:class:`SensorsSpec`); the default is ideal."""
     priority: Annotated[int, Field(ge=1)] | None = None
     """1 is the highest. ``None``: the drone's place in the world file's list (1-based). Priorities are
     distinct and follow the list: a drone waits for every drone above it."""
@@ -497,6 +670,9 @@ FAULT_SWEEP = "scenario.faults"
 """The sweep key that flies one of the scenario's faults per cell."""
 NO_FAULT = "none"
 """The sweep value of ``scenario.faults`` that flies a cell without any of the scenario's faults."""
+SENSORS_SWEEP = "scenario.sensors"
+"""The sweep key that flies each cell with one sensor setting (``world``, ``ideal``, ``documented``)."""
+SENSOR_SETTINGS = ("world", "ideal", "documented")
 
 
 class ScenarioSpec(_Range):
@@ -518,6 +694,10 @@ class ScenarioSpec(_Range):
     """Delay of both image streams (capture to delivery), s."""
     camera_rate_hz: dict[str, Annotated[float, Field(gt=0, le=240)]] = {}
     """Drone name -> override of its camera's frame rate, Hz."""
+    sensors: Literal[SENSOR_SETTINGS] = "world"
+    """Sensor errors of every drone: ``world`` as each drone's ``sensors`` says, ``ideal`` none,
+    ``documented`` every model of its airframe at the documented values (:meth:`SensorsSpec.documented`).
+    An experiment may sweep it (``scenario.sensors: [ideal, documented]``)."""
     faults: dict[str, FaultSpec] = {}
     """Name -> a fault to inject (:class:`_FaultSpec`); every one listed may happen in an episode. An
     experiment's ``sweep`` key ``scenario.faults`` flies one of them per cell instead (or ``none``)."""
@@ -726,8 +906,12 @@ class ExperimentSpec(_Spec):
     def _sweep_keys(cls, sweep: dict[str, list[object]]) -> dict[str, list[object]]:
         for key, values in sweep.items():
             if key.startswith("scenario."):
-                if key != FAULT_SWEEP:
-                    raise ValueError(f"{key!r}: of the scenario only {FAULT_SWEEP!r} can be swept")
+                if key not in (FAULT_SWEEP, SENSORS_SWEEP):
+                    raise ValueError(
+                        f"{key!r}: of the scenario only {FAULT_SWEEP!r} and {SENSORS_SWEEP!r} can be swept"
+                    )
+                if key == SENSORS_SWEEP and (bad := [v for v in values if v not in SENSOR_SETTINGS]):
+                    raise ValueError(f"{key}: {bad} are no sensor settings (one of {list(SENSOR_SETTINGS)})")
             else:
                 _role_param(key)
             if not values:
@@ -753,9 +937,14 @@ class ExperimentSpec(_Spec):
         return self
 
     def scenario_for(self, cell: dict[str, object]) -> ScenarioSpec:
-        """The scenario of a sweep cell: the file's, with only the cell's fault when it sweeps faults."""
-        fault = cell.get(FAULT_SWEEP)
-        return self.scenario if fault is None else self.scenario.only(str(fault))
+        """The scenario of a sweep cell: the file's, with only the cell's fault when it sweeps faults and
+        the cell's sensor setting when it sweeps them."""
+        scenario = self.scenario
+        if (fault := cell.get(FAULT_SWEEP)) is not None:
+            scenario = scenario.only(str(fault))
+        if (setting := cell.get(SENSORS_SWEEP)) is not None:
+            scenario = scenario.model_copy(update={"sensors": str(setting)})
+        return scenario
 
     @model_validator(mode="after")
     def _policies(self) -> ExperimentSpec:
@@ -793,7 +982,7 @@ class ExperimentSpec(_Spec):
             )
         for what, keys in (("params", self.params), ("sweep", self.sweep)):
             for key in keys:
-                if key == FAULT_SWEEP:
+                if key in (FAULT_SWEEP, SENSORS_SWEEP):
                     continue
                 drone, _ = _role_param(key)
                 if drone not in world.drones:

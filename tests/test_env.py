@@ -98,7 +98,7 @@ def test_contracts_spaces_priority_and_infos() -> None:
         assert {"pose", "velocity", "landed", "crashed", "contact_with_other"} <= set(info)
     assert "level_1_bbox" in infos["level_2"] and "level_1_bbox" not in infos["level_1"]
     # No ground truth in observations: only the sensor keys.
-    assert set(obs["level_2"]) == {"image", "image_stamp", "imu", "height"}
+    assert set(obs["level_2"]) == {"image", "image_stamp", "imu", "height", "baro"}
     env.close()
 
 

@@ -53,7 +53,7 @@ def test_fault_sweep_names_faults_of_the_scenario() -> None:
     }
     with pytest.raises(ValueError, match="'bright' is no fault of the scenario"):
         parse_experiment({**data, "sweep": {"scenario.faults": ["dark", "bright"]}})
-    with pytest.raises(ValueError, match="only 'scenario.faults' can be swept"):
+    with pytest.raises(ValueError, match="only 'scenario.faults' and 'scenario.sensors' can be swept"):
         parse_experiment({**data, "sweep": {"scenario.wind_speed": [0.0, 1.0]}})
     spec = parse_experiment({**data, "sweep": {"scenario.faults": ["none", "dark"]}})
     assert spec.scenario_for({"scenario.faults": "none"}).faults == {}

@@ -30,7 +30,7 @@ def test_sb3_env_checker(level2_env) -> None:
 def test_the_other_role_is_flown_by_its_policy() -> None:
     env = marl_land.single_agent_env("level_2", max_cycles=200, render_cameras=True)
     obs, info = env.reset(seed=0)
-    assert set(obs) == {"image", "image_stamp", "imu", "height"} and info["privileged"]
+    assert set(obs) == {"image", "image_stamp", "imu", "height", "baro"} and info["privileged"]
     for _ in range(150):
         obs, reward, term, trunc, info = env.step(np.zeros(4, np.float32))
     # Level I's tag follower took off on its own; the learner's Level II stayed on the ground.

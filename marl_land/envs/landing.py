@@ -17,7 +17,10 @@ Action shape          ``(4,)`` float32 in [-1, 1]: the Tello ``rc`` command ``[l
 Observation           ``Dict``: ``"image"`` each drone's camera at its render size (paper lab: level_1
                       (240, 320, 1) uint8 mono down camera, level_2 (360, 480, 3) uint8 RGB front);
                       ``"image_stamp"`` (1,) capture time s; ``"imu"`` (9,) float32 body velocity
-                      m/s, roll/pitch/yaw rad, body rates rad/s; ``"height"`` (1,) float32 m.
+                      m/s, roll/pitch/yaw rad, body rates rad/s; ``"height"`` (1,) float32 m;
+                      ``"baro"`` (1,) float32 m above the take-off point. With sensor models
+                      (``sensors`` of a drone, or the scenario's ``sensors``) they carry the
+                      sensors' errors (:mod:`marl_land.envs.sensor_models`).
                       With ``oracle_bbox=True`` every drone of role ``level_2`` (one landing in a
                       zone) also gets ``"oracle_bbox"`` (PRIVILEGED): ``[x, y, w, h, visible]`` (5,)
                       of the drone above it, or (K, 5), one row per higher-priority drone, highest
@@ -64,8 +67,8 @@ and in the step that ends its episode, the episode's ``"scenario"`` as drawn.
 
 Arguments (all keyword): ``world`` (name, path or :class:`~marl_land.config.WorldSpec`, default
 ``"paper_lab"``), ``scenario`` (:class:`~marl_land.config.ScenarioSpec` or mapping: start jitter, the
-highest-priority drone's take-off delay, wind, gusts, image noise and latency, camera rates, faults:
-:mod:`marl_land.envs.faults`), ``reward``
+highest-priority drone's take-off delay, wind, gusts, image noise and latency, camera rates, sensor models
+(``sensors: world | ideal | documented``), faults: :mod:`marl_land.envs.faults`), ``reward``
 (:class:`~marl_land.config.RewardSpec` or mapping), ``max_cycles`` (default 4320: 90 s), ``render_mode``
 (``None``, ``"rgb_array"``: an overview frame; ``"human"``: the PyBullet GUI, opened on the first
 :meth:`render`), ``render_cameras`` (``False``: black images, for learning from other features; about 30x
@@ -93,7 +96,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_land.config import RewardSpec, ScenarioSpec, WorldSpec, load_world
+from marl_land.config import RewardSpec, ScenarioSpec, SensorsSpec, WorldSpec, load_world
 from marl_land.envs.faults import SENSOR_KINDS, _uniform, acting, draw_faults, of_drone
 from marl_land.envs.sensors import Box, Sensors, observation_space
 from marl_land.sim.world import World
@@ -163,7 +166,8 @@ def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Gener
 
 
 def apply_scenario(world: WorldSpec, scenario: ScenarioSpec, drawn: Mapping[str, Any]) -> WorldSpec:
-    """The world spec of one episode: starts, wind, camera noise and rates replaced by the drawn values."""
+    """The world spec of one episode: starts, wind, camera noise and rates replaced by the drawn values,
+    and each drone's sensor models by the scenario's ``sensors`` setting."""
     drones = {}
     for name, drone in world.drones.items():
         start = drone.start.model_copy(
@@ -179,7 +183,12 @@ def apply_scenario(world: WorldSpec, scenario: ScenarioSpec, drawn: Mapping[str,
             )
         if name in scenario.camera_rate_hz:
             camera = camera.model_copy(update={"rate_hz": scenario.camera_rate_hz[name]})
-        drones[name] = drone.model_copy(update={"start": start, "camera": camera})
+        sensors = drone.sensors
+        if scenario.sensors == "ideal":
+            sensors = SensorsSpec()
+        elif scenario.sensors == "documented":
+            sensors = SensorsSpec.documented(drone.airframe)
+        drones[name] = drone.model_copy(update={"start": start, "camera": camera, "sensors": sensors})
     wind = world.physics.wind.model_copy(
         update={"steady": tuple(drawn["wind"]), "gust_std": drawn["gust_std"]}
     )

@@ -11,13 +11,17 @@ key                shape, dtype     meaning
 ``"imu"``          (9,) float32     body-frame velocity (FLU, m/s), roll, pitch, yaw (rad, ENU),
                                     body rates (rad/s)
 ``"height"``       (1,) float32     downward range sensor (ToF): lowest collider to the surface
-                                    below, m, clipped to 0..10
+                                    below, m, clipped to 0..10 (10: no return)
+``"baro"``         (1,) float32     barometric altitude above the take-off point, m
 =================  ===============  =================================================================
 
 The velocity in ``"imu"`` is what the Tello's state stream (``vgx, vgy, vgz``) and the QDrone's estimator
-report; it is ideal here (no noise or bias yet). Nothing else -- no position, no other drone's state --
-reaches a policy. A scenario's sensor faults (camera blackout, frozen frame, IMU bias, ToF dropout:
-:mod:`marl_land.envs.faults`) change what is delivered while they act.
+report. Each drone's ``sensors`` (world file, or the scenario's ``sensors: documented``) gives the errors
+of what it reads (:mod:`marl_land.envs.sensor_models`: IMU and attitude, range, barometer; the velocity
+drifts with the firmware's flow estimate, :mod:`marl_land.sim.estimator`); without them every reading is
+the truth. Nothing else -- no position, no other drone's state -- reaches a policy. A scenario's sensor
+faults (camera blackout, frozen frame, IMU bias, ToF dropout: :mod:`marl_land.envs.faults`) change what
+is delivered while they act.
 
 Each captured frame also records, as ground truth for evaluation only, the tight box of each other
 drone's visible pixels in it (:attr:`Sensors.frame_boxes`): from the renderer's segmentation mask, so
@@ -37,6 +41,8 @@ import pybullet as p
 from gymnasium import spaces
 
 from marl_land.envs.faults import acting
+from marl_land.envs.sensor_models import Baro, Imu, Range
+from marl_land.envs.video_link import VideoLink, motion_blur
 from marl_land.geometry import pinhole
 from marl_land.sim.world import RANGE_MAX, World
 
@@ -59,6 +65,7 @@ def observation_space(world: World, name: str) -> spaces.Dict:
             "image_stamp": spaces.Box(0.0, np.inf, (1,), np.float32),
             "imu": spaces.Box(-np.inf, np.inf, (IMU_SIZE,), np.float32),
             "height": spaces.Box(0.0, RANGE_MAX, (1,), np.float32),
+            "baro": spaces.Box(-np.inf, np.inf, (1,), np.float32),
         }
     )
 
@@ -131,17 +138,36 @@ class Sensors:
         self.render = bool(render)
         self.track = tuple(track)
         self.faults = list(faults or [])
-        self.period = 1.0 / world.spec.drones[name].camera.rate_hz
+        spec = world.spec.drones[name]
+        self.period = 1.0 / spec.camera.rate_hz
         space = observation_space(world, name)["image"]
         self._black = np.zeros(space.shape, np.uint8)
+        models = spec.sensors
+        # One stream per model, spawned from the world's seed only for the models a drone has.
+        self.imu_model = None if models.imu is None else Imu(models.imu, world.rng.spawn(1)[0])
+        self.range_model = None if models.range is None else Range(models.range, world.rng.spawn(1)[0])
+        self.baro_model = None if models.baro is None else Baro(models.baro, world.rng.spawn(1)[0])
+        self.blur = models.motion_blur
+        self.link: VideoLink | None = None
+        if models.video is not None:
+            cam = spec.camera
+            render_size = cam.render_resolution or cam.resolution
+            self.link = VideoLink(models.video, cam.resolution, render_size, cam.rate_hz)
+            self._link_rng = world.rng.spawn(1)[0]
+        self._z0 = float(world.drones[name].position[2])  # the barometer's zero: the take-off point
         self.reset()
 
     def reset(self) -> None:
         """Forget all frames; the next :meth:`observe` captures a new one."""
-        # (stamp, image, true boxes of `track`) of frames captured and not yet superseded at delivery.
-        self._frames: deque[tuple[float, np.ndarray, dict[str, Box | None]]] = deque()
+        # (capture stamp, delivery time, image, true boxes of `track`) of the frames captured and not yet
+        # superseded at delivery.
+        self._frames: deque[tuple[float, float, np.ndarray, dict[str, Box | None]]] = deque()
+        if self.link is not None:
+            self.link.reset(self._link_rng)
         self._next_frame = -math.inf
         self._frozen: np.ndarray | None = None  # the picture a frozen_frame fault repeats
+        self._read_at = -math.inf  # when the IMU, range and barometer were last read
+        self._readings: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _capture(self) -> None:
         world, name = self.world, self.name
@@ -157,12 +183,29 @@ class Sensors:
         else:
             image = self._black
             boxes = {other: projected_box(world, name, other) for other in self.track}
-        self._frames.append((world.time, image, boxes))
+        delay = self.latency
+        if self.render and self.blur is not None:
+            image = motion_blur(image, self._camera_rates(), cam.render_intrinsics.K, self.blur.exposure)
+        if self.link is not None:
+            sent = self.link.send(image)
+            if sent is None:  # lost on the link: the policy keeps the frame it has
+                if not self._frames:  # nothing received yet: the stream shows black until a frame comes
+                    self._frames.append((world.time, world.time, self._black, dict.fromkeys(self.track)))
+                return
+            image, link_delay = sent
+            delay += link_delay
+        self._frames.append((world.time, world.time + delay, image, boxes))
 
-    def _delivered(self) -> tuple[float, np.ndarray, dict[str, Box | None]]:
-        """The newest frame captured at least ``latency`` ago (older ones are dropped)."""
-        cutoff = self.world.time - self.latency + 1e-9
-        while len(self._frames) > 1 and self._frames[1][0] <= cutoff:
+    def _camera_rates(self) -> np.ndarray:
+        """The camera's angular velocity in its optical frame (OpenCV), rad/s."""
+        quad = self.world.drones[self.name]
+        return self.world.cameras[self.name].T_body_camera[:3, :3].T @ quad.body_rates
+
+    def _delivered(self) -> tuple[float, float, np.ndarray, dict[str, Box | None]]:
+        """The newest frame delivered by now (older ones are dropped); before the first delivery, the first
+        frame captured."""
+        now = self.world.time + 1e-9
+        while len(self._frames) > 1 and self._frames[1][1] <= now:
             self._frames.popleft()
         return self._frames[0]
 
@@ -174,25 +217,20 @@ class Sensors:
     @property
     def frame_boxes(self) -> dict[str, Box | None]:
         """Ground truth: each tracked drone's box in the image last delivered (``None``: not in view)."""
-        return dict(self._delivered()[2]) if self._frames else dict.fromkeys(self.track)
+        return dict(self._delivered()[3]) if self._frames else dict.fromkeys(self.track)
 
     def observe(self) -> dict[str, np.ndarray]:
         """The drone's observation now (captures a frame if one is due)."""
-        world, name = self.world, self.name
+        world = self.world
         # A small tolerance: control ticks do not fall exactly on frame times in floating point.
         if world.time >= self._next_frame - 1e-9:
             self._capture()
             self._next_frame = max(self._next_frame + self.period, world.time)
-        stamp, image, _ = self._delivered()
-        quad = world.drones[name]
-        r = quad.rotation_matrix
-        v_body = r.T @ np.asarray(quad.velocity)
-        rates = quad.body_rates
-        roll = math.atan2(r[2, 1], r[2, 2])
-        pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-        yaw = math.atan2(r[1, 0], r[0, 0])
-        imu = np.array([*v_body, roll, pitch, yaw, *rates], dtype=np.float32)
-        height = np.array([world.bottom_clearance(name)], dtype=np.float32)
+        stamp, _, image, _ = self._delivered()
+        if world.time != self._read_at or self._readings is None:
+            self._readings = self._read(world.time - self._read_at)
+            self._read_at = world.time
+        imu, height, baro = (a.copy() for a in self._readings)
         if self.faults:
             image = self._faulty(image, imu, height)
         return {
@@ -200,7 +238,40 @@ class Sensors:
             "image_stamp": np.array([stamp], dtype=np.float32),
             "imu": imu,
             "height": height,
+            "baro": baro,
         }
+
+    def _read(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """IMU, range and barometer now, ``dt`` s after the previous reading (``inf`` for the first)."""
+        world, name = self.world, self.name
+        dt = 0.0 if not math.isfinite(dt) else dt
+        quad = world.drones[name]
+        r = quad.rotation_matrix
+        velocity = np.asarray(quad.velocity)
+        drift = world.estimators.get(name)
+        if drift is not None and quad.airborne:
+            velocity = velocity + drift.velocity  # the reported velocity is the firmware's estimate
+        v_body = r.T @ velocity
+        rates = quad.body_rates
+        roll = math.atan2(r[2, 1], r[2, 2])
+        pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
+        yaw = math.atan2(r[1, 0], r[0, 0])
+        imu = np.array([*v_body, roll, pitch, yaw, *rates], dtype=np.float64)
+        if self.imu_model is not None:
+            self.imu_model.apply(imu, dt)
+        if self.range_model is None:
+            reading = world.bottom_clearance(name)
+        else:
+            footprint = world.range_footprint(name, self.range_model.half_angle)
+            reading = self.range_model.read(footprint, quad.airframe.bottom)
+        altitude = float(quad.position[2]) - self._z0
+        if self.baro_model is not None:
+            altitude = self.baro_model.read(altitude, dt)
+        return (
+            imu.astype(np.float32),
+            np.array([reading], dtype=np.float32),
+            np.array([altitude], dtype=np.float32),
+        )
 
     def _faulty(self, image: np.ndarray, imu: np.ndarray, height: np.ndarray) -> np.ndarray:
         """Apply the sensor faults acting now (``imu`` and ``height`` in place); returns the image."""

@@ -3,8 +3,9 @@
 A *variant* is one policy of the experiment (an agent file per drone; the files of the compared drones
 vary) crossed with one cell of the sweep grid; every variant flies the
 same episodes (episode ``i`` seeded ``seed + i``), so variants differ only in what is being compared. A
-sweep may also fly one of the scenario's faults per cell (key ``scenario.faults``;
-:meth:`~marl_land.config.ExperimentSpec.scenario_for`): the episode's other draws stay the same.
+sweep may also fly one of the scenario's faults per cell (key ``scenario.faults``) or one sensor setting
+(key ``scenario.sensors``: ``ideal``, ``documented``; :meth:`~marl_land.config.ExperimentSpec.scenario_for`):
+the episode's other draws stay the same.
 The resolved form is self-contained (world and agent files embedded): it is what ``config.yaml`` stores,
 so ``--resume`` replays exactly what was started even if the files changed since.
 """
@@ -18,6 +19,7 @@ from typing import Any
 
 from marl_land.config import (
     FAULT_SWEEP,
+    SENSORS_SWEEP,
     AgentSpec,
     ExperimentSpec,
     WorldSpec,
@@ -109,7 +111,7 @@ def resolve(spec: ExperimentSpec, source: str | Path = "<experiment>") -> Resolv
         for cell in cells:
             overrides: dict[str, dict[str, Any]] = {d: {} for d in agents}
             for key, value in {**spec.params, **cell}.items():
-                if key == FAULT_SWEEP:  # a scenario cell: ExperimentSpec.scenario_for reads it
+                if key in (FAULT_SWEEP, SENSORS_SWEEP):  # scenario cells: ExperimentSpec.scenario_for
                     continue
                 drone, _, param = key.partition(".")
                 overrides[drone][param] = value

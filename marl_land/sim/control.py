@@ -9,8 +9,10 @@ only send it the ``rc`` command. The cascade:
    Tello SDK's scale). With the sticks centred (horizontal pair, or up/down, within ``HOLD_DEADBAND``) the
    firmware holds position instead, as the Tello's downward vision system and the QDrone's position
    controller do: the set-point becomes ``kp_pos`` times the error to the point where the drone comes to
-   rest (its position plus its braking distance when the sticks were released). The firmware's state
-   estimate is ideal: it uses the true position and velocity, which a policy never sees.
+   rest (its position plus its braking distance when the sticks were released). The position and
+   velocity it works on are the firmware's estimate: the truth plus, for a drone with optical-flow
+   positioning (``sensors.position_estimate``), the drifting error of :mod:`marl_land.sim.estimator`.
+   A policy never sees either.
 2. **Attitude loop**: the desired acceleration fixes the thrust direction (tilt limited), the integrated yaw
    rate the heading; the geometric SO(3) controller of Lee, Leok & McClamroch (2010) gives body torques
    from the attitude and rate errors, with gains set from the airframe's inertia and a chosen bandwidth,

@@ -130,13 +130,23 @@ class Quadrotor:
         return self.mode == "flying"
 
     # ------------------------------------------------------------------------------------- firmware
-    def control(self, rc: Sequence[float], bottom_clearance: float, dt: float) -> None:
+    def control(
+        self,
+        rc: Sequence[float],
+        bottom_clearance: float,
+        dt: float,
+        position_error: Sequence[float] = (0.0, 0.0, 0.0),
+        velocity_error: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> None:
         """Run the firmware for one control period: mode logic, then the controller.
 
         Args:
             rc: normalised ``[lr, fb, ud, yaw]`` in [-1, 1].
             bottom_clearance: the height sensor's reading, m from the lowest collider to the surface below.
             dt: control period, s.
+            position_error, velocity_error: error of the firmware's state estimate, world frame (m, m/s;
+                :mod:`marl_land.sim.estimator`): the controller holds and tracks the estimate, so the
+                drone moves by the error.
         """
         ud = float(rc[2])
         if self.mode == "landed" and ud > TAKEOFF_THRESHOLD:
@@ -151,8 +161,12 @@ class Quadrotor:
         ):
             self.mode = "landed"
         if self.mode == "flying":
+            position, velocity = self.position, self.velocity
+            if any(position_error) or any(velocity_error):
+                position = tuple(a + b for a, b in zip(position, position_error, strict=True))
+                velocity = tuple(a + b for a, b in zip(velocity, velocity_error, strict=True))
             self.rotor_commands = self.controller.compute(
-                rc, self.position, self.rotation, self.velocity, self.angular_velocity, dt
+                rc, position, self.rotation, velocity, self.angular_velocity, dt
             )
         else:
             self.rotor_commands = [0.0, 0.0, 0.0, 0.0]

@@ -46,6 +46,7 @@ from marl_land.sim.camera import (
     pose_matrix,
 )
 from marl_land.sim.control import ControllerGains
+from marl_land.sim.estimator import FlowDrift
 from marl_land.sim.quadrotor import Quadrotor
 from marl_land.sim.renderer import c_stdout_to_stderr, enable_egl, forget_client, resolve_renderer
 from marl_land.sim.tags import create_tag_body
@@ -155,6 +156,15 @@ class World:
                 rng=camera_rngs[name],
             )
         self.gusts = aero.Gusts(phys.wind.gust_std, phys.wind.gust_time_constant, self.rng)
+        # Spawning leaves the gusts' and cameras' streams as they were: a world without sensor models
+        # draws exactly what it drew before they existed.
+        self.estimators: dict[str, FlowDrift] = {
+            name: FlowDrift(self.spec.drones[name].sensors.position_estimate, self.rng.spawn(1)[0])
+            for name in self.names
+            if self.spec.drones[name].sensors.position_estimate is not None
+        }
+        """Drone name -> the error of its firmware's optical-flow estimate (:mod:`marl_land.sim.estimator`);
+        drones without one fly on the truth."""
         self.time = 0.0
         # An explicit light, inside the range the detector's synthetic data is drawn from (PyBullet's
         # implicit default light lies outside it, and the detector then misses Level I more often).
@@ -260,7 +270,13 @@ class World:
             was = quad.mode
             # The firmware reads its height sensor only to detect touch-down while descending.
             clearance = self.bottom_clearance(name) if quad.mode == "flying" and rc[2] < 0 else RANGE_MAX
-            quad.control(rc, clearance, self.control_dt)
+            drift = self.estimators.get(name)
+            if drift is None:
+                quad.control(rc, clearance, self.control_dt)
+            else:
+                # The firmware flies its estimate; the height above the floor scales the flow's error.
+                drift.step(self.control_dt, quad.position[2])
+                quad.control(rc, clearance, self.control_dt, drift.position, drift.velocity)
             if quad.mode != was:
                 self._on_mode_change(name, was)
         for _ in range(self.calls_per_control):
@@ -367,6 +383,19 @@ class World:
         x, y, z = quad.position
         hit = p.rayTest((x, y, z), (x, y, z - RANGE_MAX), physicsClientId=self.client)[0]
         return RANGE_MAX if hit[0] < 0 else max(0.0, hit[2] * RANGE_MAX - quad.airframe.bottom)
+
+    def range_footprint(self, name: str, half_angle: float) -> list[float]:
+        """What a downward range sensor's footprint meets: the lengths (m, from the drone's centre of mass)
+        of five rays, the sensor's axis (body -z: it tilts with the drone) and four on its rim at
+        ``half_angle`` rad from it (body +x, -x, +y, -y); :data:`RANGE_MAX` for a ray that meets nothing."""
+        quad = self.drones[name]
+        origin = np.asarray(quad.position)
+        r = quad.rotation_matrix
+        s, c = math.sin(half_angle), math.cos(half_angle)
+        axes = np.array([(0.0, 0.0, -1.0), (s, 0.0, -c), (-s, 0.0, -c), (0.0, s, -c), (0.0, -s, -c)])
+        ends = origin + RANGE_MAX * (axes @ r.T)
+        hits = p.rayTestBatch([origin.tolist()] * 5, ends.tolist(), physicsClientId=self.client)
+        return [RANGE_MAX if hit[0] < 0 else hit[2] * RANGE_MAX for hit in hits]
 
     def surface_below(self, name: str) -> str:
         """Name of what the drone rests on (its contacts first, else the surface under it)."""

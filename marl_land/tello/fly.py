@@ -14,6 +14,7 @@ observation key    from the Tello
                    yaw = the world file's start heading minus the Tello's yaw (clockwise from
                    power-on), body rates by differencing the attitude
 ``"height"``       ``tof`` (cm -> m)
+``"baro"``         ``baro`` (m), less its first reading (the altitude above the take-off point)
 =================  ===========================================================================
 
 The action ``[lr, fb, ud, yaw]`` in [-1, 1] is sent as ``rc`` (x 100). Two manoeuvres are the Tello's
@@ -39,7 +40,7 @@ TAKEOFF_STICK = 0.2
 
 def observation(
     state: dict[str, Any], frame: np.ndarray, stamp: float, size: tuple[int, int], start_yaw: float,
-    rates: np.ndarray,
+    rates: np.ndarray, baro_zero: float = 0.0,
 ) -> dict[str, np.ndarray]:  # fmt: skip
     """A policy's observation from a Tello state dict and frame (see the module table).
 
@@ -50,6 +51,7 @@ def observation(
         size: the render size ``(width, height)`` the policy expects, pixels.
         start_yaw: the drone's heading at power-on, rad (world ENU).
         rates: body rates, rad/s (FLU).
+        baro_zero: the ``baro`` reading at the take-off point, m.
     """
     import cv2
 
@@ -69,6 +71,7 @@ def observation(
         "image_stamp": np.array([stamp], np.float32),
         "imu": np.array([*v, roll, pitch, yaw, *rates], np.float32),
         "height": np.array([float(state.get("tof", 0)) / 100.0], np.float32),
+        "baro": np.array([float(state.get("baro", 0.0)) - baro_zero], np.float32),
     }
 
 
@@ -126,6 +129,7 @@ def fly(
     last_frame, stamp = None, 0.0
     last_att = None
     rates = np.zeros(3)
+    baro_zero = float(tello.get_current_state().get("baro", 0.0))
     t0 = time.perf_counter()
     tick = 0
     try:
@@ -140,7 +144,7 @@ def fly(
                 d = (att - last_att + math.pi) % (2 * math.pi) - math.pi
                 rates = d / control_dt
             last_att = att
-            obs = observation(state, frame, stamp, size, start_yaw, rates)
+            obs = observation(state, frame, stamp, size, start_yaw, rates, baro_zero)
             action = policy.act(obs)
             name = str(policy.debug.get("state", "n/a"))
             if not states or states[-1][1] != name:

@@ -255,7 +255,7 @@ class TelloTwin:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 writer = imageio.get_writer(path, fps=spec.video_fps, macro_block_size=2)
             next_video_t = 0.0
-            self._update_state(quad, sim, yaw0, z0, accel)
+            self._update_state(quad, sim, yaw0, z0, accel, obs[sdk])
             for t in threads:
                 t.start()
             self.ready.set()
@@ -331,7 +331,7 @@ class TelloTwin:
                 v = np.asarray(quad.velocity, float)
                 accel = (v - prev_v) / control_dt
                 prev_v = v
-                self._update_state(quad, sim, yaw0, z0, accel)
+                self._update_state(quad, sim, yaw0, z0, accel, obs[sdk])
                 stamp = float(obs[sdk]["image_stamp"][0])
                 if stamp != last_stamp:
                     last_stamp = stamp
@@ -425,23 +425,28 @@ class TelloTwin:
         wz = quad.angular_velocity[2]
         return Reading(now, tuple(quad.position), tuple(quad.velocity), self._yaw(quad), wz, quad.mode)
 
-    def _telemetry(self, quad: Any, sim: Any, yaw0: float, z0: float, accel: np.ndarray) -> dict[str, float]:
+    def _telemetry(
+        self, quad: Any, yaw0: float, z0: float, accel: np.ndarray, reading: dict[str, np.ndarray]
+    ) -> dict[str, float]:
         """The state fields (Tello units: deg, dm/s, cm, %, m, s, 0.001 g) from the simulated sensors.
 
-        Attitude: Tello convention (pitch nose up > 0, roll right down > 0, yaw clockwise from the
-        power-on heading, deg). Velocities ``vg*``: the heading frame (x forward, y right, z down), dm/s.
-        Accelerations ``ag*``: specific force in body FRD, 0.001 g (-1000 on ``agz`` at rest).
+        Attitude, velocity, ToF and barometer are the drone's own observation (``reading``: its
+        ``"imu"``, ``"height"`` and ``"baro"``, with the world's sensor errors where it has them,
+        :mod:`marl_land.envs.sensor_models`). Attitude: Tello convention (pitch nose up > 0, roll right
+        down > 0, yaw clockwise from the power-on heading, deg). Velocities ``vg*``: the heading frame
+        (x forward, y right, z down), dm/s. Accelerations ``ag*``: specific force in body FRD, 0.001 g
+        (-1000 on ``agz`` at rest), from the true motion.
         """
+        imu = np.asarray(reading["imu"], float)
+        roll, pitch, yaw = (float(a) for a in imu[3:6])
+        # The body velocity (FLU) back to the heading frame through the reported roll and pitch.
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        tilt = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+        fwd, left, vz = tilt @ imu[0:3]
         r = quad.rotation_matrix
-        roll = math.atan2(r[2, 1], r[2, 2])
-        pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-        yaw = math.atan2(r[1, 0], r[0, 0])
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy, vz = quad.velocity
-        fwd, left = c * vx + s * vy, -s * vx + c * vy
         specific = r.T @ (accel + np.array([0.0, 0.0, G]))  # FLU
         frd = (specific[0], -specific[1], -specific[2])
-        tof = sim.bottom_clearance(self.drone)
+        tof = float(reading["height"][0])
         fw = self.firmware
         return {
             "pitch": -math.degrees(pitch),
@@ -455,15 +460,17 @@ class TelloTwin:
             "tof": tof * 100.0,
             "h": (quad.position[2] - z0) * 100.0,
             "bat": math.ceil(fw.battery) if fw.battery > 0 else 0,
-            "baro": quad.position[2],
+            "baro": float(reading["baro"][0]) + z0,
             "time": fw.flight_time,
             "agx": frd[0] / G * 1000.0,
             "agy": frd[1] / G * 1000.0,
             "agz": frd[2] / G * 1000.0,
         }
 
-    def _update_state(self, quad: Any, sim: Any, yaw0: float, z0: float, accel: np.ndarray) -> None:
-        self._telemetry_now = self._telemetry(quad, sim, yaw0, z0, accel)
+    def _update_state(
+        self, quad: Any, sim: Any, yaw0: float, z0: float, accel: np.ndarray, reading: dict[str, np.ndarray]
+    ) -> None:
+        self._telemetry_now = self._telemetry(quad, yaw0, z0, accel, reading)
         text = state_string(self._telemetry_now)
         with self._lock:
             self._state_text = text
