@@ -198,8 +198,9 @@ DEG = math.pi / 180.0
 class ImuSpec(_Spec):
     """Errors of the ``"imu"`` observation's attitude and body rates (the firmware's estimator).
 
-    Gyro figures are the Bosch BMI160's (the IMU of the Intel Aero compute board a QDrone carries; the
-    Tello's IMU part is not published, so it is assumed to be of the same consumer-MEMS class).
+    Gyro figures are the Bosch BMI160's (the IMU of Intel's Aero platform, whose compute board a QDrone
+    carries; the Tello's IMU part is not published, so it is assumed to be of the same consumer-MEMS
+    class).
     """
 
     gyro_noise_density: NonNegFloat = 0.007 * DEG
@@ -256,8 +257,8 @@ class RangeSpec(_Spec):
 class BaroSpec(_Spec):
     """The barometer behind ``"baro"`` (pressure altitude above the take-off point, m).
 
-    Figures of the TE MS5611 (the Intel Aero board's barometer; the Tello's part is not published and is
-    assumed of the same class)."""
+    Figures of the TE MS5611 (the barometer of Intel's Aero platform; the Tello's part is not published
+    and is assumed of the same class)."""
 
     noise_std: NonNegFloat = 0.1
     """White altitude noise, m (MS5611: 0.012 mbar RMS at OSR 4096, about 0.10 m)."""
