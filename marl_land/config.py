@@ -542,6 +542,43 @@ class StartJitterSpec(_Range):
     """Magnitude of the heading offset, rad (sign random)."""
 
 
+class OccluderSpec(_Spec):
+    """A pillar standing in front of the first tag board, drawn per episode: it hides part of the board
+    from a drone that localises on it (a person, a post, a second board's edge in a real lab). Each range
+    is ``[low, high]``, drawn uniformly; a scalar fixes it."""
+
+    probability: Annotated[float, Field(ge=0, le=1)] = 1.0
+    """Chance per episode that the pillar stands there."""
+    width: tuple[PositiveFloat, PositiveFloat] = (0.1, 0.3)
+    """Its width, m (it is 0.1 m deep and 2.0 m high, on the floor)."""
+    distance: tuple[PositiveFloat, PositiveFloat] = (0.2, 0.4)
+    """From the board's face to the pillar's back, m; the pillar must stand outside the world's flight
+    area (checked when drawn)."""
+    offset: tuple[FiniteFloat, FiniteFloat] = (-0.7, 0.7)
+    """Along the board's width from its centre, m."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scalars(cls, data: object) -> object:
+        if isinstance(data, dict):
+            return {k: _as_range(v) if k != "probability" else v for k, v in data.items()}
+        return data
+
+    @model_validator(mode="after")
+    def _ordered(self) -> OccluderSpec:
+        for name in ("width", "distance", "offset"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: low {lo} exceeds high {hi}")
+        return self
+
+
+OCCLUDER_HEIGHT = 2.0
+"""Height of a scenario's occluding pillar, m."""
+OCCLUDER_DEPTH = 0.1
+"""Depth of a scenario's occluding pillar, m."""
+
+
 class _FaultSpec(_Spec):
     """A fault injected into one episode, drawn per episode like the other scenario ranges.
 
@@ -695,6 +732,8 @@ class ScenarioSpec(_Range):
     """Delay of both image streams (capture to delivery), s."""
     camera_rate_hz: dict[str, Annotated[float, Field(gt=0, le=240)]] = {}
     """Drone name -> override of its camera's frame rate, Hz."""
+    occluder: OccluderSpec | None = None
+    """A pillar in front of the tag board, drawn per episode (:class:`OccluderSpec`); ``None``: none."""
     sensors: Literal[SENSOR_SETTINGS] = "world"
     """Sensor errors of every drone: ``world`` as each drone's ``sensors`` says, ``ideal`` none,
     ``documented`` every model of its airframe at the documented values (:meth:`SensorsSpec.documented`).

@@ -131,3 +131,43 @@ def test_once_landed_the_camera_is_not_read_and_the_command_stays_zero(agent):
             assert not rc.any() and policy.debug["tag_seen"] is False
             sim.step({"level_1": rc})
         assert calls == [] and policy.state == "landed"
+
+
+def _stressed(agent, **params):
+    return agent.model_copy(update={"params": {**agent.params, **params}})
+
+
+def test_stress_behaviours_are_off_by_default_and_drawn_from_the_seed(agent):
+    world_spec = load_world("paper_lab")
+    with World(world_spec) as sim:
+        spec = tag_follower_spec(agent, world_spec, sim.control_dt)
+        calm = TagFollower(spec, validate_params(TagFollowerParams, agent))
+        calm.reset(3)
+        assert calm._hold_left == 0.0 and not calm._abort_pending and calm._detour == []
+        stressed = TagFollower(
+            spec,
+            TagFollowerParams(hold_before_descent=(0.0, 30.0), abort_probability=0.5, detour=[(1.0, 2.0)]),
+        )
+        draws = []
+        for seed in (1, 1, 2):
+            stressed.reset(seed)
+            draws.append((stressed._hold_left, stressed._abort_pending))
+        assert draws[0] == draws[1] and draws[0] != draws[2] and 0.0 <= draws[0][0] <= 30.0
+    with pytest.raises(ValueError, match="hold_before_descent"):
+        validate_params(TagFollowerParams, _stressed(agent, hold_before_descent=[5.0, 1.0]))
+
+
+@pytest.mark.slow
+def test_stress_hold_abort_and_detour_then_land_on_the_pad(agent):
+    world = load_world("paper_lab")
+    calm = level1_episode(world, agent, seed=0)
+    held = level1_episode(world, _stressed(agent, hold_before_descent=5.0), seed=0)
+    aborted = level1_episode(world, _stressed(agent, abort_probability=1.0, abort_height=0.3), seed=0)
+    detoured = level1_episode(world, _stressed(agent, detour=[[1.5, 2.6]], detour_probability=1.0), seed=0)
+    for result in (held, aborted, detoured):
+        assert result["on_pad"] and not result["crashed"] and result["landing_error_m"] < 0.05
+    assert held["time_s"] == pytest.approx(calm["time_s"] + 5.0, abs=1.5)
+    i = aborted["phases"].index("abort")  # a go-around, then a second approach down to the pad
+    assert "servo" in aborted["phases"][i:] and aborted["phases"][-1] == "landed"
+    assert aborted["time_s"] > calm["time_s"] + 3.0
+    assert detoured["phases"][:3] == ["takeoff", "detour", "approach"]

@@ -48,6 +48,7 @@ def level1_episode(
     params = validate_params(TagFollowerParams, agent)
     with World(world, seed=seed) as sim:
         policy = TagFollower(tag_follower_spec(agent, world, sim.control_dt, approach_error), params)
+        policy.reset(seed)  # the episode's draws of the stress behaviours, if the agent has any
         sensors = Sensors(sim, "level_1")
         phases: list[str] = []
         quad = sim.drones["level_1"]

@@ -96,9 +96,20 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from marl_land.config import RewardSpec, ScenarioSpec, SensorsSpec, WorldSpec, load_world
+from marl_land.config import (
+    OCCLUDER_DEPTH,
+    OCCLUDER_HEIGHT,
+    BoardSpec,
+    OccluderSpec,
+    RewardSpec,
+    ScenarioSpec,
+    SensorsSpec,
+    WorldSpec,
+    load_world,
+)
 from marl_land.envs.faults import SENSOR_KINDS, _uniform, acting, draw_faults, of_drone
 from marl_land.envs.sensors import Box, Sensors, observation_space
+from marl_land.geometry import rpy_to_matrix
 from marl_land.sim.world import World
 
 ARENA_MARGIN = 2.0
@@ -162,6 +173,14 @@ def draw_scenario(world: WorldSpec, scenario: ScenarioSpec, rng: np.random.Gener
         raise ValueError(f"scenario.faults: no drone {unknown} in world {world.name} (drones: {world.names})")
     # Last: a scenario with faults draws everything above exactly as the same scenario without them.
     drawn["faults"] = draw_faults(world, scenario.faults, rng)
+    drawn["occluder"] = None
+    if (occ := scenario.occluder) is not None:  # after the faults, for the same reason
+        if not world.boards:
+            raise ValueError(f"scenario.occluder: world {world.name} has no board to stand in front of")
+        _check_occluder(world, occ)
+        stands = rng.uniform() < occ.probability
+        pillar = {key: _uniform(rng, getattr(occ, key)) for key in ("width", "distance", "offset")}
+        drawn["occluder"] = pillar if stands else None
     return drawn
 
 
@@ -193,7 +212,49 @@ def apply_scenario(world: WorldSpec, scenario: ScenarioSpec, drawn: Mapping[str,
         update={"steady": tuple(drawn["wind"]), "gust_std": drawn["gust_std"]}
     )
     physics = world.physics.model_copy(update={"wind": wind})
-    return world.model_copy(update={"drones": drones, "physics": physics})
+    boards = list(world.boards)
+    if drawn.get("occluder"):
+        boards.append(_occluder(world.boards[0], drawn["occluder"]))
+    return world.model_copy(update={"drones": drones, "physics": physics, "boards": boards})
+
+
+def _check_occluder(world: WorldSpec, occ: OccluderSpec) -> None:
+    """Raise ``ValueError`` unless every pillar the ranges allow stands outside the flight area (mission
+    plans keep to it, so none flies into the pillar)."""
+    if world.flight_area is None:
+        return
+    x0, x1, y0, y1 = world.flight_area
+    for distance in occ.distance:
+        for offset in occ.offset:
+            for side in (-0.5, 0.5):
+                post = _occluder(
+                    world.boards[0], {"width": occ.width[1], "distance": distance, "offset": offset}
+                )
+                r = rpy_to_matrix(post.rpy)
+                x, y, _ = np.asarray(post.position) + r[:, 0] * side * post.size[0]
+                if x0 < x < x1 and y0 < y < y1:
+                    raise ValueError(
+                        f"scenario.occluder: a pillar {distance} m from the board at offset {offset} m "
+                        f"stands inside world {world.name}'s flight_area; keep distance and offset so it "
+                        "stays out"
+                    )
+
+
+def _occluder(board: BoardSpec, pillar: Mapping[str, float]) -> BoardSpec:
+    """The drawn pillar as a board standing on the floor in front of ``board`` (an upright board: its y
+    axis up, its face towards z), turned as it is."""
+    r = rpy_to_matrix(board.rpy)
+    centre = (
+        np.asarray(board.position)
+        + r[:, 2] * (pillar["distance"] + OCCLUDER_DEPTH)
+        + r[:, 0] * pillar["offset"]
+    )
+    return BoardSpec(
+        size=(pillar["width"], OCCLUDER_HEIGHT, OCCLUDER_DEPTH),
+        position=(float(centre[0]), float(centre[1]), OCCLUDER_HEIGHT / 2),
+        rpy=board.rpy,
+        color=(0.35, 0.35, 0.38),
+    )
 
 
 class LandingEnv(ParallelEnv, EzPickle):

@@ -28,7 +28,8 @@ class Report:
     Attributes:
         state: its state machine's state (``takeoff``, ``normal``, ``waiting``, ``moving``, ``landing``,
             ``landed`` for the Level II landers; ``takeoff``, ``approach``, ``search``, ``servo``,
-            ``lost``, ``final``, ``landed`` for Level I's tag follower).
+            ``lost``, ``final``, ``landed`` for Level I's tag follower, with ``detour`` and ``abort``
+            under its stress behaviours).
         boxes: the kept detections it used this step (after NMS, best first; empty when it does not
             detect or saw nothing), pixels of its own image.
         decided_at: when it decided that every drone above it has landed, s since its reset (None: not

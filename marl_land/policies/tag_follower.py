@@ -8,11 +8,19 @@ camera's mount, tag id and size, its take-off point and an approach waypoint). P
 
 States (``debug["state"]``, :attr:`report`)::
 
-    takeoff -> approach -> search -> servo -> final -> landed
-                  |           ^        |
-                  +--(tag)----|--------+ (tag seen: servo at once)
-                              +-- lost <-- servo (tag unseen for lost_timeout: stop descending, climb,
-                                           then search around where it was lost)
+    takeoff -> [detour] -> approach -> search -> servo -> final -> landed
+                              |           ^        |  ^     |
+                              +--(tag)----|--------+  |     |
+                                          |           +-- abort <-- (servo or final, once, below
+                                          |                          abort_height: climb, re-approach)
+                                          +-- lost <-- servo (tag unseen for lost_timeout: stop
+                                                       descending, climb, then search where it was lost)
+
+Three behaviours exist to test a lower-priority drone's waiting (``compare_stress``), all off by default,
+each drawn per episode from the policy's seed: ``detour`` (fly through waypoints, e.g. across Level II's
+view, before the approach), ``hold_before_descent`` (hover centred over the tag for a while before
+descending) and ``abort_probability`` (descend to ``abort_height``, climb back to ``reacquire_height`` and
+land on the second approach).
 
 * **approach / search** navigate by dead reckoning: the IMU's body velocity rotated by its attitude and
   integrated from the known take-off point (as a drone with optical flow or VIO does). The search flies a
@@ -39,7 +47,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from marl_land.geometry import rpy_to_matrix, tag_corners_local
 from marl_land.perception.apriltag import TagDetector
@@ -47,7 +55,9 @@ from marl_land.perception.pnp import Localizer
 from marl_land.policies.base import Report
 from marl_land.policies.flight import TOUCHDOWN_CONFIRM, dead_reckon, inside_area, resting
 
-State = Literal["takeoff", "approach", "search", "servo", "lost", "final", "landed"]
+State = Literal["takeoff", "detour", "approach", "search", "servo", "lost", "abort", "final", "landed"]
+Range = float | tuple[float, float]
+"""A fixed value, or ``[low, high]`` drawn uniformly per episode from the policy's seed."""
 
 
 class TagFollowerParams(BaseModel):
@@ -79,6 +89,26 @@ class TagFollowerParams(BaseModel):
     climb_speed: float = Field(0.5, gt=0, le=1.0)
     detector_backend: Literal["pupil", "opencv"] = "pupil"
     quad_decimate: float = Field(1.0, ge=1.0)
+    # Stress behaviours (experiments/compare_stress.yaml): off by default, drawn per episode from the seed.
+    hold_before_descent: Range = 0.0
+    """Hover centred over the tag this long before the first descent, s."""
+    abort_probability: float = Field(0.0, ge=0.0, le=1.0)
+    """Chance per episode of one aborted landing: below ``abort_height`` it climbs back to
+    ``reacquire_height`` and approaches again."""
+    abort_height: float = Field(0.3, gt=0.0)
+    """Height of the aborted landing's lowest point, m (height sensor)."""
+    detour: list[tuple[float, float]] = []
+    """Waypoints ``(x, y)`` (world frame, m) flown at cruise height after take-off, before the approach."""
+    detour_probability: float = Field(1.0, ge=0.0, le=1.0)
+    """Chance per episode that the detour is flown."""
+
+    @field_validator("hold_before_descent")
+    @classmethod
+    def _range(cls, value: Range) -> Range:
+        lo, hi = (value, value) if isinstance(value, int | float) else value
+        if not (0.0 <= lo <= hi and math.isfinite(hi)):
+            raise ValueError(f"expected a finite s >= 0 or [low, high] with 0 <= low <= high, got {value}")
+        return value
 
 
 @dataclass(frozen=True)
@@ -147,6 +177,13 @@ class TagFollower:
         self._search_centre = self._inside_area(self.spec.approach)
         self._yaw = 0.0
         self._down_for = 0.0
+        # The stress behaviours of this episode, drawn from its seed (nothing from the simulator).
+        p, rng = self.params, np.random.default_rng(seed)
+        hold = p.hold_before_descent
+        self._hold_left = float(rng.uniform(*hold)) if isinstance(hold, tuple) else float(hold)
+        self._abort_pending = bool(rng.uniform() < p.abort_probability)
+        flies_detour = rng.uniform() < p.detour_probability
+        self._detour = [np.array(w, dtype=float) for w in p.detour] if flies_detour else []
         self.debug = {"state": self.state}
         self.report = Report(self.state)
 
@@ -166,6 +203,13 @@ class TagFollower:
         if self.state == "takeoff":
             rc = self._transit(self.position[:2], height, p.cruise_height)  # climb in place
             if height >= p.cruise_height - 0.05:
+                self.state = "detour" if self._detour else "approach"
+        if self.state == "detour":
+            while self._detour and np.hypot(*(self._detour[0] - self.position[:2])) < p.approach_tolerance:
+                self._detour.pop(0)
+            if self._detour:
+                rc = self._transit(self._detour[0], height, p.cruise_height)
+            else:
                 self.state = "approach"
         if self.state == "approach":
             approach = self._inside_area(self.spec.approach)
@@ -193,6 +237,14 @@ class TagFollower:
                 rc = self._transit(self.position[:2], height, p.reacquire_height)
             else:
                 rc = self._servo(height)
+        if self.state in ("servo", "final") and self._abort_pending and height <= p.abort_height:
+            self._abort_pending = False
+            self.state = "abort"
+        if self.state == "abort":
+            # A go-around: straight up to the re-acquisition height, then servo again from there.
+            rc = self._transit(self.position[:2], height, p.reacquire_height)
+            if height >= p.reacquire_height - 0.05:
+                self.state = "servo"
         if self.state == "final":
             rc = self._servo(height, final=True)
             # Keep pushing down for a moment on contact: the firmware cuts the motors only while it is
@@ -254,6 +306,9 @@ class TagFollower:
             vz = -p.final_speed
         elif err < max(p.final_tolerance, p.cone_slope * height):
             vz = -p.descent_speed
+            if self._hold_left > 0.0:  # a hover over the tag before the descent (stress behaviour)
+                self._hold_left -= self.spec.control_dt
+                vz = 0.0
         else:
             vz = 0.0  # outside the cone: hold height and centre first
         return np.array([-v_left, v_fwd, vz, 0.0])
