@@ -119,6 +119,11 @@ class Sensors:
             the frame is rendered without a segmentation mask.
         faults: the episode's drawn sensor faults of this drone (:mod:`marl_land.envs.faults`: blackout,
             frozen frame, IMU bias, ToF dropout), applied to what :meth:`observe` delivers.
+
+    The drone's sensor models come from its world spec (``sensors``; the env applies the scenario's
+    setting to it). A rendered frame is blurred by its motion, then sent over the video link (H.264,
+    loss, delay); the blur comes after the camera's own effects (pixel noise), a simplification. A frame
+    lost on the link is never delivered: the policy keeps the one it has.
     """
 
     def __init__(
