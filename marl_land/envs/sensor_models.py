@@ -29,14 +29,8 @@ import math
 import numpy as np
 
 from marl_land.config import BaroSpec, ImuSpec, RangeSpec
+from marl_land.sim.estimator import gauss_markov
 from marl_land.sim.world import RANGE_MAX
-
-
-def gauss_markov(x: np.ndarray, sigma: float, tau: float, dt: float, rng: np.random.Generator) -> np.ndarray:
-    """One step of ``dt`` s of a first-order Gauss-Markov process with stationary standard deviation
-    ``sigma`` and correlation time ``tau`` s (exact discretisation)."""
-    a = math.exp(-dt / tau)
-    return a * x + sigma * math.sqrt(1.0 - a * a) * rng.standard_normal(x.shape)
 
 
 class Imu:

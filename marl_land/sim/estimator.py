@@ -25,6 +25,13 @@ import numpy as np
 from marl_land.config import PositionEstimateSpec
 
 
+def gauss_markov(x: np.ndarray, sigma: float, tau: float, dt: float, rng: np.random.Generator) -> np.ndarray:
+    """One step of ``dt`` s of a first-order Gauss-Markov process with stationary standard deviation
+    ``sigma`` and correlation time ``tau`` s (exact discretisation)."""
+    a = math.exp(-dt / tau)
+    return a * x + sigma * math.sqrt(1.0 - a * a) * rng.standard_normal(x.shape)
+
+
 class FlowDrift:
     """Error of one drone's optical-flow position and velocity estimate (world frame, x and y).
 
@@ -49,12 +56,9 @@ class FlowDrift:
         """Advance the error by ``dt`` s at ``height`` m above the ground (scales the spread)."""
         s = self.spec
         scale = max(height, s.min_height) / s.height_ref
-        a = math.exp(-dt / s.velocity_time)
         # Exact discretisation of the Gauss-Markov velocity error, then the leaky integral (Euler: dt is
         # the control period, two orders below both time constants).
-        self.velocity_error = a * self.velocity_error + self.sigma_u * math.sqrt(
-            1.0 - a * a
-        ) * self.rng.standard_normal(2)
+        self.velocity_error = gauss_markov(self.velocity_error, self.sigma_u, s.velocity_time, dt, self.rng)
         self._u = u = scale * self.velocity_error
         self.position_error = self.position_error + (u - self.position_error / s.position_time) * dt
 

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from marl_land.geometry import rpy_to_matrix
 from marl_land.runner.experiment import Resolved, Variant
 from marl_land.tello.firmware import Firmware, Reading
 from marl_land.tello.protocol import MAX_DATAGRAM, Command, parse, state_string
@@ -255,7 +256,7 @@ class TelloTwin:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 writer = imageio.get_writer(path, fps=spec.video_fps, macro_block_size=2)
             next_video_t = 0.0
-            self._update_state(quad, sim, yaw0, z0, accel, obs[sdk])
+            self._update_state(quad, yaw0, z0, accel, obs[sdk])
             for t in threads:
                 t.start()
             self.ready.set()
@@ -331,7 +332,7 @@ class TelloTwin:
                 v = np.asarray(quad.velocity, float)
                 accel = (v - prev_v) / control_dt
                 prev_v = v
-                self._update_state(quad, sim, yaw0, z0, accel, obs[sdk])
+                self._update_state(quad, yaw0, z0, accel, obs[sdk])
                 stamp = float(obs[sdk]["image_stamp"][0])
                 if stamp != last_stamp:
                     last_stamp = stamp
@@ -440,9 +441,7 @@ class TelloTwin:
         imu = np.asarray(reading["imu"], float)
         roll, pitch, yaw = (float(a) for a in imu[3:6])
         # The body velocity (FLU) back to the heading frame through the reported roll and pitch.
-        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-        tilt = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
-        fwd, left, vz = tilt @ imu[0:3]
+        fwd, left, vz = rpy_to_matrix((roll, pitch, 0.0)) @ imu[0:3]
         r = quad.rotation_matrix
         specific = r.T @ (accel + np.array([0.0, 0.0, G]))  # FLU
         frd = (specific[0], -specific[1], -specific[2])
@@ -468,7 +467,7 @@ class TelloTwin:
         }
 
     def _update_state(
-        self, quad: Any, sim: Any, yaw0: float, z0: float, accel: np.ndarray, reading: dict[str, np.ndarray]
+        self, quad: Any, yaw0: float, z0: float, accel: np.ndarray, reading: dict[str, np.ndarray]
     ) -> None:
         self._telemetry_now = self._telemetry(quad, yaw0, z0, accel, reading)
         text = state_string(self._telemetry_now)
