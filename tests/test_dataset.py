@@ -192,3 +192,21 @@ def test_tello_fraction_0_leaves_the_dataset_unchanged(one_worker, tmp_path):
 def test_bad_tello_options_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         DatasetConfig(**kwargs)
+
+
+def test_an_image_whose_first_camera_pose_shows_no_placement_gets_another(tmp_path):
+    # Image 112 of training/detector_two_class.yaml's train split: a floor Tello beside Level I, from a level
+    # camera that no floor placement enters (50 tries); the generator draws another camera pose.
+    from marl_land.detection.dataset import _worker
+
+    cfg = DatasetConfig(
+        n_images=3000, split="train", seed=20, tello_fraction=0.35, mission_fraction=0.35,
+        renderers=("gl", "tiny"), distractor_shapes="per_image",
+    )  # fmt: skip
+    for sub in ("images", "labels"):
+        (tmp_path / sub / "train").mkdir(parents=True)
+    (sample,) = _worker((cfg, str(tmp_path), [112]))
+    assert sample["box"] is not None and sample["visible_px"] > 0
+    assert sample["tello_box"] is not None
+    labels = (tmp_path / "labels" / "train" / "000112.txt").read_text().splitlines()
+    assert sorted(int(line.split()[0]) for line in labels) == [0, 1]  # Level I and the Tello, labelled

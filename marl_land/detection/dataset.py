@@ -64,6 +64,8 @@ __all__ = ["CLASS_NAMES", "TELLO_CLASS", "DatasetConfig", "Sample", "generate"]
 
 TELLO_CLASS = 1
 """The Tello's class (:data:`CLASS_NAMES`: class ``i`` of the YOLO labels is COCO category ``i + 1``)."""
+_TRIES, _ROUNDS = 50, 5
+"""Placements tried per camera pose, and camera poses per image, before an image fails."""
 
 
 @dataclass(frozen=True)
@@ -285,7 +287,16 @@ class _Renderer:
         mission = mission and not negative
         tello_found: tuple[tuple[float, float, float, float], tuple[int, int, int, int]] | None = None
         tello_visible, tello_distance = 0, None
-        for _ in range(50):
+        for attempt in range(_TRIES * _ROUNDS):
+            if attempt and attempt % _TRIES == 0 and not mission:
+                # A camera pose from which no placement shows what the image needs (a level camera the
+                # floor Tello never enters, say): draw another. Only after a whole round of tries, so that
+                # every image the first round finds stays as it was.
+                T_body = self._camera_body_pose(rng)
+                if tello:
+                    T_body = self._level_camera(tello_rng, T_body)
+                T_cam = self.camera.T_world_camera(T_body)
+                self._scenery(rng, T_cam, extra_rng)
             if mission:
                 T_body, distance = self._mission_pose(mission_rng)
             if tello and tello_mode == "zone":
@@ -314,7 +325,9 @@ class _Renderer:
                 (box, (u0, u1, v0, v1)), visible = found, n_px
                 break
         else:
-            raise RuntimeError(f"image {index}: no valid placement of Level I (or the Tello) in 50 tries")
+            raise RuntimeError(
+                f"image {index}: no valid placement of Level I (or the Tello) in {_TRIES * _ROUNDS} tries"
+            )
         effects = ImageEffects(
             noise_std=float(rng.uniform(0.0, 8.0)),
             blur_sigma_px=float(rng.choice([0.0, rng.uniform(0.3, 1.5)])),
