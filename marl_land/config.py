@@ -854,11 +854,46 @@ def parse_world(data: dict, source: str = "<world>") -> WorldSpec:
 def load_world(name_or_path: str | Path) -> WorldSpec:
     """Load a world by shipped name (``"paper_lab"``) or by path, validated.
 
+    A world file may start from another: ``extends: paper_lab`` (a shipped name, or a path relative to the
+    file) takes that world and overrides what the file gives. Mappings merge key by key, to any depth
+    (``drones: {level_2: {start: {position: [...]}}}`` moves one drone's start and keeps the rest);
+    any other value, lists included, replaces the base's.
+
     Raises:
         ValueError: one line naming the file and the field path of the first problem.
     """
     path = assets.resolve("worlds", name_or_path)
-    return parse_world(read_yaml(path), str(path))
+    return parse_world(_world_data(path, ()), str(path))
+
+
+def _world_data(path: Path, chain: tuple[Path, ...]) -> dict:
+    """A world file's mapping with its ``extends`` chain merged in (base first)."""
+    data = read_yaml(path)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or not base:
+        raise ValueError(f"{path}: extends: expected a world name or file, got {base!r}")
+    relative = path.parent / base
+    try:
+        base_path = relative.resolve() if relative.is_file() else assets.resolve("worlds", base)
+    except ValueError as err:
+        raise ValueError(f"{path}: extends: {err}") from None
+    if base_path in (*chain, path):
+        loop = " -> ".join(p.name for p in (*chain, path, base_path))
+        raise ValueError(f"{path}: extends: {base!r} closes a cycle ({loop})")
+    return _merged(_world_data(base_path, (*chain, path)), data)
+
+
+def _merged(base: dict, override: dict) -> dict:
+    """``base`` with ``override``'s keys: mappings merged recursively, every other value replaced."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def load_agent(name_or_path: str | Path) -> AgentSpec:

@@ -23,7 +23,8 @@ from typing import Any
 METRICS = (
     "success_rate", "collision_rate", "premature_rate", "level1_on_target_rate", "level2_on_target_rate",
     "min_separation_m", "min_separation_worst_m", "decision_latency_s", "decision_latency_min_s",
-    "level1_landed_at_s", "level2_landed_at_s", "both_landed_at_s", "level2_waiting_s", "intrusion_s",
+    "level1_landed_at_s", "level2_landed_at_s", "both_landed_at_s", "level2_waiting_s",
+    "level2_sees_level1_s", "decision_at_s", "intrusion_s",
     "level1_landing_error_m", "level2_landing_error_m", "detector_recall",
     "detector_false_positives_per_frame", "lower_first_rate", "all_on_target_rate",
 )  # fmt: skip

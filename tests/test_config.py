@@ -296,3 +296,61 @@ def test_three_drones_in_list_order_without_priorities(paper_lab_dict):
     assert spec.priority == {"level_1": 1, "level_2": 2, "level_3": 3}
     assert spec.higher("level_3") == ["level_1", "level_2"]
     assert spec.drones["level_3"].role == "level_2"
+
+
+# ------------------------------------------------------------------------------------ extends
+def test_shipped_paper_timeline_is_paper_lab_with_other_starts():
+    base, variant = load_world("paper_lab"), load_world("paper_timeline")
+    assert variant.name == "paper_timeline"
+    assert variant.drones["level_2"].start.position == (1.0, -0.5, 0.0)
+    assert variant.drones["level_1"].start.position == (-1.5, 1.0, 0.0)
+    # Everything else, the cameras, sites and yaws included, is paper_lab's.
+    for name in ("level_1", "level_2"):
+        a, b = base.drones[name], variant.drones[name]
+        assert b.model_copy(update={"start": a.start}) == a
+        assert b.start.yaw == a.start.yaw
+    assert (variant.tags, variant.boards, variant.physics) == (base.tags, base.boards, base.physics)
+
+
+def test_extends_merges_mappings_and_replaces_other_values(tmp_path):
+    _write(tmp_path, {
+        "extends": "paper_lab", "name": "windy",
+        "physics": {"wind": {"steady": [1.0, 0.0, 0.0]}},   # one key of a nested mapping
+        "tags": [{"id": 0, "size": 0.2, "position": [0.0, 4.499, 1.0], "rpy": [1.5707963, 0.0, 0.0]}],
+    }, "windy.yaml")  # fmt: skip
+    base, spec = load_world("paper_lab"), load_world(tmp_path / "windy.yaml")
+    assert spec.physics.wind.steady == (1.0, 0.0, 0.0)
+    assert spec.physics.wind.gust_time_constant == base.physics.wind.gust_time_constant
+    assert spec.physics.physics_hz == base.physics.physics_hz
+    assert [t.id for t in spec.tags] == [0]  # a list replaces the base's, it does not append
+    assert spec.drones == base.drones
+
+
+def test_extends_a_relative_file_through_a_chain(tmp_path, paper_lab_dict):
+    _write(tmp_path, {**paper_lab_dict, "name": "mine"}, "mine.yaml")
+    (tmp_path / "sub").mkdir()
+    _write(tmp_path, {"extends": "../mine.yaml", "name": "a", "flight_area": [-2.0, 2.0, -1.0, 4.0]},
+           "sub/a.yaml")  # fmt: skip
+    _write(tmp_path, {"extends": "a.yaml", "name": "b"}, "sub/b.yaml")
+    spec = load_world(tmp_path / "sub" / "b.yaml")
+    assert spec.name == "b" and spec.flight_area == (-2.0, 2.0, -1.0, 4.0)
+
+
+@pytest.mark.parametrize(
+    ("files", "fragment"),
+    [
+        ({"a.yaml": {"extends": "b.yaml", "name": "a"}, "b.yaml": {"extends": "a.yaml", "name": "b"}},
+         "a cycle (a.yaml -> b.yaml -> a.yaml)"),
+        ({"a.yaml": {"extends": "a.yaml", "name": "a"}}, "a cycle (a.yaml -> a.yaml)"),
+        ({"a.yaml": {"extends": "no_such_world", "name": "a"}}, "unknown world 'no_such_world'"),
+        ({"a.yaml": {"extends": ["paper_lab"], "name": "a"}}, "expected a world name or file"),
+        ({"a.yaml": {"extends": "paper_lab", "drones": {"level_2": {"start": {"yaw": "x"}}}}},
+         "drones.level_2.start.yaw"),
+    ],
+    ids=["cycle", "self", "unknown-base", "not-a-name", "bad-override"],
+)  # fmt: skip
+def test_bad_extends_is_one_line_naming_the_file(tmp_path, files, fragment):
+    for name, data in files.items():
+        _write(tmp_path, data, name)
+    msg = _load_error(tmp_path / "a.yaml")
+    assert msg.startswith(str(tmp_path)) and fragment in msg, msg

@@ -329,3 +329,30 @@ def test_ci_smoke_flies_end_to_end_and_meets_its_expectations(tmp_path: Path) ->
     assert list((out / "videos").glob("*.mp4")) and list((out / "trajectories").glob("*.npz"))
     assert len(list((out / "plots").glob("*.png"))) >= 4
     assert junit.is_file()
+
+
+def test_summary_means_the_timeline_so_an_expectation_can_bound_it() -> None:
+    from marl_land.expectations import METRICS, parse_block
+    from marl_land.runner.expect import check
+    from marl_land.runner.report import summarise
+
+    def ep(i: int, sees: float | None, decides: float | None) -> dict:
+        return {
+            "variant": "v", "policy": "p", "cell": {}, "episode": i, "success": True, "contact": False,
+            "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
+            "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
+            "level1_landed_at_s": 30.0, "level2_landed_at_s": 40.0, "min_separation_m": 1.0,
+            "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
+            "level2_landing_error_m": 0.0, "level2_sees_level1_s": sees, "decision_at_s": decides,
+        }  # fmt: skip
+
+    # An episode that never saw Level I (nor decided) counts in neither mean.
+    row = summarise([ep(0, 10.0, 36.0), ep(1, 12.0, 38.0), ep(2, None, None)])["v"]
+    assert row["level2_sees_level1_s"] == 11.0 and row["decision_at_s"] == 37.0
+    assert {"level2_sees_level1_s", "decision_at_s"} <= set(METRICS)
+    spec, _ = load_experiment("paper_timeline")
+    timeline = ("level2_sees_level1_s", "decision_at_s")
+    outcomes = check(parse_block(spec.expect), {"v": row})
+    assert all(o.passed for o in outcomes if o.expectation.metric in timeline)
+    late = check(parse_block(spec.expect), {"v": summarise([ep(0, 13.0, 36.0)])["v"]})
+    assert [o.passed for o in late if o.expectation.metric in timeline] == [True, False, True, True]

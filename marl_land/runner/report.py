@@ -13,7 +13,8 @@ and the command that re-flies each.
 
 Plots (``plots/``, the first episode of each variant): Level II's x, y velocity with its states shaded (the
 paper's Fig. 8), f(t) against sigma, the box centre's track in Level II's image, top-down paths of both
-drones, and their separation over time.
+drones, and their separation over time. With ``paper_timeline`` the first two mark the paper's sighting
+(11 s) and decision (37 s).
 """
 
 from __future__ import annotations
@@ -122,6 +123,8 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "level2_landed_at_s": _mean([e["level2_landed_at_s"] for e in eps]),
             "both_landed_at_s": _mean(both),
             "level2_waiting_s": _mean([e["level2_waiting_s"] for e in eps]),
+            "level2_sees_level1_s": _mean([e.get("level2_sees_level1_s") for e in eps]),
+            "decision_at_s": _mean([e.get("decision_at_s") for e in eps]),
             "intrusion_s": _mean([e["intrusion_s"] for e in eps]),
             "level1_landing_error_m": _mean([e["level1_landing_error_m"] for e in eps]),
             "level2_landing_error_m": _mean([e["level2_landing_error_m"] for e in eps]),
@@ -370,6 +373,13 @@ def _shade_states(ax: Any, t: np.ndarray, states: np.ndarray, names: np.ndarray)
             start = i
 
 
+def _paper_marks(ax: Any) -> None:
+    """The paper's sighting and decision times as dotted lines (an experiment with ``paper_timeline``)."""
+    p = PAPER_TIMELINE
+    ax.axvline(p["level2_sees_level1_s"], color="0.3", ls=":", lw=1.2, label="paper: sees Level I")
+    ax.axvline(p["decision_at_s"], color="0.3", ls="-.", lw=1.2, label="paper: decides landed")
+
+
 def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]]) -> list[Path]:
     import matplotlib
 
@@ -387,13 +397,16 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
         stem = slug(name)
         t, names, states = tr["t"], tr["level2_state_names"], tr["level2_state"]
 
-        fig, ax = plt.subplots(figsize=(8, 3.6))
+        # Legends sit right of the axes: inside, they hide the states they label.
+        fig, ax = plt.subplots(figsize=(9.5, 3.6))
         _shade_states(ax, t, states, names)
         v = tr["level2_velocity"] * 100.0
         ax.plot(t, v[:, 0], label="x velocity", color="tab:blue")
         ax.plot(t, v[:, 1], label="y velocity", color="tab:red")
+        if resolved.spec.paper_timeline:
+            _paper_marks(ax)
         ax.set(xlabel="time (s)", ylabel="cm/s", title=f"Level II x, y velocity (world) - {name}")
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         fig.tight_layout()
         written.append(out / f"{stem}__velocity.png")
         fig.savefig(written[-1], dpi=120)
@@ -401,13 +414,15 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
 
         f = tr["f_px"]
         if np.isfinite(f).any():
-            fig, ax = plt.subplots(figsize=(8, 3.2))
+            fig, ax = plt.subplots(figsize=(9.5, 3.2))
             _shade_states(ax, t, states, names)
             ax.plot(t, f, "o", ms=4, color="k", label="f(t) at each sample")
             ax.set(xlabel="time (s)", ylabel="px (rendered image)", title=f"f(t) - {name}", ylim=(0, None))
             if ep.get("sigma_px"):
                 ax.axhline(ep["sigma_px"], color="tab:red", ls="--", label="sigma")
-            ax.legend(loc="upper right", fontsize=8)
+            if resolved.spec.paper_timeline:
+                _paper_marks(ax)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
             fig.tight_layout()
             written.append(out / f"{stem}__f.png")
             fig.savefig(written[-1], dpi=120)
