@@ -22,6 +22,8 @@ params:
   gate_chi2: 16.3           # squared Mahalanobis gate against the track (99.9 % in 3-D)
   # -- measurement model
   level1_width: 0.39        # m: Level I's width across the line of sight, as its boxes show it
+  class_widths: {tello: 0.18}  # m: the same for a two-class detector's Tello boxes (other classes:
+                            #   level1_width)
   footprint_offset: 0.0     # m: bottom-edge point to Level I's centre along the line of sight
   size_rel_std: 0.15        # relative depth error of the size cue
   ground_std: 0.05          # m: depth error of the ground-plane cue

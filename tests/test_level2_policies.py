@@ -545,3 +545,69 @@ def test_tracking_rule_with_one_drone_above_keeps_one_track(spec):
         det.boxes = [(box_of(lander.spec, on_pad), 0.95), (box_of(lander.spec, elsewhere), 0.9)]
         lander.act(feed())
     assert len(lander.tracks) == 1 and lander.state == "moving"
+
+
+# --------------------------------------------------------------------------------- detector classes
+class ClassifyingScriptedDetector(ScriptedDetector):
+    """A two-class fake: ``self.boxes`` rows are (box, confidence, class index)."""
+
+    class_names = ("level_1", "tello")
+
+    def detect_with_classes(self, image: np.ndarray) -> list[tuple[np.ndarray, float, int]]:
+        self.calls += 1
+        return [(np.asarray(b, dtype=np.float32), c, k) for b, c, k in self.boxes]
+
+
+def test_boxes_keep_their_classes_in_confidence_order_and_a_fault_box_takes_the_default(spec):
+    from marl_land.policies.lander import DEFAULT_CLASS, ClassifyingDetector
+
+    det = ClassifyingScriptedDetector()
+    assert isinstance(det, ClassifyingDetector) and not isinstance(ScriptedDetector(), ClassifyingDetector)
+    det.boxes = [([100.0, 90.0, 20.0, 16.0], 0.7, 1), ([300.0, 120.0, 50.0, 30.0], 0.9, 0)]
+    lander = PaperLander(spec, PaperLanderParams(), detector=det)
+    lander.detect(Feed()(), new_frame=True)
+    assert [c for _, c in lander.boxes] == [0.9, 0.7] and lander.box_classes == ["level_1", "tello"]
+
+    class ExtraBox:  # a fault that adds a false box and keeps the real ones
+        def boxes(self, t, boxes, image_size):
+            return [*boxes, (np.array([10.0, 10.0, 8.0, 8.0], np.float32), 0.95)]
+
+    lander.perception_faults = ExtraBox()
+    lander.detect(Feed()(), new_frame=True)
+    assert lander.box_classes == [DEFAULT_CLASS, "level_1", "tello"]
+    # A one-class detector (a plain callable) names no class: every box is Level I's.
+    plain = ScriptedDetector()
+    plain.boxes = [([100.0, 90.0, 20.0, 16.0], 0.7)]
+    one = PaperLander(spec, PaperLanderParams(), detector=plain)
+    one.detect(Feed()(), new_frame=True)
+    assert one.box_classes == [DEFAULT_CLASS]
+
+
+def test_oracle_rows_take_the_class_of_their_drone(world):
+    from marl_land.config import load_world
+
+    three = load_world("three_drones")
+    last = three.names[-1]
+    spec = lander_spec(load_agent("level2_paper_oracle"), three, DT, drone=last)
+    assert spec.higher_classes == ("level_1", "tello")
+    assert lander_spec(load_agent("level2_paper_rule"), world, DT).higher_classes == ("level_1",)
+    oracle = PaperLander(spec, PaperLanderParams(detector="oracle"))
+    obs = Feed()()
+    obs[ORACLE_KEY] = np.array([[120.0, 90.0, 50.0, 30.0, 0.0], [200.0, 100.0, 20.0, 12.0, 1.0]], np.float32)
+    oracle.detect(obs, new_frame=True)
+    assert oracle.box_classes == ["tello"]  # row 0 (Level I) out of view
+
+
+def test_tracking_sizes_a_tello_box_with_the_tellos_width(spec):
+    lander, det = tracker(spec)
+    lander.act(Feed()())
+    airborne = np.array([spec.pad[0], spec.pad[1], 1.0])
+    tello_box = box_of(lander.spec, airborne, width=0.18)  # a Tello where Level I would be
+    as_tello, _ = lander.measure(tello_box, bottom_cut=True, width=lander.width_of("tello"))
+    as_level1, _ = lander.measure(tello_box, bottom_cut=True, width=lander.width_of("level_1"))
+    assert np.linalg.norm(as_tello - airborne) < 0.05
+    origin = lander.T_world_camera[:3, 3]
+    # Read with Level I's width, the same box puts the Tello 0.39 / 0.18 times as far away.
+    ratio = np.linalg.norm(as_level1 - origin) / np.linalg.norm(as_tello - origin)
+    assert ratio == pytest.approx(0.39 / 0.18, rel=1e-6)
+    assert lander.width_of("no_such_class") == lander.params.level1_width

@@ -4,7 +4,9 @@
 # From paper_lab's start Level II reaches its zone within 10 s of taking off, and from there Level I's
 # pad lies 90 deg to its left, out of view; the paper's Level II flew its normal phase for 11 s and was
 # still far enough back to watch Level I land. The paper gives no lab dimensions. From 5 m the tags are
-# about 20 px at the 480x360 render, still enough for a PnP fix. Used by experiments/paper_timeline.yaml.
+# about 20 px at the 480x360 render: PnP fixes, coarser at the start (paper_lab's README measured 9 cm
+# of lateral error at 4.5 m, 3 cm at 3 m) and finer as Level II closes in. Used by
+# experiments/paper_timeline.yaml.
 extends: paper_lab
 name: paper_timeline
 description: >-

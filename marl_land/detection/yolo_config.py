@@ -22,6 +22,9 @@ CLASS_NAMES: tuple[str, ...] = ("level_1", "tello")
 """Names of the detector's classes, class ``i`` first: Level I's ``level1_quad`` (the 1-class detector's only
 class) and the Tello. A network of ``C`` classes has the first ``C``."""
 
+AIRFRAME_CLASSES: dict[str, str] = {"level1_quad": "level_1", "tello": "tello"}
+"""The detector class (a :data:`CLASS_NAMES` name) of each airframe of ``worlds/models/`` that has one."""
+
 # yolov4-tiny.cfg anchors (w, h) in pixels at 416 x 416, smallest first.
 DARKNET_ANCHORS_416: tuple[tuple[float, float], ...] = (
     (10.0, 14.0),

@@ -28,7 +28,10 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
   :class:`~marl_land.policies.tag_follower.TagFollower` does.
 * **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
   paper's NMS (confidence 0.5, IoU 0.4) on each new frame, or, with ``detector: oracle``, Level I's TRUE
-  box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
+  box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`). Each kept box
+  has a class (:attr:`Lander.box_classes`): the detector's own where it names classes (a two-class
+  network: ``level_1`` or ``tello``), the watched drone's airframe class for an oracle row
+  (:attr:`LanderSpec.higher_classes`), else :data:`DEFAULT_CLASS`.
 
 What a real pilot does when a sensor fails (the fault-safe deviations; the paper assumes healthy sensors):
 
@@ -65,7 +68,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -121,6 +124,21 @@ from decision errors when evaluating a rule. The environment provides it only wh
 DetectFn = Callable[[np.ndarray], list[Detection]]
 """A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
 
+DEFAULT_CLASS = "level_1"
+"""The class of a box whose detector names none (a one-class detector, an injected callable, a fault's
+false positive, an oracle row of a drone with no detector class): Level I's, the class the paper trained."""
+
+
+@runtime_checkable
+class ClassifyingDetector(Protocol):
+    """A detector that also names each box's class (:class:`~marl_land.detection.detector.Detector`)."""
+
+    @property
+    def class_names(self) -> tuple[str, ...]: ...
+
+    def detect_with_classes(self, image: np.ndarray) -> list[tuple[np.ndarray, float, int]]: ...
+
+
 State = Literal["takeoff", "normal", "looking", "waiting", "moving", "landing", "landed"]
 
 BLANK_SPREAD = 3.0
@@ -171,6 +189,9 @@ class LanderSpec:
             Tello's 720p video are multiplied by it (150 px at 720p is 75 px at 360p).
         higher_sites: centres ``(x, y)`` of the sites of every drone of higher priority (highest first;
             ``pad`` is the first), world frame, m. Empty: only ``pad`` is known.
+        higher_classes: the detector class of each of those drones (by airframe, as
+            :data:`~marl_land.detection.yolo_config.AIRFRAME_CLASSES` names them; aligned with
+            ``higher_sites``). Empty: every one is :data:`DEFAULT_CLASS`.
     """
 
     K: np.ndarray
@@ -185,6 +206,7 @@ class LanderSpec:
     flight_area: tuple[float, float, float, float] | None = None
     sigma_scale: float = 1.0
     higher_sites: tuple[tuple[float, float], ...] = ()
+    higher_classes: tuple[str, ...] = ()
 
 
 class LanderParams(BaseModel):
@@ -353,6 +375,8 @@ class Lander:
         self.last_fix_time: float | None = None
         self._ground_z_sum, self._ground_fixes = 0.0, 0
         self.boxes: list[Detection] = []
+        self.box_classes: list[str] = []
+        """The class of each of :attr:`boxes` (aligned; :data:`DEFAULT_CLASS` where none is known)."""
         self.decision_time: float | None = None
         self._last_stamp: float | None = None
         self._held: np.ndarray | None = None
@@ -506,8 +530,9 @@ class Lander:
         params = self.params
         assert isinstance(params, DetectingLanderParams)
         if not self.camera_ok:
-            self.boxes = []  # a blank or frozen picture: nothing seen
+            self.boxes, self.box_classes = [], []  # a blank or frozen picture: nothing seen
             return self.boxes
+        found: list[tuple[np.ndarray, float, str]]
         if params.detector == "oracle":
             if ORACLE_KEY not in observation:
                 raise ValueError(
@@ -517,24 +542,34 @@ class Lander:
             o = np.asarray(observation[ORACLE_KEY], dtype=float)
             if o.shape[-1:] != (5,) or o.ndim > 2:
                 raise ValueError(f"{ORACLE_KEY} must be [x, y, w, h, visible] rows, got shape {o.shape}")
-            self.boxes = [(row[:4].astype(np.float32), 1.0) for row in o.reshape(-1, 5) if row[4] > 0.5]
+            classes = self.spec.higher_classes
+            found = [
+                (row[:4].astype(np.float32), 1.0, classes[i] if i < len(classes) else DEFAULT_CLASS)
+                for i, row in enumerate(o.reshape(-1, 5))
+                if row[4] > 0.5
+            ]
         else:
             image = observation["image"]
             if image.shape[2] == 1:  # the detector was trained on RGB
                 image = np.repeat(image, 3, axis=2)
-            dets = self._load_detector()(image)
-            # Highest confidence first: the rules use the best box when NMS keeps several.
-            self.boxes = sorted(
-                ((np.asarray(b, dtype=np.float32), float(c)) for b, c in dets), key=lambda d: -d[1]
-            )
+            detector = self._load_detector()
+            if isinstance(detector, ClassifyingDetector):
+                names = detector.class_names
+                found = [(b, c, names[k]) for b, c, k in detector.detect_with_classes(image)]
+            else:
+                found = [(b, c, DEFAULT_CLASS) for b, c in detector(image)]
+        # Highest confidence first: the rules use the best box when NMS keeps several.
+        found = _by_confidence(found)
         if self.perception_faults is not None:
-            faulty = self.perception_faults.boxes(self.time, self.boxes, self.spec.image_size)
-            self.boxes = sorted(
-                ((np.asarray(b, dtype=np.float32), float(c)) for b, c in faulty), key=lambda d: -d[1]
-            )
+            # A fault returns boxes, not classes: a box it kept keeps its class; one it made up, the default.
+            size = self.spec.image_size
+            kept = self.perception_faults.boxes(self.time, [(b, c) for b, c, _ in found], size)
+            found = _by_confidence([(b, c, _class_of(b, found)) for b, c in kept])
+        self.boxes = [(b, c) for b, c, _ in found]
+        self.box_classes = [k for _, _, k in found]
         return self.boxes
 
-    def _load_detector(self) -> DetectFn:
+    def _load_detector(self) -> DetectFn | ClassifyingDetector:
         if self._detector is None:
             from marl_land.detection import Detector  # torch: imported only when a detector is needed
 
@@ -692,3 +727,13 @@ class AvoidingLander(Lander):
     def _level1_landed(self) -> bool:
         """While waiting, once per control period: has Level I landed?"""
         raise NotImplementedError
+
+
+def _by_confidence(found: Sequence[tuple[Any, float, str]]) -> list[tuple[np.ndarray, float, str]]:
+    """Detections with their classes as float32 boxes, highest confidence first (a stable sort)."""
+    return sorted(((np.asarray(b, dtype=np.float32), float(c), k) for b, c, k in found), key=lambda d: -d[1])
+
+
+def _class_of(box: Any, found: Sequence[tuple[np.ndarray, float, str]]) -> str:
+    """The class of the detection in ``found`` whose box is ``box``; :data:`DEFAULT_CLASS` for a new box."""
+    return next((k for b, _, k in found if np.array_equal(b, box)), DEFAULT_CLASS)

@@ -15,10 +15,11 @@ import numpy as np
 from pydantic import BaseModel
 
 from marl_land.config import AgentSpec, WorldSpec, validate_params
+from marl_land.detection.yolo_config import AIRFRAME_CLASSES
 from marl_land.geometry import camera_mount, tag_map
 from marl_land.perception.calibration import Calibration
 from marl_land.policies.base import Policy
-from marl_land.policies.lander import LanderSpec
+from marl_land.policies.lander import DEFAULT_CLASS, LanderSpec
 from marl_land.policies.learned import LearnedLander, LearnedLanderParams
 from marl_land.policies.no_avoidance import NoAvoidanceLander, NoAvoidanceParams
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
@@ -81,8 +82,8 @@ def lander_spec(
 ) -> LanderSpec:
     """The static spec of a drone landing in its zone (Level II): calibrated intrinsics, camera mount, the
     board tags' corners (the paper lab's tags 0-5; pad tags are not on the board), start, its zone, the
-    sites of the drones it waits for, and the geofence. ``drone`` names it (None: the drone named like the
-    agent's role)."""
+    sites of the drones it waits for and their detector classes, and the geofence. ``drone`` names it
+    (None: the drone named like the agent's role)."""
     name = drone or agent.role
     K, dist = calibrated_intrinsics(agent, world, name)
     drone_spec = world.drones[name]
@@ -104,6 +105,9 @@ def lander_spec(
         zone=(float(zone[0]), float(zone[1])),
         pad=higher[0],
         higher_sites=higher,
+        higher_classes=tuple(
+            AIRFRAME_CLASSES.get(world.drones[n].airframe, DEFAULT_CLASS) for n in world.higher(name)
+        ),
         control_dt=control_dt,
         image_size=(int(width), int(height)),
         flight_area=world.flight_area,

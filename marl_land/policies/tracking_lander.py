@@ -18,8 +18,10 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    so the ray-plane intersection is then a real point; the box centre is the image of no particular
    point (half the drone's height above its feet, shifting with the view). Two range cues along that ray:
 
-   * *size*: range = ``level1_width`` / the angle the box subtends (Level I's known width). Right at any
-     height, but coarse: the apparent width changes by some 15 % with Level I's heading and the view.
+   * *size*: range = ``level1_width`` / the angle the box subtends (Level I's known width; a box of
+     another detector class, a Tello's from a two-class detector, takes that class's ``class_widths``).
+     Right at any height, but coarse: the apparent width changes by some 15 % with Level I's heading and
+     the view.
    * *ground plane*: where the ray meets z = 0. Precise (about 1 cm per pixel at 1.5 m from 0.7 m up),
      but only when Level I is on the ground: with its gear at height g the point lies
      ``g * range / (camera height - g)`` too far, at zero height.
@@ -64,13 +66,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import cv2
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
+from marl_land.policies.lander import (
+    DEFAULT_CLASS,
+    AvoidingLander,
+    AvoidingLanderParams,
+    DetectFn,
+    Detection,
+    LanderSpec,
+)
 
 __all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
 
@@ -88,6 +97,12 @@ class TrackingLanderParams(AvoidingLanderParams):
     level1_width: float = Field(0.39, gt=0.0)
     """Level I's width across the line of sight as its detected boxes show it, m (0.34-0.46 m over the
     paper flight's views; its span is 0.376 m side-on, 0.458 m diagonally)."""
+    class_widths: dict[str, Annotated[float, Field(gt=0.0)]] = {"tello": 0.18}
+    """The same width for boxes of the detector's other classes, m by class name; a class not listed (and
+    every box of a one-class detector) takes ``level1_width``. The Tello: 0.18 m, the median of
+    ``distance x subtended angle`` over the 820 untruncated Tello boxes of the two-class detector's training
+    split (``training/detector_two_class.yaml``; 10-90 %: 0.161-0.195 m; its span is 0.15 m without guards,
+    and Level I's boxes there give 0.438 m, so the mask boxes read some 10 % wide of ``level1_width``'s)."""
     footprint_offset: float = Field(0.0, ge=0.0)
     """Added along the horizontal line of sight to the bottom-edge point to reach Level I's centre, m.
     The bottom edge is the near side of Level I's lowest part; in the paper lab's views from about
@@ -242,13 +257,16 @@ class TrackingLander(AvoidingLander):
         return sum(t.rejected for t in self.tracks)
 
     # ------------------------------------------------------------------------------------ measurement
-    def measure(self, box: np.ndarray, bottom_cut: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+    def measure(
+        self, box: np.ndarray, bottom_cut: bool = False, width: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """Level I's position (world, m; z = its gear height) and covariance from one box.
 
         Args:
             box: ``[x, y, w, h]``, pixels.
             bottom_cut: the box reaches the bottom border, so its bottom edge is not Level I's: the
                 ground-plane cue is not used.
+            width: the drone's width across the line of sight, m (None: ``level1_width``); the size cue.
 
         Returns:
             ``(position (3,), covariance (3, 3))``, or None for a degenerate box.
@@ -267,7 +285,7 @@ class TrackingLander(AvoidingLander):
         angle = math.acos(float(np.clip(rays[:, 1] @ rays[:, 2], -1.0, 1.0)))
         if angle < 1e-6:
             return None
-        range_size = p.level1_width / angle
+        range_size = (p.level1_width if width is None else width) / angle
         std_size = p.size_rel_std * range_size
         gear_size = origin[2] + range_size * ray[2]
         # Ground cue: where the bottom ray meets z = 0. If the gear is really at height g, that point lies
@@ -291,6 +309,10 @@ class TrackingLander(AvoidingLander):
         R = np.eye(3) * across**2 + (std_along**2 - across**2) * np.outer(ray, ray)
         self.ground_weight = weight
         return point, R
+
+    def width_of(self, detector_class: str) -> float:
+        """The width across the line of sight of a drone of this detector class, m (size cue)."""
+        return self.params.class_widths.get(detector_class, self.params.level1_width)
 
     def _usable(self, box: np.ndarray, confidence: float) -> bool:
         """The gate on a box before it is measured: confidence, size, width not cut by a side border."""
@@ -320,8 +342,11 @@ class TrackingLander(AvoidingLander):
                     track.status = "lost"
         if not new_frame:
             return
-        usable = [b for b, c in boxes if self._usable(b, c)]
-        candidates = [m for b in usable if (m := self.measure(b, self._bottom_cut(b))) is not None]
+        classes = self.box_classes if len(self.box_classes) == len(boxes) else [DEFAULT_CLASS] * len(boxes)
+        usable = [
+            (b, self.width_of(k)) for (b, c), k in zip(boxes, classes, strict=True) if self._usable(b, c)
+        ]
+        candidates = [m for b, w in usable if (m := self.measure(b, self._bottom_cut(b), w)) is not None]
         if not candidates:
             for track in self.tracks:
                 track.measurement = None
