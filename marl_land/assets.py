@@ -16,6 +16,7 @@ KINDS: tuple[DataKind, ...] = ("worlds", "agents", "experiments", "training")
 """``worlds``: scenes and airframes; ``agents``: agent files (a policy and its parameters), calibrations and
 weights; ``experiments``: what ``marl-land run`` flies; ``training``: the training configs of the detector
 and of the learned baseline (``marl-land detector train`` / ``baseline train``)."""
+_SINGULAR = {"worlds": "world", "agents": "agent", "experiments": "experiment", "training": "training config"}
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -57,12 +58,12 @@ def resolve(kind: DataKind, name_or_path: str | Path) -> Path:
     if path.is_file():
         return path.resolve()
     if path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
-        raise ValueError(f"{kind[:-1]} file not found: {path}")
+        raise ValueError(f"{_SINGULAR[kind]} file not found: {path}")
     shipped = data_dir(kind) / f"{path.name}.yaml"
     if shipped.is_file():
         return shipped
     names = ", ".join(available(kind)) or "(none)"
-    raise ValueError(f"unknown {kind[:-1]} {str(name_or_path)!r}; available: {names}")
+    raise ValueError(f"unknown {_SINGULAR[kind]} {str(name_or_path)!r}; available: {names}")
 
 
 def model_path(filename: str) -> Path:

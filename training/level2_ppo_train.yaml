@@ -1,6 +1,7 @@
 # Training of the learned Level II (marl_land.baseline.train.PPOTrainConfig): PPO (Stable-Baselines3) on the
 # emulated env (marl_land.baseline.emulated: no rendering, perception emulated from ground truth with an error
-# model fitted to the real pipeline). `marl-land baseline train` (this file is the default --config).
+# model fitted to the real pipeline), as a PettingZoo ParallelEnv (marl_land.baseline.parallel) vectorised by
+# SuperSuit. `marl-land baseline train` (this file is the default --config).
 # Paths: agent / model_out relative to agents/, out_dir relative to the working directory.
 agent: level2_ppo.yaml        # features, actions and the decision period come from the agent file
 model_out: null               # null: the agent file's params.model (weights/level2_ppo.zip)
@@ -8,8 +9,9 @@ out_dir: runs/baseline/level2_ppo
 seed: 0
 total_timesteps: 200000       # decisions over all envs (0.25 s each)
 time_limit_s: 1200            # s: wall-clock cap of the training (2-core CPU)
-n_envs: 2                     # one SubprocVecEnv worker per core
-vec_env: subproc
+n_envs: 2                     # env i starts from seed + i (the eval env from seed + 99991)
+vec_env: supersuit            # supersuit (PettingZoo ParallelEnv -> SuperSuit -> SB3), subproc or dummy
+num_cpus: 2                   # supersuit: worker processes, 0/1 (in this process) or n_envs (one per core)
 max_time: 60.0                # s per emulated episode
 eval_freq: 10000              # decisions between evaluations (EvalCallback, deterministic)
 eval_episodes: 10

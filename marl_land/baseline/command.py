@@ -18,7 +18,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "(marl_land.baseline.emulated). Logs are CSV (TensorBoard too if it is installed).",
     )
     tr.add_argument(
-        "--config", help="training config or agent file (default: training/level2_ppo_train.yaml)"
+        "--config",
+        help="training config (a name in training/, e.g. level2_ppo_no_box_train, or a path) or agent file "
+        "(default: training/level2_ppo_train.yaml)",
     )
     tr.add_argument("--timesteps", type=int, help="override total_timesteps")
     tr.add_argument("--time-limit", type=float, help="override time_limit_s (wall-clock cap, s)")
@@ -33,6 +35,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "`marl-land run` with agents/level2_ppo.yaml).",
     )
     ev.add_argument("--agent", default="level2_ppo", help="agent file (name or path; default level2_ppo)")
+    ev.add_argument(
+        "--config",
+        help="a training config (name or path): fly the agent as it trained it (its agent_params, "
+        "scenario and max_time; the model: its model_out) instead of --agent",
+    )
     ev.add_argument("--model", help="SB3 zip (default: the agent file's params.model)")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--seed", type=int, default=50_000, help="episode i uses seed + i")
@@ -76,11 +83,23 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from marl_land.baseline.train import evaluate
+    from marl_land.baseline.train import evaluate, load_train_config, training_agent, training_scenario
 
     if args.episodes < 1:
         raise ValueError(f"--episodes: expected a positive integer, got {args.episodes}")
-    out = evaluate(model=args.model, agent=args.agent, episodes=args.episodes, seed=args.seed)
+    if args.config is None:
+        out = evaluate(model=args.model, agent=args.agent, episodes=args.episodes, seed=args.seed)
+    else:
+        config, _ = load_train_config(args.config)
+        agent, model = training_agent(config)
+        out = evaluate(
+            model=args.model or model,
+            agent=agent,
+            episodes=args.episodes,
+            seed=args.seed,
+            max_time=config.max_time,
+            scenario=training_scenario(config),
+        )
     if not args.per_episode:
         out.pop("per_episode")
     if args.json:

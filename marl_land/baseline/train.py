@@ -1,12 +1,35 @@
 """PPO (Stable-Baselines3) training and evaluation of the learned Level II on the emulated env.
 
-:func:`train` reads a :class:`PPOTrainConfig` (``training/level2_ppo_train.yaml``): ``n_envs`` emulated envs
-(:class:`~marl_land.baseline.emulated.EmulatedLandingEnv`) in a ``SubprocVecEnv`` (one per core), an
-``EvalCallback`` on a separate emulated env (deterministic actions, best model kept), periodic checkpoints,
-a wall-time cap, and logs through SB3's logger: CSV and stdout always, TensorBoard only when the
-``tensorboard`` package is importable (it is not a dependency). The model with the best evaluation return
-is copied to the agent's ``model`` path (``agents/weights/level2_ppo.zip``), with ``training.json`` (steps,
-wall time, steps per second, evaluation history) beside the logs.
+:func:`train` reads a :class:`PPOTrainConfig` (``training/level2_ppo_train.yaml``) and builds the training
+``VecEnv`` as its ``vec_env`` says (:func:`make_vec_env`):
+
+* ``supersuit`` (the shipped config's choice): the emulated env as a PettingZoo ``ParallelEnv``
+  (:mod:`marl_land.baseline.parallel`), turned into an SB3 ``VecEnv`` with the ecosystem's own tools:
+  ``supersuit.pettingzoo_env_to_vec_env_v1`` (one vector slot per agent: ``level_2``), then
+  ``supersuit.concat_vec_envs_v1(..., n_envs, num_cpus=..., base_class="stable_baselines3")`` (``n_envs``
+  copies, in this process or one process each), then SB3's ``VecMonitor`` (episode returns and lengths);
+* ``subproc`` / ``dummy``: ``n_envs`` Gymnasium :class:`~marl_land.baseline.emulated.EmulatedLandingEnv`
+  instances, each in SB3's ``Monitor``, in a ``SubprocVecEnv`` (one per core) or a ``DummyVecEnv``.
+
+The ``EvalCallback`` (deterministic actions, the best model kept) evaluates on one more env of the same
+kind: for ``supersuit`` a one-copy SuperSuit ``VecEnv`` in this process (with ``VecMonitor``), for
+``subproc`` / ``dummy`` a ``DummyVecEnv`` of one monitored Gymnasium env. Periodic checkpoints, a wall-time
+cap, and logs through SB3's logger: CSV and stdout always, TensorBoard only when the ``tensorboard``
+package is importable (it is not a dependency). The model with the best evaluation return is copied to the
+agent's ``model`` path (``agents/weights/level2_ppo.zip``), with ``training.json`` (steps, wall time, steps
+per second, evaluation history) beside the logs.
+
+Seeds (every kind): training env ``i`` (0-based) starts from seed ``seed + i`` and draws its later episodes
+from its own generator; the evaluation env from ``seed + 99_991``; PPO (torch, numpy, the action space)
+from ``seed``. These are the seeds SB3 itself hands its ``VecEnv`` (``PPO(seed=...)`` calls
+``VecEnv.seed(seed)``, applied at the first reset); for SuperSuit the same rule is kept by a small
+wrapper in :func:`make_vec_env`, and ``num_cpus`` is limited to 1 or ``n_envs`` so that no two copies get the
+same seed. The same config and seed give the same rollouts on the same machine; the worker-process layout
+(``subproc`` vs ``dummy``, or ``num_cpus``) does not change them.
+
+The agent's parameters may be overridden per training run (``agent_params``: e.g. ``box_features:
+false``, the ablation without the detector features, ``training/level2_ppo_no_box_train.yaml``), and the
+scenario too (``scenario``: keys over ``compare_level2``'s randomisation, e.g. ``sensors: documented``).
 
 :func:`evaluate` flies the saved model in the emulated env through the same decision function the run-time
 policy uses (:func:`~marl_land.policies.learned.load_model_policy`) and reports success, collision and
@@ -22,14 +45,26 @@ import platform
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from marl_land import assets
 
-__all__ = ["PPOSpec", "PPOTrainConfig", "evaluate", "load_train_config", "train"]
+if TYPE_CHECKING:
+    from marl_land.config import AgentSpec, ScenarioSpec
+
+__all__ = [
+    "PPOSpec",
+    "PPOTrainConfig",
+    "evaluate",
+    "load_train_config",
+    "make_vec_env",
+    "train",
+    "training_agent",
+    "training_scenario",
+]
 
 DEFAULT_CONFIG = "level2_ppo_train.yaml"
 """The shipped training configuration, in ``training/``."""
@@ -73,15 +108,53 @@ class PPOTrainConfig(BaseModel):
     time_limit_s: float | None = Field(None, gt=0)
     """Stop training after this much wall time, s (None: run all ``total_timesteps``)."""
     n_envs: int = Field(2, ge=1)
-    vec_env: Literal["subproc", "dummy"] = "subproc"
+    vec_env: Literal["supersuit", "subproc", "dummy"] = "supersuit"
+    """How the training envs are vectorised (module docstring): ``supersuit`` (the PettingZoo
+    ``ParallelEnv`` through SuperSuit), ``subproc`` (SB3 ``SubprocVecEnv``, one process per env) or ``dummy``
+    (SB3 ``DummyVecEnv``, all in this process)."""
+    num_cpus: int = Field(1, ge=0)
+    """``supersuit`` only: worker processes of ``concat_vec_envs_v1``; 0 or 1: every env in this process,
+    else it must equal ``n_envs`` (one process per env: SuperSuit seeds process ``p`` with ``seed + p`` and
+    the env ``j`` inside it with that ``+ j``, so other layouts would give two envs the same seed)."""
     max_time: float = Field(60.0, gt=0)
     """Episode limit in the emulated env, s."""
+    agent_params: dict[str, Any] = {}
+    """Overrides of the agent file's ``params`` for this training (validated by
+    :class:`~marl_land.policies.learned.LearnedLanderParams` when training starts), e.g. ``box_features:
+    false``. The trained model is meant to be flown with the same parameters."""
+    scenario: dict[str, Any] | None = None
+    """Episode randomisation: None: ``compare_level2``'s (the emulated env's default); a mapping: its keys
+    replace those of ``compare_level2``'s scenario (a :class:`~marl_land.config.ScenarioSpec` mapping,
+    e.g. ``sensors: documented`` for every sensor-error model at its documented values)."""
     eval_freq: int = Field(10_000, ge=1)
     """Evaluate every this many decisions over all envs."""
     eval_episodes: int = Field(10, ge=1)
     checkpoint_freq: int = Field(20_000, ge=1)
     """Checkpoint every this many decisions over all envs."""
     ppo: PPOSpec = PPOSpec()
+
+    @field_validator("scenario", mode="after")
+    @classmethod
+    def _scenario_is_a_scenario(cls, scenario: dict[str, Any] | None) -> dict[str, Any] | None:
+        if scenario is not None:
+            from marl_land.config import ScenarioSpec
+
+            try:
+                ScenarioSpec.model_validate(scenario)
+            except ValidationError as err:
+                first = err.errors()[0]
+                loc = ".".join(str(part) for part in first["loc"])
+                raise ValueError(f"{loc}: {first['msg']}") from None
+        return scenario
+
+    @model_validator(mode="after")
+    def _seedable_layout(self) -> PPOTrainConfig:
+        if self.vec_env == "supersuit" and self.num_cpus > 1 and self.num_cpus != self.n_envs:
+            raise ValueError(
+                f"num_cpus: expected 0, 1 or n_envs ({self.n_envs}) with vec_env: supersuit, got "
+                f"{self.num_cpus} (other layouts give two envs the same seed)"
+            )
+        return self
 
 
 def _resolve(path: str) -> Path:
@@ -90,13 +163,14 @@ def _resolve(path: str) -> Path:
 
 
 def load_train_config(path: str | Path | None = None) -> tuple[PPOTrainConfig, Path]:
-    """A training config by path (None: the shipped :data:`DEFAULT_CONFIG`). An agent file (``policy:``)
-    is accepted too: it is trained with the default settings. Any problem -> one ``ValueError`` line."""
+    """A training config by path or shipped name (``level2_ppo_no_box_train``: ``training/<name>.yaml``;
+    None: the shipped :data:`DEFAULT_CONFIG`). An agent file (``policy:``) is accepted too: it is trained
+    with the default settings. Any problem -> one ``ValueError`` line."""
     from marl_land.config import _format_error, read_yaml
 
-    file = Path(path) if path is not None else assets.data_dir("training") / DEFAULT_CONFIG
-    if not file.is_file():
-        raise ValueError(f"{file}: no such training config")
+    file = (
+        assets.resolve("training", path) if path is not None else assets.data_dir("training") / DEFAULT_CONFIG
+    )
     data = read_yaml(file)
     if "policy" in data:  # an agent file: train it with the defaults
         data = {"agent": str(file.resolve())}
@@ -106,26 +180,124 @@ def load_train_config(path: str | Path | None = None) -> tuple[PPOTrainConfig, P
         raise ValueError(_format_error(str(file), err)) from None
 
 
-def _agent_and_model(config: PPOTrainConfig) -> tuple[Path, Path]:
-    from marl_land.config import load_agent
+def training_agent(config: PPOTrainConfig) -> tuple[AgentSpec, Path]:
+    """The agent file the config trains, with its ``agent_params`` applied and validated, and the path its
+    model goes to (``model_out``, else the params' ``model``). Any problem -> one ``ValueError`` line."""
+    from marl_land.config import load_agent, validate_params
+    from marl_land.policies.learned import LearnedLanderParams
 
     candidate = _resolve(config.agent)  # relative to agents/ first, else a shipped name or a path
     agent = load_agent(candidate if candidate.is_file() else config.agent)
     if agent.policy != "learned_lander":
         raise ValueError(f"{agent.source}: policy: expected learned_lander, got {agent.policy!r}")
+    if config.agent_params:
+        agent = agent.model_copy(update={"params": {**agent.params, **config.agent_params}})
+        validate_params(LearnedLanderParams, agent.model_copy(update={"source": "agent_params"}))
     model = config.model_out or str(agent.params.get("model", "weights/level2_ppo.zip"))
-    return Path(agent.source), _resolve(model)
+    return agent, _resolve(model)
 
 
-def make_env(agent: str, max_time: float, seed: int | None = None) -> Any:
-    """One emulated env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded."""
+def training_scenario(config: PPOTrainConfig) -> ScenarioSpec | None:
+    """The config's training scenario: None (the emulated env's default, ``compare_level2``'s) or that
+    scenario with the config's ``scenario`` keys replaced."""
+    if config.scenario is None:
+        return None
+    from marl_land.config import ScenarioSpec, load_experiment
+
+    base = load_experiment("compare_level2")[0].scenario
+    given = ScenarioSpec.model_validate(config.scenario)
+    return base.model_copy(update={k: getattr(given, k) for k in config.scenario})
+
+
+def make_env(
+    agent: str | AgentSpec,
+    max_time: float,
+    seed: int | None = None,
+    scenario: ScenarioSpec | None = None,
+) -> Any:
+    """One emulated Gymnasium env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded.
+
+    Args:
+        agent: Level II's agent file (name, path or spec).
+        max_time: episode limit, s.
+        seed: the first reset's seed (SB3's ``VecEnv.seed`` replaces it at its first reset).
+        scenario: the episode randomisation (None: the emulated env's default).
+    """
     from stable_baselines3.common.monitor import Monitor
 
     from marl_land.baseline.emulated import EmulatedLandingEnv
 
-    env = Monitor(EmulatedLandingEnv(agent=agent, max_time=max_time))
+    env = Monitor(EmulatedLandingEnv(agent=agent, max_time=max_time, scenario=scenario))
     env.reset(seed=seed)
     return env
+
+
+def make_vec_env(
+    agent: str | AgentSpec,
+    max_time: float,
+    n_envs: int,
+    num_cpus: int = 1,
+    seed: int | None = None,
+    scenario: ScenarioSpec | None = None,
+) -> Any:
+    """The SuperSuit training ``VecEnv``: ``n_envs`` copies of the PettingZoo emulated env
+    (:func:`marl_land.baseline.parallel.parallel_env`), as an SB3 ``VecEnv`` in ``VecMonitor``.
+
+    ``supersuit.pettingzoo_env_to_vec_env_v1`` makes the ``ParallelEnv`` a vector env (one slot per agent:
+    ``level_2``), ``supersuit.concat_vec_envs_v1(..., base_class="stable_baselines3")`` concatenates
+    ``n_envs`` copies of it (``num_cpus`` worker processes; 0 or 1: in this process), SB3's ``VecMonitor``
+    records episode returns and lengths (``info["episode"]``, SB3's ``ep_rew_mean``).
+
+    Args:
+        agent: Level II's agent file (name, path or spec).
+        max_time: episode limit, s.
+        n_envs: copies of the env.
+        num_cpus: worker processes: 0 or 1, or ``n_envs`` (see :attr:`PPOTrainConfig.num_cpus`).
+        seed: env ``i`` gets ``seed + i`` at the next reset (None: left to ``VecEnv.seed``, which
+            ``PPO(seed=...)`` calls).
+        scenario: the episode randomisation (None: the emulated env's default).
+    """
+    import warnings
+
+    import supersuit as ss
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
+
+    from marl_land.baseline.parallel import parallel_env
+
+    class _SeededSuperSuit(VecEnvWrapper):
+        """SB3's seeding semantics on SuperSuit's SB3 wrapper: ``seed(s)`` keeps ``s`` and the next
+        ``reset()`` seeds env ``i`` with ``s + i``. (SuperSuit's own ``SB3VecEnvWrapper.seed`` passes the
+        call on to a Gymnasium vector env that has no ``seed`` method, and ``PPO(seed=...)`` calls it.)"""
+
+        def __init__(self, venv: Any) -> None:
+            super().__init__(venv)
+            self._pending: int | None = None
+
+        def seed(self, seed: int | None = None) -> list[int | None]:
+            self._pending = seed
+            return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+        def reset(self) -> np.ndarray:
+            seed, self._pending = self._pending, None
+            if seed is None:
+                return self.venv.reset()
+            # SuperSuit's reset(seed) would call its failing seed(): seed the vector env it wraps.
+            obs, self.venv.reset_infos = self.venv.venv.reset(seed=seed)
+            return obs
+
+        def step_wait(self) -> Any:
+            return self.venv.step_wait()
+
+    if num_cpus > 1 and num_cpus != n_envs:
+        raise ValueError(f"num_cpus: expected 0, 1 or n_envs ({n_envs}), got {num_cpus}")
+    env = ss.pettingzoo_env_to_vec_env_v1(parallel_env(agent=agent, max_time=max_time, scenario=scenario))
+    venv = ss.concat_vec_envs_v1(env, n_envs, num_cpus=num_cpus, base_class="stable_baselines3")
+    with warnings.catch_warnings():  # SuperSuit's wrapper has no per-env render_mode; SB3 warns, sets None
+        warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
+        out = VecMonitor(_SeededSuperSuit(venv))
+    if seed is not None:
+        out.seed(seed)
+    return out
 
 
 def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
@@ -142,18 +314,26 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     torch.set_num_threads(1)  # the envs take the cores
-    agent_path, model_path = _agent_and_model(config)
+    agent, model_path = training_agent(config)
+    scenario = training_scenario(config)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    factories = [
-        functools.partial(make_env, str(agent_path), config.max_time, config.seed + 1000 * i)
-        for i in range(config.n_envs)
-    ]
-    vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
-    venv = vec_cls(factories)
-    eval_env = DummyVecEnv(
-        [functools.partial(make_env, str(agent_path), config.max_time, config.seed + 99_991)]
-    )
+    if config.vec_env == "supersuit":
+        venv = make_vec_env(agent, config.max_time, config.n_envs, config.num_cpus, scenario=scenario)
+        eval_env = make_vec_env(agent, config.max_time, 1, 0, seed=config.seed + 99_991, scenario=scenario)
+        vec_name = f"supersuit ({type(venv.venv.venv.venv).__name__})"
+    else:
+        # The first-reset seeds here are replaced by PPO(seed=...)'s VecEnv.seed: env i starts at seed + i.
+        factories = [
+            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, scenario)
+            for i in range(config.n_envs)
+        ]
+        vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
+        venv = vec_cls(factories)
+        eval_env = DummyVecEnv(
+            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, scenario)]
+        )
+        vec_name = vec_cls.__name__
     formats = ["csv"] + (["stdout"] if progress else [])
     try:
         import tensorboard  # noqa: F401
@@ -240,7 +420,7 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1) if wall > 0 else math.nan,
         "n_envs": config.n_envs,
-        "vec_env": vec_cls.__name__,
+        "vec_env": vec_name,
         "seed": config.seed,
         "hardware": f"{platform.processor() or platform.machine()}, {_cpu_count()} CPU cores, no GPU",
         "log_formats": formats,
@@ -262,29 +442,34 @@ def _cpu_count() -> int:
 
 def evaluate(
     model: str | Path | None = None,
-    agent: str = "level2_ppo",
+    agent: str | AgentSpec = "level2_ppo",
     episodes: int = 20,
     seed: int = 50_000,
     max_time: float = 60.0,
+    scenario: ScenarioSpec | None = None,
 ) -> dict[str, Any]:
     """The model flown deterministically in the emulated env for ``episodes`` (seeds ``seed + i``).
+
+    ``agent`` is an agent file or a spec (:func:`training_agent` gives a training config's, with its
+    ``agent_params``: the ablation's ``box_features: false`` must be flown as it was trained);
+    ``scenario`` None is the emulated env's default (``compare_level2``'s randomisation).
 
     Returns rates over the episodes (``success_rate``, ``collision_rate``, ``premature_rate``: decided
     before Level I's touch-down, ``level2_first_rate``: touched down while Level I was airborne,
     ``waited_rate``, ``level2_on_target_rate``), mean times (s) and the per-episode summaries.
     """
     from marl_land.baseline.emulated import EmulatedLandingEnv
-    from marl_land.config import load_agent
+    from marl_land.config import AgentSpec, load_agent
     from marl_land.policies.learned import load_model_policy
 
-    spec = load_agent(agent)
+    spec = agent if isinstance(agent, AgentSpec) else load_agent(agent)
     path = (
         Path(model)
         if model is not None
         else _resolve(str(spec.params.get("model", "weights/level2_ppo.zip")))
     )
     decide = load_model_policy(path, deterministic=True)
-    env = EmulatedLandingEnv(agent=spec, max_time=max_time)
+    env = EmulatedLandingEnv(agent=spec, max_time=max_time, scenario=scenario)
     rows = []
     t0 = time.perf_counter()
     try:

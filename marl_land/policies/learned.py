@@ -47,7 +47,14 @@ from marl_land.policies.lander import (
     velocity_rc,
 )
 
-__all__ = ["FEATURE_NAMES", "WAIT_SPEED", "FeatureBuilder", "LearnedLander", "LearnedLanderParams"]
+__all__ = [
+    "BOX_FEATURE_NAMES",
+    "FEATURE_NAMES",
+    "WAIT_SPEED",
+    "FeatureBuilder",
+    "LearnedLander",
+    "LearnedLanderParams",
+]
 
 WAIT_SPEED = 0.05
 """Commanded horizontal speed under which a learned lander that has seen Level I counts as waiting, m/s."""
@@ -85,6 +92,13 @@ FEATURE_NAMES: tuple[str, ...] = (
 between two samples ``sample_dt`` apart, ``hist2`` the one before, ...; each ``dx, dy`` divided by the image
 height (so it compares with the paper's sigma / 720) and ``valid`` 1.0 when both samples had a box."""
 
+BOX_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES[FEATURE_NAMES.index("box_visible") :]
+"""The features derived from the detector (everything from ``box_visible`` on: the best box's visibility,
+centre, size and confidence, the box-centre displacement history with its validity flags, ``seen`` and
+``seen_for_s``). ``box_features: false`` (:class:`LearnedLanderParams`) writes zeros for all of them."""
+
+_BOX_SLICE = slice(FEATURE_NAMES.index("box_visible"), len(FEATURE_NAMES))
+
 
 class FeatureBuilder:
     """The learned policy's observation vector from a Level II's estimates (see :data:`FEATURE_NAMES`).
@@ -98,6 +112,8 @@ class FeatureBuilder:
         heading: yaw to hold (facing the board), rad ENU.
         image_size: ``(width, height)`` of the images, px.
         sample_dt: interval of the box-centre samples, s.
+        box_features: False: every detector-derived feature (:data:`BOX_FEATURE_NAMES`) is 0.0 (the
+            ablation without the box). :attr:`seen_at` is still kept (the lander's state labels use it).
     """
 
     def __init__(
@@ -107,12 +123,14 @@ class FeatureBuilder:
         heading: float,
         image_size: tuple[int, int],
         sample_dt: float,
+        box_features: bool = True,
     ) -> None:
         self.zone = np.asarray(zone, dtype=float)
         self.pad = np.asarray(pad, dtype=float)
         self.heading = float(heading)
         self.width, self.height = (float(v) for v in image_size)
         self.sample_dt = float(sample_dt)
+        self.box_features = bool(box_features)
         self.reset()
 
     def reset(self) -> None:
@@ -172,7 +190,10 @@ class FeatureBuilder:
                 f += [*((a - b) / self.height), 1.0]
         seen = self.seen_at is not None
         f += [float(seen), min(t - self.seen_at, TIME_CAP) if seen else 0.0]
-        return np.asarray(f, dtype=np.float32)
+        out = np.asarray(f, dtype=np.float32)
+        if not self.box_features:
+            out[_BOX_SLICE] = 0.0
+        return out
 
 
 class LearnedLanderParams(DetectingLanderParams):
@@ -186,6 +207,12 @@ class LearnedLanderParams(DetectingLanderParams):
     """Interval of the box-centre history samples, s."""
     deterministic: bool = True
     """Act with the network's mean action (False: sample from it)."""
+    box_features: bool = True
+    """False: the ablation without the box -- every detector-derived feature (:data:`BOX_FEATURE_NAMES`)
+    is 0.0, in training (the emulated env builds its observations with the same :class:`FeatureBuilder`) and
+    at run time, so the network cannot use the detector. The detector still runs (its boxes still label the
+    ``waiting`` / ``moving`` states for the metrics). A model trained with one setting is meant to be flown
+    with the same one."""
 
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
@@ -213,7 +240,7 @@ class LearnedLander(Lander):
     ) -> None:
         params = params or LearnedLanderParams()
         self.features_builder = FeatureBuilder(
-            spec.zone, spec.pad, 0.0, spec.image_size, params.sample_dt
+            spec.zone, spec.pad, 0.0, spec.image_size, params.sample_dt, box_features=params.box_features
         )  # heading set below, once the board is known
         self._policy = policy
         super().__init__(spec, params, detector)
