@@ -611,3 +611,39 @@ def test_tracking_sizes_a_tello_box_with_the_tellos_width(spec):
     ratio = np.linalg.norm(as_level1 - origin) / np.linalg.norm(as_tello - origin)
     assert ratio == pytest.approx(0.39 / 0.18, rel=1e-6)
     assert lander.width_of("no_such_class") == lander.params.level1_width
+
+
+def test_paper_lander_waiting_detects_only_at_its_samples_with_the_same_decision(spec):
+    class FrameDetector(ScriptedDetector):
+        """Level I's box from the frame itself (its index in pixel 0): steady, then a drop of 2 sigma."""
+
+        def __call__(self, image: np.ndarray) -> list[tuple[np.ndarray, float]]:
+            self.calls += 1
+            k = int(image[0, 0, 0])
+            y = 100.0 + 0.5 * k + (2.0 * 75.0 if k >= 150 else 0.0)  # lands at frame 150 (5 s)
+            return [(np.array([200.0, y, 40.0, 24.0], np.float32), 0.9)]
+
+    class EveryFrame(PaperLander):
+        def _detection_due(self) -> bool:
+            return True
+
+    runs = []
+    for cls in (PaperLander, EveryFrame):
+        det = FrameDetector()
+        lander = cls(spec, PaperLanderParams(dt=1.5), detector=det)
+        feed = Feed()
+        detected_at, calls_waiting = [], 0
+        for _ in range(round(8.0 / DT)):
+            stamp = math.floor(feed.tick * DT / CAMERA_PERIOD + 1e-9)
+            feed.image = np.full((360, 480, 3), stamp % 256, np.uint8)
+            before = det.calls
+            lander.act(feed())
+            if lander.state == "waiting" and det.calls > before:
+                calls_waiting += 1
+                detected_at.append(lander.tick - 1)
+            assert lander.report.detected == (det.calls > before)
+        runs.append((lander.decision_time, lander.jump_f, calls_waiting, detected_at))
+    (t_skip, f_skip, n_skip, at), (t_all, f_all, n_all, _) = runs
+    assert t_skip is not None and t_skip == t_all and f_skip == f_all  # the same decision, the same jump
+    assert n_all > 4 * n_skip  # a frame in 1.5 s of waiting is detected, not 45
+    assert all(b - a == round(1.5 / DT) for a, b in zip(at, at[1:], strict=False))

@@ -38,6 +38,9 @@ class Report:
         sigma_px: the paper's rule: its landing threshold at its image size, pixels.
         camera_ok: the Level II landers with ``camera_check``: whether its latest new frame was usable
             (neither blank nor stale); True for policies that do not check.
+        detected: whether its detector ran this step, on its latest frame (``boxes`` are then that
+            frame's). A rule may skip frames it does not need: the paper's rule, while it waits, detects
+            only at its samples.
     """
 
     state: str
@@ -46,6 +49,7 @@ class Report:
     f_px: float | None = None
     sigma_px: float | None = None
     camera_ok: bool = True
+    detected: bool = False
 
 
 @runtime_checkable

@@ -375,6 +375,8 @@ class Lander:
         self.last_fix_time: float | None = None
         self._ground_z_sum, self._ground_fixes = 0.0, 0
         self.boxes: list[Detection] = []
+        self._detected = False  # whether detect() ran on a frame this tick (Report.detected)
+        self._frame_pending = False  # a new frame went by without detection (AvoidingLander)
         self.box_classes: list[str] = []
         """The class of each of :attr:`boxes` (aligned; :data:`DEFAULT_CLASS` where none is known)."""
         self.decision_time: float | None = None
@@ -417,8 +419,14 @@ class Lander:
             **self._debug_extra(),
         }
         self.report = Report(
-            self.state, tuple(self.boxes), self.decision_time, *self._report_extra(), camera_ok=self.camera_ok
+            self.state,
+            tuple(self.boxes),
+            self.decision_time,
+            *self._report_extra(),
+            camera_ok=self.camera_ok,
+            detected=self._detected,
         )
+        self._detected = False
         rc = np.clip(rc, -1.0, 1.0).astype(np.float32)
         moving = max(abs(float(rc[0])), abs(float(rc[1])), abs(float(rc[3])), float(rc[2])) >= MOTION_STICK
         if not moving:
@@ -529,6 +537,7 @@ class Lander:
             return self.boxes
         params = self.params
         assert isinstance(params, DetectingLanderParams)
+        self._detected = True
         if not self.camera_ok:
             self.boxes, self.box_classes = [], []  # a blank or frozen picture: nothing seen
             return self.boxes
@@ -669,7 +678,8 @@ class AvoidingLander(Lander):
     hovers there (``normal -> looking``) until a detection switches it to waiting; with
     ``require_sighting: false`` (the paper's published rule) it lands instead (``normal -> landing``).
     While no decision is made (normal, looking, waiting, and a landing begun without one) :meth:`detect`
-    runs on each new frame and a detection outside waiting switches to it, sending ``rc`` zeros at once
+    runs on each new frame the rule needs (:meth:`_detection_due`: every one, but for the paper's rule
+    while it waits) and a detection outside waiting switches to it, sending ``rc`` zeros at once
     (hover). In waiting the command is exactly zero every control period. After the decision the
     detector is no longer run. While the camera is unusable (``camera_check``: a blank or frozen frame)
     a drone that has not decided hovers (``rc`` zeros: a held command is dropped, an undecided descent
@@ -687,7 +697,13 @@ class AvoidingLander(Lander):
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
         undecided = self.decision_time is None and self.state in ("normal", "looking", "waiting", "landing")
         if undecided:
-            self._perceive(self.detect(observation, new_frame), new_frame)
+            if self._detection_due():
+                # The latest frame, if one went by undetected, is detected now (it is the image at hand).
+                fresh = new_frame or self._frame_pending
+                self._frame_pending = False
+                self._perceive(self.detect(observation, fresh), fresh)
+            elif new_frame:
+                self._frame_pending = True
         else:
             self.boxes = []
         if self.state == "takeoff":
@@ -717,6 +733,12 @@ class AvoidingLander(Lander):
         if self.state == "landing":
             return self._land()
         return np.zeros(4)  # landed
+
+    def _detection_due(self) -> bool:
+        """Whether the rule needs this tick's detections (True: every new frame is detected). A rule that
+        reads the detector only at some ticks says so, and the frames in between are not detected (the
+        paper's rule while it waits: its samples; a YOLO forward is most of a waiting tick's cost)."""
+        return True
 
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
         """Digest this tick's detections (``new_frame``: they are from a frame not seen before)."""

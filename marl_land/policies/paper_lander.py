@@ -26,7 +26,10 @@ Section II-C and III of the paper, as a state machine (``debug["state"]``)::
   when ``f(t) > sigma`` (``sigma`` px at 720p, times ``sigma_scale`` for the rendered height: 150 px
   is 75 px at 360p) Level I is taken to have landed. A sample without a box (Level I out of view, or
   missed) gives no f(t), and the next sample is not compared with it: the drone KEEPS WAITING -- the
-  paper hovers "until the Level I UAV concludes landing" and has no other way out of State 1.
+  paper hovers "until the Level I UAV concludes landing" and has no other way out of State 1. The
+  detector runs only at the samples while it waits (on the latest frame): the frames in between change
+  no decision, and their YOLO forwards were most of a waiting episode's cost (the paper's loop detected
+  once per command hold too).
 * **site check** (``site_check``, a deviation for fault safety): a jump alone is weak evidence -- a
   false positive, a box swapping to another object or a detector glitch makes one too. With the check a
   track whose f(t) exceeds sigma is *pending*: it is done (Level I landed) once its box lies on a
@@ -137,6 +140,11 @@ class PaperLander(AvoidingLander):
     def centre(self) -> np.ndarray | None:
         """Centre of the best box of the latest frame, px (None: no box)."""
         return self.centres[0] if self.centres else None
+
+    def _detection_due(self) -> bool:
+        # While waiting the rule reads the boxes only at its samples, on the latest frame: the frames in
+        # between need no detection (the same decisions; a YOLO forward per frame was most of the cost).
+        return self.state != "waiting" or self.tick >= self._next_sample
 
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
         # Every kept box of the latest frame, best first (held between frames, like the image): the tracks

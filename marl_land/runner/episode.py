@@ -24,8 +24,9 @@ experiments): the state, decision and detector figures are its. Per-episode metr
 * ``decision_at_s``: when the focus drone's policy decided Level I had landed (first switch to
   ``moving``); ``decision_latency_s`` = that minus Level I's true touch-down (negative: a premature, unsafe
   decision);
-* ``detector``: over the focus drone's new frames while its policy looks for Level I (states ``normal``,
-  ``looking`` and ``waiting``; not the frames its camera check found unusable), ``hits`` (a kept box
+* ``detector``: over the focus drone's new frames its policy ran the detector on while it looks for Level I
+  (states ``normal``, ``looking`` and ``waiting``; the paper's rule, waiting, detects only at its samples;
+  not the frames its camera check found unusable), ``hits`` (a kept box
   with IoU >= 0.5 with Level I's true box), ``misses`` (true box, no such box), ``false_positives``
   (kept boxes matching no true box), ``frames``.
 * ``detector_backend``: the runtime of the focus drone's YOLO forward (``"torch"`` or ``"onnx"``; None when
@@ -179,11 +180,13 @@ class _Recorder:
             if self.seen_at is None and state == "waiting":
                 self.seen_at = t
             stamp = float(obs["image_stamp"][0])
-            # The rules run the detector only until they decide (normal flight, looking and waiting); a
+            # The rules run the detector only until they decide (normal flight, looking and waiting), and
+            # only on the frames they need (Report.detected: the paper's rule, waiting, at its samples); a
             # frame the policy found unusable (blank, frozen) was not given to it.
             if (
                 stamp != self._last_stamp
                 and self.detects
+                and report.detected
                 and state in ("normal", "looking", "waiting")
                 and report.camera_ok
             ):
