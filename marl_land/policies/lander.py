@@ -27,10 +27,10 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
   the surface (:func:`~marl_land.policies.flight.resting`), as
   :class:`~marl_land.policies.tag_follower.TagFollower` does.
 * **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
-  paper's NMS (confidence 0.5, IoU 0.4) on each new frame, or, with ``detector: oracle``, Level I's TRUE
-  box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`). Each kept box
-  has a class (:attr:`Lander.box_classes`): the detector's own where it names classes (a two-class
-  network: ``level_1`` or ``tello``), the watched drone's airframe class for an oracle row
+  paper's NMS (confidence 0.5, IoU 0.4) on each new frame the rule needs, or, with ``detector: oracle``,
+  Level I's TRUE box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
+  Each kept box has a class (:attr:`Lander.box_classes`): the detector's own where it names classes (a
+  two-class network: ``level_1`` or ``tello``), the watched drone's airframe class for an oracle row
   (:attr:`LanderSpec.higher_classes`), else :data:`DEFAULT_CLASS`.
 
 What a real pilot does when a sensor fails (the fault-safe deviations; the paper assumes healthy sensors):
