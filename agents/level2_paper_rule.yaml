@@ -17,6 +17,7 @@ params:
   dt: 1.5                   # s between box-centre samples (the paper's Delta t): one paper loop, its 1 s
                             #   hold plus detector and video latency; Level I descending at 0.33 m/s
                             #   1.5 m away moves ~75 px/s at 360p, so f ~ 1.5 sigma during its descent
+  detect_between_samples: false  # waiting, detect only at the samples (true: every frame; same decisions)
   # -- fault safety (deviations from the paper: it assumes healthy sensors and a detector that sees
   #    only Level I; see marl_land.policies.paper_lander and .lander)
   camera_check: true        # a blank (black) or frozen frame gives no fix and no boxes; undecided, hover

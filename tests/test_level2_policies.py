@@ -623,14 +623,11 @@ def test_paper_lander_waiting_detects_only_at_its_samples_with_the_same_decision
             y = 100.0 + 0.5 * k + (2.0 * 75.0 if k >= 150 else 0.0)  # lands at frame 150 (5 s)
             return [(np.array([200.0, y, 40.0, 24.0], np.float32), 0.9)]
 
-    class EveryFrame(PaperLander):
-        def _detection_due(self) -> bool:
-            return True
-
     runs = []
-    for cls in (PaperLander, EveryFrame):
+    for every_frame in (False, True):
         det = FrameDetector()
-        lander = cls(spec, PaperLanderParams(dt=1.5), detector=det)
+        params = PaperLanderParams(dt=1.5, detect_between_samples=every_frame)
+        lander = PaperLander(spec, params, detector=det)
         feed = Feed()
         detected_at, calls_waiting = [], 0
         for _ in range(round(8.0 / DT)):

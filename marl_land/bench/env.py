@@ -5,7 +5,8 @@ For each renderer (by default every one that runs here: ``gl``, ``tiny``, ``egl`
 
 * ``realtime_factor_vision``: a full paper-lab episode (the ``paper`` experiment: both cameras rendered
   at 30 Hz, AprilTag detection and PnP, the YOLOv4-tiny detector with NMS on every new Level II frame
-  while it watches, both policies deciding) through :func:`marl_land.runner.episode.run_episode`, no
+  while it watches -- ``detect_between_samples``: the paper's rule by default detects only at its
+  samples while it waits --, both policies deciding) through :func:`marl_land.runner.episode.run_episode`, no
   video; the median of ``repeats`` episodes.
 * ``realtime_factor_render_only``: the environment stepped with both cameras rendered but no perception
   and no policies (a fixed climbing command), to show where the time of the vision episode goes.
@@ -74,7 +75,10 @@ def _vision(experiment: str, repeats: int) -> dict[str, Any]:
     from marl_land.runner.experiment import resolve
 
     spec, _ = load_experiment(experiment)
-    resolved = resolve(spec)
+    # The speed target's setting: the paper's rule detects on every new frame while it waits too (by
+    # default it detects only at its samples then; the decisions are the same).
+    every_frame = {f"{spec.compared[0]}.detect_between_samples": True}
+    resolved = resolve(spec.model_copy(update={"params": {**spec.params, **every_frame}}))
     walls, metrics = [], {}
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -96,6 +96,10 @@ class PaperLanderParams(AvoidingLanderParams):
     drone's own pose onto the ground (z = 0), is within this of the site's centre, m. 0.3: half the
     paper lab's pad; over 10 randomised nominal flights Level I's box at the deciding sample lay 0.04-0.11
     m from the pad, and a box caught 0.15 s before touch-down (gear some 0.15 m up) 0.37 m."""
+    detect_between_samples: bool = False
+    """While waiting, run the detector on every new frame too, not only at the samples: the same
+    decisions, at the cost of a YOLO forward per frame (``marl-land bench env`` sets it, for the speed
+    target's setting: the detector on every new frame while the rule watches)."""
 
 
 class PaperLander(AvoidingLander):
@@ -144,7 +148,7 @@ class PaperLander(AvoidingLander):
     def _detection_due(self) -> bool:
         # While waiting the rule reads the boxes only at its samples, on the latest frame: the frames in
         # between need no detection (the same decisions; a YOLO forward per frame was most of the cost).
-        return self.state != "waiting" or self.tick >= self._next_sample
+        return self.params.detect_between_samples or self.state != "waiting" or self.tick >= self._next_sample
 
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
         # Every kept box of the latest frame, best first (held between frames, like the image): the tracks
