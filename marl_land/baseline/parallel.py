@@ -121,15 +121,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
             "errors": errors,
             "early_landing": early_landing,
         }
-        self.env = EmulatedLandingEnv(
-            agent=agent,
-            world=world,
-            scenario=scenario,
-            reward=reward,
-            max_time=max_time,
-            errors=errors,
-            early_landing=early_landing,
-        )
+        self.env = EmulatedLandingEnv(**self._kwargs)
         self.possible_agents: list[str] = [AGENT]
         self.agents: list[str] = []
         self.observation_spaces = {AGENT: self.env.observation_space}
