@@ -93,7 +93,10 @@ def main() -> int:
             fix = localizer.locate(tags.detect(image))
             if fix.ok:
                 position, yaw = np.asarray(fix.position), fix.yaw
-            boxes = detector(image) if state in ("normal", "waiting") else []
+            # The detector runs in normal flight on every frame, and while waiting only at the samples (the
+            # frames in between change nothing; marl_land's PaperLander does the same).
+            due = state == "normal" or (state == "waiting" and now >= next_sample)
+            boxes = detector(image) if due else []
             if state == "normal" and boxes:
                 tello.send_rc_control(0, 0, 0, 0)
                 say("waiting")
