@@ -11,6 +11,7 @@ import math
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -644,3 +645,18 @@ def test_paper_lander_waiting_detects_only_at_its_samples_with_the_same_decision
     assert t_skip is not None and t_skip == t_all and f_skip == f_all  # the same decision, the same jump
     assert n_all > 4 * n_skip  # a frame in 1.5 s of waiting is detected, not 45
     assert all(b - a == round(1.5 / DT) for a, b in zip(at, at[1:], strict=False))
+
+
+def test_a_drone_that_waits_for_a_tello_loads_the_two_class_network():
+    from marl_land.config import load_world
+    from marl_land.detection.detector import SHIPPED_DRONES_WEIGHTS, SHIPPED_WEIGHTS, shipped_weights
+
+    assert shipped_weights(()).name == Path(SHIPPED_WEIGHTS).name
+    assert shipped_weights(("level_1",)).name == Path(SHIPPED_WEIGHTS).name
+    assert shipped_weights(("level_1", "tello")).name == Path(SHIPPED_DRONES_WEIGHTS).name
+    three = load_world("three_drones")
+    agent = load_agent("level2_paper_rule")
+    second = build_policy(agent, three, DT, "level_2")  # waits for Level I only: the paper's network
+    third = build_policy(agent, three, DT, "level_3")  # waits for a Tello too
+    assert second._load_detector().class_names == ("level_1",)
+    assert third._load_detector().class_names == ("level_1", "tello")

@@ -37,6 +37,7 @@ import dataclasses
 import hashlib
 import json
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -51,7 +52,10 @@ if TYPE_CHECKING:  # torch is imported only by the torch backend
     from marl_land.detection.yolo import YoloV4Tiny
 
 SHIPPED_WEIGHTS = "weights/level1_yolov4tiny.pt"
-"""The shipped weights, relative to ``agents/``."""
+"""The shipped weights, relative to ``agents/``: one class, Level I (the paper's detector)."""
+SHIPPED_DRONES_WEIGHTS = "weights/drones_yolov4tiny.pt"
+"""The shipped two-class weights (``level_1``, ``tello``), relative to ``agents/``: for a drone that must
+see a Tello (``agents/weights/MODEL_CARD.md``, "Other drones")."""
 
 Backend = Literal["torch", "onnx"]
 BACKENDS: tuple[Backend, ...] = ("torch", "onnx")
@@ -74,6 +78,13 @@ torch)."""
 def resolve_weights(path: str | Path | None) -> Path:
     """The checkpoint file ``path`` names, or the shipped one when None (not checked for existence)."""
     return Path(path) if path is not None else assets.data_dir("agents") / SHIPPED_WEIGHTS
+
+
+def shipped_weights(classes: Iterable[str] = ()) -> Path:
+    """The shipped checkpoint for a drone that must see drones of these classes (:data:`CLASS_NAMES`
+    names): the one-class network when every one is Level I's, the two-class network otherwise."""
+    one_class = all(c == CLASS_NAMES[0] for c in classes)
+    return assets.data_dir("agents") / (SHIPPED_WEIGHTS if one_class else SHIPPED_DRONES_WEIGHTS)
 
 
 def file_sha256(path: Path) -> str:

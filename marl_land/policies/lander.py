@@ -261,7 +261,9 @@ class DetectingLanderParams(LanderParams):
     """``yolo``: the trained YOLOv4-tiny on each new frame. ``oracle``: Level I's TRUE box from the
     PRIVILEGED observation key ``oracle_bbox`` (evaluation only: isolates decision errors)."""
     weights: str | None = None
-    """Detector weights, relative to ``agents/`` or absolute; None: the shipped weights."""
+    """Detector weights, relative to ``agents/`` or absolute; None: the shipped weights for the drones it
+    waits for (:func:`~marl_land.detection.detector.shipped_weights`: Level I's one-class network, or the
+    two-class network where a drone above it is a Tello)."""
     conf_threshold: float = Field(0.5, ge=0.0, lt=1.0)
     """NMS confidence threshold (the paper: 0.5)."""
     iou_threshold: float = Field(0.4, gt=0.0, le=1.0)
@@ -581,14 +583,17 @@ class Lander:
     def _load_detector(self) -> DetectFn | ClassifyingDetector:
         if self._detector is None:
             from marl_land.detection import Detector  # torch: imported only when a detector is needed
+            from marl_land.detection.detector import shipped_weights
 
             params = self.params
             assert isinstance(params, DetectingLanderParams)
-            path: Path | None = None
+            path: Path | None = None  # the shipped one-class network (Detector.load's default)
             if params.weights is not None:
                 path = Path(params.weights).expanduser()
                 if not path.is_absolute():
                     path = assets.data_dir("agents") / path
+            elif any(c != DEFAULT_CLASS for c in self.spec.higher_classes):
+                path = shipped_weights(self.spec.higher_classes)  # it waits for a Tello: two classes
             self._detector = Detector.load(
                 path,
                 backend=params.detector_backend,
