@@ -220,13 +220,9 @@ PAPER_STATES = ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
 
 @pytest.mark.slow
 @needs_netns
-# Known to fail at real time: in CI (real-time factor 0.97-1.00) Level II waited from 10.7 s to the end in
-# both flights (f(t) never exceeded sigma through the twin's video), while at 0.55-0.62 both landed on
-# target. Issue 15 stays open on it; MARL_LAND_TELLO_E2E=1 runs the two flights (about 3 min each).
-@pytest.mark.skipif(
-    not os.environ.get("MARL_LAND_TELLO_E2E"),
-    reason="the paper rule through the twin does not decide at real time yet (issue 15)",
-)
+# At real time both clients once waited to the end (f(t) never above sigma): they ran the detector on every
+# frame of the wait and fell behind the video. The paper's rule now detects only at its samples while it
+# waits, and both land at real-time factors 0.94-0.98 (about 30 s each).
 @pytest.mark.parametrize(
     "client",
     [
