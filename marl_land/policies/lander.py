@@ -74,6 +74,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from marl_land import assets
+from marl_land.detection.yolo_config import CLASS_NAMES
 from marl_land.geometry import pose, rpy_to_matrix
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
@@ -124,9 +125,10 @@ from decision errors when evaluating a rule. The environment provides it only wh
 DetectFn = Callable[[np.ndarray], list[Detection]]
 """A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
 
-DEFAULT_CLASS = "level_1"
-"""The class of a box whose detector names none (a one-class detector, an injected callable, a fault's
-false positive, an oracle row of a drone with no detector class): Level I's, the class the paper trained."""
+DEFAULT_CLASS = CLASS_NAMES[0]
+"""``"level_1"``: the class of a box whose detector names none (a one-class detector, an injected callable,
+a fault's false positive, an oracle row of a drone with no detector class): Level I's, the class the paper
+trained."""
 
 
 @runtime_checkable
@@ -710,7 +712,7 @@ class AvoidingLander(Lander):
             elif new_frame:
                 self._frame_pending = True
         else:
-            self.boxes = []
+            self.boxes, self.box_classes = [], []
         if self.state == "takeoff":
             return self._takeoff()
         if undecided and self.state != "waiting" and self.boxes:

@@ -97,7 +97,7 @@ BOX_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES[FEATURE_NAMES.index("box_visi
 centre, size and confidence, the box-centre displacement history with its validity flags, ``seen`` and
 ``seen_for_s``). ``box_features: false`` (:class:`LearnedLanderParams`) writes zeros for all of them."""
 
-_BOX_SLICE = slice(FEATURE_NAMES.index("box_visible"), len(FEATURE_NAMES))
+_BOX_SLICE = slice(len(FEATURE_NAMES) - len(BOX_FEATURE_NAMES), None)
 
 
 class FeatureBuilder:

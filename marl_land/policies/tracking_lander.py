@@ -72,14 +72,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import (
-    DEFAULT_CLASS,
-    AvoidingLander,
-    AvoidingLanderParams,
-    DetectFn,
-    Detection,
-    LanderSpec,
-)
+from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
 
 __all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
 
@@ -342,9 +335,11 @@ class TrackingLander(AvoidingLander):
                     track.status = "lost"
         if not new_frame:
             return
-        classes = self.box_classes if len(self.box_classes) == len(boxes) else [DEFAULT_CLASS] * len(boxes)
+        # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes.
         usable = [
-            (b, self.width_of(k)) for (b, c), k in zip(boxes, classes, strict=True) if self._usable(b, c)
+            (b, self.width_of(k))
+            for (b, c), k in zip(boxes, self.box_classes, strict=True)
+            if self._usable(b, c)
         ]
         candidates = [m for b, w in usable if (m := self.measure(b, self._bottom_cut(b), w)) is not None]
         if not candidates:
