@@ -17,6 +17,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import signal
+import time
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures.process import BrokenProcessPool
@@ -73,7 +74,13 @@ class _Slot:
         proc = self.process
         code = None
         if proc is not None:
+            # The pool's management thread reaps its dead workers too: when its waitpid wins, ours fails with
+            # ECHILD and exitcode reads None until that thread has stored the code, so poll for it a while.
+            deadline = time.monotonic() + EXIT_WAIT_S
             proc.join(EXIT_WAIT_S)
+            while proc.exitcode is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+                proc.join(0.01)
             code = proc.exitcode
         if code is None:
             return "the worker process flying this episode died"
