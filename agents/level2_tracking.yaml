@@ -36,6 +36,10 @@ params:
   rest_speed: 0.1           # m/s: still below this (estimate and its std)
   rest_height: 0.1          # m: gear height below which it is down
   rest_time: 1.5            # s: on the pad, still and down this long -> landed
+  reacquire: true           # a track lost low over a site (it was landing): back away until that spot
+                            #   is reacquire_depression below the horizon, and wait there (false: hover)
+  reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
+  reacquire_height: 0.3     # m: only tracks lost below this height are followed up
   # -- fault safety (deviations from the paper: see marl_land.policies.lander)
   camera_check: true        # a blank (black) or frozen frame gives no fix and no boxes; undecided, hover
   require_sighting: true    # zone reached without ever seeing Level I: back to the take-off point (the

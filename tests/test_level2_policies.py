@@ -336,7 +336,7 @@ def test_tracking_does_not_decide_while_the_target_descends_onto_the_pad(spec):
 
 
 def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
-    lander, det = tracker(spec, lost_timeout=1.0)
+    lander, det = tracker(spec, lost_timeout=1.0, reacquire=False)
     feed = Feed()
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     good = box_of(lander.spec, pad)
@@ -353,6 +353,39 @@ def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
     det.boxes = [(good, 0.55), (cut, 0.95)]
     fly(lander, feed, 4.0)
     assert lander.state == "waiting" and lander.debug["track"] == "lost"
+
+
+def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(spec):
+    lander, det = tracker(spec, lost_timeout=1.0)
+    feed = Feed()
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 1.0)
+    camera = lander.T_world_camera[:3, 3].copy()
+    det.boxes = []
+    fly(lander, feed, 2.0)
+    assert lander.state == "waiting" and lander.debug["track"] == "lost"
+    target = lander.reacquire_at
+    assert target is not None
+    # Farther from the pad than it was, on the same bearing (the pad stays in view facing the board), and
+    # the pad then lies reacquire_depression below the camera's horizon.
+    before, after = pad[:2] - camera[:2], pad[:2] - target
+    assert np.linalg.norm(after) > np.linalg.norm(before) + 0.1
+    assert abs(math.atan2(after[1], after[0]) - math.atan2(before[1], before[0])) < 0.05
+    offset = camera[:2] - lander.position[:2]  # the camera sits ahead of the body
+    depression = math.atan2(camera[2], float(np.linalg.norm(pad[:2] - target - offset)))
+    assert depression == pytest.approx(lander.params.reacquire_depression, abs=0.01)
+    # It goes there (commands that are not zero) and keeps waiting: a lost track is no decision.
+    actions = fly(lander, feed, 2.0)
+    assert any(np.abs(a).max() > 0 for a in actions) and lander.state == "waiting"
+    # A track lost high (Level I flying out of view) is no landing: no follow-up.
+    high, det2 = tracker(spec, lost_timeout=1.0)
+    feed = Feed()
+    det2.boxes = [(box_of(high.spec, pad + [0.0, 0.0, 0.6]), 0.95)]
+    fly(high, feed, 1.0)
+    det2.boxes = []
+    actions = fly(high, feed, 3.0)
+    assert high.reacquire_at is None and all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
 
 
 def test_tracking_gates_an_outlier_box(spec):

@@ -687,11 +687,12 @@ class AvoidingLander(Lander):
     While no decision is made (normal, looking, waiting, and a landing begun without one) :meth:`detect`
     runs on each new frame the rule needs (:meth:`_detection_due`: every one, but for the paper's rule
     while it waits) and a detection outside waiting switches to it, sending ``rc`` zeros at once
-    (hover). In waiting the command is exactly zero every control period. After the decision the
-    detector is no longer run. While the camera is unusable (``camera_check``: a blank or frozen frame)
-    a drone that has not decided hovers (``rc`` zeros: a held command is dropped, an undecided descent
-    stops) and waiting keeps waiting; after the decision it goes on, dead-reckoning. Subclasses say what
-    a detection means (:meth:`_perceive`) and when Level I has landed (:meth:`_level1_landed`).
+    (hover). In waiting the command is :meth:`_waiting_command`: exactly zero every control period (a
+    subclass may move to see better). After the decision the detector is no longer run. While the camera
+    is unusable (``camera_check``: a blank or frozen frame) a drone that has not decided hovers (``rc``
+    zeros: a held command is dropped, an undecided descent stops) and waiting keeps waiting; after the
+    decision it goes on, dead-reckoning. Subclasses say what a detection means (:meth:`_perceive`) and
+    when Level I has landed (:meth:`_level1_landed`).
     """
 
     params: AvoidingLanderParams
@@ -722,7 +723,7 @@ class AvoidingLander(Lander):
             return np.zeros(4)
         if self.state == "waiting":
             if not self._level1_landed():
-                return np.zeros(4)
+                return self._waiting_command()
             self.state = "moving"  # the paper's State 2
             self.decision_time = self.time
         if self.decision_time is None and not self.camera_ok:
@@ -756,6 +757,10 @@ class AvoidingLander(Lander):
     def _level1_landed(self) -> bool:
         """While waiting, once per control period: has Level I landed?"""
         raise NotImplementedError
+
+    def _waiting_command(self) -> np.ndarray:
+        """The command while waiting and undecided: zero (the paper's State 1, 0 cm/s)."""
+        return np.zeros(4)
 
 
 def _by_confidence(found: Sequence[tuple[Any, float, str]]) -> list[tuple[np.ndarray, float, str]]:

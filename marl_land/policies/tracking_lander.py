@@ -40,7 +40,11 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    height below ``rest_height``, all continuously for ``rest_time``. Without an accepted measurement for
    ``coast_time`` the track coasts on its prediction and the rest timer pauses; after ``lost_timeout``
    it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
-   lost (or coasting) track; a new track starts from the next good box.
+   lost (or coasting) track; a new track starts from the next good box. A track lost low over a site
+   (its drone was landing there) is followed up (``reacquire``): the drone backs away along its line of
+   sight until that spot lies ``reacquire_depression`` below the horizon, and waits there, since a landed
+   drone seen steeply sits at the image's bottom edge, where the detector's confidence drops under the
+   paper's 0.5.
 
 **Several drones to wait for** (a world with more than two drones: :class:`LanderSpec.higher_sites` names
 K of them): up to K tracks, one per drone seen. On each new frame the tracks take their nearest
@@ -123,6 +127,17 @@ class TrackingLanderParams(AvoidingLanderParams):
     """Gear height under which Level I counts as down, m."""
     rest_time: float = Field(1.5, ge=0.0)
     """How long Level I must be still, down and on its pad before Level II moves, s."""
+    reacquire: bool = True
+    """A track lost low over a site (its drone was landing there when the boxes stopped): back away along
+    the line of sight until that point is ``reacquire_depression`` below the camera's horizon, and wait
+    there. A landed drone seen from close by sits at the bottom edge of the image, where the detector's
+    confidence falls under the NMS threshold (a landed Tello 1.7 m away from 0.7 m up: 0.44-0.49 on the
+    two-class detector); false: hover where it waits, as the paper's Level II does."""
+    reacquire_depression: float = Field(0.25, gt=0.0, lt=1.0)
+    """Angle below the horizon at which a lost track's last position is viewed after backing away, rad
+    (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
+    reacquire_height: float = Field(0.3, gt=0.0)
+    """A lost track is followed up only if its last estimate was below this height (landing), m."""
 
 
 class ConstantVelocityKF:
@@ -200,6 +215,8 @@ class Track:
     """Measurements rejected by the gate."""
     measurement: np.ndarray | None = None
     """The last measurement compared with it (accepted or not), world frame, m."""
+    lost_at: np.ndarray | None = None
+    """Its estimate when it was last lost, world frame, m (None: never lost)."""
 
 
 class TrackingLander(AvoidingLander):
@@ -226,6 +243,8 @@ class TrackingLander(AvoidingLander):
         super().reset(seed)
         self.tracks = [Track(ConstantVelocityKF(self.params.accel_std)) for _ in self.sites]
         self.ground_weight = 0.0
+        self.reacquire_at: np.ndarray | None = None
+        """Where it backs away to after a track was lost landing (``reacquire``), world x, y, m."""
 
     # The first track, by the names of the one-drone rule (tests and the debug dict read them).
     @property
@@ -333,6 +352,8 @@ class TrackingLander(AvoidingLander):
                 if self.time - track.last_update > p.lost_timeout and track.status != "done":
                     track.kf.initialised = False  # lost: drop it, start afresh from the next good box
                     track.status = "lost"
+                    track.lost_at = track.kf.position.copy()
+                    self._follow_up(track.lost_at)
         if not new_frame:
             return
         # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes.
@@ -397,6 +418,38 @@ class TrackingLander(AvoidingLander):
         started = [t for t in self.tracks if t.status != "none"]
         return bool(started) and all(t.status == "done" for t in started)
 
+    def _follow_up(self, lost_at: np.ndarray) -> None:
+        """After a track is lost at ``lost_at`` (world, m): where to back away to, if it was landing on a
+        site and is seen too steeply from here (``reacquire``). Never closer than where it is now; the
+        bearing is kept, so the point stays in the horizontal field of view facing the board."""
+        p = self.params
+        low = float(lost_at[2]) < p.reacquire_height
+        on_site = min(math.dist(lost_at[:2], site) for site in self.sites) < p.pad_radius
+        if not (p.reacquire and low and on_site):
+            return
+        camera = self.T_world_camera[:3, 3]
+        away = camera[:2] - lost_at[:2]
+        distance = float(np.linalg.norm(away))
+        drop = float(camera[2]) - max(float(lost_at[2]), 0.0)
+        needed = drop / math.tan(p.reacquire_depression)
+        if distance < 1e-6 or drop <= 0.0 or needed <= distance:
+            return
+        target = lost_at[:2] + away / distance * needed - (camera[:2] - self.position[:2])
+        farther = self.reacquire_at is None or math.dist(target, lost_at[:2]) > math.dist(
+            self.reacquire_at, lost_at[:2]
+        )
+        if farther:
+            self.reacquire_at = self._inside_area(target)
+
+    def _waiting_command(self) -> np.ndarray:
+        """Back away to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise,
+        and while the camera is unusable, hover (zeros)."""
+        if self.reacquire_at is None or not self.camera_ok:
+            self._release_hold()
+            return np.zeros(4)
+        rc = self._cruise(self.reacquire_at)
+        return np.zeros(4) if rc is None else rc
+
     def _debug_extra(self) -> dict[str, Any]:
         kf = self.kf
         extra = {}
@@ -412,4 +465,5 @@ class TrackingLander(AvoidingLander):
             "ground_weight": round(self.ground_weight, 3),
             "rest_for": round(self.rest_for, 3),
             "rejected": self.rejected,
+            "reacquire_at": None if self.reacquire_at is None else self.reacquire_at.round(3).tolist(),
         }
