@@ -38,7 +38,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     ev.add_argument(
         "--config",
         help="a training config (name or path): fly the agent as it trained it (its agent_params, "
-        "scenario and max_time; the model: its model_out) instead of --agent",
+        "scenario, level1_stress and max_time; the model: its model_out) instead of --agent",
     )
     ev.add_argument("--model", help="SB3 zip (default: the agent file's params.model)")
     ev.add_argument("--episodes", type=int, default=20)
@@ -99,6 +99,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             seed=args.seed,
             max_time=config.max_time,
             scenario=training_scenario(config),
+            level1_stress=config.level1_stress,
         )
     if not args.per_episode:
         out.pop("per_episode")

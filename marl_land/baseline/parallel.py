@@ -49,6 +49,8 @@ Arguments (all keyword; those of :class:`~marl_land.baseline.emulated.EmulatedLa
 ``errors``         the perception error model (:class:`~marl_land.baseline.emulated.PerceptionErrors`);
                    None: the fit to the real pipeline, ``FIT``
 ``early_landing``  reward when Level II touches down before Level I has landed (``EARLY_LANDING``)
+``level1_stress``  the scripted Level I's stress behaviours (hold over the pad, aborted landing, detour:
+                   :class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off
 ``render_mode``    must be None: the env does not render (that is its point)
 =================  ========================================================================================
 
@@ -70,7 +72,7 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from marl_land.baseline.emulated import EARLY_LANDING, EmulatedLandingEnv, PerceptionErrors
+from marl_land.baseline.emulated import EARLY_LANDING, EmulatedLandingEnv, Level1Stress, PerceptionErrors
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec
 
 __all__ = ["AGENT", "EmulatedLandingParallelEnv", "parallel_env"]
@@ -90,6 +92,8 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         max_time: episode limit, s.
         errors: the perception error model; None: :data:`~marl_land.baseline.emulated.FIT`.
         early_landing: reward when Level II touches down before Level I has landed.
+        level1_stress: the scripted Level I's stress behaviours
+            (:class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off.
         render_mode: None (the env does not render).
 
     Attributes:
@@ -107,6 +111,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         max_time: float = 60.0,
         errors: PerceptionErrors | None = None,
         early_landing: float = EARLY_LANDING,
+        level1_stress: Level1Stress | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
@@ -120,6 +125,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
             "max_time": max_time,
             "errors": errors,
             "early_landing": early_landing,
+            "level1_stress": level1_stress,
         }
         self.env = EmulatedLandingEnv(**self._kwargs)
         self.possible_agents: list[str] = [AGENT]

@@ -29,7 +29,9 @@ same seed. The same config and seed give the same rollouts on the same machine; 
 
 The agent's parameters may be overridden per training run (``agent_params``: e.g. ``box_features:
 false``, the ablation without the detector features, ``training/level2_ppo_no_box_train.yaml``), and the
-scenario too (``scenario``: keys over ``compare_level2``'s randomisation, e.g. ``sensors: documented``).
+scenario too (``scenario``: keys over ``compare_level2``'s randomisation, e.g. ``sensors: documented``),
+and the scripted Level I's stress behaviours (``level1_stress``: a hold over its pad, an aborted landing, a
+detour; :class:`~marl_land.baseline.emulated.Level1Stress`), in the training and the evaluation envs alike.
 
 :func:`evaluate` flies the saved model in the emulated env through the same decision function the run-time
 policy uses (:func:`~marl_land.policies.learned.load_model_policy`) and reports success, collision and
@@ -44,6 +46,7 @@ import math
 import platform
 import shutil
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -126,6 +129,11 @@ class PPOTrainConfig(BaseModel):
     """Episode randomisation: None: ``compare_level2``'s (the emulated env's default); a mapping: its keys
     replace those of ``compare_level2``'s scenario (a :class:`~marl_land.config.ScenarioSpec` mapping,
     e.g. ``sensors: documented`` for every sensor-error model at its documented values)."""
+    level1_stress: dict[str, Any] | None = None
+    """The scripted Level I's stress behaviours in the training and evaluation envs (a
+    :class:`~marl_land.baseline.emulated.Level1Stress` mapping: ``hold_before_descent`` [low, high] s,
+    ``abort_probability``, ``abort_height`` m, ``detour`` [[x, y], ...] world m, ``detour_probability``);
+    None: off (the plain scripted mission)."""
     eval_freq: int = Field(10_000, ge=1)
     """Evaluate every this many decisions over all envs."""
     eval_episodes: int = Field(10, ge=1)
@@ -146,6 +154,20 @@ class PPOTrainConfig(BaseModel):
                 loc = ".".join(str(part) for part in first["loc"])
                 raise ValueError(f"{loc}: {first['msg']}") from None
         return scenario
+
+    @field_validator("level1_stress", mode="after")
+    @classmethod
+    def _level1_stress_is_a_stress(cls, stress: dict[str, Any] | None) -> dict[str, Any] | None:
+        if stress is not None:
+            from marl_land.baseline.emulated import Level1Stress
+
+            try:
+                Level1Stress.model_validate(stress)
+            except ValidationError as err:
+                first = err.errors()[0]
+                loc = ".".join(str(part) for part in first["loc"])
+                raise ValueError(f"{loc}: {first['msg']}" if loc else first["msg"]) from None
+        return stress
 
     @model_validator(mode="after")
     def _seedable_layout(self) -> PPOTrainConfig:
@@ -214,6 +236,7 @@ def make_env(
     max_time: float,
     seed: int | None = None,
     scenario: ScenarioSpec | None = None,
+    level1_stress: Mapping[str, Any] | None = None,
 ) -> Any:
     """One emulated Gymnasium env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded.
 
@@ -222,12 +245,15 @@ def make_env(
         max_time: episode limit, s.
         seed: the first reset's seed (SB3's ``VecEnv.seed`` replaces it at its first reset).
         scenario: the episode randomisation (None: the emulated env's default).
+        level1_stress: the scripted Level I's stress behaviours (None: off).
     """
     from stable_baselines3.common.monitor import Monitor
 
     from marl_land.baseline.emulated import EmulatedLandingEnv
 
-    env = Monitor(EmulatedLandingEnv(agent=agent, max_time=max_time, scenario=scenario))
+    env = Monitor(
+        EmulatedLandingEnv(agent=agent, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
+    )
     env.reset(seed=seed)
     return env
 
@@ -239,6 +265,7 @@ def make_vec_env(
     num_cpus: int = 1,
     seed: int | None = None,
     scenario: ScenarioSpec | None = None,
+    level1_stress: Mapping[str, Any] | None = None,
 ) -> Any:
     """The SuperSuit training ``VecEnv``: ``n_envs`` copies of the PettingZoo emulated env
     (:func:`marl_land.baseline.parallel.parallel_env`), as an SB3 ``VecEnv`` in ``VecMonitor``.
@@ -256,6 +283,7 @@ def make_vec_env(
         seed: env ``i`` gets ``seed + i`` at the next reset (None: left to ``VecEnv.seed``, which
             ``PPO(seed=...)`` calls).
         scenario: the episode randomisation (None: the emulated env's default).
+        level1_stress: the scripted Level I's stress behaviours (None: off).
     """
     import warnings
 
@@ -290,7 +318,9 @@ def make_vec_env(
 
     if num_cpus > 1 and num_cpus != n_envs:
         raise ValueError(f"num_cpus: expected 0, 1 or n_envs ({n_envs}), got {num_cpus}")
-    env = ss.pettingzoo_env_to_vec_env_v1(parallel_env(agent=agent, max_time=max_time, scenario=scenario))
+    env = ss.pettingzoo_env_to_vec_env_v1(
+        parallel_env(agent=agent, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
+    )
     venv = ss.concat_vec_envs_v1(env, n_envs, num_cpus=num_cpus, base_class="stable_baselines3")
     with warnings.catch_warnings():  # SuperSuit's wrapper has no per-env render_mode; SB3 warns, sets None
         warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
@@ -315,23 +345,27 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
 
     torch.set_num_threads(1)  # the envs take the cores
     agent, model_path = training_agent(config)
-    scenario = training_scenario(config)
+    scenario, stress = training_scenario(config), config.level1_stress
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if config.vec_env == "supersuit":
-        venv = make_vec_env(agent, config.max_time, config.n_envs, config.num_cpus, scenario=scenario)
-        eval_env = make_vec_env(agent, config.max_time, 1, 0, seed=config.seed + 99_991, scenario=scenario)
+        venv = make_vec_env(
+            agent, config.max_time, config.n_envs, config.num_cpus, scenario=scenario, level1_stress=stress
+        )
+        eval_env = make_vec_env(
+            agent, config.max_time, 1, 0, seed=config.seed + 99_991, scenario=scenario, level1_stress=stress
+        )
         vec_name = f"supersuit ({type(venv.venv.venv.venv).__name__})"
     else:
         # The first-reset seeds here are replaced by PPO(seed=...)'s VecEnv.seed: env i starts at seed + i.
         factories = [
-            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, scenario)
+            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, scenario, stress)
             for i in range(config.n_envs)
         ]
         vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
         venv = vec_cls(factories)
         eval_env = DummyVecEnv(
-            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, scenario)]
+            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, scenario, stress)]
         )
         vec_name = vec_cls.__name__
     formats = ["csv"] + (["stdout"] if progress else [])
@@ -447,12 +481,15 @@ def evaluate(
     seed: int = 50_000,
     max_time: float = 60.0,
     scenario: ScenarioSpec | None = None,
+    level1_stress: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The model flown deterministically in the emulated env for ``episodes`` (seeds ``seed + i``).
 
     ``agent`` is an agent file or a spec (:func:`training_agent` gives a training config's, with its
     ``agent_params``: the ablation's ``box_features: false`` must be flown as it was trained);
-    ``scenario`` None is the emulated env's default (``compare_level2``'s randomisation).
+    ``scenario`` None is the emulated env's default (``compare_level2``'s randomisation), ``level1_stress``
+    None flies the scripted Level I without its stress behaviours (a training config's ``level1_stress``:
+    as it trained).
 
     Returns rates over the episodes (``success_rate``, ``collision_rate``, ``premature_rate``: decided
     before Level I's touch-down, ``level2_first_rate``: touched down while Level I was airborne,
@@ -469,7 +506,7 @@ def evaluate(
         else _resolve(str(spec.params.get("model", "weights/level2_ppo.zip")))
     )
     decide = load_model_policy(path, deterministic=True)
-    env = EmulatedLandingEnv(agent=spec, max_time=max_time, scenario=scenario)
+    env = EmulatedLandingEnv(agent=spec, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
     rows = []
     t0 = time.perf_counter()
     try:

@@ -123,7 +123,8 @@ class Sensors:
     The drone's sensor models come from its world spec (``sensors``; the env applies the scenario's
     setting to it). A rendered frame is blurred by its motion, then sent over the video link (H.264,
     loss, delay); the blur comes after the camera's own effects (pixel noise), a simplification. A frame
-    lost on the link is never delivered: the policy keeps the one it has.
+    lost on the link is never delivered: the policy keeps the one it has. Without rendering the link has
+    no codec (loss and delay stay; the decoder's own losses, a P-frame without its key frame, do not occur).
     """
 
     def __init__(
@@ -157,7 +158,10 @@ class Sensors:
         if models.video is not None:
             cam = spec.camera
             render_size = cam.render_resolution or cam.resolution
-            self.link = VideoLink(models.video, cam.resolution, render_size, cam.rate_hz)
+            # Unrendered (black) frames hold no picture to compress: the link keeps its loss and delay and
+            # skips the codec (2.4 ms a Tello frame, about half of an unrendered training step's cost).
+            video = models.video if self.render else models.video.model_copy(update={"bitrate_kbps": None})
+            self.link = VideoLink(video, cam.resolution, render_size, cam.rate_hz)
             self._link_rng = world.rng.spawn(1)[0]
         self._z0 = float(world.drones[name].position[2])  # the barometer's zero: the take-off point
         self.reset()
