@@ -222,3 +222,20 @@ def test_sensor_settings_sweep_and_one_line_errors() -> None:
     with pytest.raises(ValueError, match="sensors") as err:
         parse_experiment({**data, "scenario": {"sensors": "noisy"}}, "exp.yaml")
     assert "\n" not in str(err.value)
+
+
+def test_an_unrendered_video_link_keeps_loss_and_delay_without_the_codec() -> None:
+    """Black frames hold no picture: without rendering the link skips H.264 but still loses and delays."""
+    rendered = LandingEnv(scenario={"sensors": "documented"}, render_cameras=True)
+    blind = LandingEnv(scenario={"sensors": "documented"}, render_cameras=False)
+    try:
+        rendered.reset(seed=0)
+        blind.reset(seed=0)
+        on, off = rendered.sensors["level_2"].link, blind.sensors["level_2"].link
+        assert on is not None and off is not None
+        assert on.bit_rate is not None and off.bit_rate is None
+        assert off.spec.model_dump(exclude={"bitrate_kbps"}) == on.spec.model_dump(exclude={"bitrate_kbps"})
+        assert off.stationary_loss == on.stationary_loss > 0.0
+    finally:
+        rendered.close()
+        blind.close()
