@@ -421,7 +421,9 @@ class TrackingLander(AvoidingLander):
     def _follow_up(self, lost_at: np.ndarray) -> None:
         """After a track is lost at ``lost_at`` (world, m): where to back away to, if it was landing on a
         site and is seen too steeply from here (``reacquire``). Never closer than where it is now; the
-        bearing is kept, so the point stays in the horizontal field of view facing the board."""
+        bearing is kept, so the point stays in the horizontal field of view facing the board. The move is
+        away from the sites of the drones above; the drone has no rear view, so a lower-priority drone
+        hovering behind it is not seen (the world's layout must leave that room)."""
         p = self.params
         low = float(lost_at[2]) < p.reacquire_height
         on_site = min(math.dist(lost_at[:2], site) for site in self.sites) < p.pad_radius
