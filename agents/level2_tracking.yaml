@@ -16,7 +16,8 @@ params:
   detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   # -- gating: boxes not measured (they still start the wait)
   min_confidence: 0.6       # below this confidence
-  min_box_px: 16.0          # px at 720p: narrower or lower than this
+  min_box_px: 16.0          # px at 720p: narrower than this
+  min_box_height_px: 8.0    # px at 720p: lower than this (a landed Tello is flat: 42 x 14 px from 2.7 m)
   border_margin_px: 4.0     # px at 720p: this close to the left/right border: cut, not measured;
                             #   to the bottom border: measured by its size only
   gate_chi2: 16.3           # squared Mahalanobis gate against the track (99.9 % in 3-D)

@@ -75,8 +75,11 @@ drones:
   level_3:
     priority: 3
     airframe: tello
-    # Beside Level II at the start, facing the board too.
-    start: {position: [1.3, 1.5, 0.0], yaw: 1.5707963267948966}
+    # Behind Level II, to its right, facing the board too: from 2.6 m before its zone its camera sees both
+    # sites it waits for (the pad 27 deg left, Level II's zone 12 deg left; both 14-15 deg below the
+    # horizon at cruise height). Beside Level II (y = 1.5) the pad lay outside its 35 deg half-angle and a
+    # landed Tello at the image's bottom edge, where the detector loses it.
+    start: {position: [1.3, 0.5, 0.0], yaw: 1.5707963267948966}
     # Level III's zone beside Level II's (0.6 m between centres: 0.1 m between the discs' edges).
     site: {kind: zone, position: [1.35, 3.1, 0.0], radius: 0.25}
     camera:

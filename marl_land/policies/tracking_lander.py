@@ -6,12 +6,13 @@ that contain low confidence scores"). The state machine is the paper's
 is judged landed); what changes is the judgement. Instead of a jump of the box centre, each box becomes a
 3D position of Level I, filtered over time, and "landed" means *at rest on the pad*:
 
-1. **Gating** of the boxes: below ``min_confidence``, smaller than ``min_box_px``, or cut by the left or
-   right image border (their width and centre are then not Level I's) they are not measured (any kept
-   detection still starts the wait: hovering on a doubtful box is the safe side); one cut by the bottom
-   border is measured by its size only (its bottom edge is not Level I's). With a track,
-   the box nearest the prediction is used and a measurement farther than the ``gate_chi2`` Mahalanobis
-   gate is rejected as an outlier (a false positive elsewhere, a box jumping between objects).
+1. **Gating** of the boxes: below ``min_confidence``, narrower than ``min_box_px`` or lower than
+   ``min_box_height_px``, or cut by the left or right image border (their width and centre are then not
+   Level I's) they are not measured (any kept detection still starts the wait: hovering on a doubtful
+   box is the safe side); one cut by the bottom border is measured by its size only (its bottom edge is
+   not Level I's). With a track, the box nearest the prediction is used and a measurement farther than
+   the ``gate_chi2`` Mahalanobis gate is rejected as an outlier (a false positive elsewhere, a box
+   jumping between objects).
 2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose (PnP/IMU,
    :mod:`marl_land.policies.lander`). The bottom edge, not the centre, because it is the image of Level
    I's lowest part -- its landing gear -- which lies ON the ground plane exactly when it matters (landed),
@@ -87,7 +88,10 @@ class TrackingLanderParams(AvoidingLanderParams):
     min_confidence: float = Field(0.6, ge=0.0, le=1.0)
     """Boxes below this confidence are not measured (they still start the wait)."""
     min_box_px: float = Field(16.0, ge=0.0)
-    """Boxes narrower or lower than this are not measured, px at 720p."""
+    """Boxes narrower than this are not measured, px at 720p (the size cue reads the width)."""
+    min_box_height_px: float = Field(8.0, ge=0.0)
+    """Boxes lower than this are not measured, px at 720p. Lower than ``min_box_px``: a landed Tello seen
+    from 2.7 m at 0.7 m up is 42 x 14 px at 720p, a width the size cue resolves well."""
     border_margin_px: float = Field(4.0, ge=0.0)
     """Boxes within this of the left or right border are cut (not measured); of the bottom border, measured
     by size only. Px at 720p."""
@@ -333,7 +337,8 @@ class TrackingLander(AvoidingLander):
         margin = p.border_margin_px * s
         return (
             confidence >= p.min_confidence
-            and min(w, h) >= p.min_box_px * s
+            and w >= p.min_box_px * s
+            and h >= p.min_box_height_px * s
             and x - w / 2.0 > margin
             and x + w / 2.0 < self.spec.image_size[0] - 1 - margin
         )
