@@ -388,6 +388,17 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     assert high.reacquire_at is None and all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
 
 
+def test_tracking_measures_a_flat_box_by_its_width(spec):
+    lander, _ = tracker(spec)
+    s = lander.spec.sigma_scale  # the gates are px at 720p
+    cx, cy = lander.spec.image_size[0] / 2.0, lander.spec.image_size[1] / 2.0
+    flat = np.array([cx, cy, 42 * s, 14 * s], np.float32)  # a landed Tello from 2.7 m
+    assert lander._usable(flat, 0.9)
+    assert not lander._usable(np.array([cx, cy, 14 * s, 42 * s], np.float32), 0.9)  # too narrow
+    assert not lander._usable(np.array([cx, cy, 42 * s, 6 * s], np.float32), 0.9)  # too low
+    assert not lander._usable(flat, 0.55)  # under min_confidence
+
+
 def test_tracking_gates_an_outlier_box(spec):
     lander, det = tracker(spec)
     feed = Feed()
