@@ -93,6 +93,19 @@ class PPOSpec(BaseModel):
     log_std_init: float = 0.0
 
 
+def _validated_as(model: type[BaseModel], value: dict[str, Any] | None) -> dict[str, Any] | None:
+    """``value`` unchanged if ``model`` accepts it (None passes); else a one-line ``ValueError`` naming the
+    first wrong field."""
+    if value is not None:
+        try:
+            model.model_validate(value)
+        except ValidationError as err:
+            first = err.errors()[0]
+            loc = ".".join(str(part) for part in first["loc"])
+            raise ValueError(f"{loc}: {first['msg']}" if loc else first["msg"]) from None
+    return value
+
+
 class PPOTrainConfig(BaseModel):
     """A training run (``marl-land baseline train --config FILE``). Paths: ``agent`` and ``model_out``
     relative to ``agents/`` (or absolute), ``out_dir`` relative to the working directory."""
@@ -144,30 +157,16 @@ class PPOTrainConfig(BaseModel):
     @field_validator("scenario", mode="after")
     @classmethod
     def _scenario_is_a_scenario(cls, scenario: dict[str, Any] | None) -> dict[str, Any] | None:
-        if scenario is not None:
-            from marl_land.config import ScenarioSpec
+        from marl_land.config import ScenarioSpec
 
-            try:
-                ScenarioSpec.model_validate(scenario)
-            except ValidationError as err:
-                first = err.errors()[0]
-                loc = ".".join(str(part) for part in first["loc"])
-                raise ValueError(f"{loc}: {first['msg']}") from None
-        return scenario
+        return _validated_as(ScenarioSpec, scenario)
 
     @field_validator("level1_stress", mode="after")
     @classmethod
     def _level1_stress_is_a_stress(cls, stress: dict[str, Any] | None) -> dict[str, Any] | None:
-        if stress is not None:
-            from marl_land.baseline.emulated import Level1Stress
+        from marl_land.baseline.emulated import Level1Stress
 
-            try:
-                Level1Stress.model_validate(stress)
-            except ValidationError as err:
-                first = err.errors()[0]
-                loc = ".".join(str(part) for part in first["loc"])
-                raise ValueError(f"{loc}: {first['msg']}" if loc else first["msg"]) from None
-        return stress
+        return _validated_as(Level1Stress, stress)
 
     @model_validator(mode="after")
     def _seedable_layout(self) -> PPOTrainConfig:
