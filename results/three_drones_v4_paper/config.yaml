@@ -8,11 +8,9 @@ experiment:
     level_1: level1_tag_follower
     level_2:
     - level2_paper_rule
-    - level2_tracking
     level_3:
     - level2_paper_rule
-    - level2_tracking
-  episodes: 50
+  episodes: 25
   seed: 3000
   max_time: 90.0
   scenario:
@@ -295,7 +293,7 @@ world:
       start:
         position:
         - 1.3
-        - 1.5
+        - 0.5
         - 0.0
         yaw: 1.5707963267948966
       camera:
@@ -432,123 +430,7 @@ agents:
         fix_timeout: 3.0
         tag_backend: pupil
       source: /work/main/agents/level2_paper_rule.yaml
-  level2_tracking:
-    level_1:
-      policy: tag_follower
-      role: level_1
-      calibration: calibration/paper_lab_level_1.yaml
-      params:
-        cruise_height: 1.2
-        approach_tolerance: 0.15
-        transit_gain: 1.0
-        transit_speed: 0.6
-        search_leg: 0.35
-        search_max_radius: 1.75
-        servo_gain: 0.9
-        servo_speed: 0.4
-        descent_speed: 0.1
-        cone_slope: 0.3
-        final_height: 0.45
-        final_tolerance: 0.04
-        final_speed: 1.0
-        lost_timeout: 0.6
-        reacquire_height: 1.2
-        climb_speed: 0.5
-        detector_backend: pupil
-        quad_decimate: 1.0
-      source: /work/main/agents/level1_tag_follower.yaml
-    level_2:
-      policy: tracking_lander
-      role: level_2
-      calibration: calibration/paper_lab_level_2.yaml
-      params:
-        detector: yolo
-        weights: null
-        conf_threshold: 0.5
-        iou_threshold: 0.4
-        detector_backend: auto
-        min_confidence: 0.6
-        min_box_px: 16.0
-        border_margin_px: 4.0
-        gate_chi2: 16.3
-        level1_width: 0.39
-        class_widths:
-          tello: 0.18
-        footprint_offset: 0.0
-        size_rel_std: 0.15
-        ground_std: 0.05
-        pixel_std: 6.0
-        accel_std: 0.5
-        coast_time: 0.2
-        lost_timeout: 1.0
-        pad_radius: 0.3
-        rest_speed: 0.1
-        rest_height: 0.1
-        rest_time: 1.5
-        camera_check: true
-        require_sighting: true
-        command_hold: 1.0
-        cruise_height: 0.7
-        takeoff_delay: 6.0
-        climb_speed: 0.5
-        cruise_gain: 0.5
-        cruise_speed: 0.3
-        arrive_tolerance: 0.08
-        land_speed: 0.2
-        heading_gain: 1.0
-        fix_gain: 0.5
-        min_tags: 2
-        fix_timeout: 3.0
-        tag_backend: pupil
-      source: /work/main/agents/level2_tracking.yaml
-    level_3:
-      policy: tracking_lander
-      role: level_2
-      calibration: calibration/paper_lab_level_2.yaml
-      params:
-        detector: yolo
-        weights: null
-        conf_threshold: 0.5
-        iou_threshold: 0.4
-        detector_backend: auto
-        min_confidence: 0.6
-        min_box_px: 16.0
-        border_margin_px: 4.0
-        gate_chi2: 16.3
-        level1_width: 0.39
-        class_widths:
-          tello: 0.18
-        footprint_offset: 0.0
-        size_rel_std: 0.15
-        ground_std: 0.05
-        pixel_std: 6.0
-        accel_std: 0.5
-        coast_time: 0.2
-        lost_timeout: 1.0
-        pad_radius: 0.3
-        rest_speed: 0.1
-        rest_height: 0.1
-        rest_time: 1.5
-        camera_check: true
-        require_sighting: true
-        command_hold: 1.0
-        cruise_height: 0.7
-        takeoff_delay: 7.0
-        climb_speed: 0.5
-        cruise_gain: 0.5
-        cruise_speed: 0.3
-        arrive_tolerance: 0.08
-        land_speed: 0.2
-        heading_gain: 1.0
-        fix_gain: 0.5
-        min_tags: 2
-        fix_timeout: 3.0
-        tag_backend: pupil
-      source: /work/main/agents/level2_tracking.yaml
 variants:
 - name: level2_paper_rule
   policy: level2_paper_rule
-  cell: &id001 {}
-- name: level2_tracking
-  policy: level2_tracking
-  cell: *id001
+  cell: {}
