@@ -88,6 +88,7 @@ from marl_land.config import (
     NonNegFloat,
     RewardSpec,
     ScenarioSpec,
+    _as_range,
     load_agent,
     load_experiment,
     validate_params,
@@ -242,12 +243,14 @@ class Level1Stress(BaseModel):
 
     @field_validator("hold_before_descent", mode="before")
     @classmethod
-    def _range(cls, value: Any) -> Any:
-        value = (value, value) if isinstance(value, int | float) else value
-        if isinstance(value, list | tuple) and len(value) == 2:
-            lo, hi = value
-            if isinstance(lo, int | float) and isinstance(hi, int | float) and not lo <= hi:
-                raise ValueError(f"expected [low, high] with low <= high, got {list(value)}")
+    def _scalar_is_a_range(cls, value: Any) -> Any:
+        return _as_range(value)  # the scenario specs' convention: a scalar fixes the value
+
+    @field_validator("hold_before_descent", mode="after")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if value[0] > value[1]:
+            raise ValueError(f"low {value[0]} exceeds high {value[1]}")
         return value
 
 

@@ -219,8 +219,6 @@ class Track:
     """Measurements rejected by the gate."""
     measurement: np.ndarray | None = None
     """The last measurement compared with it (accepted or not), world frame, m."""
-    lost_at: np.ndarray | None = None
-    """Its estimate when it was last lost, world frame, m (None: never lost)."""
 
 
 class TrackingLander(AvoidingLander):
@@ -357,8 +355,7 @@ class TrackingLander(AvoidingLander):
                 if self.time - track.last_update > p.lost_timeout and track.status != "done":
                     track.kf.initialised = False  # lost: drop it, start afresh from the next good box
                     track.status = "lost"
-                    track.lost_at = track.kf.position.copy()
-                    self._follow_up(track.lost_at)
+                    self._follow_up(track.kf.position.copy())
         if not new_frame:
             return
         # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes.
