@@ -10,8 +10,9 @@ or, unchanged, on a real Tello in the paper's lab (its Wi-Fi joined; tags 0-5 on
 1. take off after ``TAKEOFF_DELAY`` s, then fly towards the landing zone (P control on the PnP position from
    tags 0-5, saturated at ``CRUISE_SPEED``), one velocity command held ``COMMAND_HOLD`` s (the paper's 1 s);
 2. on the first YOLOv4-tiny detection of Level I (NMS 0.5 / 0.4): hover (State 1, ``rc 0 0 0 0``), sample
-   the best box's centre every ``DT`` s; when it moves by more than ``SIGMA`` px between two samples, Level I
-   has landed;
+   the best box's centre every ``SAMPLE_PERIOD`` s; when it has moved by more than ``SIGMA`` px since the
+   sample ``DT`` s before, Level I has landed (samples only ``DT`` apart can split the touch-down's jump
+   into two steps under ``SIGMA``: ``sample_period`` in ``experiments/paper.yaml``);
 3. fly to the zone (State 2) and ``land()`` there.
 
 Frames come from ``get_frame_read()`` (960x720) and are resized to 480x360, the size the shipped
@@ -24,6 +25,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 
 import cv2
 import numpy as np
@@ -42,7 +44,8 @@ CRUISE_SPEED = 0.3  # m/s
 CRUISE_GAIN = 0.5  # 1/s: velocity per metre to the zone
 COMMAND_HOLD = 1.0  # s each velocity command is held (the paper's latency compensation)
 ARRIVE = 0.08  # m from the zone centre: land
-DT = 1.5  # s between box-centre samples
+DT = 1.5  # s: f(t) = |c(t) - c(t - DT)|
+SAMPLE_PERIOD = 0.5  # s between box-centre samples (DT is three of them)
 SIGMA = 150.0 * 360 / 720  # px: the paper's 150 px at 720p, at the 360 px frames used here
 SIZE = (480, 360)
 MAX_TIME = 120.0  # s: give up, land and exit 1
@@ -65,7 +68,9 @@ def main() -> int:
     reader = tello.get_frame_read()
     t0 = time.time()
     state, position, yaw = "takeoff", None, None
-    sample, next_sample, next_command = None, 0.0, 0.0
+    lag = round(DT / SAMPLE_PERIOD)
+    samples: deque[tuple[float, float] | None] = deque(maxlen=lag)  # the last DT of samples, oldest first
+    next_sample, next_command = 0.0, 0.0
 
     def say(new: str) -> None:
         nonlocal state
@@ -100,17 +105,20 @@ def main() -> int:
             if state == "normal" and boxes:
                 tello.send_rc_control(0, 0, 0, 0)
                 say("waiting")
-                sample, next_sample = boxes[0][0][:2], now + DT
+                samples.append(tuple(boxes[0][0][:2]))
+                next_sample = now + SAMPLE_PERIOD
             elif state == "waiting":
                 if now >= next_command:  # 0 cm/s on every stick, repeated: the Tello lands after 15 s silent
                     tello.send_rc_control(0, 0, 0, 0)
                     next_command = now + COMMAND_HOLD
                 if now >= next_sample:
-                    centre = boxes[0][0][:2] if boxes else None
-                    if centre is not None and sample is not None and math.dist(centre, sample) > SIGMA:
+                    centre = tuple(boxes[0][0][:2]) if boxes else None
+                    before = samples[0] if len(samples) == lag else None  # the sample DT ago
+                    if centre is not None and before is not None and math.dist(centre, before) > SIGMA:
                         say("moving")
                         next_command = now
-                    sample, next_sample = centre, now + DT
+                    samples.append(centre)
+                    next_sample = now + SAMPLE_PERIOD
             elif state in ("normal", "moving") and position is not None and now >= next_command:
                 error = zone - position[:2]
                 if np.hypot(*error) < ARRIVE:

@@ -154,6 +154,31 @@ def test_paper_lander_moves_only_when_the_box_jumps_by_more_than_sigma_between_s
     assert not np.array_equal(action, np.zeros(4, np.float32))  # flying to the zone at once
 
 
+@pytest.mark.parametrize("sample_period", [None, 0.5])
+def test_paper_lander_sees_a_jump_split_by_a_sample_only_with_a_shorter_sample_period(spec, sample_period):
+    # A touch-down whose box moves by 1.3 sigma, half before a sample and half after it: consecutive
+    # samples 1.5 s apart see two steps of 0.65 sigma (the drone waits on); samples every 0.5 s, each
+    # compared with the one 1.5 s before, see the whole step in one window.
+    lander, det = paper(spec, dt=1.5, sample_period=sample_period)
+    sigma_px = 150.0 * spec.sigma_scale
+    feed = Feed()
+    fly(lander, feed, 0.2)
+    det.boxes = [((100.0, 100.0, 50.0, 40.0), 0.9)]
+    until_state(lander, feed, "waiting")
+    start = feed.tick
+    steps = {0.0: 0.0, 2.9: 0.65, 3.1: 1.3}  # s after the first sample: y offset in sigma
+    while (feed.tick - start) * DT < 9.0 and lander.state == "waiting":
+        t = (feed.tick - start) * DT
+        y = 100.0 + sigma_px * max(v for k, v in steps.items() if k <= t)
+        det.boxes = [((100.0, y, 50.0, 40.0), 0.9)]
+        lander.act(feed())
+    if sample_period is None:
+        assert lander.state == "waiting" and lander.jump_f is None
+    else:
+        assert lander.state == "moving" and lander.jump_f == pytest.approx(1.3 * sigma_px, abs=1e-3)
+        assert 3.1 < (feed.tick - start) * DT < 3.1 + 0.5 + 2 * DT  # at the first sample after the step
+
+
 def test_paper_lander_keeps_waiting_across_samples_without_a_box(spec):
     lander, det = paper(spec, dt=1.0)
     feed = Feed()
@@ -246,14 +271,15 @@ def test_no_avoidance_flies_to_the_zone_and_runs_no_detector(spec):
 
 
 # -------------------------------------------------------------------------------------------- tracking
-def camera_pose(spec: LanderSpec) -> np.ndarray:
-    return pose(rpy_to_matrix([0.0, 0.0, math.pi / 2]), HOVER) @ spec.T_body_camera
+def camera_pose(spec: LanderSpec, yaw: float = math.pi / 2) -> np.ndarray:
+    return pose(rpy_to_matrix([0.0, 0.0, yaw]), HOVER) @ spec.T_body_camera
 
 
-def box_of(spec: LanderSpec, gear: np.ndarray, width: float = 0.39) -> np.ndarray:
-    """The ideal (pinhole) box of Level I seen from :data:`HOVER`: its bottom centre is the image of the
-    ``gear`` point (world, m) and its bottom corners' rays subtend the angle of ``width`` at its range."""
-    T_cw = np.linalg.inv(camera_pose(spec))
+def box_of(spec: LanderSpec, gear: np.ndarray, width: float = 0.39, yaw: float = math.pi / 2) -> np.ndarray:
+    """The ideal (pinhole) box of Level I seen from :data:`HOVER` at heading ``yaw``: its bottom centre is
+    the image of the ``gear`` point (world, m) and its bottom corners' rays subtend the angle of ``width``
+    at its range."""
+    T_cw = np.linalg.inv(camera_pose(spec, yaw))
     pc = T_cw[:3, :3] @ gear + T_cw[:3, 3]
     u, v, _ = spec.K @ (pc / pc[2])
     angle = 2.0 * math.atan(width / 2.0 / np.linalg.norm(pc))
@@ -386,6 +412,72 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     det2.boxes = []
     actions = fly(high, feed, 3.0)
     assert high.reacquire_at is None and all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
+
+
+def cut_by_border(box: np.ndarray) -> np.ndarray:
+    """The part of an ideal box inside a 480 px wide image (a box the side border cuts)."""
+    x, y, w, h = box
+    left, right = max(x - w / 2.0, 0.0), min(x + w / 2.0, 479.0)
+    return np.array([(left + right) / 2.0, y, right - left, h])
+
+
+def test_tracking_follows_a_drone_down_into_the_side_border_and_decides(spec):
+    lander, det = tracker(spec, rest_time=1.5)
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    # Turned right until the pad's box straddles the left border (yaw found by bisection on its left edge).
+    lo, hi = math.pi / 2 - 0.8, math.pi / 2
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        b = box_of(lander.spec, pad, yaw=mid)
+        lo, hi = (mid, hi) if b[0] - b[2] / 2 < -0.3 * b[2] else (lo, mid)
+    yaw = lo  # 30 % of the box out of view
+    full, cut = box_of(lander.spec, pad, yaw=yaw), cut_by_border(box_of(lander.spec, pad, yaw=yaw))
+    assert cut[2] < 0.75 * full[2] and lander._side_cut(cut) == -1 and lander._side_cut(full) == -1
+    # The cut box's ground cue finds the drone's centre, within a quarter of its width.
+    feed = Feed(yaw=yaw)
+    lander.act(feed())
+    point, R = lander.measure_cut(cut, -1)
+    assert np.linalg.norm(point[:2] - pad[:2]) < 0.1 and abs(point[2]) < 1e-9
+    assert np.all(np.linalg.eigvalsh(R) > 0)
+    # Alone it starts no track (it assumes its drone is down) ...
+    det.boxes = [(cut, 0.95)]
+    fly(lander, feed, 2.0)
+    assert lander.state == "waiting" and lander.debug["track"] == "none"
+    # ... but it continues one: a drone tracked down onto the pad, then seen cut, is judged landed.
+    lander, det = tracker(spec, rest_time=1.5)
+    feed = Feed(yaw=math.pi / 2)
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 0.5)
+    feed.yaw = yaw
+    det.boxes = [(cut, 0.95)]
+    fly(lander, feed, 3.0)
+    assert lander.state == "moving" and lander.decision_time >= 1.5
+    # Without measure_cut_boxes the track is lost at the border instead, and the drone keeps waiting.
+    lander, det = tracker(spec, rest_time=1.5, measure_cut_boxes=False, reacquire=False)
+    feed = Feed(yaw=math.pi / 2)
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 0.5)
+    feed.yaw = yaw
+    det.boxes = [(cut, 0.95)]
+    fly(lander, feed, 3.0)
+    assert lander.state == "waiting" and lander.debug["track"] == "lost"
+
+
+def test_tracking_rejects_a_cut_box_of_a_drone_flying_above_the_pad(spec):
+    # The cut box's ground cue assumes the drone is down: of one hovering 0.6 m up it places the drone far
+    # beyond; the track's gate rejects it, and the drone waits on a coasting, then lost, track.
+    lander, det = tracker(spec, rest_time=1.5, reacquire=False)
+    high = np.array([spec.pad[0], spec.pad[1], 0.6])
+    det.boxes = [(box_of(lander.spec, high), 0.95)]
+    feed = Feed()
+    fly(lander, feed, 1.0)
+    yaw = math.pi / 2 - 0.3
+    while box_of(lander.spec, high, yaw=yaw)[0] - box_of(lander.spec, high, yaw=yaw)[2] / 2 > -5.0:
+        yaw -= 0.01
+    feed.yaw = yaw
+    det.boxes = [(cut_by_border(box_of(lander.spec, high, yaw=yaw)), 0.95)]
+    fly(lander, feed, 3.0)
+    assert lander.rejected > 0 and lander.state == "waiting"
 
 
 def test_tracking_measures_a_flat_box_by_its_width(spec):

@@ -22,7 +22,8 @@ Section II-C and III of the paper, as a state machine (``debug["state"]``)::
   first sample being the best (highest-confidence) box of the detection that started the wait; at each
   later sample it follows the kept box NEAREST its last sample (with a single box, that box: the paper's
   rule; a false positive elsewhere cannot fake a jump while Level I stays detected). Between
-  consecutive samples that both have a box, ``f(t) = sqrt((x(t+dt) - x(t))^2 + (y(t+dt) - y(t))^2)``;
+  consecutive samples that both have a box, ``f(t) = sqrt((x(t+dt) - x(t))^2 + (y(t+dt) - y(t))^2)``
+  (with ``sample_period`` shorter than ``dt``: samples that often, each against the one ``dt`` before);
   when ``f(t) > sigma`` (``sigma`` px at 720p, times ``sigma_scale`` for the rendered height: 150 px
   is 75 px at 360p) Level I is taken to have landed. A sample without a box (Level I out of view, or
   missed) gives no f(t), and the next sample is not compared with it: the drone KEEPS WAITING -- the
@@ -66,6 +67,7 @@ PRIVILEGED ``oracle_bbox`` instead of running the detector (``agents/level2_pape
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 import cv2
@@ -83,6 +85,14 @@ class PaperLanderParams(AvoidingLanderParams):
     dt: float = Field(1.5, gt=0.0)
     """Sampling interval of the box centre for f(t), s (the paper's Delta t, a value it does not give:
     one of its loops, the 1 s command hold plus detector and video latency)."""
+    sample_period: float | None = Field(None, gt=0.0)
+    """Time between samples, s (rounded so that ``dt`` is a whole number of them); f(t) compares each
+    sample with the one ``dt`` before. None: ``dt``, consecutive samples, the paper's reading. A shorter
+    period closes a blind spot of consecutive samples: a touch-down whose box moves by more than sigma but
+    less than twice sigma, falling across a sample, gives two jumps under sigma and the drone waits to the
+    limit. In the paper flight (``experiments/paper.yaml``: 97 px at 360p over the 0.7 s drop, sigma
+    75 px) 1 of 13 take-off times 0.125 s apart did so at ``dt`` 1.5 s; with a period of 0.5 s some window
+    of ``dt`` holds the whole drop whatever the phase."""
     sigma: float = Field(150.0, gt=0.0)
     """Landing threshold on f(t), pixels at 720 px image height (the paper: 150)."""
     site_check: bool = False
@@ -118,7 +128,9 @@ class PaperLander(AvoidingLander):
     ) -> None:
         params = params or PaperLanderParams()
         self.sigma_px = params.sigma * spec.sigma_scale
-        self._sample_ticks = max(1, round(params.dt / spec.control_dt))
+        period = params.dt if params.sample_period is None else min(params.sample_period, params.dt)
+        self._lag = max(1, round(params.dt / period))  # samples per dt: f(t) looks this many back
+        self._sample_ticks = max(1, round(params.dt / self._lag / spec.control_dt))
         super().__init__(spec, params, detector)
 
     def reset(self, seed: int | None = None) -> None:
@@ -131,10 +143,10 @@ class PaperLander(AvoidingLander):
         confirm it at a later sample, whose f is then small)."""
         self.kept: list[np.ndarray] = []
         self.centres: list[np.ndarray] = []
-        # The open tracks' centres at their last sample (None: that sample had no box for it), whether each
-        # is pending (jumped by more than sigma, its box not yet seen on a site: site_check) and how many
-        # tracks are done (that drone landed).
-        self._samples: list[np.ndarray | None] = []
+        # The open tracks' centres at their last samples, oldest first, up to dt back (None: that sample had
+        # no box for it), whether each is pending (jumped by more than sigma, its box not yet seen on a
+        # site: site_check) and how many tracks are done (that drone landed).
+        self._samples: list[deque[np.ndarray | None]] = []
         self._pending: list[bool] = []
         self.tracks_done = 0
         self.site_distance: float | None = None
@@ -157,10 +169,13 @@ class PaperLander(AvoidingLander):
         self.centres = [b[:2] for b in self.kept]
 
     def _start_waiting(self) -> None:
-        self._samples = list(self.centres[: self.tracks_max])
+        self._samples = [self._history(c) for c in self.centres[: self.tracks_max]]
         self._pending = [False] * len(self._samples)
         self.tracks_done = 0
         self._next_sample = self.tick + self._sample_ticks
+
+    def _history(self, centre: np.ndarray | None) -> deque[np.ndarray | None]:
+        return deque([centre], maxlen=self._lag)
 
     def on_site(self, box: np.ndarray) -> bool:
         """Whether ``box``'s bottom centre, back-projected through the drone's own pose onto the ground
@@ -183,24 +198,28 @@ class PaperLander(AvoidingLander):
             return False
         self._next_sample = self.tick + self._sample_ticks
         free = list(range(len(self.centres)))
-        # Each open track with a centre against its nearest box, the closest pairs first.
+        # Each open track with a centre at its last sample against its nearest box, the closest pairs first.
         pairs = sorted(
-            (float(math.hypot(*(self.centres[j] - c))), i, j)
-            for i, c in enumerate(self._samples)
-            if c is not None
+            (float(math.hypot(*(self.centres[j] - h[-1]))), i, j)
+            for i, h in enumerate(self._samples)
+            if h[-1] is not None
             for j in free
         )
-        match: dict[int, tuple[float, int]] = {}
-        for f, i, j in pairs:
+        match: dict[int, int] = {}
+        for _, i, j in pairs:
             if i not in match and j in free:
-                match[i] = (f, j)
+                match[i] = j
                 free.remove(j)
-        samples: list[np.ndarray | None] = []
+        samples: list[deque[np.ndarray | None]] = []
         pending: list[bool] = []
         fs = []
-        for i, _ in enumerate(self._samples):
-            if i in match:
-                f, j = match[i]
+        for i, history in enumerate(self._samples):
+            # f(t) against the sample dt before (with sample_period None, the last one); none if that sample
+            # had no box, or the track is younger than dt.
+            before = history[0] if len(history) == self._lag else None
+            if i in match and before is not None:
+                j = match[i]
+                f = float(math.hypot(*(self.centres[j] - before)))
                 fs.append(f)
                 if f > self.sigma_px:
                     self.jump_f = max(f, self.jump_f or 0.0)
@@ -209,15 +228,16 @@ class PaperLander(AvoidingLander):
                 if jumped and (not self.params.site_check or self.on_site(self.kept[j])):
                     self.tracks_done += 1  # that drone has landed: its track closes
                     continue
-                samples.append(self.centres[j])
                 pending.append(jumped)
             else:
-                # A sample without a box for this track: no f(t); it takes a box left over, if any.
-                samples.append(self.centres[free.pop(0)] if free else None)
+                if i not in match:  # a sample without a box for this track: it takes one left over, if any
+                    match[i] = free.pop(0) if free else -1
                 pending.append(self._pending[i])
+            history.append(self.centres[match[i]] if match[i] >= 0 else None)
+            samples.append(history)
         # Boxes still left over: drones seen for the first time, while fewer than K were seen.
         while free and len(samples) + self.tracks_done < self.tracks_max:
-            samples.append(self.centres[free.pop(0)])
+            samples.append(self._history(self.centres[free.pop(0)]))
             pending.append(False)
         self._samples, self._pending = samples, pending
         if fs:
