@@ -18,8 +18,10 @@ params:
   min_confidence: 0.6       # below this confidence
   min_box_px: 16.0          # px at 720p: narrower than this
   min_box_height_px: 8.0    # px at 720p: lower than this (a landed Tello is flat: 42 x 14 px from 2.7 m)
-  border_margin_px: 4.0     # px at 720p: this close to the left/right border: cut, not measured;
+  border_margin_px: 4.0     # px at 720p: this close to the left/right border: cut (see below);
                             #   to the bottom border: measured by its size only
+  measure_cut_boxes: true   # a box cut by a side border continues a track by the ground cue of its
+                            #   inner bottom corner (as if its drone were down); it starts none
   gate_chi2: 16.3           # squared Mahalanobis gate against the track (99.9 % in 3-D)
   # -- measurement model
   level1_width: 0.39        # m: Level I's width across the line of sight, as its boxes show it

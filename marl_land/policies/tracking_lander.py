@@ -7,12 +7,13 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
 3D position of Level I, filtered over time, and "landed" means *at rest on the pad*:
 
 1. **Gating** of the boxes: below ``min_confidence``, narrower than ``min_box_px`` or lower than
-   ``min_box_height_px``, or cut by the left or right image border (their width and centre are then not
-   Level I's) they are not measured (any kept detection still starts the wait: hovering on a doubtful
-   box is the safe side); one cut by the bottom border is measured by its size only (its bottom edge is
-   not Level I's). With a track, the box nearest the prediction is used and a measurement farther than
-   the ``gate_chi2`` Mahalanobis gate is rejected as an outlier (a false positive elsewhere, a box
-   jumping between objects).
+   ``min_box_height_px`` they are not measured (any kept detection still starts the wait: hovering on a
+   doubtful box is the safe side); one cut by the bottom border is measured by its size only (its bottom
+   edge is not Level I's); one cut by the left or right border (its width and centre are then not Level
+   I's) only continues a track, by the ground-plane cue of its inner bottom corner (step 2), and one cut by
+   a side and the bottom is not measured. With a track, the box nearest the prediction is used and a
+   measurement farther than the ``gate_chi2`` Mahalanobis gate is rejected as an outlier (a false
+   positive elsewhere, a box jumping between objects).
 2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose (PnP/IMU,
    :mod:`marl_land.policies.lander`). The bottom edge, not the centre, because it is the image of Level
    I's lowest part -- its landing gear -- which lies ON the ground plane exactly when it matters (landed),
@@ -29,8 +30,10 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
 
    They are fused by inverse variance, the ground cue's variance including that error for the gear
    height the size cue gives: on the ground the ground cue dominates, a metre up the size cue does, and
-   the hand-over is smooth. A box whose bottom reaches the image border gets the size cue only. The
-   measurement noise is anisotropic: ``pixel_std`` across the ray, the fused range error along it.
+   the hand-over is smooth. A box whose bottom reaches the image border gets the size cue only; one cut
+   by a side border the ground cue only, through its inner bottom corner, moved half the drone's width
+   towards the border. The measurement noise is anisotropic: ``pixel_std`` across the ray, the fused
+   range error along it.
 3. **A constant-velocity Kalman filter** (state ``[x, y, z, vx, vy, vz]``, world frame; white
    acceleration of ``accel_std``), predicted every control period and updated on each new frame with a
    gated measurement. Written out with numpy: a 6-state linear filter is some 30 lines, and no Kalman
@@ -93,8 +96,13 @@ class TrackingLanderParams(AvoidingLanderParams):
     """Boxes lower than this are not measured, px at 720p. Lower than ``min_box_px``: a landed Tello seen
     from 2.7 m at 0.7 m up is 42 x 14 px at 720p, a width the size cue resolves well."""
     border_margin_px: float = Field(4.0, ge=0.0)
-    """Boxes within this of the left or right border are cut (not measured); of the bottom border, measured
-    by size only. Px at 720p."""
+    """Boxes within this of the left or right border are cut (see ``measure_cut_boxes``); of the bottom
+    border, measured by size only. Px at 720p."""
+    measure_cut_boxes: bool = True
+    """A box cut by one side border (and not the bottom) continues a track by the ground-plane cue of its
+    inner bottom corner, as if its drone were down (:meth:`TrackingLander.measure_cut`); it never starts
+    one. In ``three_drones`` Level I rests on its pad at the left border of Level III's image; false: such
+    a box is not measured, and the track is lost there."""
     level1_width: float = Field(0.39, gt=0.0)
     """Level I's width across the line of sight as its detected boxes show it, m (0.34-0.46 m over the
     paper flight's views; its span is 0.376 m side-on, 0.458 m diagonally)."""
@@ -324,27 +332,83 @@ class TrackingLander(AvoidingLander):
         self.ground_weight = weight
         return point, R
 
+    def measure_cut(
+        self, box: np.ndarray, side: int, width: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Level I's position and covariance from a box cut by a side border, as if Level I were down.
+
+        The cut box's width and centre are not Level I's, but its inner edge (the one away from the border)
+        and its bottom edge are: the ray through their corner meets the ground at Level I's near corner if
+        its gear is on the ground, and its centre lies half its width farther towards the border, across the
+        line of sight. Only that assumption makes the point, so the measurement only continues a track
+        (its gate rejects it while Level I flies; see :meth:`_perceive`) and never starts one. The depth
+        error allows a gear height of ``rest_height``; across the ray, a quarter of the width (Level I's
+        heading changes where its corner sits).
+
+        Args:
+            box: ``[x, y, w, h]``, pixels.
+            side: -1 cut by the left border (Level I extends to the left, out of the image), +1 by the right.
+            width: the drone's width across the line of sight, m (None: ``level1_width``).
+
+        Returns:
+            ``(position (3,), covariance (3, 3))``, or None when the corner lies at or above the horizon.
+        """
+        p, K = self.params, self.spec.K
+        x, y, w, h = (float(v) for v in box)
+        inner = x + w / 2.0 if side < 0 else x - w / 2.0
+        norm = cv2.undistortPoints(np.array([[[inner, y + h / 2.0]]]), K, self.spec.dist).reshape(2)
+        T = self.T_world_camera
+        ray = T[:3, :3] @ np.array([norm[0], norm[1], 1.0])
+        ray /= np.linalg.norm(ray)
+        origin = T[:3, 3]
+        if ray[2] >= -1e-6:
+            return None
+        rng = -origin[2] / ray[2]
+        point = origin + rng * ray
+        horizontal = np.array([ray[0], ray[1], 0.0])
+        horizontal /= max(float(np.linalg.norm(horizontal)), 1e-9)
+        right = np.array([horizontal[1], -horizontal[0], 0.0])  # image right, level, across the ray
+        half = 0.5 * (p.level1_width if width is None else width)
+        point += side * half * right + p.footprint_offset * horizontal
+        bias = p.rest_height * rng / max(origin[2] - p.rest_height, 1e-3)
+        along2 = p.ground_std**2 + bias**2
+        across2 = (half / 2.0) ** 2 + (rng * p.pixel_std * self.spec.sigma_scale / float(K[0, 0])) ** 2
+        R = np.eye(3) * across2 + (along2 - across2) * np.outer(ray, ray)
+        self.ground_weight = 1.0
+        return point, R
+
     def width_of(self, detector_class: str) -> float:
         """The width across the line of sight of a drone of this detector class, m (size cue)."""
         return self.params.class_widths.get(detector_class, self.params.level1_width)
 
     def _usable(self, box: np.ndarray, confidence: float) -> bool:
-        """The gate on a box before it is measured: confidence, size, width not cut by a side border."""
+        """The gate on a box before it is measured: confidence and size (its visible part, if cut)."""
         p, s = self.params, self.spec.sigma_scale
-        x, _, w, h = (float(v) for v in box)
-        margin = p.border_margin_px * s
-        return (
-            confidence >= p.min_confidence
-            and w >= p.min_box_px * s
-            and h >= p.min_box_height_px * s
-            and x - w / 2.0 > margin
-            and x + w / 2.0 < self.spec.image_size[0] - 1 - margin
-        )
+        _, _, w, h = (float(v) for v in box)
+        return confidence >= p.min_confidence and w >= p.min_box_px * s and h >= p.min_box_height_px * s
+
+    def _side_cut(self, box: np.ndarray) -> int | None:
+        """0: the box is clear of both side borders; -1 / +1: cut by the left / right one; None: by both."""
+        x, _, w, _ = (float(v) for v in box)
+        margin = self.params.border_margin_px * self.spec.sigma_scale
+        left, right = x - w / 2.0 <= margin, x + w / 2.0 >= self.spec.image_size[0] - 1 - margin
+        return None if left and right else -1 if left else 1 if right else 0
 
     def _bottom_cut(self, box: np.ndarray) -> bool:
         _, y, _, h = (float(v) for v in box)
         margin = self.params.border_margin_px * self.spec.sigma_scale
         return y + h / 2.0 >= self.spec.image_size[1] - 1 - margin
+
+    def _measurement(self, box: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """``(position, covariance, may start a track)`` from a usable box, or None (not measurable)."""
+        side, bottom_cut = self._side_cut(box), self._bottom_cut(box)
+        if side == 0:
+            m = self.measure(box, bottom_cut, width)
+            return None if m is None else (*m, True)
+        if side is None or bottom_cut or not self.params.measure_cut_boxes:
+            return None  # cut on two sides: no edge of the box is Level I's
+        m = self.measure_cut(box, side, width)
+        return None if m is None else (*m, False)
 
     # ------------------------------------------------------------------------------------------ hooks
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
@@ -364,7 +428,7 @@ class TrackingLander(AvoidingLander):
             for (b, c), k in zip(boxes, self.box_classes, strict=True)
             if self._usable(b, c)
         ]
-        candidates = [m for b, w in usable if (m := self.measure(b, self._bottom_cut(b), w)) is not None]
+        candidates = [m for b, w in usable if (m := self._measurement(b, w)) is not None]
         if not candidates:
             for track in self.tracks:
                 track.measurement = None
@@ -374,14 +438,14 @@ class TrackingLander(AvoidingLander):
             (t.kf.mahalanobis2(z, R), i, j)
             for i, t in enumerate(self.tracks)
             if t.kf.initialised
-            for j, (z, R) in enumerate(candidates)
+            for j, (z, R, _) in enumerate(candidates)
         )
         handled: set[int] = set()
         for d2, i, j in pairs:
             if i in handled or j not in free:
                 continue
             handled.add(i)
-            track, (z, R) = self.tracks[i], candidates[j]
+            track, (z, R, _) = self.tracks[i], candidates[j]
             track.measurement = z
             if d2 > p.gate_chi2:
                 track.rejected += 1  # an outlier for this track: its prediction stands
@@ -389,12 +453,14 @@ class TrackingLander(AvoidingLander):
             free.remove(j)
             track.kf.update(z, R)
             track.last_update = self.time
-        # Measurements left over start tracks in free slots, the most confident first.
+        # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
+        # that one assumes its drone is down).
+        free = [j for j in free if candidates[j][2]]
         for track in self.tracks:
             if not free:
                 break
             if not track.kf.initialised and track.status != "done":
-                track.measurement, R = candidates[free.pop(0)]
+                track.measurement, R, _ = candidates[free.pop(0)]
                 track.kf.start(track.measurement, R)
                 track.last_update = self.time
                 track.status = "tracking"
