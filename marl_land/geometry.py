@@ -84,6 +84,11 @@ def check_tag_size(tag_size: float) -> None:
 
 
 # ------------------------------------------------------------------------------------------ rotations
+def wrap_angle(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi), rad."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
     """Rotation matrix (3x3, frame -> world) of roll, pitch, yaw in radians (extrinsic x-y-z, the
     convention of PyBullet's ``getQuaternionFromEuler``)."""

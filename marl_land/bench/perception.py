@@ -22,7 +22,7 @@ import numpy as np
 import pybullet as p
 
 from marl_land.config import WorldSpec
-from marl_land.geometry import matrix_to_rpy, quaternion_to_matrix, tag_map
+from marl_land.geometry import matrix_to_rpy, quaternion_to_matrix, tag_map, wrap_angle
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import Localizer
 from marl_land.sim.world import World
@@ -41,10 +41,6 @@ def _stats(values: list[float], digits: int) -> dict[str, float | None]:
         return {"median": None, "p95": None}
     a = np.asarray(values)
     return {"median": round(float(np.median(a)), digits), "p95": round(float(np.percentile(a, 95)), digits)}
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def pnp_figures(
@@ -129,7 +125,7 @@ def pnp_figures(
                 e = float(np.linalg.norm(fix.position - T_true[:3, 3]))
                 true_yaw = matrix_to_rpy(quaternion_to_matrix(quad.quaternion))[2]
                 pos_err.append(e)
-                yaw_err.append(abs(math.degrees(_wrap(fix.yaw - true_yaw))))
+                yaw_err.append(abs(math.degrees(wrap_angle(fix.yaw - true_yaw))))
                 per_bin[b]["pos"].append(e)
         image_size = list(cam.render_intrinsics.size)
     n_fix = len(pos_err)

@@ -75,7 +75,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from marl_land import assets
 from marl_land.detection.yolo_config import CLASS_NAMES
-from marl_land.geometry import pose, rpy_to_matrix
+from marl_land.geometry import pose, rpy_to_matrix, wrap_angle
 from marl_land.perception.apriltag import TagDetector
 from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
 from marl_land.policies.base import Detection, Report
@@ -313,13 +313,9 @@ def velocity_rc(velocity: Sequence[float], yaw: float, heading: float, heading_g
     c, s = math.cos(yaw), math.sin(yaw)
     forward, left = c * vx + s * vy, -s * vx + c * vy  # world -> heading frame (FLU)
     # Tello yaw stick: positive turns clockwise, i.e. negative about ENU z.
-    yaw_rate = heading_gain * _wrap(heading - yaw)
+    yaw_rate = heading_gain * wrap_angle(heading - yaw)
     rc = np.array([-left / RC_SPEED, forward / RC_SPEED, vz / RC_SPEED, -yaw_rate / RC_YAW_RATE])
     return np.clip(rc, -1.0, 1.0)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _saturate(v: np.ndarray, limit: float) -> np.ndarray:

@@ -36,6 +36,7 @@ import numpy as np
 from pydantic import Field
 
 from marl_land import assets
+from marl_land.geometry import wrap_angle
 from marl_land.policies.flight import TOUCHDOWN_HEIGHT
 from marl_land.policies.lander import (
     DetectFn,
@@ -43,7 +44,6 @@ from marl_land.policies.lander import (
     Detection,
     Lander,
     LanderSpec,
-    _wrap,
     velocity_rc,
 )
 
@@ -171,7 +171,7 @@ class FeatureBuilder:
             *(position[:2] - self.zone),
             *(position[:2] - self.pad),
             height,
-            _wrap(self.heading - yaw),
+            wrap_angle(self.heading - yaw),
             *velocity[:3],
             age,
         ]

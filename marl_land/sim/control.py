@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from marl_land.geometry import wrap_angle
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 
@@ -137,7 +138,7 @@ class VelocityController:
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = rotation
         yaw = math.atan2(r3, r0)
         v_sp, yaw_rate_sp = self.velocity_setpoint(rc, yaw)
-        self.yaw_setpoint = _wrap(self.yaw_setpoint + yaw_rate_sp * dt)
+        self.yaw_setpoint = wrap_angle(self.yaw_setpoint + yaw_rate_sp * dt)
         vx, vy, vz = velocity
         v_sp = self._position_hold(rc, position, (vx, vy, vz), v_sp)
         self.last_velocity_setpoint = v_sp
@@ -241,7 +242,3 @@ def _clamp(x: float, limit: float) -> float:
     """``x`` clipped to [-limit, limit] (cheaper than min(max()) on the hot path)."""
     x = float(x)
     return -limit if x < -limit else (limit if x > limit else x)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi

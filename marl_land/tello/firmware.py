@@ -26,6 +26,7 @@ import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 
+from marl_land.geometry import wrap_angle
 from marl_land.tello.protocol import Command
 
 TAKEOFF_HEIGHT = 0.8
@@ -67,10 +68,6 @@ class Reading:
     yaw_rate: float
     mode: str
     """The simulator's firmware mode: ``landed``, ``flying``, ``off`` (motors cut) or ``crashed``."""
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _clip(v: float, limit: float) -> float:
@@ -271,7 +268,7 @@ class Firmware:
         c, s = math.cos(r.yaw), math.sin(r.yaw)
         fb = (c * vx + s * vy) / RC_FULL_SPEED
         lr = (s * vx - c * vy) / RC_FULL_SPEED  # right is body -y
-        eyaw = _wrap(task.yaw - r.yaw)
+        eyaw = wrap_angle(task.yaw - r.yaw)
         yaw_rate = _clip(YAW_GAIN * eyaw, 0.8 * RC_FULL_YAW)
         yaw_stick = -yaw_rate / RC_FULL_YAW  # rc yaw > 0 turns clockwise (negative about ENU z)
         speed = math.sqrt(sum(v * v for v in r.velocity))
