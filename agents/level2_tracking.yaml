@@ -43,6 +43,11 @@ params:
                             #   is reacquire_depression below the horizon, and wait there (false: hover)
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
   reacquire_height: 0.3     # m: only tracks lost below this height are followed up
+  reacquire_max_back: 0.6   # m: backs away at most this far (no rear view); stops once a track restarts
+  turn_to_cut: true         # a box cut by a side border that no track takes: turn towards it while
+                            #   waiting, turn_step at a time, up to max_turn from facing the board
+  turn_step: 0.15           # rad (9 deg)
+  max_turn: 0.4             # rad (23 deg)
   # -- fault safety (deviations from the paper: see marl_land.policies.lander)
   camera_check: true        # a blank (black) or frozen frame gives no fix and no boxes; undecided, hover
   require_sighting: true    # zone reached without ever seeing Level I: back to the take-off point (the

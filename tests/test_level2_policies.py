@@ -382,7 +382,7 @@ def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
 
 
 def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(spec):
-    lander, det = tracker(spec, lost_timeout=1.0)
+    lander, det = tracker(spec, lost_timeout=1.0, reacquire_max_back=5.0)
     feed = Feed()
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     det.boxes = [(box_of(lander.spec, pad), 0.95)]
@@ -404,6 +404,21 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     # It goes there (commands that are not zero) and keeps waiting: a lost track is no decision.
     actions = fly(lander, feed, 2.0)
     assert any(np.abs(a).max() > 0 for a in actions) and lander.state == "waiting"
+    # With the default cap it backs away at most reacquire_max_back, on the same bearing, and stops as soon
+    # as a new track starts (the lost drone seen again).
+    capped, det3 = tracker(spec, lost_timeout=1.0)
+    feed = Feed()
+    det3.boxes = [(box_of(capped.spec, pad), 0.95)]
+    fly(capped, feed, 1.0)
+    det3.boxes = []
+    fly(capped, feed, 2.0)
+    assert capped.reacquire_at is not None
+    back = capped.reacquire_at - capped.position[:2]
+    assert np.linalg.norm(back) == pytest.approx(capped.params.reacquire_max_back, abs=1e-6)
+    assert abs(math.atan2(-back[1], -back[0]) - math.atan2(before[1], before[0])) < 0.05
+    det3.boxes = [(box_of(capped.spec, pad), 0.95)]
+    fly(capped, feed, 0.2)
+    assert capped.reacquire_at is None and capped.debug["track"] == "tracking"
     # A track lost high (Level I flying out of view) is no landing: no follow-up.
     high, det2 = tracker(spec, lost_timeout=1.0)
     feed = Feed()
@@ -461,6 +476,28 @@ def test_tracking_follows_a_drone_down_into_the_side_border_and_decides(spec):
     det.boxes = [(cut, 0.95)]
     fly(lander, feed, 3.0)
     assert lander.state == "waiting" and lander.debug["track"] == "lost"
+
+
+def test_tracking_turns_towards_a_box_cut_by_the_side_border_step_by_step(spec):
+    lander, det = tracker(spec)
+    feed = Feed()
+    s = lander.spec.sigma_scale
+    det.boxes = [(np.array([10.0 * s, 200.0 * s, 20.0 * s, 20.0 * s]), 0.95)]  # at the left border
+    actions = fly(lander, feed, 0.5)
+    p, board = lander.params, lander.heading
+    assert lander.state == "waiting" and lander.debug["track"] == "none"  # a cut box starts no track
+    assert lander.look_heading == pytest.approx(board + p.turn_step)
+    assert actions[-1][3] < 0 and np.allclose(actions[-1][:3], 0.0)  # turning left (rc yaw < 0), in place
+    # The next step once the last is reached, up to max_turn from the board's heading.
+    for expected in (board + 2 * p.turn_step, board + p.max_turn, board + p.max_turn):
+        feed.yaw = lander.look_heading
+        fly(lander, feed, 0.2)
+        assert lander.look_heading == pytest.approx(expected)
+    # Off: it hovers facing the board.
+    still, det2 = tracker(spec, turn_to_cut=False)
+    det2.boxes = det.boxes
+    actions = fly(still, Feed(), 0.5)
+    assert still.look_heading is None and np.array_equal(actions[-1], np.zeros(4, np.float32))
 
 
 def test_tracking_rejects_a_cut_box_of_a_drone_flying_above_the_pad(spec):

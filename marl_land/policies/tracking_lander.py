@@ -46,9 +46,11 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
    lost (or coasting) track; a new track starts from the next good box. A track lost low over a site
    (its drone was landing there) is followed up (``reacquire``): the drone backs away along its line of
-   sight until that spot lies ``reacquire_depression`` below the horizon, and waits there, since a landed
-   drone seen steeply sits at the image's bottom edge, where the detector's confidence drops under the
-   paper's 0.5.
+   sight until that spot lies ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``,
+   and no farther once a new track starts), and waits there, since a landed drone seen steeply sits at
+   the image's bottom edge, where the detector's confidence drops under the paper's 0.5. A drone seen
+   only at the image's side edge, its box cut and never measured, makes it turn towards that side while
+   it waits (``turn_to_cut``).
 
 **Several drones to wait for** (a world with more than two drones: :class:`LanderSpec.higher_sites` names
 K of them): up to K tracks, one per drone seen. On each new frame the tracks take their nearest
@@ -72,6 +74,7 @@ Pixel parameters are given at 720 px image height (like the paper's sigma) and s
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Annotated, Any
@@ -80,9 +83,21 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
+from marl_land.geometry import wrap_angle
+from marl_land.policies.lander import (
+    AvoidingLander,
+    AvoidingLanderParams,
+    DetectFn,
+    Detection,
+    LanderSpec,
+    velocity_rc,
+)
 
 __all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
+
+
+Measurement = tuple[np.ndarray, np.ndarray, bool]
+"""A box's ``(position (3,), covariance (3, 3), may start a track)``, world frame, m."""
 
 
 class TrackingLanderParams(AvoidingLanderParams):
@@ -150,6 +165,22 @@ class TrackingLanderParams(AvoidingLanderParams):
     (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
     reacquire_height: float = Field(0.3, gt=0.0)
     """A lost track is followed up only if its last estimate was below this height (landing), m."""
+    reacquire_max_back: float = Field(0.6, ge=0.0)
+    """The farthest it backs away from where it waits, m: it has no rear view, and a lower-priority drone
+    may wait behind it (in ``three_drones`` Level II, sent 1.3 m back towards the 14 deg view of Level I's
+    pad, came within 0.26 m of Level III). It stops backing away as soon as a new track starts (the lost
+    drone seen again)."""
+    turn_to_cut: bool = True
+    """While waiting, a box cut by a side border that no track takes (a drone at the image's edge, never
+    measured) turns the drone towards it by ``turn_step``, again while it stays cut, up to ``max_turn``
+    from the heading facing the board; the drone hovers meanwhile. In ``three_drones`` Level I can come to
+    rest on its pad at the left edge of Level III's image, its track lost while it flew there (a cut box
+    only continues a track, see ``measure_cut_boxes``). False: it waits facing the board."""
+    turn_step: float = Field(0.15, gt=0.0)
+    """Each turn towards a cut box, rad (0.15: 9 deg, 55 px of the Tello's 480 px render)."""
+    max_turn: float = Field(0.4, ge=0.0)
+    """The largest heading offset from the board's those turns reach, rad (0.4: 23 deg, which keeps the
+    board's tags in the Tello's 70 deg horizontal field of view from its waiting points)."""
 
 
 class ConstantVelocityKF:
@@ -255,6 +286,8 @@ class TrackingLander(AvoidingLander):
         self.ground_weight = 0.0
         self.reacquire_at: np.ndarray | None = None
         """Where it backs away to after a track was lost landing (``reacquire``), world x, y, m."""
+        self.look_heading: float | None = None
+        """The heading it turns to while waiting, towards a cut box (``turn_to_cut``), rad (ENU)."""
 
     # The first track, by the names of the one-drone rule (tests and the debug dict read them).
     @property
@@ -399,7 +432,7 @@ class TrackingLander(AvoidingLander):
         margin = self.params.border_margin_px * self.spec.sigma_scale
         return y + h / 2.0 >= self.spec.image_size[1] - 1 - margin
 
-    def _measurement(self, box: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray, bool] | None:
+    def _measurement(self, box: np.ndarray, width: float) -> Measurement | None:
         """``(position, covariance, may start a track)`` from a usable box, or None (not measurable)."""
         side, bottom_cut = self._side_cut(box), self._bottom_cut(box)
         if side == 0:
@@ -428,12 +461,17 @@ class TrackingLander(AvoidingLander):
             for (b, c), k in zip(boxes, self.box_classes, strict=True)
             if self._usable(b, c)
         ]
-        candidates = [m for b, w in usable if (m := self._measurement(b, w)) is not None]
+        measured = [(b, self._measurement(b, w)) for b, w in usable]
+        candidates = [m for _, m in measured if m is not None]
+        free = list(range(len(candidates)))
+        # Each box's candidate index (None: not measured: cut on a side and the bottom, say).
+        index = list(itertools.accumulate((m is not None for _, m in measured), initial=0))
+        which = [index[k] if m is not None else None for k, (_, m) in enumerate(measured)]
         if not candidates:
             for track in self.tracks:
                 track.measurement = None
+            self._turn_to_cut([b for b, _ in measured])
             return
-        free = list(range(len(candidates)))
         pairs = sorted(
             (t.kf.mahalanobis2(z, R), i, j)
             for i, t in enumerate(self.tracks)
@@ -453,6 +491,8 @@ class TrackingLander(AvoidingLander):
             free.remove(j)
             track.kf.update(z, R)
             track.last_update = self.time
+        # Cut boxes no track took (a drone at the image's edge, not measured): look towards them.
+        self._turn_to_cut([b for (b, _), j in zip(measured, which, strict=True) if j is None or j in free])
         # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
         # that one assumes its drone is down).
         free = [j for j in free if candidates[j][2]]
@@ -464,6 +504,7 @@ class TrackingLander(AvoidingLander):
                 track.kf.start(track.measurement, R)
                 track.last_update = self.time
                 track.status = "tracking"
+                self._reacquired()
 
     def _level1_landed(self) -> bool:
         p = self.params
@@ -486,6 +527,21 @@ class TrackingLander(AvoidingLander):
         started = [t for t in self.tracks if t.status != "none"]
         return bool(started) and all(t.status == "done" for t in started)
 
+    def _turn_to_cut(self, unclaimed: list[np.ndarray]) -> None:
+        """``turn_to_cut``: while waiting, turn towards a box a side border cuts that no track took, one
+        ``turn_step`` at a time (the next once the last is reached). Tracks are kept in the world frame,
+        so turning moves no estimate."""
+        p = self.params
+        sides = [side for b in unclaimed if (side := self._side_cut(b))]
+        if not p.turn_to_cut or self.state != "waiting" or not sides:
+            return
+        if self.look_heading is not None and abs(wrap_angle(self.look_heading - self.yaw)) > 0.05:
+            return  # still turning
+        base = self.heading if self.look_heading is None else self.look_heading
+        # A box cut on the left lies to the left: turn counter-clockwise (ENU yaw grows).
+        offset = wrap_angle(base - sides[0] * p.turn_step - self.heading)
+        self.look_heading = self.heading + float(np.clip(offset, -p.max_turn, p.max_turn))
+
     def _follow_up(self, lost_at: np.ndarray) -> None:
         """After a track is lost at ``lost_at`` (world, m): where to back away to, if it was landing on a
         site and is seen too steeply from here (``reacquire``). Never closer than where it is now; the
@@ -505,17 +561,29 @@ class TrackingLander(AvoidingLander):
         if distance < 1e-6 or drop <= 0.0 or needed <= distance:
             return
         target = lost_at[:2] + away / distance * needed - (camera[:2] - self.position[:2])
+        back = target - self.position[:2]
+        if float(np.linalg.norm(back)) > p.reacquire_max_back:
+            target = self.position[:2] + back / float(np.linalg.norm(back)) * p.reacquire_max_back
         farther = self.reacquire_at is None or math.dist(target, lost_at[:2]) > math.dist(
             self.reacquire_at, lost_at[:2]
         )
         if farther:
             self.reacquire_at = self._inside_area(target)
 
+    def _reacquired(self) -> None:
+        """A new track started (a lost drone's, or one not seen before): stop backing away, hover there."""
+        if self.reacquire_at is not None:
+            self.reacquire_at = None
+            self._release_hold()
+
     def _waiting_command(self) -> np.ndarray:
-        """Back away to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise,
-        and while the camera is unusable, hover (zeros)."""
+        """Back away to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise turn
+        to :attr:`look_heading` if set (``turn_to_cut``); otherwise, and while the camera is unusable,
+        hover (zeros)."""
         if self.reacquire_at is None or not self.camera_ok:
             self._release_hold()
+            if self.look_heading is not None and self.camera_ok:
+                return velocity_rc((0.0, 0.0, 0.0), self.yaw, self.look_heading, self.params.heading_gain)
             return np.zeros(4)
         rc = self._cruise(self.reacquire_at)
         return np.zeros(4) if rc is None else rc
@@ -536,4 +604,5 @@ class TrackingLander(AvoidingLander):
             "rest_for": round(self.rest_for, 3),
             "rejected": self.rejected,
             "reacquire_at": None if self.reacquire_at is None else self.reacquire_at.round(3).tolist(),
+            "look_heading": None if self.look_heading is None else round(self.look_heading, 4),
         }
