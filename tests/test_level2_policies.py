@@ -458,23 +458,23 @@ def test_tracking_follows_a_drone_down_into_the_side_border_and_decides(spec):
     det.boxes = [(cut, 0.95)]
     fly(lander, feed, 2.0)
     assert lander.state == "waiting" and lander.debug["track"] == "none"
+
+    def tracked_then_cut(**params: object) -> TrackingLander:
+        """Tracked on the pad for 0.5 s facing the board, then 3 s turned so that the border cuts it."""
+        lander, det = tracker(spec, rest_time=1.5, **params)
+        feed = Feed(yaw=math.pi / 2)
+        det.boxes = [(box_of(lander.spec, pad), 0.95)]
+        fly(lander, feed, 0.5)
+        feed.yaw = yaw
+        det.boxes = [(cut, 0.95)]
+        fly(lander, feed, 3.0)
+        return lander
+
     # ... but it continues one: a drone tracked down onto the pad, then seen cut, is judged landed.
-    lander, det = tracker(spec, rest_time=1.5)
-    feed = Feed(yaw=math.pi / 2)
-    det.boxes = [(box_of(lander.spec, pad), 0.95)]
-    fly(lander, feed, 0.5)
-    feed.yaw = yaw
-    det.boxes = [(cut, 0.95)]
-    fly(lander, feed, 3.0)
+    lander = tracked_then_cut()
     assert lander.state == "moving" and lander.decision_time >= 1.5
     # Without measure_cut_boxes the track is lost at the border instead, and the drone keeps waiting.
-    lander, det = tracker(spec, rest_time=1.5, measure_cut_boxes=False, reacquire=False)
-    feed = Feed(yaw=math.pi / 2)
-    det.boxes = [(box_of(lander.spec, pad), 0.95)]
-    fly(lander, feed, 0.5)
-    feed.yaw = yaw
-    det.boxes = [(cut, 0.95)]
-    fly(lander, feed, 3.0)
+    lander = tracked_then_cut(measure_cut_boxes=False, reacquire=False)
     assert lander.state == "waiting" and lander.debug["track"] == "lost"
 
 
