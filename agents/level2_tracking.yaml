@@ -43,8 +43,8 @@ params:
                             #   is reacquire_depression below the horizon, and wait there (false: hover)
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
   reacquire_height: 0.3     # m: only tracks lost below this height are followed up
-  reacquire_max_back: 0.6   # m: backs away at most this far (no rear view); stops once a track restarts
-  turn_to_cut: true         # a box cut by a side border that no track takes: turn towards it while
+  reacquire_max_back: 0.6   # m: backs away at most this far (no rear view: a drone may wait behind)
+  turn_to_cut: true         # a box cut by a side border, no drone tracked: turn towards it while
                             #   waiting, turn_step at a time, up to max_turn from facing the board
   turn_step: 0.15           # rad (9 deg)
   max_turn: 0.4             # rad (23 deg)

@@ -404,8 +404,7 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     # It goes there (commands that are not zero) and keeps waiting: a lost track is no decision.
     actions = fly(lander, feed, 2.0)
     assert any(np.abs(a).max() > 0 for a in actions) and lander.state == "waiting"
-    # With the default cap it backs away at most reacquire_max_back, on the same bearing, and stops as soon
-    # as a new track starts (the lost drone seen again).
+    # With the default cap it backs away at most reacquire_max_back, on the same bearing.
     capped, det3 = tracker(spec, lost_timeout=1.0)
     feed = Feed()
     det3.boxes = [(box_of(capped.spec, pad), 0.95)]
@@ -416,9 +415,6 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     back = capped.reacquire_at - capped.position[:2]
     assert np.linalg.norm(back) == pytest.approx(capped.params.reacquire_max_back, abs=1e-6)
     assert abs(math.atan2(-back[1], -back[0]) - math.atan2(before[1], before[0])) < 0.05
-    det3.boxes = [(box_of(capped.spec, pad), 0.95)]
-    fly(capped, feed, 0.2)
-    assert capped.reacquire_at is None and capped.debug["track"] == "tracking"
     # A track lost high (Level I flying out of view) is no landing: no follow-up.
     high, det2 = tracker(spec, lost_timeout=1.0)
     feed = Feed()
@@ -493,6 +489,12 @@ def test_tracking_turns_towards_a_box_cut_by_the_side_border_step_by_step(spec):
         feed.yaw = lander.look_heading
         fly(lander, feed, 0.2)
         assert lander.look_heading == pytest.approx(expected)
+    # Not while it tracks a drone (the cut box may be that drone, flying): a turn would change its view.
+    busy, det4 = tracker(spec)
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    det4.boxes = [(box_of(busy.spec, pad), 0.95), *det.boxes]
+    fly(busy, Feed(), 0.5)
+    assert busy.debug["track"] == "tracking" and busy.look_heading is None
     # Off: it hovers facing the board.
     still, det2 = tracker(spec, turn_to_cut=False)
     det2.boxes = det.boxes

@@ -46,8 +46,8 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
    lost (or coasting) track; a new track starts from the next good box. A track lost low over a site
    (its drone was landing there) is followed up (``reacquire``): the drone backs away along its line of
-   sight until that spot lies ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``,
-   and no farther once a new track starts), and waits there, since a landed drone seen steeply sits at
+   sight until that spot lies ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``),
+   and waits there, since a landed drone seen steeply sits at
    the image's bottom edge, where the detector's confidence drops under the paper's 0.5. A drone seen
    only at the image's side edge, its box cut and never measured, makes it turn towards that side while
    it waits (``turn_to_cut``).
@@ -168,14 +168,14 @@ class TrackingLanderParams(AvoidingLanderParams):
     reacquire_max_back: float = Field(0.6, ge=0.0)
     """The farthest it backs away from where it waits, m: it has no rear view, and a lower-priority drone
     may wait behind it (in ``three_drones`` Level II, sent 1.3 m back towards the 14 deg view of Level I's
-    pad, came within 0.26 m of Level III). It stops backing away as soon as a new track starts (the lost
-    drone seen again)."""
+    pad, came within 0.26 m of Level III)."""
     turn_to_cut: bool = True
     """While waiting, a box cut by a side border that no track takes (a drone at the image's edge, never
-    measured) turns the drone towards it by ``turn_step``, again while it stays cut, up to ``max_turn``
-    from the heading facing the board; the drone hovers meanwhile. In ``three_drones`` Level I can come to
-    rest on its pad at the left edge of Level III's image, its track lost while it flew there (a cut box
-    only continues a track, see ``measure_cut_boxes``). False: it waits facing the board."""
+    measured), with no drone being tracked, turns the drone towards it by ``turn_step``, again while it
+    stays cut, up to ``max_turn`` from the heading facing the board; the drone hovers meanwhile. In
+    ``three_drones`` Level I can come to rest on its pad at the left edge of Level III's image, its track
+    lost while it flew there (a cut box only continues a track, see ``measure_cut_boxes``). False: it waits
+    facing the board."""
     turn_step: float = Field(0.15, gt=0.0)
     """Each turn towards a cut box, rad (0.15: 9 deg, 55 px of the Tello's 480 px render)."""
     max_turn: float = Field(0.4, ge=0.0)
@@ -504,7 +504,6 @@ class TrackingLander(AvoidingLander):
                 track.kf.start(track.measurement, R)
                 track.last_update = self.time
                 track.status = "tracking"
-                self._reacquired()
 
     def _level1_landed(self) -> bool:
         p = self.params
@@ -534,6 +533,11 @@ class TrackingLander(AvoidingLander):
         p = self.params
         sides = [side for b in unclaimed if (side := self._side_cut(b))]
         if not p.turn_to_cut or self.state != "waiting" or not sides:
+            return
+        if any(t.kf.initialised and t.status != "done" for t in self.tracks):
+            # A drone is being tracked: the cut box may be it, flying (its gate rejected the box), and a
+            # turn changes the view of it (in three_drones seed 3044 Level II, turned 9 deg, saw the landed
+            # Level I more diagonally, its box wider, and measured it 0.4 m short and 0.16 m up).
             return
         if self.look_heading is not None and abs(wrap_angle(self.look_heading - self.yaw)) > 0.05:
             return  # still turning
@@ -569,12 +573,6 @@ class TrackingLander(AvoidingLander):
         )
         if farther:
             self.reacquire_at = self._inside_area(target)
-
-    def _reacquired(self) -> None:
-        """A new track started (a lost drone's, or one not seen before): stop backing away, hover there."""
-        if self.reacquire_at is not None:
-            self.reacquire_at = None
-            self._release_hold()
 
     def _waiting_command(self) -> np.ndarray:
         """Back away to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise turn
