@@ -382,6 +382,7 @@ agents:
         min_box_px: 16.0
         min_box_height_px: 8.0
         border_margin_px: 4.0
+        measure_cut_boxes: true
         gate_chi2: 16.3
         level1_width: 0.39
         class_widths:
@@ -400,6 +401,10 @@ agents:
         reacquire: true
         reacquire_depression: 0.25
         reacquire_height: 0.3
+        reacquire_max_back: 0.6
+        turn_to_cut: true
+        turn_step: 0.15
+        max_turn: 0.4
         camera_check: true
         require_sighting: true
         command_hold: 1.0
@@ -430,6 +435,7 @@ agents:
         min_box_px: 16.0
         min_box_height_px: 8.0
         border_margin_px: 4.0
+        measure_cut_boxes: true
         gate_chi2: 16.3
         level1_width: 0.39
         class_widths:
@@ -448,6 +454,10 @@ agents:
         reacquire: true
         reacquire_depression: 0.25
         reacquire_height: 0.3
+        reacquire_max_back: 0.6
+        turn_to_cut: true
+        turn_step: 0.15
+        max_turn: 0.4
         camera_check: true
         require_sighting: true
         command_hold: 1.0
