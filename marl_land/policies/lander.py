@@ -70,6 +70,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
 
+import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -521,6 +522,21 @@ class Lander:
     def T_world_camera(self) -> np.ndarray:
         """Camera pose from the fused position and the IMU attitude, 4x4 (world <- OpenCV camera)."""
         return pose(self.rotation, self.position) @ self.spec.T_body_camera
+
+    def pixel_rays(self, pixels: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+        """Back-projection of image points through the calibrated ``K`` / ``dist`` and the drone's own pose.
+
+        Args:
+            pixels: ``(n, 2)`` image points ``(u, v)``, px.
+
+        Returns:
+            ``(camera centre (3,), unit directions (n, 3))``, world frame (m).
+        """
+        pix = np.asarray(pixels, dtype=float).reshape(-1, 1, 2)
+        norm = cv2.undistortPoints(pix, self.spec.K, self.spec.dist).reshape(-1, 2)
+        T = self.T_world_camera
+        rays = (T[:3, :3] @ np.column_stack([norm, np.ones(len(norm))]).T).T
+        return T[:3, 3], rays / np.linalg.norm(rays, axis=1, keepdims=True)
 
     # ---------------------------------------------------------------------------------------- detection
     def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:

@@ -70,7 +70,6 @@ import math
 from collections import deque
 from typing import Any
 
-import cv2
 import numpy as np
 from pydantic import Field
 
@@ -182,9 +181,8 @@ class PaperLander(AvoidingLander):
         (z = 0), lies within ``site_radius`` of a higher-priority drone's site (sets
         :attr:`site_distance`)."""
         x, y, _, h = (float(v) for v in box)
-        norm = cv2.undistortPoints(np.array([[[x, y + h / 2.0]]]), self.spec.K, self.spec.dist).reshape(2)
-        T = self.T_world_camera
-        ray, origin = T[:3, :3] @ np.array([norm[0], norm[1], 1.0]), T[:3, 3]
+        origin, rays = self.pixel_rays([(x, y + h / 2.0)])
+        ray = rays[0]
         if ray[2] > -1e-6:
             self.site_distance = None  # at or above the horizon: not on the ground
             return False

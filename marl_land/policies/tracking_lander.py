@@ -74,12 +74,10 @@ Pixel parameters are given at 720 px image height (like the paper's sigma) and s
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-import cv2
 import numpy as np
 from pydantic import Field
 
@@ -329,15 +327,11 @@ class TrackingLander(AvoidingLander):
         p, K = self.params, self.spec.K
         x, y, w, h = (float(v) for v in box)
         bottom = y + h / 2.0
-        pix = np.array([[[x, bottom]], [[x - w / 2.0, bottom]], [[x + w / 2.0, bottom]]])
-        norm = cv2.undistortPoints(pix, K, self.spec.dist).reshape(3, 2)
-        T = self.T_world_camera
-        rays = T[:3, :3] @ np.column_stack([norm, np.ones(3)]).T  # world directions, columns
-        rays /= np.linalg.norm(rays, axis=0)
-        ray, origin = rays[:, 0], T[:3, 3]
+        origin, rays = self.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
+        ray = rays[0]
         # Size cue: the angle the box subtends is Level I's width over its range (off-axis too, unlike
         # the pixel width over depth).
-        angle = math.acos(float(np.clip(rays[:, 1] @ rays[:, 2], -1.0, 1.0)))
+        angle = math.acos(float(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
         if angle < 1e-6:
             return None
         range_size = (p.level1_width if width is None else width) / angle
@@ -389,11 +383,8 @@ class TrackingLander(AvoidingLander):
         p, K = self.params, self.spec.K
         x, y, w, h = (float(v) for v in box)
         inner = x + w / 2.0 if side < 0 else x - w / 2.0
-        norm = cv2.undistortPoints(np.array([[[inner, y + h / 2.0]]]), K, self.spec.dist).reshape(2)
-        T = self.T_world_camera
-        ray = T[:3, :3] @ np.array([norm[0], norm[1], 1.0])
-        ray /= np.linalg.norm(ray)
-        origin = T[:3, 3]
+        origin, rays = self.pixel_rays([(inner, y + h / 2.0)])
+        ray = rays[0]
         if ray[2] >= -1e-6:
             return None
         rng = -origin[2] / ray[2]
@@ -464,9 +455,6 @@ class TrackingLander(AvoidingLander):
         measured = [(b, self._measurement(b, w)) for b, w in usable]
         candidates = [m for _, m in measured if m is not None]
         free = list(range(len(candidates)))
-        # Each box's candidate index (None: not measured: cut on a side and the bottom, say).
-        index = list(itertools.accumulate((m is not None for _, m in measured), initial=0))
-        which = [index[k] if m is not None else None for k, (_, m) in enumerate(measured)]
         if not candidates:
             for track in self.tracks:
                 track.measurement = None
@@ -492,7 +480,9 @@ class TrackingLander(AvoidingLander):
             track.kf.update(z, R)
             track.last_update = self.time
         # Cut boxes no track took (a drone at the image's edge, not measured): look towards them.
-        self._turn_to_cut([b for (b, _), j in zip(measured, which, strict=True) if j is None or j in free])
+        # (In detection order: not measured, cut on a side and the bottom say, or measured and left over.)
+        leftover = {id(candidates[j]) for j in free}
+        self._turn_to_cut([b for b, m in measured if m is None or id(m) in leftover])
         # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
         # that one assumes its drone is down).
         free = [j for j in free if candidates[j][2]]
