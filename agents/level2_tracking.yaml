@@ -15,7 +15,9 @@ params:
   iou_threshold: 0.4        # NMS IoU threshold
   detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   # -- gating: boxes not measured (they still start the wait)
-  min_confidence: 0.6       # below this confidence
+  min_confidence: 0.6       # below this confidence: no track started
+  continue_confidence: 0.3  #   down to this: measured, only to continue a track (as ByteTrack does;
+                            #   under conf_threshold the NMS runs at this, and those boxes start no wait)
   min_box_px: 16.0          # px at 720p: narrower than this
   min_box_height_px: 8.0    # px at 720p: lower than this (a landed Tello is flat: 42 x 14 px from 2.7 m)
   border_margin_px: 4.0     # px at 720p: this close to the left/right border: cut (see below);
@@ -23,6 +25,7 @@ params:
   measure_cut_boxes: true   # a box cut by a side border continues a track by the ground cue of its
                             #   inner bottom corner (as if its drone were down); it starts none
   gate_chi2: 16.3           # squared Mahalanobis gate against the track (99.9 % in 3-D)
+  restart_after: 3          # rejections in a row after which the track restarts from the last one
   # -- measurement model
   level1_width: 0.39        # m: Level I's width across the line of sight, as its boxes show it
   class_widths: {tello: 0.18}  # m: the same for a two-class detector's Tello boxes (other classes:
@@ -39,6 +42,8 @@ params:
   rest_speed: 0.1           # m/s: still below this (estimate and its std)
   rest_height: 0.1          # m: gear height below which it is down
   rest_time: 1.5            # s: on the pad, still and down this long -> landed
+  down_sigmas: 2.0          # down on a site also where the box's ground point lies, if its size admits
+                            #   the drone is down at this many of its sigmas (a box that reads wide)
   reacquire: true           # a track lost low over a site (it was landing): back away until that spot
                             #   is reacquire_depression below the horizon, and wait there (false: hover)
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)

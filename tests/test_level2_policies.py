@@ -527,7 +527,8 @@ def test_tracking_measures_a_flat_box_by_its_width(spec):
     assert lander._usable(flat, 0.9)
     assert not lander._usable(np.array([cx, cy, 14 * s, 42 * s], np.float32), 0.9)  # too narrow
     assert not lander._usable(np.array([cx, cy, 42 * s, 6 * s], np.float32), 0.9)  # too low
-    assert not lander._usable(flat, 0.55)  # under min_confidence
+    assert lander._usable(flat, 0.55)  # under min_confidence: measured, to continue a track
+    assert not lander._usable(flat, 0.25)  # under continue_confidence
 
 
 def test_tracking_gates_an_outlier_box(spec):

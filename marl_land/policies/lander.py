@@ -380,6 +380,10 @@ class Lander:
         self._frame_pending = False  # a new frame went by without detection (AvoidingLander)
         self.box_classes: list[str] = []
         """The class of each of :attr:`boxes` (aligned; :data:`DEFAULT_CLASS` where none is known)."""
+        self.low_boxes: list[tuple[np.ndarray, float, str]] = []
+        """``(box, confidence, class)`` the detector kept below ``conf_threshold``, down to
+        :meth:`_low_confidence` (none unless a rule asks for them). They are no detection of the paper's:
+        they start no wait; a rule may use them to follow a drone it already tracks."""
         self.decision_time: float | None = None
         self._last_stamp: float | None = None
         self._held: np.ndarray | None = None
@@ -555,7 +559,7 @@ class Lander:
         assert isinstance(params, DetectingLanderParams)
         self._detected = True
         if not self.camera_ok:
-            self.boxes, self.box_classes = [], []  # a blank or frozen picture: nothing seen
+            self.boxes, self.box_classes, self.low_boxes = [], [], []  # a blank or frozen picture
             return self.boxes
         found: list[tuple[np.ndarray, float, str]]
         if params.detector == "oracle":
@@ -590,6 +594,11 @@ class Lander:
             size = self.spec.image_size
             kept = self.perception_faults.boxes(self.time, [(b, c) for b, c, _ in found], size)
             found = _by_confidence([(b, c, _class_of(b, found)) for b, c in kept])
+        if self._low_confidence() is not None:
+            # The NMS ran at the lower threshold; what it kept above conf_threshold is exactly what it
+            # keeps at conf_threshold (greedy NMS in score order: lower boxes suppress none above them).
+            self.low_boxes = [f for f in found if f[1] < params.conf_threshold]
+            found = [f for f in found if f[1] >= params.conf_threshold]
         self.boxes = [(b, c) for b, c, _ in found]
         self.box_classes = [k for _, _, k in found]
         return self.boxes
@@ -608,14 +617,21 @@ class Lander:
                     path = assets.data_dir("agents") / path
             elif any(c != DEFAULT_CLASS for c in self.spec.higher_classes):
                 path = shipped_weights(self.spec.higher_classes)  # it waits for a Tello: two classes
+            low = self._low_confidence()
             self._detector = Detector.load(
                 path,
                 backend=params.detector_backend,
                 threads=DETECTOR_THREADS,
-                conf_threshold=params.conf_threshold,
+                conf_threshold=params.conf_threshold if low is None else min(low, params.conf_threshold),
                 iou_threshold=params.iou_threshold,
             )
         return self._detector
+
+    def _low_confidence(self) -> float | None:
+        """The confidence down to which the rule wants boxes below ``conf_threshold`` as
+        :attr:`low_boxes` (None: none, the paper's NMS alone). An injected detector is not told; its
+        boxes under ``conf_threshold`` become :attr:`low_boxes` too."""
+        return None
 
     @property
     def detector_backend(self) -> str | None:
@@ -725,7 +741,7 @@ class AvoidingLander(Lander):
             elif new_frame:
                 self._frame_pending = True
         else:
-            self.boxes, self.box_classes = [], []
+            self.boxes, self.box_classes, self.low_boxes = [], [], []
         if self.state == "takeoff":
             return self._takeoff()
         if undecided and self.state != "waiting" and self.boxes:

@@ -6,14 +6,16 @@ that contain low confidence scores"). The state machine is the paper's
 is judged landed); what changes is the judgement. Instead of a jump of the box centre, each box becomes a
 3D position of Level I, filtered over time, and "landed" means *at rest on the pad*:
 
-1. **Gating** of the boxes: below ``min_confidence``, narrower than ``min_box_px`` or lower than
-   ``min_box_height_px`` they are not measured (any kept detection still starts the wait: hovering on a
-   doubtful box is the safe side); one cut by the bottom border is measured by its size only (its bottom
+1. **Gating** of the boxes: narrower than ``min_box_px`` or lower than ``min_box_height_px`` they are
+   not measured, and below ``min_confidence`` they only continue a track (down to
+   ``continue_confidence``; any kept detection still starts the wait: hovering on a doubtful box is
+   the safe side); one cut by the bottom border is measured by its size only (its bottom
    edge is not Level I's); one cut by the left or right border (its width and centre are then not Level
    I's) only continues a track, by the ground-plane cue of its inner bottom corner (step 2), and one cut by
    a side and the bottom is not measured. With a track, the box nearest the prediction is used and a
    measurement farther than the ``gate_chi2`` Mahalanobis gate is rejected as an outlier (a false
-   positive elsewhere, a box jumping between objects).
+   positive elsewhere, a box jumping between objects); after ``restart_after`` rejections in a row the
+   track restarts from the last one.
 2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose (PnP/IMU,
    :mod:`marl_land.policies.lander`). The bottom edge, not the centre, because it is the image of Level
    I's lowest part -- its landing gear -- which lies ON the ground plane exactly when it matters (landed),
@@ -28,12 +30,12 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
      but only when Level I is on the ground: with its gear at height g the point lies
      ``g * range / (camera height - g)`` too far, at zero height.
 
-   They are fused by inverse variance, the ground cue's variance including that error for the gear
-   height the size cue gives: on the ground the ground cue dominates, a metre up the size cue does, and
-   the hand-over is smooth. A box whose bottom reaches the image border gets the size cue only; one cut
-   by a side border the ground cue only, through its inner bottom corner, moved half the drone's width
-   towards the border. The measurement noise is anisotropic: ``pixel_std`` across the ray, the fused
-   range error along it.
+   They are fused by inverse variance, the ground cue's variance including that error for the lowest
+   gear height the size cue admits (``ground_gear_sigmas``): on the ground the ground cue dominates, a
+   metre up the size cue does, and the hand-over is smooth. A box whose bottom reaches the image border
+   gets the size cue only; one cut by a side border the ground cue only, through its inner bottom
+   corner, moved half the drone's width towards the border. The measurement noise is anisotropic:
+   ``pixel_std`` across the ray, the fused range error along it.
 3. **A constant-velocity Kalman filter** (state ``[x, y, z, vx, vy, vz]``, world frame; white
    acceleration of ``accel_std``), predicted every control period and updated on each new frame with a
    gated measurement. Written out with numpy: a 6-state linear filter is some 30 lines, and no Kalman
@@ -94,15 +96,25 @@ from marl_land.policies.lander import (
 __all__ = ["ConstantVelocityKF", "Track", "TrackingLander", "TrackingLanderParams"]
 
 
-Measurement = tuple[np.ndarray, np.ndarray, bool]
-"""A box's ``(position (3,), covariance (3, 3), may start a track)``, world frame, m."""
+Measurement = tuple[np.ndarray, np.ndarray, bool, np.ndarray | None]
+"""A box's ``(position (3,), covariance (3, 3), may start a track, down point (2,) or None)``, world
+frame, m."""
 
 
 class TrackingLanderParams(AvoidingLanderParams):
     """The tracking rule (``agents/level2_tracking.yaml``). SI units; pixels at 720 px image height."""
 
     min_confidence: float = Field(0.6, ge=0.0, le=1.0)
-    """Boxes below this confidence are not measured (they still start the wait)."""
+    """Boxes below this confidence start no track (they still start the wait)."""
+    continue_confidence: float = Field(0.3, ge=0.0, le=1.0)
+    """Boxes from this confidence up to ``min_confidence`` are measured but only continue a track, behind
+    its gate: low-score boxes in the association, as ByteTrack does (Zhang et al., "ByteTrack:
+    Multi-Object Tracking by Associating Every Detection Box", ECCV 2022). Below the paper's NMS
+    threshold ``conf_threshold`` the detector's NMS runs at this one, and the boxes under
+    ``conf_threshold`` are only that: they start no wait and turn no drone. A small, flat drone's
+    confidence hovers about 0.5: in ``three_drones`` seed 3043 the landed Tello, 2.7 m from Level III at
+    0.7 m up, got 0.40-0.47 in most frames and 0.51-0.65 in few, and its track was lost. At or above
+    ``min_confidence``: no effect."""
     min_box_px: float = Field(16.0, ge=0.0)
     """Boxes narrower than this are not measured, px at 720p (the size cue reads the width)."""
     min_box_height_px: float = Field(8.0, ge=0.0)
@@ -133,12 +145,28 @@ class TrackingLanderParams(AvoidingLanderParams):
     """Relative depth error of the size cue."""
     ground_std: float = Field(0.05, gt=0.0)
     """Depth error of the ground-plane cue, m."""
+    down_sigmas: float = Field(2.0, ge=0.0)
+    """The rest check also takes a drone as down on a site where its box's *down point* lies (the ground
+    cue alone, :meth:`TrackingLander.down_point`), if the size cue admits it is down: at its range this
+    many ``size_rel_std`` beyond its estimate, the gear is below ``rest_height``. A box that reads wide
+    puts the fused estimate short and up: the two-class detector's Tello boxes of 16-48 px have a width
+    error of 15-18 % (std over its held-out test split), and in ``three_drones`` seed 3043 a landed
+    Tello's 33 px box (22 px true) read it 0.7 m short and 0.17 m up, so Level III waited. The fused
+    estimate stays the filter's: taking the down point into it reads a drone that flies low beyond where
+    it is, and its track runs off."""
     pixel_std: float = Field(6.0, gt=0.0)
     """Box-edge noise across the line of sight, px at 720p."""
     accel_std: float = Field(0.5, gt=0.0)
     """Process noise of the constant-velocity model: white acceleration, m/s^2."""
     gate_chi2: float = Field(16.3, gt=0.0)
     """Mahalanobis gate on a measurement, squared (16.3: 99.9 % of a 3-D Gaussian)."""
+    restart_after: int = Field(3, ge=0)
+    """A track that rejected this many measurements in a row (its nearest, each able to start a track)
+    restarts from the last one: the gate stops a single outlier, but a run of them means the track no
+    longer follows its drone (in ``three_drones`` seed 3043, Level III's track of the landing Tello took
+    a 1.5 m/s speed from the hand-over between the range cues and coasted past the pad while the boxes of
+    the Tello on it were gated out). A done track is never restarted. 0: never (the track is lost after
+    ``lost_timeout``)."""
     coast_time: float = Field(0.2, gt=0.0)
     """Time without an accepted measurement after which the track coasts on its prediction: the rest
     timer pauses (a prediction is no evidence that Level I is still at rest), s."""
@@ -254,8 +282,13 @@ class Track:
     """``none`` (never started), ``tracking``, ``lost`` or ``done`` (the drone has landed)."""
     rejected: int = 0
     """Measurements rejected by the gate."""
+    rejected_in_a_row: int = 0
+    """Measurements rejected by the gate since the last accepted one (``restart_after``)."""
     measurement: np.ndarray | None = None
     """The last measurement compared with it (accepted or not), world frame, m."""
+    down: np.ndarray | None = None
+    """The down point of the last accepted box (``down_sigmas``; None: its size says the drone is up),
+    world x, y, m."""
 
 
 class TrackingLander(AvoidingLander):
@@ -401,15 +434,45 @@ class TrackingLander(AvoidingLander):
         self.ground_weight = 1.0
         return point, R
 
+    def down_point(self, box: np.ndarray, width: float | None = None) -> np.ndarray | None:
+        """Where the drone is if it is down, world ``(x, y)``, m: the bottom centre's ray on the ground
+        (the ground cue alone). None if the size cue rules out that it is down (its gear above
+        ``rest_height`` even at ``down_sigmas`` of its error farther), the ray does not meet the ground,
+        or the box is cut by the bottom border (its bottom edge is not the drone's)."""
+        p = self.params
+        if self._bottom_cut(box):
+            return None
+        x, y, w, h = (float(v) for v in box)
+        bottom = y + h / 2.0
+        origin, rays = self.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
+        ray = rays[0]
+        angle = math.acos(float(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
+        if ray[2] >= -1e-6 or angle < 1e-6:
+            return None
+        far = (p.level1_width if width is None else width) / angle * (1.0 + p.down_sigmas * p.size_rel_std)
+        if origin[2] + far * ray[2] > p.rest_height:
+            return None
+        point = origin - origin[2] / ray[2] * ray
+        horizontal = np.array([ray[0], ray[1], 0.0])
+        if p.footprint_offset > 0.0 and np.linalg.norm(horizontal) > 1e-9:
+            point += p.footprint_offset * horizontal / np.linalg.norm(horizontal)
+        return point[:2]
+
     def width_of(self, detector_class: str) -> float:
         """The width across the line of sight of a drone of this detector class, m (size cue)."""
         return self.params.class_widths.get(detector_class, self.params.level1_width)
 
+    def _low_confidence(self) -> float | None:
+        p = self.params
+        return p.continue_confidence if p.continue_confidence < p.conf_threshold else None
+
     def _usable(self, box: np.ndarray, confidence: float) -> bool:
-        """The gate on a box before it is measured: confidence and size (its visible part, if cut)."""
+        """The gate on a box before it is measured: confidence (enough to continue a track) and size (its
+        visible part, if cut)."""
         p, s = self.params, self.spec.sigma_scale
         _, _, w, h = (float(v) for v in box)
-        return confidence >= p.min_confidence and w >= p.min_box_px * s and h >= p.min_box_height_px * s
+        enough = confidence >= min(p.continue_confidence, p.min_confidence)
+        return enough and w >= p.min_box_px * s and h >= p.min_box_height_px * s
 
     def _side_cut(self, box: np.ndarray) -> int | None:
         """0: the box is clear of both side borders; -1 / +1: cut by the left / right one; None: by both."""
@@ -423,16 +486,17 @@ class TrackingLander(AvoidingLander):
         margin = self.params.border_margin_px * self.spec.sigma_scale
         return y + h / 2.0 >= self.spec.image_size[1] - 1 - margin
 
-    def _measurement(self, box: np.ndarray, width: float) -> Measurement | None:
+    def _measurement(self, box: np.ndarray, width: float, confidence: float) -> Measurement | None:
         """``(position, covariance, may start a track)`` from a usable box, or None (not measurable)."""
         side, bottom_cut = self._side_cut(box), self._bottom_cut(box)
         if side == 0:
             m = self.measure(box, bottom_cut, width)
-            return None if m is None else (*m, True)
+            starts = confidence >= self.params.min_confidence
+            return None if m is None else (*m, starts, self.down_point(box, width))
         if side is None or bottom_cut or not self.params.measure_cut_boxes:
             return None  # cut on two sides: no edge of the box is Level I's
         m = self.measure_cut(box, side, width)
-        return None if m is None else (*m, False)
+        return None if m is None else (*m, False, m[0][:2])  # it assumes the drone is down
 
     # ------------------------------------------------------------------------------------------ hooks
     def _perceive(self, boxes: list[Detection], new_frame: bool) -> None:
@@ -446,43 +510,52 @@ class TrackingLander(AvoidingLander):
                     self._follow_up(track.kf.position.copy())
         if not new_frame:
             return
-        # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes.
-        usable = [
-            (b, self.width_of(k))
-            for (b, c), k in zip(boxes, self.box_classes, strict=True)
-            if self._usable(b, c)
-        ]
-        measured = [(b, self._measurement(b, w)) for b, w in usable]
-        candidates = [m for _, m in measured if m is not None]
+        # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes; the
+        # low-score boxes (``continue_confidence``) come after them, only to continue tracks.
+        found = [(b, c, k) for (b, c), k in zip(boxes, self.box_classes, strict=True)]
+        usable = [(b, self.width_of(k), c) for b, c, k in found + self.low_boxes if self._usable(b, c)]
+        measured = [(b, self._measurement(b, w, c), c) for b, w, c in usable]
+        candidates = [m for _, m, _ in measured if m is not None]
         free = list(range(len(candidates)))
+        # Only the paper's detections (conf_threshold) turn the drone towards a cut box.
+        paper = self.params.conf_threshold
         if not candidates:
             for track in self.tracks:
                 track.measurement = None
-            self._turn_to_cut([b for b, _ in measured])
+            self._turn_to_cut([b for b, _, c in measured if c >= paper])
             return
         pairs = sorted(
             (t.kf.mahalanobis2(z, R), i, j)
             for i, t in enumerate(self.tracks)
             if t.kf.initialised
-            for j, (z, R, _) in enumerate(candidates)
+            for j, (z, R, _, _) in enumerate(candidates)
         )
         handled: set[int] = set()
         for d2, i, j in pairs:
             if i in handled or j not in free:
                 continue
             handled.add(i)
-            track, (z, R, _) = self.tracks[i], candidates[j]
+            track, (z, R, may_start, down) = self.tracks[i], candidates[j]
             track.measurement = z
             if d2 > p.gate_chi2:
                 track.rejected += 1  # an outlier for this track: its prediction stands
-                continue
+                track.rejected_in_a_row += 1
+                restart = p.restart_after and track.rejected_in_a_row >= p.restart_after
+                if not (restart and may_start and track.status != "done"):
+                    continue
+                # A run of outliers: the track has lost its drone; start it afresh from this one.
+                track.kf.start(z, R)
+                track.rest_for = 0.0
+            else:
+                track.kf.update(z, R)
             free.remove(j)
-            track.kf.update(z, R)
+            track.rejected_in_a_row = 0
+            track.down = down
             track.last_update = self.time
         # Cut boxes no track took (a drone at the image's edge, not measured): look towards them.
         # (In detection order: not measured, cut on a side and the bottom say, or measured and left over.)
         leftover = {id(candidates[j]) for j in free}
-        self._turn_to_cut([b for b, m in measured if m is None or id(m) in leftover])
+        self._turn_to_cut([b for b, m, c in measured if c >= paper and (m is None or id(m) in leftover)])
         # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
         # that one assumes its drone is down).
         free = [j for j in free if candidates[j][2]]
@@ -490,9 +563,10 @@ class TrackingLander(AvoidingLander):
             if not free:
                 break
             if not track.kf.initialised and track.status != "done":
-                track.measurement, R, _ = candidates[free.pop(0)]
+                track.measurement, R, _, track.down = candidates[free.pop(0)]
                 track.kf.start(track.measurement, R)
                 track.last_update = self.time
+                track.rejected_in_a_row = 0
                 track.status = "tracking"
 
     def _level1_landed(self) -> bool:
@@ -503,13 +577,16 @@ class TrackingLander(AvoidingLander):
                 kf.initialised and self.time - track.last_update > p.coast_time
             ):
                 continue  # never started (no evidence), done, or coasting: the rest timer pauses
-            at_rest = (
+            still = (
                 kf.initialised
-                and min(math.dist(kf.position[:2], site) for site in self.sites) < p.pad_radius
                 and float(np.linalg.norm(kf.velocity)) < p.rest_speed
                 and kf.speed_std < p.rest_speed
-                and kf.position[2] < p.rest_height
             )
+            # Down on a site: by the filter's estimate, or by the last box's down point (``down_sigmas``).
+            down_at = [kf.position[:2]] if kf.position[2] < p.rest_height else []
+            down_at += [] if track.down is None else [track.down]
+            on_site = any(min(math.dist(d, site) for site in self.sites) < p.pad_radius for d in down_at)
+            at_rest = still and on_site
             track.rest_for = track.rest_for + self.spec.control_dt if at_rest else 0.0
             if track.rest_for >= p.rest_time - 1e-9:
                 track.status = "done"
