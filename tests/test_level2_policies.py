@@ -546,6 +546,64 @@ def test_tracking_gates_an_outlier_box(spec):
     assert np.linalg.norm(lander.kf.position - before) < 0.02
 
 
+def test_tracking_continues_a_track_on_low_score_boxes_but_starts_none_on_them(spec):
+    lander, det = tracker(spec, reacquire=False)
+    feed = Feed()
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    box = box_of(lander.spec, pad)
+    det.boxes = [(box, 0.42)]  # under the paper's 0.5: no detection of the paper's
+    fly(lander, feed, 2.0)
+    assert lander.state != "waiting" and lander.track_status == "none" and lander.boxes == []
+    det.boxes = [(box, 0.95)]
+    until_state(lander, feed, "waiting")
+    det.boxes = [(box, 0.42)]  # the same drone, now at a low score: it keeps the track alive
+    fly(lander, feed, 3.0)
+    assert lander.state == "moving" and lander.track_status == "done"
+    # With continue_confidence at the NMS threshold the low boxes are not used: the track is lost.
+    lander, det = tracker(spec, reacquire=False, continue_confidence=0.5)
+    det.boxes = [(box, 0.95)]
+    until_state(lander, feed, "waiting")
+    det.boxes = [(box, 0.42)]
+    fly(lander, feed, 3.0)
+    assert lander.state == "waiting" and lander.track_status == "lost"
+
+
+def test_tracking_restarts_a_track_after_a_run_of_rejected_boxes(spec):
+    lander, det = tracker(spec, reacquire=False)
+    feed = Feed()
+    det.boxes = [(box_of(lander.spec, np.array([0.9, 3.8, 0.0])), 0.95)]
+    fly(lander, feed, 1.0)  # a track 0.9 m from the pad (one that ran off, say)
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 0.4)  # a few frames rejected, then the restart from the last
+    assert lander.rejected == lander.params.restart_after
+    assert lander.track_status == "tracking" and np.linalg.norm(lander.kf.position - pad) < 0.05
+    # restart_after 0: the track is lost after lost_timeout instead, and a fresh one starts there.
+    lander, det = tracker(spec, reacquire=False, restart_after=0)
+    det.boxes = [(box_of(lander.spec, np.array([0.9, 3.8, 0.0])), 0.95)]
+    fly(lander, feed, 1.0)
+    det.boxes = [(box_of(lander.spec, pad), 0.95)]
+    fly(lander, feed, 0.4)
+    assert lander.rejected > lander.params.restart_after + 3
+    assert np.linalg.norm(lander.kf.position - pad) > 0.5
+
+
+def test_tracking_takes_a_landed_drone_whose_box_reads_wide_as_down_by_its_down_point(spec):
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+
+    def decides(gear: np.ndarray, **params: object) -> bool:
+        lander, det = tracker(spec, reacquire=False, **params)
+        wide = box_of(lander.spec, gear, width=0.39 * 1.5)  # 50 % too wide: the size cue reads it near
+        det.boxes = [(wide, 0.95)]
+        fly(lander, Feed(), 4.0)
+        return lander.state == "moving"
+
+    assert decides(pad)
+    assert not decides(pad, down_sigmas=0.0)  # the fused estimate alone: short and up
+    # Hovering still over the pad, 0.3 m up: its down point lies beyond the pad, so it keeps waiting.
+    assert not decides(pad + np.array([0.0, 0.0, 0.3]))
+
+
 def test_constant_velocity_kf_follows_a_moving_target():
     kf = ConstantVelocityKF(accel_std=0.5)
     R = np.eye(3) * 0.02**2

@@ -41,16 +41,18 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    gated measurement. Written out with numpy: a 6-state linear filter is some 30 lines, and no Kalman
    library is a dependency here (SciPy / filterpy are not installed; OpenCV's ``cv2.KalmanFilter`` has
    no gating or per-update noise without as much glue).
-4. **The decision**: Level I has landed when its estimate is within ``pad_radius`` of the pad centre,
-   its speed below ``rest_speed`` (and the filter sure of that: velocity std below it too) and its gear
-   height below ``rest_height``, all continuously for ``rest_time``. Without an accepted measurement for
-   ``coast_time`` the track coasts on its prediction and the rest timer pauses; after ``lost_timeout``
-   it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it never moves on a
-   lost (or coasting) track; a new track starts from the next good box. A track lost low over a site
-   (its drone was landing there) is followed up (``reacquire``): the drone backs away along its line of
-   sight until that spot lies ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``),
-   and waits there, since a landed drone seen steeply sits at
-   the image's bottom edge, where the detector's confidence drops under the paper's 0.5. A drone seen
+4. **The decision**: Level I has landed when its speed is below ``rest_speed`` (and the filter sure of
+   that: velocity std below it too) and it is down within ``pad_radius`` of the pad centre, all
+   continuously for ``rest_time``. Down there means: its estimate's gear height below ``rest_height``,
+   or the last box's *down point* (the ground cue alone) there while the box's size admits it is down
+   (``down_sigmas``; a box that reads wide puts the fused estimate short and up). Without an accepted
+   measurement for ``coast_time`` the track coasts on its prediction and the rest timer pauses; after
+   ``lost_timeout`` it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it
+   never moves on a lost (or coasting) track; a new track starts from the next good box. A track lost
+   low over a site (its drone was landing there) is followed up (``reacquire``): the drone backs away
+   along its line of sight until that spot lies ``reacquire_depression`` below the horizon (at most
+   ``reacquire_max_back``), and waits there, since a landed drone seen steeply sits at the image's
+   bottom edge, where the detector's confidence drops under the paper's 0.5. A drone seen
    only at the image's side edge, its box cut and never measured, makes it turn towards that side while
    it waits (``turn_to_cut``).
 
