@@ -30,9 +30,9 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
      but only when Level I is on the ground: with its gear at height g the point lies
      ``g * range / (camera height - g)`` too far, at zero height.
 
-   They are fused by inverse variance, the ground cue's variance including that error for the lowest
-   gear height the size cue admits (``ground_gear_sigmas``): on the ground the ground cue dominates, a
-   metre up the size cue does, and the hand-over is smooth. A box whose bottom reaches the image border
+   They are fused by inverse variance, the ground cue's variance including that error for the gear
+   height the size cue gives: on the ground the ground cue dominates, a metre up the size cue does, and
+   the hand-over is smooth. A box whose bottom reaches the image border
    gets the size cue only; one cut by a side border the ground cue only, through its inner bottom
    corner, moved half the drone's width towards the border. The measurement noise is anisotropic:
    ``pixel_std`` across the ray, the fused range error along it.
@@ -489,7 +489,8 @@ class TrackingLander(AvoidingLander):
         return y + h / 2.0 >= self.spec.image_size[1] - 1 - margin
 
     def _measurement(self, box: np.ndarray, width: float, confidence: float) -> Measurement | None:
-        """``(position, covariance, may start a track)`` from a usable box, or None (not measurable)."""
+        """The :data:`Measurement` of a usable box, or None (not measurable). It may start a track if it is
+        clear of the side borders and at least ``min_confidence``."""
         side, bottom_cut = self._side_cut(box), self._bottom_cut(box)
         if side == 0:
             m = self.measure(box, bottom_cut, width)
@@ -669,6 +670,8 @@ class TrackingLander(AvoidingLander):
             "measurement": None if self.measurement is None else self.measurement.round(3).tolist(),
             "ground_weight": round(self.ground_weight, 3),
             "rest_for": round(self.rest_for, 3),
+            "down_point": None if self.tracks[0].down is None else self.tracks[0].down.round(3).tolist(),
+            "low_boxes": len(self.low_boxes),
             "rejected": self.rejected,
             "reacquire_at": None if self.reacquire_at is None else self.reacquire_at.round(3).tolist(),
             "look_heading": None if self.look_heading is None else round(self.look_heading, 4),
