@@ -11,7 +11,7 @@ experiment:
     level_3:
     - level2_tracking
   episodes: 50
-  seed: 3000
+  seed: 5000
   max_time: 90.0
   scenario:
     level1_takeoff_delay:
@@ -379,11 +379,13 @@ agents:
         iou_threshold: 0.4
         detector_backend: auto
         min_confidence: 0.6
+        continue_confidence: 0.3
         min_box_px: 16.0
         min_box_height_px: 8.0
         border_margin_px: 4.0
         measure_cut_boxes: true
         gate_chi2: 16.3
+        restart_after: 3
         level1_width: 0.39
         class_widths:
           tello: 0.18
@@ -398,6 +400,7 @@ agents:
         rest_speed: 0.1
         rest_height: 0.1
         rest_time: 1.5
+        down_sigmas: 2.0
         reacquire: true
         reacquire_depression: 0.25
         reacquire_height: 0.3
@@ -432,11 +435,13 @@ agents:
         iou_threshold: 0.4
         detector_backend: auto
         min_confidence: 0.6
+        continue_confidence: 0.3
         min_box_px: 16.0
         min_box_height_px: 8.0
         border_margin_px: 4.0
         measure_cut_boxes: true
         gate_chi2: 16.3
+        restart_after: 3
         level1_width: 0.39
         class_widths:
           tello: 0.18
@@ -451,6 +456,7 @@ agents:
         rest_speed: 0.1
         rest_height: 0.1
         rest_time: 1.5
+        down_sigmas: 2.0
         reacquire: true
         reacquire_depression: 0.25
         reacquire_height: 0.3
