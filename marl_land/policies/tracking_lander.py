@@ -360,16 +360,10 @@ class TrackingLander(AvoidingLander):
             ``(position (3,), covariance (3, 3))``, or None for a degenerate box.
         """
         p, K = self.params, self.spec.K
-        x, y, w, h = (float(v) for v in box)
-        bottom = y + h / 2.0
-        origin, rays = self.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
-        ray = rays[0]
-        # Size cue: the angle the box subtends is Level I's width over its range (off-axis too, unlike
-        # the pixel width over depth).
-        angle = math.acos(float(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
-        if angle < 1e-6:
+        cue = self._size_cue(box, width)
+        if cue is None:
             return None
-        range_size = (p.level1_width if width is None else width) / angle
+        origin, ray, range_size = cue
         std_size = p.size_rel_std * range_size
         gear_size = origin[2] + range_size * ray[2]
         # Ground cue: where the bottom ray meets z = 0. If the gear is really at height g, that point lies
@@ -385,10 +379,7 @@ class TrackingLander(AvoidingLander):
             std_along = math.sqrt(1.0 / (1.0 / std_size**2 + 1.0 / var_ground))
         else:
             std_along = std_size
-        point = origin + rng * ray
-        horizontal = np.array([ray[0], ray[1], 0.0])
-        if p.footprint_offset > 0.0 and np.linalg.norm(horizontal) > 1e-9:
-            point += p.footprint_offset * horizontal / np.linalg.norm(horizontal)
+        point = self._footprint(origin + rng * ray, ray)
         across = rng * p.pixel_std * self.spec.sigma_scale / float(K[0, 0])
         R = np.eye(3) * across**2 + (std_along**2 - across**2) * np.outer(ray, ray)
         self.ground_weight = weight
@@ -442,23 +433,34 @@ class TrackingLander(AvoidingLander):
         ``rest_height`` even at ``down_sigmas`` of its error farther), the ray does not meet the ground,
         or the box is cut by the bottom border (its bottom edge is not the drone's)."""
         p = self.params
-        if self._bottom_cut(box):
+        cue = None if self._bottom_cut(box) else self._size_cue(box, width)
+        if cue is None or cue[1][2] >= -1e-6:
             return None
+        origin, ray, range_size = cue
+        far = range_size * (1.0 + p.down_sigmas * p.size_rel_std)
+        if origin[2] + far * ray[2] > p.rest_height:
+            return None
+        return self._footprint(origin - origin[2] / ray[2] * ray, ray)[:2]
+
+    def _size_cue(self, box: np.ndarray, width: float | None) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """``(camera origin, unit ray of the box's bottom centre, size-cue range)``, world frame, m; None
+        for a box that subtends no angle."""
         x, y, w, h = (float(v) for v in box)
         bottom = y + h / 2.0
         origin, rays = self.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
-        ray = rays[0]
+        # The angle the box subtends is the drone's width over its range (off-axis too, unlike the pixel
+        # width over depth).
         angle = math.acos(float(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
-        if ray[2] >= -1e-6 or angle < 1e-6:
+        if angle < 1e-6:
             return None
-        far = (p.level1_width if width is None else width) / angle * (1.0 + p.down_sigmas * p.size_rel_std)
-        if origin[2] + far * ray[2] > p.rest_height:
-            return None
-        point = origin - origin[2] / ray[2] * ray
+        return origin, rays[0], (self.params.level1_width if width is None else width) / angle
+
+    def _footprint(self, point: np.ndarray, ray: np.ndarray) -> np.ndarray:
+        """``point`` moved ``footprint_offset`` along the ray's horizontal direction (to the centre)."""
         horizontal = np.array([ray[0], ray[1], 0.0])
-        if p.footprint_offset > 0.0 and np.linalg.norm(horizontal) > 1e-9:
-            point += p.footprint_offset * horizontal / np.linalg.norm(horizontal)
-        return point[:2]
+        if self.params.footprint_offset > 0.0 and np.linalg.norm(horizontal) > 1e-9:
+            point = point + self.params.footprint_offset * horizontal / np.linalg.norm(horizontal)
+        return point
 
     def width_of(self, detector_class: str) -> float:
         """The width across the line of sight of a drone of this detector class, m (size cue)."""
