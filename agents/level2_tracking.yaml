@@ -44,9 +44,18 @@ params:
   rest_time: 1.5            # s: on the pad, still and down this long -> landed
   down_sigmas: 2.0          # down on a site also where the box's ground point lies, if its size admits
                             #   the drone is down at this many of its sigmas (a box that reads wide)
-  reacquire: true           # a track lost low over a site (it was landing): back away until that spot
-                            #   is reacquire_depression below the horizon, and wait there (false: hover)
+  every_site: true          # move on only once a drone was seen at rest on every site above (false:
+                            #   once every track started is done; a drone never seen is not waited for)
+  rebirth_on_site: true     # a track lost near a site starts again from a box of any score whose drone
+                            #   is down on that site
+  reacquire: true           # a track lost low near a site (it was landing): back away until the site
+                            #   is reacquire_depression below the horizon, or come closer and lower
+                            #   (reacquire_distance), and wait there (false: hover)
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
+  reacquire_distance: 1.8   # m: a lost site farther than this: come this close, descend to the same view
+  reacquire_max_closer: 1.2 # m: comes closer at most this far
+  reacquire_clearance: 1.0  # m: coming closer, stays this far from the other sites above
+  reacquire_min_height: 0.3 # m: descends no lower for the look
   reacquire_height: 0.3     # m: only tracks lost below this height are followed up
   reacquire_max_back: 0.6   # m: backs away at most this far (no rear view: a drone may wait behind)
   turn_to_cut: true         # a box cut by a side border, no drone tracked: turn towards it while

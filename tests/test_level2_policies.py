@@ -362,7 +362,7 @@ def test_tracking_does_not_decide_while_the_target_descends_onto_the_pad(spec):
 
 
 def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
-    lander, det = tracker(spec, lost_timeout=1.0, reacquire=False)
+    lander, det = tracker(spec, lost_timeout=1.0, reacquire=False, rebirth_on_site=False)
     feed = Feed()
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     good = box_of(lander.spec, pad)
@@ -423,6 +423,45 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     det2.boxes = []
     actions = fly(high, feed, 3.0)
     assert high.reacquire_at is None and all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
+
+
+def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec):
+    """A landed drone far off is too small to detect: it approaches to reacquire_distance and descends
+    until the site lies reacquire_depression below the horizon, short of another site above."""
+    far = dataclasses.replace(spec, pad=(0.6, 4.6))  # 3.1 m ahead, seen 13 deg below the horizon
+    pad = np.array([0.6, 4.6, 0.0])
+    for params, other in (({}, None), ({"reacquire_distance": None}, None), ({}, (1.2, 2.6))):
+        sites = (far.pad,) if other is None else (far.pad, other)
+        lander, det = tracker(
+            dataclasses.replace(far, higher_sites=sites), lost_timeout=1.0, reacquire_max_closer=5.0, **params
+        )
+        feed = Feed()
+        det.boxes = [(box_of(lander.spec, pad), 0.95)]
+        fly(lander, feed, 1.0)
+        camera = lander.T_world_camera[:3, 3].copy()
+        offset = camera - np.array([*lander.position[:2], lander.height])  # the camera ahead and above
+        det.boxes = []
+        fly(lander, feed, 2.0)
+        assert lander.state == "waiting" and lander.tracks[0].status == "lost"
+        if params:
+            assert lander.reacquire_at is None
+            continue
+        target, height = lander.reacquire_at, lander.reacquire_height_at
+        assert target is not None and height is not None
+        after = pad[:2] - target - offset[:2]
+        before = pad[:2] - camera[:2]
+        assert abs(math.atan2(after[1], after[0]) - math.atan2(before[1], before[0])) < 0.05  # same bearing
+        if other is None:
+            assert np.linalg.norm(after) == pytest.approx(lander.params.reacquire_distance, abs=0.01)
+            depression = math.atan2(height + offset[2], float(np.linalg.norm(after)))
+            assert depression == pytest.approx(lander.params.reacquire_depression, abs=0.01)
+            assert height < HOVER[2] - 0.2
+            actions = fly(lander, feed, 1.0)
+            assert min(a[2] for a in actions) < 0 and max(a[1] for a in actions) > 0  # descends, forward
+        else:
+            # Stopped short: it keeps reacquire_clearance from the other drone's site.
+            assert np.linalg.norm(after) > lander.params.reacquire_distance + 0.1
+            assert math.dist(target, other) >= lander.params.reacquire_clearance - 1e-9
 
 
 def cut_by_border(box: np.ndarray) -> np.ndarray:
@@ -768,6 +807,32 @@ def test_tracking_rule_waits_for_every_drone_above_it(spec):
     fly(4.0, [on_pad, on_site2])  # now both are down
     assert lander.state == "moving"
     assert [t.status for t in lander.tracks] == ["done", "done"]
+
+
+def test_tracking_rule_waits_for_a_drone_above_it_that_it_never_saw_only_with_every_site(spec):
+    site2 = (spec.pad[0] + 0.75, spec.pad[1])
+    two = dataclasses.replace(spec, higher_sites=(spec.pad, site2))
+    on_pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    for every_site, state in ((True, "waiting"), (False, "moving")):
+        lander, det = tracker(two, rest_time=1.0, every_site=every_site)
+        det.boxes = [(box_of(lander.spec, on_pad), 0.95)]  # the second drone is out of view throughout
+        fly(lander, Feed(), 4.0)
+        assert lander.state == state and lander.tracks[0].status == "done"
+
+
+def test_tracking_restarts_a_track_lost_near_a_site_from_a_low_score_box_on_it(spec):
+    pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    for rebirth, state in ((True, "moving"), (False, "waiting")):
+        lander, det = tracker(spec, reacquire=False, rebirth_on_site=rebirth)
+        feed = Feed()
+        det.boxes = [(box_of(lander.spec, pad + np.array([0.3, 0.2, 0.3])), 0.95)]
+        fly(lander, feed, 1.0)  # tracked 0.36 m from the pad, 0.3 m up
+        det.boxes = []
+        fly(lander, feed, 2.0)  # lost there
+        assert lander.track_status == "lost" and lander.tracks[0].site == 0
+        det.boxes = [(box_of(lander.spec, pad), 0.4)]  # now down on the pad, at a low score only
+        fly(lander, feed, 4.0)
+        assert lander.state == state
 
 
 def test_tracking_rule_with_one_drone_above_keeps_one_track(spec):

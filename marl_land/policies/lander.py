@@ -158,6 +158,8 @@ MOTION_STICK = 0.1
 moves the camera: a picture unchanged for :data:`STALE_TIME` under it is stale."""
 STALE_TIME = 0.5
 """How long the picture must stay unchanged under commanded motion to be stale, s."""
+HEIGHT_TOLERANCE = 0.05
+"""How close to a commanded height a cruise with one arrives, m (the ToF's spread is about 1 cm)."""
 
 
 class PerceptionFaults(Protocol):
@@ -657,11 +659,14 @@ class Lander:
             vz = max(vz, p.climb_speed)  # above the firmware's take-off threshold until airborne
         return np.array([0.0, 0.0, vz / RC_SPEED, 0.0])
 
-    def _cruise(self, target: Sequence[float]) -> np.ndarray | None:
+    def _cruise(self, target: Sequence[float], height: float | None = None) -> np.ndarray | None:
         """The held velocity command towards ``target`` (x, y), or None once within arrive_tolerance.
 
-        A new command is computed only when the last one has been held for ``command_hold``; arrival is
-        checked then too. Without a fix for ``fix_timeout`` it backs away from the board, then hovers.
+        With ``height`` (m, height sensor) it also climbs or descends there, at ``cruise_gain`` per metre
+        like the horizontal error, and arrives only within ``HEIGHT_TOLERANCE`` of it too; without, it
+        holds its height. A new command is computed only when the last one has been held for
+        ``command_hold``; arrival is checked then too. Without a fix for ``fix_timeout`` it backs away
+        from the board, then hovers.
         """
         p = self.params
         if p.fix_timeout is not None and self.last_fix_time is not None:
@@ -677,11 +682,13 @@ class Lander:
         if self._held is not None and self.tick < self._hold_until:
             return self._held
         err = self._inside_area(target) - self.position[:2]
-        if float(np.linalg.norm(err)) < p.arrive_tolerance:
+        climb = 0.0 if height is None else height - self.height
+        if float(np.linalg.norm(err)) < p.arrive_tolerance and abs(climb) < HEIGHT_TOLERANCE:
             self._release_hold()
             return None
         v = _saturate(p.cruise_gain * err, p.cruise_speed)
-        self._held = velocity_rc((v[0], v[1], 0.0), self.yaw, self.heading, p.heading_gain)
+        vz = float(np.clip(p.cruise_gain * climb, -p.climb_speed, p.climb_speed))
+        self._held = velocity_rc((v[0], v[1], vz), self.yaw, self.heading, p.heading_gain)
         self._hold_until = self.tick + self._hold_ticks
         return self._held
 

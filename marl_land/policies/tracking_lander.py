@@ -48,11 +48,14 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    (``down_sigmas``; a box that reads wide puts the fused estimate short and up). Without an accepted
    measurement for ``coast_time`` the track coasts on its prediction and the rest timer pauses; after
    ``lost_timeout`` it is LOST: dropped, the rest timer restarts, and the drone keeps waiting -- it
-   never moves on a lost (or coasting) track; a new track starts from the next good box. A track lost
-   low over a site (its drone was landing there) is followed up (``reacquire``): the drone backs away
-   along its line of sight until that spot lies ``reacquire_depression`` below the horizon (at most
-   ``reacquire_max_back``), and waits there, since a landed drone seen steeply sits at the image's
-   bottom edge, where the detector's confidence drops under the paper's 0.5. A drone seen
+   never moves on a lost (or coasting) track; a new track starts from the next good box, or, for a
+   track lost near a site, from a box of any score whose drone is down on that site
+   (``rebirth_on_site``). A track lost low near a site (its drone was landing there) is followed up
+   (``reacquire``): seen steeply, the drone backs away along its line of sight until the site lies
+   ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``), since a landed drone
+   seen steeply sits at the image's bottom edge, where the detector's confidence drops under the
+   paper's 0.5; seen from farther than ``reacquire_distance``, where a landed Tello is too small to
+   detect, it comes that close and descends to the same view. It waits there. A drone seen
    only at the image's side edge, its box cut and never measured, makes it turn towards that side while
    it waits (``turn_to_cut``).
 
@@ -61,8 +64,9 @@ K of them): up to K tracks, one per drone seen. On each new frame the tracks tak
 measurements (in Mahalanobis distance, closest pairs first, each behind its gate); a measurement left
 over starts a track in a free slot (never started, or lost). A track is *done* once its drone has rested
 ``rest_time`` within ``pad_radius`` of one of the higher-priority drones' sites; it keeps absorbing that
-drone's boxes (they start no new track). The drone moves on when every track it started is done: a lost
-track that was not done keeps it waiting, as with one drone. With K = 1 this is exactly the rule above.
+drone's boxes (they start no new track). The drone moves on once every site above has a done track on
+it (``every_site``): a drone never seen, or a lost track that was not done, keeps it waiting, as with
+one drone. With K = 1 this is exactly the rule above.
 
 **Under faults** (the shared Level II code, :mod:`marl_land.policies.lander`): with ``camera_check`` a
 blank or frozen frame gives no boxes, so the track coasts and then is lost (the drone keeps waiting;
@@ -79,6 +83,7 @@ Pixel parameters are given at 720 px image height (like the paper's sigma) and s
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Annotated, Any
 
@@ -182,6 +187,18 @@ class TrackingLanderParams(AvoidingLanderParams):
     """Gear height under which Level I counts as down, m."""
     rest_time: float = Field(1.5, ge=0.0)
     """How long Level I must be still, down and on its pad before Level II moves, s."""
+    every_site: bool = True
+    """Move on only once every higher-priority drone's site has a done track on it (one drone seen at rest
+    on each), not once every track started is done. A drone never seen is then waited for: in
+    ``three_drones`` fresh seed 5029 Level II waited for Level I 43 deg left of Level III's heading, out of
+    its view; Level III, which had seen only Level I, moved on and landed 0.7 s before Level II, 0.59 m
+    from it. With one drone above it makes no difference."""
+    rebirth_on_site: bool = True
+    """A track lost near a site (its estimate within ``2 pad_radius``) starts again from any box
+    measured, low-score ones included, whose down point lies on that site: the drone it followed has
+    come to rest there. In fresh seed 5033 Level III's track of Level II ran off at the touch-down and
+    was lost 0.3 m from the site, and the landed Tello came in low-score boxes only, which start no
+    track. False: only a box of ``min_confidence`` starts one."""
     reacquire: bool = True
     """A track lost low over a site (its drone was landing there when the boxes stopped): back away along
     the line of sight until that point is ``reacquire_depression`` below the camera's horizon, and wait
@@ -191,6 +208,18 @@ class TrackingLanderParams(AvoidingLanderParams):
     reacquire_depression: float = Field(0.25, gt=0.0, lt=1.0)
     """Angle below the horizon at which a lost track's last position is viewed after backing away, rad
     (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
+    reacquire_distance: float | None = Field(1.8, gt=0.0)
+    """A lost track's site farther than this is approached to this distance (m), and the drone descends
+    so that the site lies ``reacquire_depression`` below the horizon: a landed Tello 2.8 m away is some
+    22 x 8 px, too small for the detector to find at all (``three_drones`` fresh seed 5033: no box of 0.3
+    or more in 60 s), and coming closer at cruise height would see it steeply, at the image's bottom
+    edge. None: never closer."""
+    reacquire_max_closer: float = Field(1.2, ge=0.0)
+    """The farthest it comes closer to a lost track's site, m."""
+    reacquire_clearance: float = Field(1.0, ge=0.0)
+    """Coming closer, it stays at least this far from the other higher-priority drones' sites, m."""
+    reacquire_min_height: float = Field(0.3, gt=0.0)
+    """The lowest it descends to for a look at a lost track's site, m (height sensor)."""
     reacquire_height: float = Field(0.3, gt=0.0)
     """A lost track is followed up only if its last estimate was below this height (landing), m."""
     reacquire_max_back: float = Field(0.6, ge=0.0)
@@ -291,6 +320,9 @@ class Track:
     down: np.ndarray | None = None
     """The down point of the last accepted box (``down_sigmas``; None: its size says the drone is up),
     world x, y, m."""
+    site: int | None = None
+    """The site it rested on (index into :attr:`TrackingLander.sites`), once done; while lost, the site
+    it was lost near (``rebirth_on_site``), if any."""
 
 
 class TrackingLander(AvoidingLander):
@@ -318,7 +350,10 @@ class TrackingLander(AvoidingLander):
         self.tracks = [Track(ConstantVelocityKF(self.params.accel_std)) for _ in self.sites]
         self.ground_weight = 0.0
         self.reacquire_at: np.ndarray | None = None
-        """Where it backs away to after a track was lost landing (``reacquire``), world x, y, m."""
+        """Where it looks from after a track was lost landing (``reacquire``), world x, y, m."""
+        self.reacquire_height_at: float | None = None
+        """The height it descends to there (coming closer, ``reacquire_distance``; None: it keeps its
+        height), m."""
         self.look_heading: float | None = None
         """The heading it turns to while waiting, towards a cut box (``turn_to_cut``), rad (ENU)."""
 
@@ -512,7 +547,9 @@ class TrackingLander(AvoidingLander):
                 if self.time - track.last_update > p.lost_timeout and track.status != "done":
                     track.kf.initialised = False  # lost: drop it, start afresh from the next good box
                     track.status = "lost"
-                    self._follow_up(track.kf.position.copy())
+                    track.site = self._site_near(track.kf.position[:2], 2.0 * p.pad_radius)
+                    if track.site is not None and float(track.kf.position[2]) < p.reacquire_height:
+                        self._follow_up(self.sites[track.site])
         if not new_frame:
             return
         # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes; the
@@ -563,16 +600,36 @@ class TrackingLander(AvoidingLander):
         self._turn_to_cut([b for b, m, c in measured if c >= paper and (m is None or id(m) in leftover)])
         # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
         # that one assumes its drone is down).
+        # A track lost near a site starts again from a box (of any score) whose drone is down on it.
+        for track in self.tracks:
+            if track.status == "lost" and track.site is not None and p.rebirth_on_site:
+                on = [j for j in free if self._site_near(candidates[j][3], p.pad_radius) == track.site]
+                if on:
+                    free.remove(on[0])
+                    self._start(track, candidates[on[0]])
         free = [j for j in free if candidates[j][2]]
         for track in self.tracks:
             if not free:
                 break
             if not track.kf.initialised and track.status != "done":
-                track.measurement, R, _, track.down = candidates[free.pop(0)]
-                track.kf.start(track.measurement, R)
-                track.last_update = self.time
-                track.rejected_in_a_row = 0
-                track.status = "tracking"
+                self._start(track, candidates[free.pop(0)])
+
+    def _start(self, track: Track, m: Measurement) -> None:
+        track.measurement, R, _, track.down = m
+        track.kf.start(track.measurement, R)
+        track.last_update = self.time
+        track.rejected_in_a_row = 0
+        track.rest_for = 0.0
+        track.site = None
+        track.status = "tracking"
+
+    def _site_near(self, xy: np.ndarray | None, radius: float) -> int | None:
+        """The index of the site nearest ``xy`` (world, m) if it lies within ``radius``, else None."""
+        if xy is None:
+            return None
+        d = [math.dist(xy, site) for site in self.sites]
+        i = int(np.argmin(d))
+        return i if d[i] < radius else None
 
     def _level1_landed(self) -> bool:
         p = self.params
@@ -590,11 +647,14 @@ class TrackingLander(AvoidingLander):
             # Down on a site: by the filter's estimate, or by the last box's down point (``down_sigmas``).
             down_at = [kf.position[:2]] if kf.position[2] < p.rest_height else []
             down_at += [] if track.down is None else [track.down]
-            on_site = any(min(math.dist(d, site) for site in self.sites) < p.pad_radius for d in down_at)
-            at_rest = still and on_site
+            sites = [i for d in down_at if (i := self._site_near(d, p.pad_radius)) is not None]
+            at_rest = still and bool(sites)
             track.rest_for = track.rest_for + self.spec.control_dt if at_rest else 0.0
             if track.rest_for >= p.rest_time - 1e-9:
                 track.status = "done"
+                track.site = sites[0]
+        if p.every_site:
+            return {t.site for t in self.tracks if t.status == "done"} == set(range(len(self.sites)))
         started = [t for t in self.tracks if t.status != "none"]
         return bool(started) and all(t.status == "done" for t in started)
 
@@ -618,36 +678,53 @@ class TrackingLander(AvoidingLander):
         offset = wrap_angle(base - sides[0] * p.turn_step - self.heading)
         self.look_heading = self.heading + float(np.clip(offset, -p.max_turn, p.max_turn))
 
-    def _follow_up(self, lost_at: np.ndarray) -> None:
-        """After a track is lost at ``lost_at`` (world, m): where to back away to, if it was landing on a
-        site and is seen too steeply from here (``reacquire``). Never closer than where it is now; the
-        bearing is kept, so the point stays in the horizontal field of view facing the board. The move is
-        away from the sites of the drones above; the drone has no rear view, so a lower-priority drone
-        hovering behind it is not seen (the world's layout must leave that room)."""
+    def _follow_up(self, site: Sequence[float]) -> None:
+        """After a track is lost low near ``site`` (world x, y, m; its drone was landing there): where to
+        look at the site from (``reacquire``), keeping the bearing, so the site stays in the horizontal
+        field of view facing the board.
+
+        Seen steeper than ``reacquire_depression``, it backs away along its line of sight at its height
+        (at most ``reacquire_max_back``: the drone has no rear view, and a lower-priority drone may hover
+        behind it). Farther than ``reacquire_distance``, it comes that close (at most
+        ``reacquire_max_closer``, never within ``reacquire_clearance`` of another higher-priority drone's
+        site) and descends until the site lies ``reacquire_depression`` below the horizon (not under
+        ``reacquire_min_height``).
+        """
         p = self.params
-        low = float(lost_at[2]) < p.reacquire_height
-        on_site = min(math.dist(lost_at[:2], site) for site in self.sites) < p.pad_radius
-        if not (p.reacquire and low and on_site):
+        if not p.reacquire:
             return
         camera = self.T_world_camera[:3, 3]
-        away = camera[:2] - lost_at[:2]
+        spot = np.asarray(site, dtype=float)[:2]
+        away = camera[:2] - spot
         distance = float(np.linalg.norm(away))
-        drop = float(camera[2]) - max(float(lost_at[2]), 0.0)
-        needed = drop / math.tan(p.reacquire_depression)
-        if distance < 1e-6 or drop <= 0.0 or needed <= distance:
+        drop = float(camera[2])
+        if distance < 1e-6 or drop <= 0.0:
             return
-        target = lost_at[:2] + away / distance * needed - (camera[:2] - self.position[:2])
-        back = target - self.position[:2]
-        if float(np.linalg.norm(back)) > p.reacquire_max_back:
-            target = self.position[:2] + back / float(np.linalg.norm(back)) * p.reacquire_max_back
-        farther = self.reacquire_at is None or math.dist(target, lost_at[:2]) > math.dist(
-            self.reacquire_at, lost_at[:2]
-        )
-        if farther:
-            self.reacquire_at = self._inside_area(target)
+        unit = away / distance
+        tan_view = math.tan(p.reacquire_depression)
+        if drop / distance > tan_view:  # too steep: back away
+            move = unit * min(drop / tan_view - distance, p.reacquire_max_back)
+            self.reacquire_at, self.reacquire_height_at = self._inside_area(self.position[:2] + move), None
+            return
+        if p.reacquire_distance is None or distance <= p.reacquire_distance:
+            return
+        move = -unit * min(distance - p.reacquire_distance, p.reacquire_max_closer)
+        # Stop short of any other site of a drone above (it may still land there).
+        others = [s for s in self.sites if math.dist(s, spot) > 1e-6]
+        for fraction in np.linspace(1.0, 0.0, 21):
+            at = self.position[:2] + fraction * move
+            if all(math.dist(at, s) >= p.reacquire_clearance for s in others):
+                break
+        if fraction == 0.0:
+            return
+        at = self._inside_area(self.position[:2] + fraction * move)
+        camera_at = float(np.linalg.norm(at + (camera[:2] - self.position[:2]) - spot))
+        # The camera's height over the body's is what the height sensor reads beside the camera's drop.
+        height = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.height))
+        self.reacquire_at, self.reacquire_height_at = at, height
 
     def _waiting_command(self) -> np.ndarray:
-        """Back away to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise turn
+        """Fly to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise turn
         to :attr:`look_heading` if set (``turn_to_cut``); otherwise, and while the camera is unusable,
         hover (zeros)."""
         if self.reacquire_at is None or not self.camera_ok:
@@ -655,7 +732,7 @@ class TrackingLander(AvoidingLander):
             if self.look_heading is not None and self.camera_ok:
                 return velocity_rc((0.0, 0.0, 0.0), self.yaw, self.look_heading, self.params.heading_gain)
             return np.zeros(4)
-        rc = self._cruise(self.reacquire_at)
+        rc = self._cruise(self.reacquire_at, self.reacquire_height_at)
         return np.zeros(4) if rc is None else rc
 
     def _debug_extra(self) -> dict[str, Any]:
@@ -676,5 +753,8 @@ class TrackingLander(AvoidingLander):
             "low_boxes": len(self.low_boxes),
             "rejected": self.rejected,
             "reacquire_at": None if self.reacquire_at is None else self.reacquire_at.round(3).tolist(),
+            "reacquire_height": None
+            if self.reacquire_height_at is None
+            else round(self.reacquire_height_at, 3),
             "look_heading": None if self.look_heading is None else round(self.look_heading, 4),
         }
