@@ -719,7 +719,7 @@ class TrackingLander(AvoidingLander):
             return
         at = self._inside_area(self.position[:2] + fraction * move)
         camera_at = float(np.linalg.norm(at + (camera[:2] - self.position[:2]) - spot))
-        # The camera's height over the body's is what the height sensor reads beside the camera's drop.
+        # The height sensor reads the body's height; the camera sits (drop - height) above that.
         height = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.height))
         self.reacquire_at, self.reacquire_height_at = at, height
 
