@@ -54,8 +54,9 @@ params:
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
   reacquire_distance: 1.8   # m: a lost site farther than this: come this close, descend to the same view
   reacquire_max_closer: 1.2 # m: comes closer at most this far
-  reacquire_clearance: 1.0  # m: coming closer, stays this far from the other sites above
-  reacquire_min_height: 0.3 # m: descends no lower for the look
+  reacquire_clearance: 1.0  # m: coming closer, stays this far from the other sites above and the
+                            #   drones it tracks in flight
+  reacquire_min_height: 0.3 # m: descends no lower for the look (back at cruise_height to move on)
   reacquire_height: 0.3     # m: only tracks lost below this height are followed up
   reacquire_max_back: 0.6   # m: backs away at most this far (no rear view: a drone may wait behind)
   turn_to_cut: true         # a box cut by a side border, no drone tracked: turn towards it while

@@ -458,6 +458,12 @@ def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec)
             assert height < HOVER[2] - 0.2
             actions = fly(lander, feed, 1.0)
             assert min(a[2] for a in actions) < 0 and max(a[1] for a in actions) > 0  # descends, forward
+            # Once it decides, it flies to its zone back at cruise height (lower, the tags leave the view).
+            assert lander._transit_height() == lander.params.cruise_height
+            lander._release_hold()
+            assert lander._cruise(lander.position[:2], lander.height + 0.3)[2] > 0  # climbs there
+            lander._release_hold()
+            assert lander._cruise(lander.position[:2], lander.height) is None  # arrived: no command
         else:
             # Stopped short: it keeps reacquire_clearance from the other drone's site.
             assert np.linalg.norm(after) > lander.params.reacquire_distance + 0.1

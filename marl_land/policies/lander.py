@@ -765,7 +765,7 @@ class AvoidingLander(Lander):
             self._release_hold()  # blind before the decision: hover where it is
             return np.zeros(4)
         if self.state in ("normal", "moving"):
-            rc = self._cruise(self.spec.zone)
+            rc = self._cruise(self.spec.zone, self._transit_height())
             if rc is not None:
                 return rc
             # In normal flight no drone above was ever detected (a detection switches to waiting for good).
@@ -796,6 +796,11 @@ class AvoidingLander(Lander):
     def _waiting_command(self) -> np.ndarray:
         """The command while waiting and undecided: zero (the paper's State 1, 0 cm/s)."""
         return np.zeros(4)
+
+    def _transit_height(self) -> float | None:
+        """The height to fly to the zone at (m; None: hold the height it has, the take-off's
+        ``cruise_height``). A rule that left that height while it waited says so."""
+        return None
 
 
 def _by_confidence(found: Sequence[tuple[Any, float, str]]) -> list[tuple[np.ndarray, float, str]]:

@@ -217,7 +217,8 @@ class TrackingLanderParams(AvoidingLanderParams):
     reacquire_max_closer: float = Field(1.2, ge=0.0)
     """The farthest it comes closer to a lost track's site, m."""
     reacquire_clearance: float = Field(1.0, ge=0.0)
-    """Coming closer, it stays at least this far from the other higher-priority drones' sites, m."""
+    """Coming closer, it stays at least this far from the other higher-priority drones' sites and from the
+    estimate of every drone it tracks in flight, m."""
     reacquire_min_height: float = Field(0.3, gt=0.0)
     """The lowest it descends to for a look at a lost track's site, m (height sensor)."""
     reacquire_height: float = Field(0.3, gt=0.0)
@@ -687,8 +688,9 @@ class TrackingLander(AvoidingLander):
         (at most ``reacquire_max_back``: the drone has no rear view, and a lower-priority drone may hover
         behind it). Farther than ``reacquire_distance``, it comes that close (at most
         ``reacquire_max_closer``, never within ``reacquire_clearance`` of another higher-priority drone's
-        site) and descends until the site lies ``reacquire_depression`` below the horizon (not under
-        ``reacquire_min_height``).
+        site or of a drone it tracks in flight) and descends until the site lies ``reacquire_depression``
+        below the horizon (not under ``reacquire_min_height``); it climbs back to ``cruise_height`` for the
+        transit to its zone (:meth:`_transit_height`).
         """
         p = self.params
         if not p.reacquire:
@@ -709,8 +711,10 @@ class TrackingLander(AvoidingLander):
         if p.reacquire_distance is None or distance <= p.reacquire_distance:
             return
         move = -unit * min(distance - p.reacquire_distance, p.reacquire_max_closer)
-        # Stop short of any other site of a drone above (it may still land there).
+        # Stop short of any other site of a drone above (it may still land there) and of every drone
+        # tracked in flight (its estimate).
         others = [s for s in self.sites if math.dist(s, spot) > 1e-6]
+        others += [t.kf.position[:2] for t in self.tracks if t.kf.initialised and t.status != "done"]
         for fraction in np.linspace(1.0, 0.0, 21):
             at = self.position[:2] + fraction * move
             if all(math.dist(at, s) >= p.reacquire_clearance for s in others):
@@ -734,6 +738,12 @@ class TrackingLander(AvoidingLander):
             return np.zeros(4)
         rc = self._cruise(self.reacquire_at, self.reacquire_height_at)
         return np.zeros(4) if rc is None else rc
+
+    def _transit_height(self) -> float | None:
+        """Back at ``cruise_height`` once it descended for a look (``reacquire_distance``): lower, near the
+        board, the tags leave the camera's view and the PnP fix with them (``three_drones`` seed 6011: at
+        0.46 m Level III lost its fix 0.4 m from its zone and hovered there to the limit)."""
+        return None if self.reacquire_height_at is None else self.params.cruise_height
 
     def _debug_extra(self) -> dict[str, Any]:
         kf = self.kf
