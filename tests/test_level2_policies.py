@@ -826,6 +826,26 @@ def test_tracking_rule_waits_for_a_drone_above_it_that_it_never_saw_only_with_ev
         assert lander.state == state and lander.tracks[0].status == "done"
 
 
+def test_tracking_frees_a_second_track_of_a_drone_at_rest_for_one_not_yet_tracked(spec):
+    site2 = (spec.pad[0] + 0.75, spec.pad[1])
+    two = dataclasses.replace(spec, higher_sites=(spec.pad, site2))
+    on_pad = np.array([spec.pad[0], spec.pad[1], 0.0])
+    lander, det = tracker(two, rest_time=1.0, reacquire=False)
+    feed = Feed()
+    # Two boxes of the one drone on the pad (a split detection): two tracks, both at rest there.
+    det.boxes = [(box_of(lander.spec, on_pad), 0.95), (box_of(lander.spec, on_pad + [0.04, 0.0, 0.0]), 0.9)]
+    fly(lander, feed, 0.5)
+    assert [t.status for t in lander.tracks] == ["tracking", "tracking"]
+    fly(lander, feed, 2.0)
+    # One is done on the pad; the other, at rest there too, is freed instead of done (and starts again
+    # from the second box).
+    assert [t.status for t in lander.tracks].count("done") == 1 and lander.state == "waiting"
+    # The second drone, now seen on its site, takes that slot; both sites done: it moves on.
+    det.boxes = [(box_of(lander.spec, on_pad), 0.95), (box_of(lander.spec, np.array([*site2, 0.0])), 0.9)]
+    fly(lander, feed, 4.0)
+    assert {t.site for t in lander.tracks} == {0, 1} and lander.state == "moving"
+
+
 def test_tracking_restarts_a_track_lost_near_a_site_from_a_low_score_box_on_it(spec):
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     for rebirth, state in ((True, "moving"), (False, "waiting")):

@@ -652,6 +652,13 @@ class TrackingLander(AvoidingLander):
             at_rest = still and bool(sites)
             track.rest_for = track.rest_for + self.spec.control_dt if at_rest else 0.0
             if track.rest_for >= p.rest_time - 1e-9:
+                if p.every_site and any(t.status == "done" and t.site == sites[0] for t in self.tracks):
+                    # A second track of the drone at rest there: free its slot for a drone not yet
+                    # tracked (``three_drones`` seed 7019: both of Level III's tracks ended on Level I's
+                    # pad, and the landed Level II, seen at 0.99, had none left to start).
+                    track.kf.initialised = False
+                    track.status, track.site, track.rest_for = "none", None, 0.0
+                    continue
                 track.status = "done"
                 track.site = sites[0]
         if p.every_site:
