@@ -52,7 +52,8 @@ params:
                             #   is reacquire_depression below the horizon, or come closer and lower
                             #   (reacquire_distance), and wait there (false: hover)
   reacquire_depression: 0.25  # rad (14 deg, half the Tello's vertical half-angle)
-  reacquire_distance: 1.8   # m: a lost site farther than this: come this close, descend to the same view
+  reacquire_distance: null  # m: a lost site farther than this: come this close, descend to the same
+                            #   view (off: in three_drones seed 7025 it flew within 0.24 m of a Tello)
   reacquire_max_closer: 1.2 # m: comes closer at most this far
   reacquire_clearance: 1.0  # m: coming closer, stays this far from the other sites above and the
                             #   drones it tracks in flight

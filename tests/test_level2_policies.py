@@ -430,7 +430,8 @@ def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec)
     until the site lies reacquire_depression below the horizon, short of another site above."""
     far = dataclasses.replace(spec, pad=(0.6, 4.6))  # 3.1 m ahead, seen 13 deg below the horizon
     pad = np.array([0.6, 4.6, 0.0])
-    for params, other in (({}, None), ({"reacquire_distance": None}, None), ({}, (1.2, 2.6))):
+    closer = {"reacquire_distance": 1.8}
+    for params, other in ((closer, None), ({}, None), (closer, (1.2, 2.6))):
         sites = (far.pad,) if other is None else (far.pad, other)
         lander, det = tracker(
             dataclasses.replace(far, higher_sites=sites), lost_timeout=1.0, reacquire_max_closer=5.0, **params
@@ -443,7 +444,7 @@ def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec)
         det.boxes = []
         fly(lander, feed, 2.0)
         assert lander.state == "waiting" and lander.tracks[0].status == "lost"
-        if params:
+        if not params:  # off (the default): no closer look
             assert lander.reacquire_at is None
             continue
         target, height = lander.reacquire_at, lander.reacquire_height_at

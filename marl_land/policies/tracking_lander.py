@@ -54,8 +54,8 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    (``reacquire``): seen steeply, the drone backs away along its line of sight until the site lies
    ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``), since a landed drone
    seen steeply sits at the image's bottom edge, where the detector's confidence drops under the
-   paper's 0.5; seen from farther than ``reacquire_distance``, where a landed Tello is too small to
-   detect, it comes that close and descends to the same view. It waits there. A drone seen
+   paper's 0.5; seen from farther than ``reacquire_distance`` (off by default), where a landed Tello
+   is small, it comes that close and descends to the same view. It waits there. A drone seen
    only at the image's side edge, its box cut and never measured, makes it turn towards that side while
    it waits (``turn_to_cut``).
 
@@ -208,12 +208,13 @@ class TrackingLanderParams(AvoidingLanderParams):
     reacquire_depression: float = Field(0.25, gt=0.0, lt=1.0)
     """Angle below the horizon at which a lost track's last position is viewed after backing away, rad
     (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
-    reacquire_distance: float | None = Field(1.8, gt=0.0)
+    reacquire_distance: float | None = Field(None, gt=0.0)
     """A lost track's site farther than this is approached to this distance (m), and the drone descends
-    so that the site lies ``reacquire_depression`` below the horizon: a landed Tello 2.8 m away is some
-    22 x 8 px, too small for the detector to find at all (``three_drones`` fresh seed 5033: no box of 0.3
-    or more in 60 s), and coming closer at cruise height would see it steeply, at the image's bottom
-    edge. None: never closer."""
+    so that the site lies ``reacquire_depression`` below the horizon, since a landed Tello 2.8 m away is
+    some 22 x 8 px, at the edge of what the detector finds, and coming closer at cruise height would see
+    it steeply, at the image's bottom edge. None (the default): never closer. Off because the drone has
+    no view of what it may fly towards beyond its camera: in ``three_drones`` seed 7025, with 1.8,
+    Level III came within 0.24 m of Level II, which it did not track, hovering in its way."""
     reacquire_max_closer: float = Field(1.2, ge=0.0)
     """The farthest it comes closer to a lost track's site, m."""
     reacquire_clearance: float = Field(1.0, ge=0.0)
