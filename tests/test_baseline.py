@@ -168,6 +168,7 @@ def test_ppo_smoke_run_trains_saves_and_acts(tmp_path, spec):
     assert a.shape == (3,) and np.isfinite(a).all()
 
 
+@pytest.mark.slow
 def test_shipped_agent_builds_and_acts(world):
     agent = load_agent("level2_ppo")
     if not (assets.data_dir("agents") / agent.params["model"]).is_file():

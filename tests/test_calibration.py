@@ -65,6 +65,7 @@ def _pose(roll_deg: float = 0.0, tilt_x_deg: float = 0.0, depth: float = 1.0) ->
 
 # ------------------------------------------------------------------------------------------ accuracy
 @pytest.mark.parametrize("drone", DRONES)
+@pytest.mark.slow
 def test_calibration_recovers_the_true_intrinsics(views, calibrations, drone: str) -> None:
     _, K_true, size = views[drone]
     cal = calibrations[drone]

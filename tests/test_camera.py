@@ -385,6 +385,7 @@ def test_egl_plugin_refuses_a_client_that_already_holds_bodies(scene: int) -> No
     assert cam_mod.client_renderer(scene) == "tiny"
 
 
+@pytest.mark.slow
 def test_egl_renders_exact_corners_when_available(detector: Detector) -> None:
     """The OpenGL pixel-centre convention, checked where an EGL driver (GPU or Mesa) exists."""
     c = p.connect(p.DIRECT)

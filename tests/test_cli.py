@@ -113,6 +113,7 @@ def test_unknown_world_in_process(capsys):
 
 
 @pytest.mark.parametrize("which", ["bad_file", "unknown_name"])
+@pytest.mark.slow
 def test_user_error_subprocess_has_one_stderr_line_and_no_traceback(tmp_path, bad_world, which):
     world = str(bad_world) if which == "bad_file" else "no_such_world"
     out_dir = tmp_path / "d"
@@ -248,6 +249,7 @@ def test_demo_lands_both_drones_on_target(demo_run):
     assert 0 < summary["sim_time_s"] < 60
 
 
+@pytest.mark.slow
 def test_demo_writes_plot(demo_run):
     out_dir, _ = demo_run
     _assert_png(out_dir / "flight.png", min_bytes=10_000)

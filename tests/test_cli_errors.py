@@ -132,6 +132,7 @@ def _one_error_line(argv: list[str], out: Path) -> str:
 
 @EXAMPLES
 @given(data=malformed(WORLD))
+@pytest.mark.slow
 def test_a_malformed_world_is_one_line_exit_2(no_flying: None, data: bytes) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         world = Path(tmp) / "world.yaml"
@@ -145,6 +146,7 @@ def test_a_malformed_world_is_one_line_exit_2(no_flying: None, data: bytes) -> N
 
 @EXAMPLES
 @given(data=malformed(AGENT))
+@pytest.mark.slow
 def test_a_malformed_agent_file_is_one_line_exit_2(no_flying: None, data: bytes) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         agent = Path(tmp) / "agent.yaml"
@@ -158,6 +160,7 @@ def test_a_malformed_agent_file_is_one_line_exit_2(no_flying: None, data: bytes)
 
 @EXAMPLES
 @given(data=malformed(EXPERIMENT))
+@pytest.mark.slow
 def test_a_malformed_experiment_is_one_line_exit_2(no_flying: None, data: bytes) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         exp = Path(tmp) / "exp.yaml"

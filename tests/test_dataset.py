@@ -79,6 +79,7 @@ def test_bad_config_names_the_field(kwargs, field):
         DatasetConfig(**kwargs)
 
 
+@pytest.mark.slow
 def test_mission_frames_show_level1_at_its_pad_and_leave_other_frames_unchanged(one_worker, tmp_path):
     out, summary = one_worker
     cfg = DatasetConfig(**{**CFG.__dict__, "mission_fraction": 1.0, "negative_fraction": 0.0})
@@ -108,6 +109,7 @@ def test_bad_renderer_options_name_the_field(kwargs, field):
         DatasetConfig(**kwargs)
 
 
+@pytest.mark.slow
 def test_mixed_renderers_keep_labels_and_record_each_images_renderer(one_worker, tmp_path):
     from marl_land.sim.gl import gl_available
 
@@ -194,6 +196,7 @@ def test_bad_tello_options_name_the_field(kwargs, field):
         DatasetConfig(**kwargs)
 
 
+@pytest.mark.slow
 def test_an_image_whose_first_camera_pose_shows_no_placement_gets_another(tmp_path):
     # Image 112 of training/detector_two_class.yaml's train split: a floor Tello beside Level I, from a level
     # camera that no floor placement enters (50 tries); the generator draws another camera pose.

@@ -18,6 +18,9 @@ from marl_land.detection import Detector
 from marl_land.detection.detector import SHIPPED_WEIGHTS
 from marl_land.detection.yolo import YoloV4Tiny, YoloV4TinyConfig
 
+# Every test here loads the network and exports it to ONNX (about 10 s): not the fast tier.
+pytestmark = pytest.mark.slow
+
 
 def _checkpoint(path):
     """A small random-weight checkpoint (not the shipped one), in train.py's format."""
@@ -77,6 +80,7 @@ def test_export_writes_onnx_beside_the_weights_and_matches_torch(exported):
     assert info["max_abs_diff"] is not None and info["max_abs_diff"] < 1e-4
 
 
+@pytest.mark.slow
 def test_raw_outputs_match_torch_on_a_frame(exported, rendered_frame):
     from marl_land.detection.detector import preprocess
 

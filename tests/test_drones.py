@@ -216,6 +216,7 @@ def test_paper_rule_with_one_drone_above_ignores_a_second_box(k2_spec: LanderSpe
 
 
 # ------------------------------------------------------------------------------- runner and report
+@pytest.mark.slow
 def test_three_drone_experiment_runs_and_reports_every_pair(tmp_path) -> None:
     """Two Tellos flying one rule (lists side by side), headless; metrics and summary per pair."""
     import yaml

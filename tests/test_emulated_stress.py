@@ -73,6 +73,7 @@ def test_default_draws_consume_the_generator_as_before():
     assert stressed.hold == 0.0 and not stressed.abort_pending and stressed.detour == []
 
 
+@pytest.mark.slow
 def test_default_off_flies_the_recorded_trajectory():
     env = EmulatedLandingEnv(max_time=25.0, scenario={})
     try:
@@ -113,6 +114,7 @@ def _time_above(log: list[tuple[float, str, float, float]], level: float = 0.8) 
     return log[down][0] - log[up][0]
 
 
+@pytest.mark.slow
 def test_hold_keeps_level1_over_the_pad_before_the_descent():
     below = lambda log: len(log) > 50 and log[-1][2] < 0.5  # noqa: E731 (descended: stop there)
     env, plain = _fly(None, 40.0, below)
@@ -123,6 +125,7 @@ def test_hold_keeps_level1_over_the_pad_before_the_descent():
     assert _time_above(held) - _time_above(plain) == pytest.approx(4.0, abs=0.1)
 
 
+@pytest.mark.slow
 def test_abort_goes_down_to_abort_height_back_up_then_lands():
     env, log = _fly(Level1Stress(abort_probability=1.0, abort_height=0.3), 40.0)
     try:
@@ -140,6 +143,7 @@ def test_abort_goes_down_to_abort_height_back_up_then_lands():
         env.close()
 
 
+@pytest.mark.slow
 def test_detour_crosses_to_the_waypoints_before_the_approach():
     env, log = _fly(Level1Stress(detour=DETOUR), 60.0, lambda log: log[-1][1] == "transit")
     env.close()

@@ -25,6 +25,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning:pettingzoo")
 HOVER_UP = np.array([0.0, 0.0, 0.6, 0.0], np.float32)
 
 
+@pytest.mark.slow
 def test_parallel_api() -> None:
     parallel_api_test(marl_land.parallel_env(render_cameras=False), num_cycles=300)
 
@@ -38,6 +39,7 @@ def test_parallel_seed_with_rendered_images() -> None:
     parallel_seed_test(lambda: marl_land.parallel_env(scenario={"image_noise_std": [0, 4]}), num_cycles=30)
 
 
+@pytest.mark.slow
 def test_aec_seed() -> None:
     seed_test(
         lambda: marl_land.env(scenario={"start_jitter": {"level_1": {"radius": [0, 0.3]}}}), num_cycles=15

@@ -70,6 +70,7 @@ def _one_failure(run_dir: Path, episode: int) -> dict:
     return record
 
 
+@pytest.mark.slow
 def test_an_exception_in_one_episode_is_a_failed_line_and_retry_flies_only_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -169,6 +170,7 @@ def test_a_worker_killed_mid_episode_is_a_failed_line_and_the_run_goes_on(
     assert not any(e.get("failed") for e in read_episodes(out))
 
 
+@pytest.mark.slow
 def test_a_failed_episode_is_replayed_and_fails_again(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -237,6 +239,7 @@ def _files(run_dir: Path) -> dict[str, bytes]:
     return {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow
 def test_a_run_directory_being_written_is_refused_and_a_stale_lock_taken_over(
     finished: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -318,6 +321,7 @@ def test_weights_that_do_not_load_are_one_line_before_the_run_directory(
     assert "not a loadable weights file" in _refused(tmp_path, capsys, agent)
 
 
+@pytest.mark.slow
 def test_agent_params_calibration_and_models_are_checked_before_the_run_directory(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

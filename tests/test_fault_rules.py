@@ -125,6 +125,7 @@ def pad_point(spec: LanderSpec, z: float = 0.0) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------ camera health
+@pytest.mark.slow
 def test_blank_frame_in_normal_flight_hovers_with_no_fix_and_no_detections(spec):
     lander, det = paper(spec, camera_check=True)
     lander.localizer = loc = Localizer()
@@ -146,6 +147,7 @@ def test_blank_frame_in_normal_flight_hovers_with_no_fix_and_no_detections(spec)
     assert lander.camera_ok and lander.state == "normal" and again[-1][1] > 0.1  # cruising again
 
 
+@pytest.mark.slow
 def test_frozen_frame_while_moving_is_stale_until_a_frame_differs(spec):
     lander, det = paper(spec, camera_check=True)
     lander.localizer = loc = Localizer()
@@ -167,6 +169,7 @@ def test_frozen_frame_while_moving_is_stale_until_a_frame_differs(spec):
     assert lander.camera_ok and loc.calls > fixes_frozen
 
 
+@pytest.mark.slow
 def test_identical_frames_while_still_are_not_stale_and_the_tracking_rule_measures_them(spec):
     det = Detector()
     lander = TrackingLander(spec, TrackingLanderParams(camera_check=True, rest_time=1.0), detector=det)
@@ -177,6 +180,7 @@ def test_identical_frames_while_still_are_not_stale_and_the_tracking_rule_measur
     assert lander.state == "moving"  # it measured every frame and decided
 
 
+@pytest.mark.slow
 def test_an_imu_velocity_bias_does_not_make_a_commanded_hover_stale(spec):
     """A biased IMU says 0.15 m/s while the firmware holds the hover: identical frames are still usable."""
     lander, det = paper(spec, camera_check=True, dt=0.5)
@@ -203,6 +207,7 @@ def test_camera_check_off_keeps_measuring_blank_frames(spec):
 
 
 # ---------------------------------------------------------------------------------- height validity
+@pytest.mark.slow
 def test_tof_dropout_during_take_off_keeps_climbing_on_the_estimate(spec):
     lander, _ = paper(spec, takeoff_delay=0.0, cruise_height=0.7)
     feed = Feed(height=0.3)
@@ -233,6 +238,7 @@ def _at_zone(lander: PaperLander, feed: Feed) -> np.ndarray:
     return lander.act(feed())
 
 
+@pytest.mark.slow
 def test_zone_reached_without_a_sighting_goes_to_the_vantage_point_and_looks(spec):
     lander, det = paper(spec)
     feed = Feed()
@@ -279,6 +285,7 @@ def _waiting_on(lander: PaperLander, det: Detector, feed: Feed, box: np.ndarray)
     assert lander.state == "waiting"
 
 
+@pytest.mark.slow
 def test_a_false_positive_far_from_level1_fakes_no_jump(spec):
     lander, det = paper(spec, dt=0.5)
     feed = Feed()
@@ -291,6 +298,7 @@ def test_a_false_positive_far_from_level1_fakes_no_jump(spec):
     assert lander.state == "waiting" and lander.f == pytest.approx(0.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_a_jump_to_a_box_on_no_site_is_pending_then_done_on_the_pad(spec):
     lander, det = paper(spec, dt=0.5, site_check=True)
     feed = Feed()
@@ -306,6 +314,7 @@ def test_a_jump_to_a_box_on_no_site_is_pending_then_done_on_the_pad(spec):
     assert lander.state == "moving" and lander.site_distance < 0.05
 
 
+@pytest.mark.slow
 def test_a_jump_onto_the_pad_decides_at_that_sample(spec):
     lander, det = paper(spec, dt=0.5, site_check=True)
     feed = Feed()
@@ -318,6 +327,7 @@ def test_a_jump_onto_the_pad_decides_at_that_sample(spec):
     assert lander.decision_time <= (start + round(0.5 / DT)) * DT + 1e-9  # the first sample after
 
 
+@pytest.mark.slow
 def test_a_jump_caught_mid_drop_is_confirmed_at_the_next_sample(spec):
     """Level I's gear 0.15 m above its pad at the jump sample: its box lies beyond the pad, pending."""
     lander, det = paper(spec, dt=0.5, site_check=True)
@@ -332,6 +342,7 @@ def test_a_jump_caught_mid_drop_is_confirmed_at_the_next_sample(spec):
     assert lander.state == "moving"
 
 
+@pytest.mark.slow
 def test_site_check_false_decides_on_any_jump_as_the_paper(spec):
     lander, det = paper(spec, dt=0.5, site_check=False)
     feed = Feed()
@@ -372,6 +383,7 @@ class Faults:
         return NO_FIX if self.drop_fix else fix
 
 
+@pytest.mark.slow
 def test_the_perception_fault_seam_is_applied_and_kept_across_reset(spec):
     lander, det = paper(spec)
     lander.localizer = loc = Localizer(position=(0.5, 1.4, 0.7))
@@ -414,6 +426,7 @@ class LostLocalizer(Localizer):
         return fix if self.ok else NO_FIX
 
 
+@pytest.mark.slow
 def test_without_a_fix_for_fix_timeout_the_cruise_stops_and_hovers_until_one_returns(spec):
     lander, _ = paper(spec, fix_timeout=1.0)
     lander.localizer = loc = LostLocalizer()

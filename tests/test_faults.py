@@ -134,6 +134,7 @@ def _fly(env: marl_land.envs.landing.LandingEnv, steps: int, action: np.ndarray 
     return out
 
 
+@pytest.mark.slow
 def test_camera_blackout_and_frozen_frame_change_only_the_image_while_they_act() -> None:
     faults = {
         "dark": {"kind": "camera_blackout", "onset": 0.5, "duration": 0.5},
@@ -196,6 +197,7 @@ def test_tof_dropout_reads_the_range_limit_and_imu_bias_offsets_the_imu() -> Non
     env2.close()
 
 
+@pytest.mark.slow
 def test_command_loss_flies_on_with_the_last_delivered_command() -> None:
     forward = np.array([0.0, 0.5, 0.0, 0.0], np.float32)
 

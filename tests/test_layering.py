@@ -204,6 +204,7 @@ def test_layer_does_not_import_what_it_must_not(folder):
     assert not bad, bad
 
 
+@pytest.mark.slow
 def test_no_import_cycles_between_modules():
     cycles = _cycles(_graph())
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)

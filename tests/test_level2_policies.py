@@ -155,6 +155,7 @@ def test_paper_lander_moves_only_when_the_box_jumps_by_more_than_sigma_between_s
 
 
 @pytest.mark.parametrize("sample_period", [None, 0.5])
+@pytest.mark.slow
 def test_paper_lander_sees_a_jump_split_by_a_sample_only_with_a_shorter_sample_period(spec, sample_period):
     # A touch-down whose box moves by 1.3 sigma, half before a sample and half after it: consecutive
     # samples 1.5 s apart see two steps of 0.65 sigma (the drone waits on); samples every 0.5 s, each
@@ -179,6 +180,7 @@ def test_paper_lander_sees_a_jump_split_by_a_sample_only_with_a_shorter_sample_p
         assert 3.1 < (feed.tick - start) * DT < 3.1 + 0.5 + 2 * DT  # at the first sample after the step
 
 
+@pytest.mark.slow
 def test_paper_lander_keeps_waiting_across_samples_without_a_box(spec):
     lander, det = paper(spec, dt=1.0)
     feed = Feed()
@@ -344,6 +346,7 @@ def test_kalman_estimate_converges_on_a_static_target_and_then_decides(spec):
     assert lander.decision_time >= 1.5 and lander.decision_time < 4.0
 
 
+@pytest.mark.slow
 def test_tracking_does_not_decide_while_the_target_descends_onto_the_pad(spec):
     lander, det = tracker(spec)
     feed = Feed()
@@ -361,6 +364,7 @@ def test_tracking_does_not_decide_while_the_target_descends_onto_the_pad(spec):
     assert decided >= landed_at + lander.params.rest_time  # only once it has been still long enough
 
 
+@pytest.mark.slow
 def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
     lander, det = tracker(spec, lost_timeout=1.0, reacquire=False, rebirth_on_site=False)
     feed = Feed()
@@ -381,6 +385,7 @@ def test_tracking_keeps_waiting_on_a_lost_track_and_ignores_bad_boxes(spec):
     assert lander.state == "waiting" and lander.debug["track"] == "lost"
 
 
+@pytest.mark.slow
 def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(spec):
     lander, det = tracker(spec, lost_timeout=1.0, reacquire_max_back=5.0)
     feed = Feed()
@@ -425,6 +430,7 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     assert high.reacquire_at is None and all(np.array_equal(a, np.zeros(4, np.float32)) for a in actions)
 
 
+@pytest.mark.slow
 def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec):
     """A landed drone far off is too small to detect: it approaches to reacquire_distance and descends
     until the site lies reacquire_depression below the horizon, short of another site above."""
@@ -478,6 +484,7 @@ def cut_by_border(box: np.ndarray) -> np.ndarray:
     return np.array([(left + right) / 2.0, y, right - left, h])
 
 
+@pytest.mark.slow
 def test_tracking_follows_a_drone_down_into_the_side_border_and_decides(spec):
     lander, det = tracker(spec, rest_time=1.5)
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
@@ -592,6 +599,7 @@ def test_tracking_gates_an_outlier_box(spec):
     assert np.linalg.norm(lander.kf.position - before) < 0.02
 
 
+@pytest.mark.slow
 def test_tracking_continues_a_track_on_low_score_boxes_but_starts_none_on_them(spec):
     lander, det = tracker(spec, reacquire=False)
     feed = Feed()
@@ -634,6 +642,7 @@ def test_tracking_restarts_a_track_after_a_run_of_rejected_boxes(spec):
     assert np.linalg.norm(lander.kf.position - pad) > 0.5
 
 
+@pytest.mark.slow
 def test_tracking_takes_a_landed_drone_whose_box_reads_wide_as_down_by_its_down_point(spec):
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
 
@@ -721,6 +730,7 @@ def test_detector_backend_param_picks_the_runtime(spec):
         PaperLanderParams(detector_backend="tensorrt")
 
 
+@pytest.mark.slow
 def test_policies_import_light():
     code = (
         "import sys, marl_land.policies, marl_land.policies.registry as s, marl_land.config as c;"
@@ -793,6 +803,7 @@ def test_paper_flight_waits_for_level1_then_lands_beside_it(world, one_torch_thr
     assert waited["moving"] - waited["waiting"] >= level2.params.dt - 1e-6
 
 
+@pytest.mark.slow
 def test_tracking_rule_waits_for_every_drone_above_it(spec):
     """K = 2 (a third drone in the queue): one track each; it moves only once both rest on their sites."""
     site2 = (spec.pad[0] + 0.75, spec.pad[1])
@@ -816,6 +827,7 @@ def test_tracking_rule_waits_for_every_drone_above_it(spec):
     assert [t.status for t in lander.tracks] == ["done", "done"]
 
 
+@pytest.mark.slow
 def test_tracking_rule_waits_for_a_drone_above_it_that_it_never_saw_only_with_every_site(spec):
     site2 = (spec.pad[0] + 0.75, spec.pad[1])
     two = dataclasses.replace(spec, higher_sites=(spec.pad, site2))
@@ -827,6 +839,7 @@ def test_tracking_rule_waits_for_a_drone_above_it_that_it_never_saw_only_with_ev
         assert lander.state == state and lander.tracks[0].status == "done"
 
 
+@pytest.mark.slow
 def test_tracking_frees_a_second_track_of_a_drone_at_rest_for_one_not_yet_tracked(spec):
     site2 = (spec.pad[0] + 0.75, spec.pad[1])
     two = dataclasses.replace(spec, higher_sites=(spec.pad, site2))
@@ -847,6 +860,7 @@ def test_tracking_frees_a_second_track_of_a_drone_at_rest_for_one_not_yet_tracke
     assert {t.site for t in lander.tracks} == {0, 1} and lander.state == "moving"
 
 
+@pytest.mark.slow
 def test_tracking_restarts_a_track_lost_near_a_site_from_a_low_score_box_on_it(spec):
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     for rebirth, state in ((True, "moving"), (False, "waiting")):
@@ -862,6 +876,7 @@ def test_tracking_restarts_a_track_lost_near_a_site_from_a_low_score_box_on_it(s
         assert lander.state == state
 
 
+@pytest.mark.slow
 def test_tracking_rule_with_one_drone_above_keeps_one_track(spec):
     """K = 1 (the paper lab): a second, far box opens no second track and does not disturb the first."""
     lander, det = tracker(spec, rest_time=1.0)
@@ -940,6 +955,7 @@ def test_tracking_sizes_a_tello_box_with_the_tellos_width(spec):
     assert lander.width_of("no_such_class") == lander.params.level1_width
 
 
+@pytest.mark.slow
 def test_paper_lander_waiting_detects_only_at_its_samples_with_the_same_decision(spec):
     class FrameDetector(ScriptedDetector):
         """Level I's box from the frame itself (its index in pixel 0): steady, then a drop of 2 sigma."""

@@ -52,6 +52,7 @@ def problems(draw):
 
 @settings(max_examples=400, deadline=None)
 @given(problems())
+@pytest.mark.slow
 def test_nms_equals_the_papers_loop(problem):
     boxes, scores, conf, iou = problem
     got = nms(np.array(boxes, dtype=float).reshape(-1, 4), np.array(scores, dtype=float), conf, iou)
@@ -61,6 +62,7 @@ def test_nms_equals_the_papers_loop(problem):
 
 @settings(max_examples=200, deadline=None)
 @given(problems())
+@pytest.mark.slow
 def test_nms_properties(problem):
     boxes, scores, conf, iou = problem
     b, s = np.array(boxes, dtype=float).reshape(-1, 4), np.array(scores, dtype=float)

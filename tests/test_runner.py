@@ -145,6 +145,7 @@ def test_default_workers_are_the_usable_cores_capped_by_the_episodes(monkeypatch
             worker_count(bad, 10)
 
 
+@pytest.mark.slow
 def test_run_flies_the_default_workers_and_1_in_this_process(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -300,6 +301,7 @@ def test_level2_first_counts_touch_downs_while_level1_flies() -> None:
     assert "touched down while Level I was still flying: v 0.50" in reading({"policies": {"v": row}})
 
 
+@pytest.mark.slow
 def test_every_shipped_experiment_validates_and_resolves() -> None:
     from marl_land import assets
 

@@ -27,6 +27,7 @@ HOVER = {"level_1": np.zeros(4, np.float32), "level_2": np.zeros(4, np.float32)}
 CLIMB = {"level_1": np.zeros(4, np.float32), "level_2": np.array([0, 0, 0.5, 0], np.float32)}
 
 
+@pytest.mark.slow
 def test_gyro_white_noise_bias_and_yaw_drift_follow_their_parameters() -> None:
     spec = ImuSpec(
         gyro_bias_walk=0.0, tilt_error_std=0.0, velocity_noise_std=0.0, vertical_velocity_noise_std=0.0
@@ -47,6 +48,7 @@ def test_gyro_white_noise_bias_and_yaw_drift_follow_their_parameters() -> None:
     assert imu.yaw_error == pytest.approx(imu.gyro_bias[2] * n * dt, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_tilt_error_is_stationary_gauss_markov_with_its_spread() -> None:
     spec = ImuSpec(tilt_error_std=0.01, tilt_error_time=2.0)
     imu = Imu(spec, np.random.default_rng(2))
@@ -62,6 +64,7 @@ def test_tilt_error_is_stationary_gauss_markov_with_its_spread() -> None:
     assert rho == pytest.approx(math.exp(-1), abs=0.08)
 
 
+@pytest.mark.slow
 def test_flow_drift_has_its_stationary_spread_scaled_by_height() -> None:
     spec = PositionEstimateSpec(drift_std=0.15, velocity_time=2.0, position_time=20.0)
     for height, scale in ((1.0, 1.0), (2.0, 2.0), (0.1, 0.3)):  # below min_height it scales as at 0.3 m
@@ -157,6 +160,7 @@ def _flight(setting: str, seed: int, steps: int = 240) -> list[dict[str, np.ndar
     return out
 
 
+@pytest.mark.slow
 def test_ideal_reads_the_truth_and_documented_is_seeded_noise() -> None:
     env = LandingEnv(render_cameras=False)
     obs, _ = env.reset(seed=7)
@@ -184,6 +188,7 @@ def test_ideal_reads_the_truth_and_documented_is_seeded_noise() -> None:
     assert any(not np.array_equal(a["imu"], b["imu"]) for a, b in zip(noisy, ideal, strict=True))
 
 
+@pytest.mark.slow
 def test_the_firmware_flies_its_drifting_estimate() -> None:
     """A hovering Tello with flow positioning wanders by its estimate's error; without, it holds."""
     spec = load_world("paper_lab")

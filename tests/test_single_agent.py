@@ -18,6 +18,7 @@ def level2_env():
     env.close()
 
 
+@pytest.mark.slow
 def test_gymnasium_env_checker(level2_env) -> None:
     gym_check_env(level2_env, skip_render_check=False)
 

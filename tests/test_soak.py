@@ -12,6 +12,7 @@ from marl_land.cli import main
 KEYS = {"episodes", "rss_growth_mb", "fds_start", "fds_end", "clients_start", "clients_end"}
 
 
+@pytest.mark.slow
 def test_soak_prints_both_modes_and_closes_what_it_opened(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["bench", "soak", "--soak-episodes", "4", "--render-episodes", "2", "--steps", "12"]
     assert main([*argv, "--episodes-per-env", "2", "--json"]) == 0

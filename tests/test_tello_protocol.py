@@ -60,6 +60,7 @@ def test_non_ascii_and_empty():
 
 @settings(max_examples=3000, deadline=None)
 @given(st.one_of(st.binary(max_size=400), st.text(max_size=80).map(str.encode)))
+@pytest.mark.slow
 def test_fuzz_parse_never_raises(data):
     out = parse(data)
     assert out is None or isinstance(out, Command) or out.startswith("error")

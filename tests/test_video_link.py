@@ -79,6 +79,7 @@ def test_bitrate_scales_with_render_pixels() -> None:
     ("channels", "nominal", "render", "floor_db"),
     [(3, TELLO, (480, 360), 36.0), (1, OV7251, (320, 240), 42.0)],
 )
+@pytest.mark.slow
 def test_codec_quality_and_bitrate(channels: int, nominal, render, floor_db: float) -> None:
     n = 60
     static = [texture(0, render, channels)] * n
@@ -111,6 +112,7 @@ def test_codec_odd_size_keeps_shape(channels: int) -> None:
 
 
 # ------------------------------------------------------------------- lost frames with the codec on
+@pytest.mark.slow
 def test_lost_p_frame_smears_until_next_key_frame() -> None:
     """A lost frame's packet does not reach the decoder: the next P-frames decode against a missing
     reference and are delivered smeared (libavcodec's concealment) until the key frame at ``gop``, from
@@ -173,6 +175,7 @@ def runs_of(lost: np.ndarray) -> np.ndarray:
         (VideoLinkSpec(drop_prob=0.0, burst_prob=0.01, burst_frames=6.0), 50_000),
     ],
 )
+@pytest.mark.slow
 def test_loss_matches_gilbert_elliott(spec: VideoLinkSpec, n: int) -> None:
     """The burst state is a two-state Markov chain with P(good -> burst) = b, P(burst -> good) = r =
     1 / burst_frames, so P(burst) = b / (b + r), and the loss rate is p = P(burst) + P(good) d.

@@ -30,6 +30,7 @@ def _seed():
 
 
 @pytest.mark.parametrize(("size", "width"), [(320, 1.0), (416, 1.0), (320, 0.5)])
+@pytest.mark.slow
 def test_output_shapes(size, width):
     cfg = YoloV4TinyConfig(input_size=size, width=width)
     model = YoloV4Tiny(cfg).eval()
