@@ -196,9 +196,8 @@ class TrackingLanderParams(AvoidingLanderParams):
     rebirth_on_site: bool = True
     """A track lost near a site (its estimate within ``2 pad_radius``) starts again from any box
     measured, low-score ones included, whose down point lies on that site: the drone it followed has
-    come to rest there. In fresh seed 5033 Level III's track of Level II ran off at the touch-down and
-    was lost 0.3 m from the site, and the landed Tello came in low-score boxes only, which start no
-    track. False: only a box of ``min_confidence`` starts one."""
+    come to rest there, and a landed drone often scores under ``min_confidence`` (seed 3043: 0.40-0.47
+    for a landed Tello 2.7 m away). False: only a box of ``min_confidence`` starts one."""
     reacquire: bool = True
     """A track lost low over a site (its drone was landing there when the boxes stopped): back away along
     the line of sight until that point is ``reacquire_depression`` below the camera's horizon, and wait
@@ -206,7 +205,7 @@ class TrackingLanderParams(AvoidingLanderParams):
     confidence falls under the NMS threshold (a landed Tello 1.7 m away from 0.7 m up: 0.44-0.49 on the
     two-class detector); false: hover where it waits, as the paper's Level II does."""
     reacquire_depression: float = Field(0.25, gt=0.0, lt=1.0)
-    """Angle below the horizon at which a lost track's last position is viewed after backing away, rad
+    """Angle below the horizon at which the site a track was lost near is viewed after backing away, rad
     (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
     reacquire_distance: float | None = Field(None, gt=0.0)
     """A lost track's site farther than this is approached to this distance (m), and the drone descends
@@ -600,8 +599,6 @@ class TrackingLander(AvoidingLander):
         # (In detection order: not measured, cut on a side and the bottom say, or measured and left over.)
         leftover = {id(candidates[j]) for j in free}
         self._turn_to_cut([b for b, m, c in measured if c >= paper and (m is None or id(m) in leftover)])
-        # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
-        # that one assumes its drone is down).
         # A track lost near a site starts again from a box (of any score) whose drone is down on it.
         for track in self.tracks:
             if track.status == "lost" and track.site is not None and p.rebirth_on_site:
@@ -609,6 +606,8 @@ class TrackingLander(AvoidingLander):
                 if on:
                     free.remove(on[0])
                     self._start(track, candidates[on[0]])
+        # Measurements left over start tracks in free slots, the most confident first (not a cut box's:
+        # that one assumes its drone is down).
         free = [j for j in free if candidates[j][2]]
         for track in self.tracks:
             if not free:
