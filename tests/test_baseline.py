@@ -98,6 +98,36 @@ def test_learned_lander_states_and_action(spec):
     assert all(rc.dtype == np.float32 and rc.shape == (4,) for rc in rcs)
 
 
+def test_learned_lander_detects_a_frame_when_the_network_reads_it(spec):
+    """In flight a new frame is detected at the next decision or history sample, not on arrival; the
+    boxes the network reads then are that frame's (the image held in the observation)."""
+    seen: list[float] = []
+
+    def detector(image: np.ndarray) -> list:
+        seen.append(float(image[0, 0, 0]))  # which frame: its first pixel is its number
+        return [(np.array([240.0, 150.0, 40.0, 20.0], np.float32), 0.9)]
+
+    params = LearnedLanderParams(command_hold=0.25)  # a decision every 12 ticks; samples every 0.5 s
+    lander = LearnedLander(spec, params, detector=detector, policy=lambda f: np.zeros(3))
+    lander.reset(0)
+    frames, decisions, detections = 0, 0, 0
+    for k in range(96):  # 2 s; a new frame every other tick (24 frames/s)
+        obs = _obs(0.7, stamp=(k // 2) * 2 * CONTROL_DT)
+        obs["image"][:] = (k // 2) % 256
+        frames += k % 2 == 0
+        before = len(seen)
+        due = lander.observe(obs)
+        if due:
+            decisions += 1
+            assert seen and seen[-1] == (k // 2) % 256  # the frame in the observation, detected by now
+        detections += len(seen) - before
+        lander.command(np.zeros(3) if due else None)
+    assert lander.debug["state"] == "waiting"
+    # 48 frames in 2 s; only the 8 decisions and the history samples (0.5 s apart) need a box.
+    assert frames == 48 and decisions == 8
+    assert detections == len(set(seen)) and decisions <= detections <= decisions + 5
+
+
 @pytest.mark.slow
 def test_emulated_env_passes_both_checkers():
     from gymnasium.utils.env_checker import check_env as gym_check

@@ -139,6 +139,10 @@ class FeatureBuilder:
         self._next_sample = -math.inf
         self.seen_at: float | None = None
 
+    def sample_due(self, t: float) -> bool:
+        """Whether :meth:`update` at time ``t`` (s) takes a box-centre sample."""
+        return t >= self._next_sample - 1e-9
+
     def update(
         self,
         t: float,
@@ -162,7 +166,7 @@ class FeatureBuilder:
         """
         if box is not None and self.seen_at is None:
             self.seen_at = t
-        if t >= self._next_sample - 1e-9:
+        if self.sample_due(t):
             self._samples.append(None if box is None else np.asarray(box[0][:2], dtype=float))
             del self._samples[: -(HISTORY + 1)]
             self._next_sample = (t if self._next_sample == -math.inf else self._next_sample) + self.sample_dt
@@ -253,6 +257,7 @@ class LearnedLander(Lander):
         self.action = np.zeros(3, np.float32)
         self._waited = False
         self._due = False
+        self._undetected = False  # a new frame arrived that the detector has not seen yet
 
     # ------------------------------------------------------------------------------------------ policy
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -260,16 +265,26 @@ class LearnedLander(Lander):
         return self.command(self._decide(self.features) if due else None)
 
     def observe(self, observation: Mapping[str, np.ndarray]) -> bool:
-        """Sense, detect and build :attr:`features`; returns whether a new action is due this tick."""
-        new_frame = self._sense(observation)
-        self.detect(observation, new_frame)
+        """Sense, detect and build :attr:`features`; returns whether a new action is due this tick.
+
+        In flight the network reads the box only at a decision and the box-centre history only at its
+        samples, so a new frame is detected when the next of them comes (it is still the frame held in the
+        observation, so its boxes are the same), not on arrival: the detector was most of a rendered learned
+        episode's cost at 30 frames/s against 4 decisions/s. Before and after the flight (take-off, landing)
+        every new frame is detected, so that the first sighting (``time since seen``) keeps its frame's time.
+        """
+        if self._sense(observation):
+            self._undetected = True
+        flying = self.state in ("normal", "waiting", "moving")
+        self._due = flying and (self._held is None or self.tick >= self._hold_until)
+        if self._undetected and (not flying or self._due or self.features_builder.sample_due(self.time)):
+            self.detect(observation, True)
+            self._undetected = False
         best = self.boxes[0] if self.boxes else None
         fix_age = None if self.last_fix_time is None else self.time - self.last_fix_time
         self.features = self.features_builder.update(
             self.time, self.position, self.velocity, self.yaw, self.height, fix_age, best
         )
-        flying = self.state in ("normal", "waiting", "moving")
-        self._due = flying and (self._held is None or self.tick >= self._hold_until)
         return self._due
 
     def command(self, action: np.ndarray | None) -> np.ndarray:
