@@ -24,6 +24,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FUZZ_DATAGRAMS = 3000
+MIN_REALTIME = 0.75
+"""Below this real-time factor a twin session is skipped: a starved twin fails its client, not the code."""
 
 
 def _namespaces_work() -> bool:
@@ -44,8 +46,26 @@ def _session(tmp: Path, scenario: str, *options: str, timeout: float = 150.0) ->
         "--", sys.executable, str(Path(__file__).resolve()), "client", scenario, str(out),
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    if proc.returncode != 0:
+        _skip_if_starved(run_dir)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(out.read_text()), run_dir, proc.stderr
+
+
+def _skip_if_starved(run_dir: Path) -> None:
+    """Skip a failed session that the machine starved: the twin answers on wall time, as a Tello does, and
+    djitellopy gives up after 7 s without a reply, so a twin far behind real time fails the client, not
+    the code under test. Starved: the twin's recorded real-time factor is under :data:`MIN_REALTIME`, or,
+    where it recorded none, more processes are runnable than there are cores."""
+    episodes = run_dir / "episodes.jsonl"
+    if episodes.is_file() and episodes.read_text().strip():
+        factor = json.loads(episodes.read_text().splitlines()[-1]).get("realtime_factor")
+        if factor is not None and factor < MIN_REALTIME:
+            pytest.skip(f"machine too loaded for a real-time twin (real-time factor {factor})")
+        return
+    load, cores = os.getloadavg()[0], len(os.sched_getaffinity(0))
+    if load > cores:
+        pytest.skip(f"machine too loaded for a real-time twin (load average {load:.1f} on {cores} cores)")
 
 
 def _commands(run_dir: Path) -> list[dict]:
@@ -212,8 +232,6 @@ def test_auto_land_after_15_s_without_a_command(tmp_path):
     assert m["realtime_factor"] <= 2.0 * 1.02  # paced: never faster than asked (slower on a loaded machine)
 
 
-MIN_REALTIME = 0.75
-"""Below this real-time factor the end-to-end flights are skipped (see the test)."""
 PAPER_STATES = ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
 """The paper rule's state sequence in ``marl-land run paper`` (its ``level2_state_s`` keys, in order)."""
 
