@@ -27,6 +27,7 @@ METRICS = (
     "level2_sees_level1_s", "decision_at_s", "intrusion_s",
     "level1_landing_error_m", "level2_landing_error_m", "detector_recall",
     "detector_false_positives_per_frame", "lower_first_rate", "all_on_target_rate",
+    "landing_time_slope", "landing_time_r",
 )  # fmt: skip
 """Summary metrics an expectation may bound (see :func:`marl_land.runner.report.summarise`)."""
 

@@ -301,6 +301,36 @@ def test_level2_first_counts_touch_downs_while_level1_flies() -> None:
     assert "touched down while Level I was still flying: v 0.50" in reading({"policies": {"v": row}})
 
 
+def test_landing_time_slope_tells_waiting_from_timing(tmp_path: Path) -> None:
+    from marl_land.runner.compare import comparison_plots, reading
+    from marl_land.runner.report import summarise
+
+    def ep(variant: str, i: int, l1: float | None, l2: float | None) -> dict:
+        return {
+            "variant": variant, "policy": variant, "cell": {}, "episode": i, "success": True,
+            "contact": False, "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
+            "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
+            "level1_landed_at_s": l1, "level2_landed_at_s": l2, "min_separation_m": 1.0,
+            "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
+            "level2_landing_error_m": 0.0,
+        }  # fmt: skip
+
+    level1 = [12.0, 30.0, 55.0, 80.0]
+    waits = [ep("waits", i, t, t + 4.0 + 0.5 * (i % 2)) for i, t in enumerate(level1)]
+    times = [
+        ep("times", i, t, d) for i, (t, d) in enumerate(zip(level1, [20.0, 20.5, 20.5, 20.0], strict=True))
+    ]
+    rows = summarise([*waits, *times, ep("times", 4, None, 20.0)])  # Level I never down: not a point
+    assert rows["waits"]["landing_time_slope"] == pytest.approx(1.0, abs=0.01)
+    assert rows["waits"]["landing_time_r"] > 0.99
+    assert abs(rows["times"]["landing_time_slope"]) < 0.02 and abs(rows["times"]["landing_time_r"]) < 0.2
+    few = summarise(waits[:2])["waits"]
+    assert few["landing_time_slope"] is None and few["landing_time_r"] is None  # 2 points: no line
+    assert "waits 1.00, times" in reading({"policies": rows})
+    written = comparison_plots(tmp_path, {"policies": rows}, [*waits, *times])
+    assert tmp_path / "plots" / "compare__landing_times.png" in written
+
+
 @pytest.mark.slow
 def test_every_shipped_experiment_validates_and_resolves() -> None:
     from marl_land import assets

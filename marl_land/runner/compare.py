@@ -79,7 +79,42 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
         written.append(out / f"compare__{metric}.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
+    points = {n: _landing_points(episodes, n) for n in names}
+    if any(points.values()):
+        # Does Level II wait for Level I? Its touch-down time against Level I's, episode by episode: a
+        # drone that watches lands on a line parallel to the diagonal, one that times its arrival does not.
+        fig, ax = plt.subplots(figsize=(5.6, 5.0))
+        for n, pts in points.items():
+            if pts:
+                slope = summary["policies"][n].get("landing_time_slope")
+                label = n if slope is None else f"{n} (slope {slope:.2f})"
+                ax.scatter(*zip(*pts, strict=True), s=14, alpha=0.7, label=label)
+        lo = min(min(p) for pts in points.values() for p in pts)
+        hi = max(max(p) for pts in points.values() for p in pts)
+        ax.plot([lo, hi], [lo, hi], color="grey", ls="--", lw=1, label="same time")
+        ax.set(
+            xlabel="Level I touch-down (s)",
+            ylabel="Level II touch-down (s)",
+            title="touch-down times, per episode (both landed)",
+        )
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        written.append(out / "compare__landing_times.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
     return written
+
+
+def _landing_points(episodes: list[dict[str, Any]], variant: str) -> list[tuple[float, float]]:
+    """(Level I's, Level II's) touch-down times, s, of the variant's episodes in which both landed."""
+    return [
+        (float(e["level1_landed_at_s"]), float(e["level2_landed_at_s"]))
+        for e in episodes
+        if e["variant"] == variant
+        and not e.get("failed")
+        and e.get("level1_landed_at_s") is not None
+        and e.get("level2_landed_at_s") is not None
+    ]
 
 
 def reading(summary: dict[str, Any]) -> str:
@@ -122,6 +157,16 @@ def reading(summary: dict[str, Any]) -> str:
         if first
         else "- Level II never touched down before Level I;"
     )
+    slopes = [
+        f"{k} {r['landing_time_slope']:.2f}"
+        for k, r in rows.items()
+        if r.get("landing_time_slope") is not None
+    ]
+    if slopes:
+        lines.append(
+            "- slope of Level II's touch-down time on Level I's, over the episodes where both landed (1: it "
+            "waits for Level I; 0: it lands at a time of its own): " + ", ".join(slopes) + ";"
+        )
     fast = best("both_landed_at_s", lowest=True)
     if fast:
         lines.append(f"- fastest to have both drones down: **{fast[0]}**, {fast[1]:.1f} s on average;")

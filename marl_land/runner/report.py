@@ -132,9 +132,35 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "detector_false_positives_per_frame": round(det["false_positives"] / det["frames"], 4)
             if det["frames"]
             else None,
+            **_landing_times(eps),
             **_pairwise(eps),
         }
     return out
+
+
+def _landing_times(eps: list[dict[str, Any]]) -> dict[str, float | None]:
+    """How Level II's touch-down time follows Level I's across the episodes where both landed:
+    ``landing_time_slope``, the least-squares slope of Level II's touch-down time on Level I's (s per s: near
+    1 for a drone that waits for Level I, near 0 for one that lands at a time of its own), and
+    ``landing_time_r``, their Pearson correlation. None with fewer than 3 such episodes or where Level I's
+    times (or, for ``r``, Level II's) do not vary."""
+    pts = np.array(
+        [
+            (e["level1_landed_at_s"], e["level2_landed_at_s"])
+            for e in eps
+            if e["level1_landed_at_s"] is not None and e["level2_landed_at_s"] is not None
+        ],
+        dtype=float,
+    ).reshape(-1, 2)
+    none: dict[str, float | None] = {"landing_time_slope": None, "landing_time_r": None}
+    if len(pts) < 3:
+        return none
+    dx, dy = pts[:, 0] - pts[:, 0].mean(), pts[:, 1] - pts[:, 1].mean()
+    sxx, syy, sxy = float(dx @ dx), float(dy @ dy), float(dx @ dy)
+    if sxx <= 1e-12:
+        return none
+    r = sxy / math.sqrt(sxx * syy) if syy > 1e-12 else None
+    return {"landing_time_slope": round(sxy / sxx, 4), "landing_time_r": None if r is None else round(r, 4)}
 
 
 def _unmeasured(line: dict[str, Any], failed: list[int]) -> dict[str, Any]:
