@@ -344,14 +344,18 @@ def tag_edges_in_view(
         ``{id: shortest edge px}`` of the tags wholly in view (the others are absent).
     """
     width, height = image_size
-    out: dict[int, float] = {}
-    for tag_id, c in corners.items():
-        uv, depth = pinhole(K, T_world_camera, c)
-        if (depth <= 1e-6).any():
-            continue
-        if (uv < margin_px - 0.5).any() or (uv[:, 0] > width - 0.5 - margin_px).any():
-            continue
-        if (uv[:, 1] > height - 0.5 - margin_px).any():
-            continue
-        out[int(tag_id)] = float(np.linalg.norm(uv - np.roll(uv, 1, axis=0), axis=1).min())
-    return out
+    if not corners:
+        return {}
+    ids = list(corners)
+    # All tags in one projection (the emulated training env asks for every new frame).
+    uv, depth = pinhole(K, T_world_camera, np.concatenate([corners[i] for i in ids]))
+    uv, depth = uv.reshape(len(ids), 4, 2), depth.reshape(len(ids), 4)
+    with np.errstate(invalid="ignore"):  # uv is NaN or inf at depth 0; such tags are out anyway
+        inside = (
+            (depth > 1e-6).all(axis=1)
+            & (uv >= margin_px - 0.5).all(axis=(1, 2))
+            & (uv[..., 0] <= width - 0.5 - margin_px).all(axis=1)
+            & (uv[..., 1] <= height - 0.5 - margin_px).all(axis=1)
+        )
+        edges = np.linalg.norm(uv - np.roll(uv, 1, axis=1), axis=2).min(axis=1)
+    return {int(ids[k]): float(edges[k]) for k in np.flatnonzero(inside)}

@@ -298,3 +298,16 @@ def test_tag_edges_in_view_drops_tags_behind_cut_or_outside() -> None:
     shift[0, 3] = -(480 - 0.5 - u_right + 0.2) * 2.0 / 400.0
     assert g.tag_edges_in_view(corners, K_TEST, (480, 360), shift) == {}
     assert 7 in g.tag_edges_in_view(corners, K_TEST, (480, 360), shift, margin_px=-1.0)
+
+
+def test_tag_edges_in_view_judges_each_tag_of_a_map_alone() -> None:
+    near, T = _facing_tag(2.0)
+    far, _ = _facing_tag(8.0)
+    outside = {3: near[7] + np.array([5.0, 0.0, 0.0])}  # 5 m to the right at 2 m: far outside the image
+    behind = {4: near[7] * np.array([1.0, 1.0, -1.0])}
+    tags = {1: near[7], 2: far[7], **outside, **behind}
+    edges = g.tag_edges_in_view(tags, K_TEST, (480, 360), T)
+    assert set(edges) == {1, 2}
+    assert edges[1] == g.tag_edges_in_view(near, K_TEST, (480, 360), T)[7]
+    assert edges[2] == pytest.approx(edges[1] / 4.0, rel=1e-9)
+    assert g.tag_edges_in_view({}, K_TEST, (480, 360), T) == {}
