@@ -231,3 +231,32 @@ def test_train_and_eval_build_their_envs_with_the_stress(monkeypatch, tmp_path):
     monkeypatch.setattr(train_mod, "evaluate", fake_evaluate)
     assert main(["baseline", "eval", "--config", "level2_ppo_train", "--episodes", "1", "--json"]) == 0
     assert seen["level1_stress"] == config.level1_stress and seen["max_time"] == config.max_time
+
+
+def test_init_model_copies_the_network_and_refuses_another_shape(tmp_path):
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    from marl_land.baseline.train import _load_weights
+
+    def ppo(env_id: str, seed: int, arch: list[int]) -> PPO:
+        return PPO("MlpPolicy", gym.make(env_id), seed=seed, device="cpu", policy_kwargs={"net_arch": arch})
+
+    source, target = ppo("Pendulum-v1", 0, [16, 16]), ppo("Pendulum-v1", 1, [16, 16])
+    source.save(tmp_path / "source.zip")
+    differs = lambda a, b: any(not torch.equal(a[k], b[k]) for k in a)  # noqa: E731
+    assert differs(source.policy.state_dict(), target.policy.state_dict())
+    _load_weights(target, tmp_path / "source.zip")
+    assert not differs(source.policy.state_dict(), target.policy.state_dict())
+    for other, word in [
+        (ppo("Pendulum-v1", 0, [8]), "net_arch"),
+        (ppo("MountainCarContinuous-v0", 0, [16]), "observes"),
+    ]:
+        with pytest.raises(ValueError) as err:
+            _load_weights(other, tmp_path / "source.zip")
+        assert (
+            str(err.value).startswith("init_model:") and word in str(err.value) and "\n" not in str(err.value)
+        )
+    with pytest.raises(ValueError, match="init_model: no such file"):
+        _load_weights(target, tmp_path / "missing.zip")

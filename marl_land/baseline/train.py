@@ -153,6 +153,10 @@ class PPOTrainConfig(BaseModel):
     checkpoint_freq: int = Field(20_000, ge=1)
     """Checkpoint every this many decisions over all envs."""
     ppo: PPOSpec = PPOSpec()
+    init_model: str | None = None
+    """Start from this SB3 PPO zip's network (relative to ``agents/`` or absolute): a fine-tune. Only the
+    policy's weights are taken (actor, critic and action spread); every ``ppo`` setting is this config's.
+    None: a fresh network from ``seed``."""
 
     @field_validator("scenario", mode="after")
     @classmethod
@@ -393,6 +397,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
         device="cpu",
         verbose=0,
     )
+    if config.init_model is not None:
+        _load_weights(model, _resolve(config.init_model))
     model.set_logger(configure(str(out / "logs"), formats))
 
     class _WallClock(BaseCallback):
@@ -465,6 +471,29 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     }
     (out / "training.json").write_text(json.dumps(figures, indent=2), encoding="utf-8")
     return figures
+
+
+def _load_weights(model: Any, path: Path) -> None:
+    """Copy the network of the SB3 PPO zip at ``path`` into ``model`` (``init_model``).
+
+    Raises:
+        ValueError: one line naming ``init_model``: a missing file, or a network of another shape.
+    """
+    from stable_baselines3 import PPO
+
+    if not path.is_file():
+        raise ValueError(f"init_model: no such file: {path}")
+    source = PPO.load(str(path), device="cpu")
+    if source.observation_space.shape != model.observation_space.shape:
+        raise ValueError(
+            f"init_model: {path.name} observes {source.observation_space.shape}, this training "
+            f"{model.observation_space.shape}"
+        )
+    try:
+        model.policy.load_state_dict(source.policy.state_dict())
+    except RuntimeError as err:  # torch's message lists every mismatched tensor, one per line
+        detail = " ".join(str(err).split())
+        raise ValueError(f"init_model: {path.name}'s network does not match net_arch ({detail})") from None
 
 
 def _cpu_count() -> int:
