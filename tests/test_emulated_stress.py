@@ -181,7 +181,8 @@ def test_training_configs_train_under_stress():
         scenario = training_scenario(config)
         assert scenario.sensors == "documented" and scenario.level1_takeoff_delay == (0.0, 26.0)
         assert scenario.gust_std == (0.0, 0.4) and scenario.image_latency == (0.0, 0.1)
-        assert config.total_timesteps == 200_000 and config.time_limit_s == 1200
+        assert config.total_timesteps == 400_000 and config.time_limit_s == 1800 and config.num_cpus == 1
+        assert config.init_model == "weights/level2_ppo_unstressed.zip"  # both from the same network
 
 
 @pytest.mark.parametrize(
@@ -260,3 +261,35 @@ def test_init_model_copies_the_network_and_refuses_another_shape(tmp_path):
         )
     with pytest.raises(ValueError, match="init_model: no such file"):
         _load_weights(target, tmp_path / "missing.zip")
+
+
+@pytest.mark.slow
+def test_an_early_touch_down_costs_more_than_never_landing():
+    """Level I takes off late; Level II flies into its zone and lands there at once (an early touch-down, on
+    target, with no intrusion to pay: Level I is still on its pad) or hovers to the limit. The training
+    reward must prefer the hover, the safe failure (at EARLY_LANDING -10 the touch-down paid more)."""
+    from marl_land.baseline.emulated import EmulatedLandingEnv
+    from marl_land.policies.learned import FEATURE_NAMES
+
+    dx, dy = FEATURE_NAMES.index("zone_dx_m"), FEATURE_NAMES.index("zone_dy_m")
+
+    def land_in_zone(features: np.ndarray) -> np.ndarray:
+        off = features[[dx, dy]]  # estimated position minus the zone's centre, m
+        return np.array([*np.clip(-3.0 * off, -1, 1), -1.0 if np.hypot(*off) < 0.05 else 0.0], np.float32)
+
+    returns, summaries = {}, {}
+    for name, policy in [("land", land_in_zone), ("hover", lambda f: np.zeros(3, np.float32))]:
+        env = EmulatedLandingEnv(max_time=60.0, scenario={"level1_takeoff_delay": [90.0, 90.0]})
+        try:
+            features, _ = env.reset(seed=4)
+            total, done, info = 0.0, False, {}
+            while not done:
+                features, reward, term, trunc, info = env.step(policy(features))
+                total, done = total + reward, term or trunc
+            returns[name], summaries[name] = total, info["episode_summary"]
+        finally:
+            env.close()
+    assert summaries["land"]["level2_first"] and summaries["land"]["level2_on_target"]
+    assert summaries["land"]["intrusion_s"] == 0.0
+    assert not summaries["hover"]["level2_landed"] and not summaries["hover"]["level1_landed"]
+    assert returns["land"] < returns["hover"] < 0.0, returns

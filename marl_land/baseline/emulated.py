@@ -209,10 +209,15 @@ safety cylinder of 1.0 m radius (the default 0.6 m is Level I's span plus a down
 is what the paper's rule exists to avoid), twice the intrusion cost per second and four times the contact
 cost. ``progress`` stays potential-based (waiting costs only the ``time`` term)."""
 
-EARLY_LANDING = -10.0
+EARLY_LANDING = -20.0
 """Training reward added by this env (not a landing-env term): once, when Level II touches down before Level I
 has landed. Without it a landed Level II leaves the episode and with it the intrusion cost, so landing in
-the zone beside a descending Level I would pay -- the very event the paper's rule waits to avoid."""
+the zone beside a descending Level I would pay -- the very event the paper's rule waits to avoid. It costs
+more than never landing (hovering 120 s costs 6 in ``time``, and the early touch-down still earns
+``landed_on_target``, 10), so a policy unsure whether Level I is down is paid to hover, the safe failure.
+At -10 (the unstressed model's training) an early touch-down on target netted about 0 against -6 for
+hovering: under stress, fine-tuned from that model, PPO landed about 12 s after its take-off, before a
+Level I that lands about 47 s in."""
 
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
