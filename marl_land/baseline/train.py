@@ -521,11 +521,14 @@ def evaluate(
 
     Returns rates over the episodes (``success_rate``, ``collision_rate``, ``premature_rate``: decided
     before Level I's touch-down, ``level2_first_rate``: touched down while Level I was airborne,
-    ``waited_rate``, ``level2_on_target_rate``), mean times (s) and the per-episode summaries.
+    ``waited_rate``, ``level2_on_target_rate``), mean times (s), how Level II's touch-down time follows
+    Level I's (``landing_time_slope`` and ``landing_time_r``,
+    :func:`~marl_land.runner.report.landing_time_fit`) and the per-episode summaries.
     """
     from marl_land.baseline.emulated import EmulatedLandingEnv
     from marl_land.config import AgentSpec, load_agent
     from marl_land.policies.learned import load_model_policy
+    from marl_land.runner.report import landing_time_fit
 
     spec = agent if isinstance(agent, AgentSpec) else load_agent(agent)
     path = (
@@ -572,6 +575,13 @@ def evaluate(
         "mean_level1_landed_s": mean("level1_landed_s"),
         "mean_intrusion_s": mean("intrusion_s"),
         "mean_return": mean("return"),
+        **landing_time_fit(
+            [
+                (r["level1_landed_s"], r["level2_landed_s"])
+                for r in rows
+                if r["level1_landed_s"] is not None and r["level2_landed_s"] is not None
+            ]
+        ),
         "wall_time_s": round(time.perf_counter() - t0, 1),
         "per_episode": rows,
     }

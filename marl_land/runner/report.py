@@ -139,19 +139,23 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _landing_times(eps: list[dict[str, Any]]) -> dict[str, float | None]:
-    """How Level II's touch-down time follows Level I's across the episodes where both landed:
-    ``landing_time_slope``, the least-squares slope of Level II's touch-down time on Level I's (s per s: near
-    1 for a drone that waits for Level I, near 0 for one that lands at a time of its own), and
-    ``landing_time_r``, their Pearson correlation. None with fewer than 3 such episodes or where Level I's
-    times (or, for ``r``, Level II's) do not vary."""
-    pts = np.array(
+    """:func:`landing_time_fit` over the episodes where both drones landed."""
+    return landing_time_fit(
         [
             (e["level1_landed_at_s"], e["level2_landed_at_s"])
             for e in eps
             if e["level1_landed_at_s"] is not None and e["level2_landed_at_s"] is not None
-        ],
-        dtype=float,
-    ).reshape(-1, 2)
+        ]
+    )
+
+
+def landing_time_fit(times: list[tuple[float, float]]) -> dict[str, float | None]:
+    """How Level II's touch-down time follows Level I's, from ``(Level I's, Level II's)`` touch-down times
+    (s), one pair per episode where both landed: ``landing_time_slope``, the least-squares slope of Level II's
+    time on Level I's (s per s: near 1 for a drone that waits for Level I, near 0 for one that lands at a
+    time of its own), and ``landing_time_r``, their Pearson correlation. None with fewer than 3 pairs or
+    where Level I's times (or, for ``r``, Level II's) do not vary."""
+    pts = np.asarray(times, dtype=float).reshape(-1, 2)
     none: dict[str, float | None] = {"landing_time_slope": None, "landing_time_r": None}
     if len(pts) < 3:
         return none
