@@ -171,6 +171,15 @@ def test_ablation_training_config_loads():
     assert agent.params["box_features"] is False and agent.policy == "learned_lander"
     assert model.name == "level2_ppo_no_box.zip"
     assert training_agent(main)[1].name == "level2_ppo.zip"
+    # The agent file that flies the ablation is the one it trained as.
+    from marl_land.config import load_agent
+
+    flown = load_agent("level2_ppo_no_box")
+    assert flown.params == agent.params and flown.policy == agent.policy and flown.role == agent.role
+    # The network both were fine-tuned from flies with level2_ppo's parameters but its own model.
+    start = load_agent("level2_ppo_unstressed")
+    assert main.init_model == ablation.init_model == start.params["model"]
+    assert {**start.params, "model": None} == {**load_agent("level2_ppo").params, "model": None}
 
 
 def test_training_config_errors_are_one_line(tmp_path):

@@ -11,11 +11,15 @@ agent: level2_ppo.yaml        # features, actions and the decision period come f
 model_out: null               # null: the agent file's params.model (weights/level2_ppo.zip)
 out_dir: runs/baseline/level2_ppo
 seed: 0
-total_timesteps: 200000       # decisions over all envs (0.25 s each)
-time_limit_s: 1200            # s: wall-clock cap of the training (2-core CPU)
+total_timesteps: 400000       # decisions over all envs (0.25 s each); the wall-clock cap ends it first
+time_limit_s: 1800            # s: wall-clock cap; both shipped trainings ran side by side on a 2-core
+                              # CPU, one core each: the same compute for the policy and its ablation
+# A fine-tune: from scratch under stress, 65k decisions (55 min a core) learned to hover to the time limit
+# (never landing is safe); the unstressed model (weights/level2_ppo_unstressed.zip, its model card) lands.
+init_model: weights/level2_ppo_unstressed.zip
 n_envs: 2                     # env i starts from seed + i (the eval env from seed + 99991)
 vec_env: supersuit            # supersuit (PettingZoo ParallelEnv -> SuperSuit -> SB3), subproc or dummy
-num_cpus: 2                   # supersuit: worker processes, 0/1 (in this process) or n_envs (one per core)
+num_cpus: 1                   # supersuit: worker processes, 0/1 (in this process) or n_envs (one per core)
 max_time: 120.0               # s per emulated episode (compare_stress's: time for a late, stressed Level I)
 # The stress scenario (experiments/compare_stress.yaml), keys over compare_level2's randomisation (start
 # jitter kept); the emulated env models no occluder (its boxes and tag fixes ignore occlusion), so none here.
@@ -34,8 +38,8 @@ level1_stress:
   abort_height: 0.3                   # m
   detour: [[1.8, 2.6], [-1.2, 2.6]]   # m, world: across Level II's view and back, at cruise height
   detour_probability: 0.3
-eval_freq: 10000              # decisions between evaluations (EvalCallback, deterministic)
-eval_episodes: 10
+eval_freq: 16384              # decisions between evaluations (EvalCallback, deterministic)
+eval_episodes: 8              # 120 s episodes: each evaluation costs ~3400 decisions
 checkpoint_freq: 20000
 ppo:
   learning_rate: 0.0003
