@@ -66,7 +66,9 @@ def test_compare_stress_resolves_with_every_level2_agent() -> None:
         "level2_no_avoidance",
         "level2_paper_oracle",
         "level2_ppo",
+        "level2_ppo_no_box",
     }
     level1 = resolved.variants[0].agents["level_1"].params
     assert level1["abort_probability"] > 0 and level1["detour"] and level1["hold_before_descent"]
     assert spec.scenario.occluder is not None and spec.scenario.level1_takeoff_delay[1] >= 20.0 + 6.0
+    assert spec.scenario.sensors == "documented"  # as the learned agents trained
