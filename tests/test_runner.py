@@ -281,19 +281,24 @@ def test_compare_adds_plots_and_a_reading(tmp_path: Path, capsys: pytest.Capture
     assert "## Comparison" in (out / "summary.md").read_text(encoding="utf-8")
 
 
+def _landing_episode(variant: str, i: int, l1: float | None, l2: float | None) -> dict:
+    """An episode line with only the touch-down times to tell (Level I's ``l1``, Level II's ``l2``, s)."""
+    return {
+        "variant": variant, "policy": variant, "cell": {}, "episode": i, "success": l1 is not None,
+        "contact": False, "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
+        "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
+        "level1_landed_at_s": l1, "level2_landed_at_s": l2, "min_separation_m": 1.0,
+        "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
+        "level2_landing_error_m": 0.0,
+    }  # fmt: skip
+
+
 def test_level2_first_counts_touch_downs_while_level1_flies() -> None:
     from marl_land.runner.compare import reading
     from marl_land.runner.report import summarise
 
     def ep(i: int, l1: float | None, l2: float | None) -> dict:
-        return {
-            "variant": "v", "policy": "p", "cell": {}, "episode": i, "success": l1 is not None,
-            "contact": False, "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
-            "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
-            "level1_landed_at_s": l1, "level2_landed_at_s": l2, "min_separation_m": 1.0,
-            "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
-            "level2_landing_error_m": 0.0,
-        }  # fmt: skip
+        return _landing_episode("v", i, l1, l2)
 
     # After Level I, before it, while it never lands, and Level II never down.
     row = summarise([ep(0, 10.0, 12.0), ep(1, 10.0, 8.0), ep(2, None, 20.0), ep(3, 10.0, None)])["v"]
@@ -305,15 +310,7 @@ def test_landing_time_slope_tells_waiting_from_timing(tmp_path: Path) -> None:
     from marl_land.runner.compare import comparison_plots, reading
     from marl_land.runner.report import summarise
 
-    def ep(variant: str, i: int, l1: float | None, l2: float | None) -> dict:
-        return {
-            "variant": variant, "policy": variant, "cell": {}, "episode": i, "success": True,
-            "contact": False, "decision_latency_s": None, "level1_on_target": True, "level2_on_target": True,
-            "detector": {"frames": 1, "hits": 0, "misses": 0, "false_positives": 0},
-            "level1_landed_at_s": l1, "level2_landed_at_s": l2, "min_separation_m": 1.0,
-            "level2_waiting_s": 0.0, "intrusion_s": 0.0, "level1_landing_error_m": 0.0,
-            "level2_landing_error_m": 0.0,
-        }  # fmt: skip
+    ep = _landing_episode
 
     level1 = [12.0, 30.0, 55.0, 80.0]
     waits = [ep("waits", i, t, t + 4.0 + 0.5 * (i % 2)) for i, t in enumerate(level1)]
