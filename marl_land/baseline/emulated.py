@@ -215,7 +215,7 @@ has landed. Without it a landed Level II leaves the episode and with it the intr
 the zone beside a descending Level I would pay -- the very event the paper's rule waits to avoid. It costs
 more than never landing (hovering 120 s costs 6 in ``time``, and the early touch-down still earns
 ``landed_on_target``, 10), so a policy unsure whether Level I is down is paid to hover, the safe failure.
-At -10 (the unstressed model's training) an early touch-down on target netted about 0 against -6 for
+At -10 (the unstressed model's training) an early touch-down on target netted about +1 against -3 to -6 for
 hovering: under stress, fine-tuned from that model, PPO landed about 12 s after its take-off, before a
 Level I that lands about 47 s in."""
 

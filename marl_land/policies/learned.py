@@ -269,8 +269,9 @@ class LearnedLander(Lander):
 
         In flight the network reads the box only at a decision and the box-centre history only at its
         samples, so a new frame is detected when the next of them comes (it is still the frame held in the
-        observation, so its boxes are the same), not on arrival: the detector was most of a rendered learned
-        episode's cost at 30 frames/s against 4 decisions/s. Before and after the flight (take-off, landing)
+        observation, so its boxes are the same), not on arrival: at 30 frames/s against 4 decisions/s the
+        detector ran on 317 frames of a 19 s ``compare_level2`` episode instead of 65, which took 44 s of wall
+        time instead of 30 s (seed 1000, the same flight). Before and after the flight (take-off, landing)
         every new frame is detected, so that the first sighting (``time since seen``) keeps its frame's time.
         """
         if self._sense(observation):
