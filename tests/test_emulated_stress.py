@@ -261,6 +261,16 @@ def test_init_model_copies_the_network_and_refuses_another_shape(tmp_path):
         )
     with pytest.raises(ValueError, match="init_model: no such file"):
         _load_weights(target, tmp_path / "missing.zip")
+    # Through train(): one line, and no run folder made.
+    from marl_land.baseline.train import load_train_config, train
+
+    config, _ = load_train_config(None)
+    missing = config.model_copy(
+        update={"init_model": str(tmp_path / "gone.zip"), "out_dir": str(tmp_path / "run")}
+    )
+    with pytest.raises(ValueError, match="init_model: no such file"):
+        train(missing, progress=False)
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.slow

@@ -349,6 +349,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     torch.set_num_threads(1)  # the envs take the cores
     agent, model_path = training_agent(config)
     scenario, stress = training_scenario(config), config.level1_stress
+    # Read before anything is made: a bad init_model is one line, with no run folder or env left behind.
+    init = None if config.init_model is None else _init_network(_resolve(config.init_model))
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if config.vec_env == "supersuit":
@@ -397,8 +399,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
         device="cpu",
         verbose=0,
     )
-    if config.init_model is not None:
-        _load_weights(model, _resolve(config.init_model))
+    if init is not None:
+        _copy_network(model, *init)
     model.set_logger(configure(str(out / "logs"), formats))
 
     class _WallClock(BaseCallback):
@@ -479,21 +481,30 @@ def _load_weights(model: Any, path: Path) -> None:
     Raises:
         ValueError: one line naming ``init_model``: a missing file, or a network of another shape.
     """
+    _copy_network(model, *_init_network(path))
+
+
+def _init_network(path: Path) -> tuple[Any, str]:
+    """The SB3 PPO model at ``path`` and its file name (``init_model``); a missing file is one line."""
     from stable_baselines3 import PPO
 
     if not path.is_file():
         raise ValueError(f"init_model: no such file: {path}")
-    source = PPO.load(str(path), device="cpu")
+    return PPO.load(str(path), device="cpu"), path.name
+
+
+def _copy_network(model: Any, source: Any, name: str) -> None:
+    """Copy ``source``'s policy weights into ``model``'s; another shape is one line naming ``init_model``."""
     if source.observation_space.shape != model.observation_space.shape:
         raise ValueError(
-            f"init_model: {path.name} observes {source.observation_space.shape}, this training "
+            f"init_model: {name} observes {source.observation_space.shape}, this training "
             f"{model.observation_space.shape}"
         )
     try:
         model.policy.load_state_dict(source.policy.state_dict())
     except RuntimeError as err:  # torch's message lists every mismatched tensor, one per line
         detail = " ".join(str(err).split())
-        raise ValueError(f"init_model: {path.name}'s network does not match net_arch ({detail})") from None
+        raise ValueError(f"init_model: {name}'s network does not match net_arch ({detail})") from None
 
 
 def _cpu_count() -> int:

@@ -12,6 +12,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from marl_land.runner.report import landing_pairs
+
 RATES = ("success_rate", "collision_rate", "premature_rate", "level2_first_rate")
 DISTRIBUTIONS = {
     "min_separation_m": "minimum separation while Level I is airborne (m)",
@@ -79,7 +81,7 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
         written.append(out / f"compare__{metric}.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
-    points = {n: _landing_points(episodes, n) for n in names}
+    points = {n: landing_pairs([e for e in episodes if e["variant"] == n]) for n in names}
     if any(points.values()):
         # Does Level II wait for Level I? Its touch-down time against Level I's, episode by episode: a
         # drone that watches lands on a line parallel to the diagonal, one that times its arrival does not.
@@ -103,18 +105,6 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
     return written
-
-
-def _landing_points(episodes: list[dict[str, Any]], variant: str) -> list[tuple[float, float]]:
-    """(Level I's, Level II's) touch-down times, s, of the variant's episodes in which both landed."""
-    return [
-        (float(e["level1_landed_at_s"]), float(e["level2_landed_at_s"]))
-        for e in episodes
-        if e["variant"] == variant
-        and not e.get("failed")
-        and e.get("level1_landed_at_s") is not None
-        and e.get("level2_landed_at_s") is not None
-    ]
 
 
 def reading(summary: dict[str, Any]) -> str:

@@ -132,21 +132,22 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "detector_false_positives_per_frame": round(det["false_positives"] / det["frames"], 4)
             if det["frames"]
             else None,
-            **_landing_times(eps),
+            **landing_time_fit(landing_pairs(eps)),
             **_pairwise(eps),
         }
     return out
 
 
-def _landing_times(eps: list[dict[str, Any]]) -> dict[str, float | None]:
-    """:func:`landing_time_fit` over the episodes where both drones landed."""
-    return landing_time_fit(
-        [
-            (e["level1_landed_at_s"], e["level2_landed_at_s"])
-            for e in eps
-            if e["level1_landed_at_s"] is not None and e["level2_landed_at_s"] is not None
-        ]
-    )
+def landing_pairs(eps: list[dict[str, Any]]) -> list[tuple[float, float]]:
+    """(Level I's, Level II's) touch-down times, s, of the episode lines in which both drones landed
+    (failed lines are left out)."""
+    return [
+        (float(e["level1_landed_at_s"]), float(e["level2_landed_at_s"]))
+        for e in eps
+        if not is_failed(e)
+        and e.get("level1_landed_at_s") is not None
+        and e.get("level2_landed_at_s") is not None
+    ]
 
 
 def landing_time_fit(times: list[tuple[float, float]]) -> dict[str, float | None]:
