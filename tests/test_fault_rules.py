@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from marl_land.config import load_agent, load_world
-from marl_land.geometry import pose, rpy_to_matrix
+from marl_land.geometry import pose, rpy_to_matrix, wrap_angle
 from marl_land.perception.pnp import NO_FIX, PoseFix
 from marl_land.policies.flight import RANGE_MAX
 from marl_land.policies.lander import RECOVER_TIME, STALE_TIME, LanderSpec
@@ -81,13 +81,16 @@ class Feed:
         self.tick = 0
         self.height = height
         self.velocity_body = np.zeros(3)
+        self.yaw_error = 0.0  # the IMU's heading minus the true one (pi / 2, facing the board), rad
         self.image = texture()
 
     def __call__(self) -> dict[str, np.ndarray]:
         t = self.tick * DT
         stamp = math.floor(t / CAMERA_PERIOD + 1e-9) * CAMERA_PERIOD
         self.tick += 1
-        imu = np.array([*self.velocity_body, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0], np.float32)
+        imu = np.array(
+            [*self.velocity_body, 0.0, 0.0, math.pi / 2 + self.yaw_error, 0.0, 0.0, 0.0], np.float32
+        )
         return {
             "image": self.image.copy(),
             "image_stamp": np.array([stamp], np.float32),
@@ -195,6 +198,30 @@ def test_an_imu_velocity_bias_does_not_make_a_commanded_hover_stale(spec):
     feed.image = texture(3)
     fly(lander, feed, 1.0)
     assert lander.state == "moving"  # the jump was seen: the hover's frames were measured
+
+
+@pytest.mark.parametrize("gain", [0.1, 0.0])
+def test_the_fixes_correct_a_drifted_imu_heading_so_the_landed_level1_is_on_its_pad(spec, gain):
+    """The IMU's yaw drifts 0.3 rad (its gyro bias integrated; ``compare_stress`` seed 9002: 0.31 rad after
+    65 s). Each PnP fix pulls the heading back (``heading_fix_gain``), so a box's rays are the true ones
+    and the tracking rule finds the landed Level I on its pad and moves on; with the correction off it
+    measures Level I off its pad and keeps waiting."""
+    det = Detector()
+    params = TrackingLanderParams(rest_time=1.0, heading_fix_gain=gain)
+    lander = TrackingLander(spec, params, detector=det)
+    lander.localizer = Localizer()
+    feed = Feed()
+    fly(lander, feed, 1.0, moving_texture=True)  # fixes with a true IMU heading first
+    feed.yaw_error = 0.3
+    det.boxes = [(box_of(spec, pad_point(spec)), 0.95)]  # Level I resting on its pad
+    fly(lander, feed, 4.0, moving_texture=True)
+    off_pad = math.dist(lander.kf.position[:2], spec.pad)
+    if gain > 0.0:
+        assert abs(wrap_angle(lander.yaw - math.pi / 2)) < 1e-3
+        assert off_pad < 0.05 and lander.state == "moving"
+    else:
+        assert lander.yaw == pytest.approx(math.pi / 2 + 0.3, abs=1e-6)  # the IMU's, as it drifted
+        assert off_pad > params.pad_radius and lander.state == "waiting"
 
 
 def test_camera_check_off_keeps_measuring_blank_frames(spec):

@@ -63,7 +63,9 @@ the rule's path); ``--rows FILE`` summarises saved records.
   and drifted off its zone.)
 * Fix errors (the 6 rule episodes): mean (0.0017, -0.0076) m, std (0.0105, 0.0094) m; per-episode mean
   of the fused estimate's error std (0.0019, 0.0027) m; z std 0.0161 m (first fit); the fused estimate's
-  error RMS 0.0151 m, max 0.073 m.
+  error RMS 0.0151 m, max 0.073 m. Heading (``python -m marl_land.baseline.fit --episodes 2 --seed 7300``,
+  recorded since the landers correct their IMU's yaw with it, 2 episodes, 2324 airborne frames): the fix's
+  yaw minus the true one, mean 0.0014 rad, std 0.0013 rad (the emulator draws the std, no bias).
 * Image latency is the scenario's (the delivered frame and its true box are both delayed); the detector's
   compute time costs no simulated time in the real pipeline either.
 
@@ -96,7 +98,6 @@ from marl_land.config import (
 from marl_land.detection.boxes import touches_border
 from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
-from marl_land.policies.flight import TOUCHDOWN_HEIGHT
 from marl_land.policies.lander import Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
 from marl_land.policies.registry import lander_spec
@@ -130,6 +131,8 @@ class PerceptionErrors:
         fix_bias_std: std of a per-episode constant x, y offset of every fix around that mean, m.
         fix_noise_std: std of each fix's x, y error around that offset, m.
         fix_noise_z_std: std of each fix's z error, m (only the on-ground height offset uses it).
+        fix_yaw_noise_std: std of each fix's heading error, rad (the lander corrects its IMU's drifting
+            yaw with it: ``heading_fix_gain``).
         miss_rate: probability that Level I in view, wholly inside the image, gives no kept box (IoU >= 0.5).
         miss_rate_edge: the same when its box touches the image border (Level I partly out of view, e.g.
             landed on the pad at the bottom of the image).
@@ -157,6 +160,7 @@ class PerceptionErrors:
     fix_bias_std: float
     fix_noise_std: float
     fix_noise_z_std: float
+    fix_yaw_noise_std: float
     miss_rate: float
     miss_rate_edge: float
     miss_rate_small: float
@@ -183,6 +187,7 @@ FIT = PerceptionErrors(
     fix_bias_std=0.0024,
     fix_noise_std=0.0097,
     fix_noise_z_std=0.0161,
+    fix_yaw_noise_std=0.0013,
     miss_rate=0.0,
     miss_rate_edge=0.0295,
     miss_rate_small=0.868,
@@ -393,13 +398,9 @@ class EmulatedLander(LearnedLander):
             fix = self.truth_position.copy()
             fix[:2] += self._bias + rng.normal(0.0, e.fix_noise_std, 2)
             fix[2] += rng.normal(0.0, e.fix_noise_z_std)
-            gain = 1.0 if self.fixes == 0 else self.params.fix_gain
-            self.position[:2] += gain * (fix[:2] - self.position[:2])
-            self.fixes += 1
-            self.last_fix_time = self.time
-            if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
-                self._ground_z_sum += float(fix[2]) - self.height
-                self._ground_fixes += 1
+            R = self.truth_rotation
+            yaw = math.atan2(R[1, 0], R[0, 0]) + rng.normal(0.0, e.fix_yaw_noise_std)
+            self._blend_fix(fix, yaw)
         return True
 
     def tags_detectable(self) -> int:

@@ -6,8 +6,8 @@ the IMU), and on each NEW Level II frame records, against the ground truth in ``
 
 * the detector's kept boxes (run on every frame, also after the rule's decision, where the rule itself
   stops detecting) versus Level I's true box (``level_1_bbox``, from the segmentation mask);
-* whether a PnP fix came (the lander's fix counter), the fix's position error, and the fused estimate's
-  error (``position_estimate`` minus the true position), with the true height.
+* whether a PnP fix came (the lander's fix counter), the fix's position and heading errors, and the fused
+  estimate's error (``position_estimate`` minus the true position), with the true height.
 
 ``python -m marl_land.baseline.fit --episodes 3 --json`` prints the figures (:func:`summarise`).
 """
@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from marl_land.detection.boxes import MATCH_IOU, box_iou, touches_border
+from marl_land.geometry import wrap_angle
+from marl_land.scripted import yaw_of
 
 """A kept box is a hit at this IoU with the true box (as the runner counts)."""
 
@@ -97,6 +99,10 @@ def record(
                         "fix_error": (np.asarray(lander.fix.position) - truth).tolist()
                         if lander.fixes > fixes
                         else None,
+                        # The fix's heading minus the true one, rad (the fix of this frame, if any).
+                        "fix_yaw_error": wrap_angle(lander.fix.yaw - yaw_of(info["pose"]["quaternion"]))
+                        if lander.fixes > fixes
+                        else None,
                         "est_error": (lander.position - truth).tolist(),
                         "height": float(o2["height"][0]),
                         # The true body pose of the frame's control tick (for the fix-visibility fit).
@@ -151,6 +157,8 @@ def summarise(rows: list[dict], image_size: tuple[int, int]) -> dict[str, Any]:
     fix_rows = [r for r in airborne if r["fix"]]
     fe = np.asarray([r["fix_error"][:2] for r in fix_rows]).reshape(-1, 2)
     ee = np.asarray([r["est_error"][:2] for r in airborne]).reshape(-1, 2)
+    # Records saved before the heading was recorded have no yaw error.
+    ye = np.asarray([r["fix_yaw_error"] for r in fix_rows if r.get("fix_yaw_error") is not None])
     bias = np.asarray(
         [ee[[r["episode"] == e for r in airborne]].mean(0) for e in {r["episode"] for r in airborne}]
     )
@@ -192,6 +200,8 @@ def summarise(rows: list[dict], image_size: tuple[int, int]) -> dict[str, Any]:
         "fix_rate_below_0.3m": round(sum(r["fix"] for r in low) / max(1, len(low)), 4),
         "fix_error_mean_m": np.round(fe.mean(0), 4).tolist() if len(fe) else None,
         "fix_error_std_m": np.round(fe.std(0), 4).tolist() if len(fe) else None,
+        "fix_yaw_error_mean_rad": round(float(np.mean(ye)), 5) if len(ye) else None,
+        "fix_yaw_error_std_rad": round(float(np.std(ye)), 5) if len(ye) else None,
         "estimate_error_std_m": np.round(ee.std(0), 4).tolist() if len(ee) else None,
         "estimate_error_rms_m": round(float(np.sqrt((ee**2).sum(1).mean())), 4) if len(ee) else None,
         "estimate_bias_per_episode_m": np.round(bias, 4).tolist(),

@@ -12,7 +12,8 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
   IMU's body velocity rotated by its attitude. A fix is blended into x, y with ``fix_gain`` (a
   complementary filter: PnP is drift-free, dead reckoning is smooth). The height is the range
   sensor's (the lab floor is flat) plus the sensor-to-body-origin offset that PnP measures on the
-  ground before take-off. Attitude is the IMU's.
+  ground before take-off. Roll and pitch are the IMU's; its yaw, which drifts (no magnetometer), is
+  corrected by each fix's with ``heading_fix_gain``.
 * **Flying**: a world-frame velocity P-controller with saturation towards a target ``(x, y)``, rotated
   into the heading frame for the ``rc`` command (``lr`` = right, ``fb`` = forward; 1.0 = 100 cm/s),
   plus a heading hold facing the tag board (the yaw that looks along minus the tags' normal). The
@@ -241,6 +242,14 @@ class LanderParams(BaseModel):
     1 s compensation for detector latency; 0: recompute every control period)."""
     fix_gain: float = Field(0.5, gt=0.0, le=1.0)
     """Weight of a new PnP fix against the dead-reckoned position (1: take the fix as is)."""
+    heading_fix_gain: float = Field(0.1, ge=0.0, le=1.0)
+    """Weight of a new PnP fix's yaw against the IMU's (the first fix's is taken as is; 0: the IMU's yaw
+    alone). The Tello has no magnetometer indoors, so its yaw integrates the gyro's bias and drifts
+    without bound (:class:`marl_land.config.ImuSpec`); PnP's does not. Each back-projected ray turns with
+    a yaw error: in ``compare_stress`` seed 9002 the IMU's yaw was 0.31 rad (18 deg) off after 65 s, and
+    the tracking rule put the landed Level I 0.75 m off its pad and waited to the time limit. The weight
+    is low because the drift is slow (0.1 deg/s) and a frame's PnP yaw is noisier than a frame's gyro
+    step: at 30 Hz, 0.1 a frame corrects with a time constant of about 0.3 s."""
     min_tags: int = Field(2, ge=1, le=6)
     """Fewest board tags in view for a PnP fix (two or more avoid the one-tag flip ambiguity)."""
     fix_timeout: float | None = Field(None, gt=0.0)
@@ -369,8 +378,10 @@ class Lander:
         self.tick = 0
         self.position = np.array(self.spec.home, dtype=float)  # fused estimate, world frame, m
         self.velocity = np.zeros(3)  # world frame, m/s (IMU)
-        self.rotation = np.eye(3)  # body -> world (IMU attitude)
-        self.yaw = 0.0
+        self.rotation = np.eye(3)  # body -> world (IMU attitude, heading corrected by PnP)
+        self.yaw = 0.0  # heading estimate: the IMU's plus yaw_offset, rad ENU
+        self.yaw_offset = 0.0  # PnP's heading minus the IMU's, filtered (heading_fix_gain), rad
+        self._imu_attitude = np.zeros(3)  # the IMU's latest roll, pitch, yaw, rad
         self.height = 0.0  # height estimate: the range sensor's, or dead-reckoned while it is invalid, m
         self.height_ok = True  # whether the latest range reading was valid
         self.fix: PoseFix = NO_FIX
@@ -459,8 +470,8 @@ class Lander:
     def _sense(self, observation: Mapping[str, np.ndarray]) -> bool:
         """Dead-reckon, then re-fix from the board tags if the frame is new. Returns whether it is."""
         imu = np.asarray(observation["imu"], dtype=float)
-        self.rotation = rpy_to_matrix(imu[3:6])
-        self.yaw = float(imu[5])
+        self._imu_attitude = imu[3:6].copy()
+        self._set_attitude()
         self.velocity = self.rotation @ imu[0:3]
         reading = float(observation["height"][0])
         self.height_ok = math.isfinite(reading) and reading < RANGE_MAX - 1e-3
@@ -494,15 +505,34 @@ class Lander:
         if self.perception_faults is not None:
             fix = self.perception_faults.fix(self.time, fix)
         if fix.ok:
-            gain = 1.0 if self.fixes == 0 else self.params.fix_gain
-            self.position[:2] += gain * (np.asarray(fix.position[:2]) - self.position[:2])
             self.fix = fix
-            self.fixes += 1
-            self.last_fix_time = self.time
-            if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
-                self._ground_z_sum += float(fix.position[2]) - self.height
-                self._ground_fixes += 1
+            self._blend_fix(np.asarray(fix.position, dtype=float), fix.yaw)
         return True
+
+    def _set_attitude(self) -> None:
+        """:attr:`yaw` and :attr:`rotation` from the IMU's attitude and the heading correction."""
+        roll, pitch, yaw = (float(v) for v in self._imu_attitude)
+        self.yaw = wrap_angle(yaw + self.yaw_offset)
+        self.rotation = rpy_to_matrix(np.array([roll, pitch, self.yaw]))
+
+    def _blend_fix(self, position: np.ndarray, yaw: float) -> None:
+        """Blend a PnP fix (body position, world frame, m; yaw, rad ENU) into the estimate: ``fix_gain``
+        into x, y, ``heading_fix_gain`` into the heading (the first fix is taken as is); on the ground
+        before take-off its z sets the range sensor's offset."""
+        first = self.fixes == 0
+        gain = 1.0 if first else self.params.fix_gain
+        self.position[:2] += gain * (position[:2] - self.position[:2])
+        heading_gain = self.params.heading_fix_gain
+        if heading_gain > 0.0 and math.isfinite(yaw):
+            self.yaw_offset = wrap_angle(
+                self.yaw_offset + (1.0 if first else heading_gain) * wrap_angle(yaw - self.yaw)
+            )
+            self._set_attitude()
+        self.fixes += 1
+        self.last_fix_time = self.time
+        if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
+            self._ground_z_sum += float(position[2]) - self.height
+            self._ground_fixes += 1
 
     def _check_camera(self, image: np.ndarray) -> None:
         """Set :attr:`camera_ok` / :attr:`camera_fault` for a new frame (module docstring)."""

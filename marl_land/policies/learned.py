@@ -73,7 +73,7 @@ FEATURE_NAMES: tuple[str, ...] = (
     "pad_dx_m",  # own position minus Level I's pad centre, world x
     "pad_dy_m",
     "height_m",  # range sensor
-    "yaw_error_rad",  # heading to hold (facing the board) minus the IMU's yaw, wrapped
+    "yaw_error_rad",  # heading to hold (facing the board) minus the estimated yaw, wrapped
     "vx_mps",  # world velocity from the IMU
     "vy_mps",
     "vz_mps",
@@ -159,7 +159,7 @@ class FeatureBuilder:
             t: time since the episode start, s.
             position: estimated position, world frame, m (x, y used).
             velocity: world-frame velocity, m/s.
-            yaw: heading from the IMU, rad ENU.
+            yaw: heading estimate (the IMU's, corrected by the PnP fixes), rad ENU.
             height: range-sensor height, m.
             fix_age: time since the last PnP fix, s, or None without one.
             box: the best kept detection ``(box [x, y, w, h] px, confidence)`` of the current frame, or None.
