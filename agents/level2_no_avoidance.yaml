@@ -19,5 +19,6 @@ params:
   land_speed: 0.2           # m/s descent (the firmware cuts the motors on contact below 0.25 m/s)
   heading_gain: 1.0         # 1/s: yaw rate per radian off facing the tag board
   fix_gain: 0.5             # weight of each PnP fix against dead reckoning
+  heading_fix_gain: 0.1     # weight of each fix's yaw against the IMU's, which drifts (no magnetometer)
   min_tags: 2               # board tags in view for a PnP fix
   tag_backend: pupil        # pupil (AprilTag 3) or opencv (aruco)

@@ -23,6 +23,7 @@ params:
   iou_threshold: 0.4        # NMS IoU threshold
   detector_backend: auto    # auto (ONNX Runtime when the weights' export matches, else torch), torch or onnx
   fix_gain: 0.5             # weight of each PnP fix against dead reckoning
+  heading_fix_gain: 0.1     # weight of each fix's yaw against the IMU's, which drifts (no magnetometer)
   min_tags: 2               # board tags in view for a PnP fix
   tag_backend: pupil        # pupil (AprilTag 3) or opencv (aruco)
   # -- flight (as the paper's rule)

@@ -82,6 +82,7 @@ params:
   land_speed: 0.2           # m/s descent (the firmware cuts the motors on contact below 0.25 m/s)
   heading_gain: 1.0         # 1/s: yaw rate per radian off facing the tag board
   fix_gain: 0.5             # weight of each PnP fix against dead reckoning
+  heading_fix_gain: 0.1     # weight of each fix's yaw against the IMU's, which drifts (no magnetometer)
   min_tags: 2               # board tags in view for a PnP fix
   fix_timeout: 3.0         # s without a PnP fix: stop the cruise and hover until one returns (dead
                             #   reckoning on a biased IMU drifts without bound; null: the paper's)
