@@ -60,6 +60,8 @@ params:
   reacquire_min_height: 0.3 # m: descends no lower for the look (back at cruise_height to move on)
   reacquire_height: 0.3     # m: only tracks lost below this height are followed up
   reacquire_max_back: 0.6   # m: backs away at most this far (no rear view: a drone may wait behind)
+  reacquire_descend: true   # capped back-off still too steep a view: descend there for the look
+                            #   (not under reacquire_min_height)
   turn_to_cut: true         # a box cut by a side border, no drone tracked: turn towards it while
                             #   waiting, turn_step at a time, up to max_turn from facing the board
   turn_step: 0.15           # rad (9 deg)

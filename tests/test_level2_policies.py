@@ -420,6 +420,24 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     back = capped.reacquire_at - capped.position[:2]
     assert np.linalg.norm(back) == pytest.approx(capped.params.reacquire_max_back, abs=1e-6)
     assert abs(math.atan2(-back[1], -back[0]) - math.atan2(before[1], before[0])) < 0.05
+    # Still steeper than reacquire_depression there: it also descends, to the height that gives that view
+    # (reacquire_descend; the camera sits camera[2] - height above the body's sensed height).
+    low = capped.reacquire_height_at
+    assert low is not None and capped.params.reacquire_min_height <= low < capped.height - 0.05
+    view = float(np.linalg.norm(pad[:2] - capped.reacquire_at - offset))
+    seen_at = math.atan2(low + camera[2] - capped.height, view)
+    assert seen_at == pytest.approx(capped.params.reacquire_depression, abs=0.01)
+    actions = fly(capped, feed, 1.0)
+    assert any(a[2] < 0 for a in actions)  # the ud stick: down
+    # reacquire_descend off: it stays at its height there.
+    level, det4 = tracker(spec, lost_timeout=1.0, reacquire_descend=False)
+    feed = Feed()
+    det4.boxes = [(box_of(level.spec, pad), 0.95)]
+    fly(level, feed, 1.0)
+    det4.boxes = []
+    fly(level, feed, 2.0)
+    assert level.reacquire_at is not None and level.reacquire_height_at is None
+    assert np.allclose(level.reacquire_at, capped.reacquire_at)
     # A track lost high (Level I flying out of view) is no landing: no follow-up.
     high, det2 = tracker(spec, lost_timeout=1.0)
     feed = Feed()

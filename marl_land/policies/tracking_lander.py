@@ -52,12 +52,12 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    track lost near a site, from a box of any score whose drone is down on that site
    (``rebirth_on_site``). A track lost low near a site (its drone was landing there) is followed up
    (``reacquire``): seen steeply, the drone backs away along its line of sight until the site lies
-   ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``), since a landed drone
-   seen steeply sits at the image's bottom edge, where the detector's confidence drops under the
-   paper's 0.5; seen from farther than ``reacquire_distance`` (off by default), where a landed Tello
-   is small, it comes that close and descends to the same view. It waits there. A drone seen
-   only at the image's side edge, its box cut and never measured, makes it turn towards that side while
-   it waits (``turn_to_cut``).
+   ``reacquire_depression`` below the horizon (at most ``reacquire_max_back``, then it descends for
+   the rest: ``reacquire_descend``), since a landed drone seen steeply sits at the image's bottom edge,
+   cut by it or where the detector's confidence drops under the paper's 0.5; seen from farther than
+   ``reacquire_distance`` (off by default), where a landed Tello is small, it comes that close and
+   descends to the same view. It waits there. A drone seen only at the image's side edge, its box cut
+   and never measured, makes it turn towards that side while it waits (``turn_to_cut``).
 
 **Several drones to wait for** (a world with more than two drones: :class:`LanderSpec.higher_sites` names
 K of them): up to K tracks, one per drone seen. On each new frame the tracks take their nearest
@@ -227,6 +227,13 @@ class TrackingLanderParams(AvoidingLanderParams):
     """The farthest it backs away from where it waits, m: it has no rear view, and a lower-priority drone
     may wait behind it (in ``three_drones`` Level II, sent 1.3 m back towards the 14 deg view of Level I's
     pad, came within 0.26 m of Level III)."""
+    reacquire_descend: bool = True
+    """Where backing away stops at ``reacquire_max_back`` and the site still lies steeper than
+    ``reacquire_depression``, also descend there until it does not (not under ``reacquire_min_height``).
+    In ``compare_stress`` seed 9000 Level II waited 0.8 m from Level I's pad at 0.73 m: backed away 0.6 m,
+    it still saw the landed Level I's box cut by the image's bottom border, measured it by its size alone
+    (gear 0.12-0.18 m up: not down) and decided 48 s after the touch-down. False: hover at the capped
+    back-off."""
     turn_to_cut: bool = True
     """While waiting, a box cut by a side border that no track takes (a drone at the image's edge, never
     measured), with no drone being tracked, turns the drone towards it by ``turn_step``, again while it
@@ -693,7 +700,8 @@ class TrackingLander(AvoidingLander):
 
         Seen steeper than ``reacquire_depression``, it backs away along its line of sight at its height
         (at most ``reacquire_max_back``: the drone has no rear view, and a lower-priority drone may hover
-        behind it). Farther than ``reacquire_distance``, it comes that close (at most
+        behind it); still too steep there, it also descends until it is not (``reacquire_descend``, not
+        under ``reacquire_min_height``). Farther than ``reacquire_distance``, it comes that close (at most
         ``reacquire_max_closer``, never within ``reacquire_clearance`` of another higher-priority drone's
         site or of a drone it tracks in flight) and descends until the site lies ``reacquire_depression``
         below the horizon (not under ``reacquire_min_height``); it climbs back to ``cruise_height`` for the
@@ -713,7 +721,14 @@ class TrackingLander(AvoidingLander):
         tan_view = math.tan(p.reacquire_depression)
         if drop / distance > tan_view:  # too steep: back away
             move = unit * min(drop / tan_view - distance, p.reacquire_max_back)
-            self.reacquire_at, self.reacquire_height_at = self._inside_area(self.position[:2] + move), None
+            at = self._inside_area(self.position[:2] + move)
+            height = None
+            camera_at = float(np.linalg.norm(at + (camera[:2] - self.position[:2]) - spot))
+            if p.reacquire_descend and drop > camera_at * tan_view + 1e-6:  # capped: still steep there
+                # The height sensor reads the body's height; the camera sits (drop - height) above that.
+                low = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.height))
+                height = low if low < self.height else None
+            self.reacquire_at, self.reacquire_height_at = at, height
             return
         if p.reacquire_distance is None or distance <= p.reacquire_distance:
             return
