@@ -685,7 +685,9 @@ class GLScene:
                     vao.render(instances=len(members))
             # RGBA is Mesa's fast read path (RGB converts pixel by pixel: ~0.25 ms more at 480x360).
             rgba = np.frombuffer(fbo.read(components=4, attachment=0, alignment=1), np.uint8)
-            rgb = np.ascontiguousarray(rgba.reshape(height, width, 4)[:, :, :3])
+            # cv2 drops the alpha channel with SIMD: numpy's strided 4-to-3 copy took 20x as long (5.2 against
+            # 0.21 ms at 480x360, one thread each), more than the draw itself on llvmpipe.
+            rgb = cv2.cvtColor(rgba.reshape(height, width, 4), cv2.COLOR_RGBA2RGB)
             mask = None
             if segmentation:
                 raw = np.frombuffer(fbo.read(components=1, attachment=1, dtype="i4", alignment=1), np.int32)
