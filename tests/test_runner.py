@@ -206,18 +206,20 @@ def test_bad_workers_is_one_error_line_exit_2(
 
 
 def _threads_seen() -> dict[str, Any]:
-    """Pool task: what a worker process runs with (imports torch only now, as an episode would)."""
+    """Pool task: what a worker process runs with (imports torch and cv2 only now, as an episode would)."""
+    import cv2
     import torch
 
     return {
         "pid": os.getpid(),
         "torch": torch.get_num_threads(),
+        "cv2": cv2.getNumThreads(),
         **{k: os.environ.get(k) for k in THREAD_ENV},
     }
 
 
 @pytest.mark.slow
-def test_pool_workers_run_torch_blas_and_llvmpipe_single_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_pool_workers_run_torch_blas_llvmpipe_and_opencv_single_threaded(monkeypatch: pytest.MonkeyPatch):
     # The caller's settings, meant for one process, are what a worker would inherit without the initializer.
     for name in THREAD_ENV:
         monkeypatch.setenv(name, "4")
@@ -225,7 +227,7 @@ def test_pool_workers_run_torch_blas_and_llvmpipe_single_threaded(monkeypatch: p
         seen = [f.result() for f in [pool.submit(_threads_seen) for _ in range(2)]]
     for worker in seen:
         assert worker["pid"] != os.getpid()
-        assert worker["torch"] == 1 and worker["LP_NUM_THREADS"] == "1"
+        assert worker["torch"] == 1 and worker["cv2"] == 1 and worker["LP_NUM_THREADS"] == "1"
         assert {k: worker[k] for k in THREAD_ENV} == THREAD_ENV
     assert all(os.environ[k] == "4" for k in THREAD_ENV)  # this process keeps its own threads
     # The Ray backend's tasks get the same environment (one helper, not a copy); it imports Ray lazily.

@@ -20,9 +20,10 @@ THREAD_ENV: dict[str, str] = {
     "MKL_NUM_THREADS": "1",  # MKL's BLAS (torch on x86)
     "OPENBLAS_NUM_THREADS": "1",  # numpy's BLAS (read when numpy is imported)
     "LP_NUM_THREADS": "1",  # Mesa llvmpipe's rasteriser threads (read when a software GL context is made)
+    "OPENCV_FOR_THREADS_NUM": "1",  # OpenCV's parallel_for pool (colour conversions; read when cv2 loads)
 }
-"""Environment of every worker process: one thread each for OpenMP, BLAS and llvmpipe. It overrides the
-caller's values: those are meant for one process, not for one per core."""
+"""Environment of every worker process: one thread each for OpenMP, BLAS, llvmpipe and OpenCV. It overrides
+the caller's values: those are meant for one process, not for one per core."""
 
 
 def usable_cores() -> int:
