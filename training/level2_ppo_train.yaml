@@ -17,6 +17,8 @@ time_limit_s: 1800            # s: wall-clock cap; both shipped trainings ran si
 # A fine-tune: from scratch under stress, 65k decisions (55 min a core) learned to hover to the time limit
 # (never landing is safe); the unstressed model (weights/level2_ppo_unstressed.zip, its model card) lands.
 init_model: weights/level2_ppo_unstressed.zip
+# The shipped weights took two runs of this file (model card): as it is, then from that run's model
+# (init_model: its zip) with --seed 1 --time-limit 5400.
 n_envs: 2                     # env i starts from seed + i (the eval env from seed + 99991)
 vec_env: supersuit            # supersuit (PettingZoo ParallelEnv -> SuperSuit -> SB3), subproc or dummy
 num_cpus: 1                   # supersuit: worker processes, 0/1 (in this process) or n_envs (one per core)
