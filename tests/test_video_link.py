@@ -352,3 +352,20 @@ def test_blur_keeps_shape_dtype_and_range(omega, exposure: float, channels: int,
     out = motion_blur(img, np.array(omega), np.array([[40.0, 0, 20], [0, 40.0, 15], [0, 0, 1]]), exposure)
     assert out.shape == img.shape and out.dtype == np.uint8
     assert out.min() >= img.min() and out.max() <= img.max()
+
+
+def test_send_can_decide_a_frames_fate_without_changing_the_others() -> None:
+    """``lost=True`` / ``False`` overrides the loss model for that frame only: the model's stream is still
+    drawn, so every other frame keeps the fate the seed gives it (the detector's dataset relies on it)."""
+    spec = VideoLinkSpec(bitrate_kbps=None, drop_prob=0.3, burst_prob=0.0)
+    frames = [texture(k, (160, 120)) for k in range(40)]
+    free = stream(link(spec, render=(160, 120)), frames)
+    dropped = next(k for k, o in enumerate(free) if o is None)
+    kept = next(k for k, o in enumerate(free) if o is not None and k != dropped)
+    vl = link(spec, render=(160, 120))
+    forced = {dropped: False, kept: True}
+    out = [vl.send(f, lost=forced.get(k)) for k, f in enumerate(frames)]
+    assert out[dropped] is not None and out[kept] is None
+    assert [o is None for k, o in enumerate(out) if k not in forced] == [
+        o is None for k, o in enumerate(free) if k not in forced
+    ]

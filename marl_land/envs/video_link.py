@@ -118,12 +118,15 @@ class VideoLink:
         if self.bit_rate is not None:
             self._enc, self._dec = self._codec()
 
-    def send(self, image: np.ndarray) -> tuple[np.ndarray, float] | None:
+    def send(self, image: np.ndarray, lost: bool | None = None) -> tuple[np.ndarray, float] | None:
         """Pass the next captured frame through the link.
 
         Args:
             image: (H, W, C) uint8 at the render size, C = 1 (mono) or 3 (RGB); frames in capture order,
                 one every ``1 / rate_hz`` s.
+            lost: ``True`` or ``False`` decides whether this frame is lost instead of the loss model (whose
+                stream is still drawn, so the other frames' fates stay those of the seed): the detector's
+                dataset loses a chosen frame to show error concealment (:mod:`marl_land.detection.dataset`).
 
         Returns:
             ``None`` if the frame is lost, else (the received image, same shape and dtype -- without the
@@ -142,7 +145,8 @@ class VideoLink:
             raise ValueError(f"expected a ({h}, {w}, 1 or 3) uint8 image, got {image.shape} {image.dtype}")
         capture = self._index / self.rate_hz
         self._index += 1
-        lost = self._draw_loss()
+        drawn = self._draw_loss()
+        lost = drawn if lost is None else bool(lost)
         # Drawn for every frame, lost or not, so that one frame's fate does not shift the next one's delay.
         jitter = self.spec.jitter * float(self._delay_rng.standard_normal())
 
