@@ -178,6 +178,8 @@ def _cmd_detector_dataset(args: argparse.Namespace) -> int:
         renderers=tuple(r.strip() for r in args.renderers.split(",") if r.strip()),
         distractor_shapes=args.distractor_shapes,
         tello_fraction=args.tello_fraction,
+        pad_view_fraction=args.pad_view_fraction,
+        link_fraction=args.link_fraction,
     )
     out = Path(args.out)
     summary = generate(cfg, out, workers=args.workers, progress=not args.json)
@@ -324,6 +326,20 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         help="fraction of frames with a Tello (class 1), alone or with Level I (default 0: Level I only)",
+    )
+    ds.add_argument(
+        "--pad-view-fraction",
+        type=float,
+        default=0.0,
+        help="fraction of frames that are hard negatives: Level I's empty pad seen from Level II's side "
+        "(default 0)",
+    )
+    ds.add_argument(
+        "--link-fraction",
+        type=float,
+        default=0.0,
+        help="fraction of frames delivered through the Tello's H.264 video link after a short camera "
+        "motion, half of them after lost frames (default 0)",
     )
     ds.add_argument("--json", action="store_true")
     ds.set_defaults(func=_cmd_detector_dataset)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from marl_land.detection.dataset import DatasetConfig, generate
+from marl_land.perception.apriltag import TagDetector
 
 CFG = DatasetConfig(n_images=12, seed=5, split="val", negative_fraction=0.25)
 
@@ -213,3 +214,52 @@ def test_an_image_whose_first_camera_pose_shows_no_placement_gets_another(tmp_pa
     assert sample["tello_box"] is not None
     labels = (tmp_path / "labels" / "train" / "000112.txt").read_text().splitlines()
     assert sorted(int(line.split()[0]) for line in labels) == [0, 1]  # Level I and the Tello, labelled
+
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(float) - b.astype(float)) ** 2))
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
+
+
+def test_link_frames_keep_the_labels_and_lost_frames_smear_more_than_coded_ones(one_worker, tmp_path):
+    """Through the video link the scene is the same (labels byte for byte), the pixels are the codec's:
+    close to the render after a clean run of frames, smeared by concealment after lost ones."""
+    out, _ = one_worker
+    summary = generate(
+        DatasetConfig(**{**CFG.__dict__, "link_fraction": 1.0}), tmp_path / "l", workers=1, progress=False
+    )
+    assert summary["link"]["coded"] >= 2 and summary["link"]["lost"] >= 2
+    assert summary["link"]["coded"] + summary["link"]["lost"] == CFG.n_images
+    coco = json.loads((tmp_path / "l" / "annotations" / "val.json").read_text())
+    quality: dict[str, list[float]] = {"coded": [], "lost": []}
+    for img in coco["images"]:
+        name = f"{img['id']:06d}.txt"
+        assert (tmp_path / "l" / "labels" / "val" / name).read_text() == (
+            out / "labels" / "val" / name
+        ).read_text()
+        clean, linked = (cv2.imread(str(root / img["file_name"])) for root in (out, tmp_path / "l"))
+        quality[img["link"]].append(_psnr(clean, linked))
+    assert min(quality["coded"]) > 30.0  # H.264 at the Tello's bitrate is faithful on a clean run
+    assert np.median(quality["lost"]) < np.median(quality["coded"]) - 3.0
+
+
+def test_pad_views_are_negatives_that_show_level1s_empty_pad(tmp_path):
+    """The hard negatives: Level I out of view, its pad's tag (id 6) in view, decodable in many frames (a
+    randomised frame rarely shows it)."""
+    cfg = DatasetConfig(**{**CFG.__dict__, "n_images": 8, "pad_view_fraction": 1.0})
+    summary = generate(cfg, tmp_path / "p", workers=1, progress=False)
+    assert summary["negatives"] == 8 and summary["pad_views"] == 8 and summary["positives"] == 0
+    coco = json.loads((tmp_path / "p" / "annotations" / "val.json").read_text())
+    assert all(img["pad_view"] for img in coco["images"]) and coco["annotations"] == []
+    tags = TagDetector()
+    decoded = [
+        any(t.id == 6 for t in tags.detect(cv2.imread(str(tmp_path / "p" / img["file_name"]))))
+        for img in coco["images"]
+    ]
+    assert sum(decoded) >= 3  # measured: 3 of 8 (a small, foreshortened tag does not always decode)
+
+
+@pytest.mark.parametrize("field", ["pad_view_fraction", "link_fraction"])
+def test_bad_hard_example_fractions_name_the_field(field):
+    with pytest.raises(ValueError, match=field):
+        DatasetConfig(**{field: 1.5})

@@ -14,6 +14,15 @@ paper labelled real frames by hand, Section II-B). Each image is rendered by Lev
   ``distractor_shapes="per_image"``), and camera noise, blur and exposure;
 * the renderer (``renderers``: the world's ``auto`` by default, or a mix such as ``gl`` and ``tiny``
   drawn per image), recorded per image in the COCO file;
+* for ``pad_view_fraction`` of the frames (hard negatives), Level I's pad with Level I out of view, seen by
+  a level camera 0.2-1.8 m up on the start side, as Level II sees it before Level I arrives: the pad's
+  tag on its white square is the false positive the mission-like positives (Level I on its pad) teach;
+* for ``link_fraction`` of the frames, the picture as a flight delivers it through the Tello's video link
+  (:mod:`marl_land.envs.video_link`, the documented H.264 bitrate): the last of :data:`LINK_FRAMES`
+  frames rendered along a short camera motion that ends at the image's pose, coded in order after a key
+  frame; in half of them a burst of 1-3 earlier frames is lost, so that the rest decode against missing
+  references and the decoder's error concealment smears them, as after a Wi-Fi dropout (the labels are
+  the last frame's scene, the truth the runner scores against);
 * for ``tello_fraction`` of the frames (a random stream of its own, so ``0``, the default, reproduces the
   datasets made before the option existed), a Tello (``worlds/models/tello.urdf``, class 1) seen by a
   level camera: flying 0.3-2 m up at 0.5-4 m, or resting on the floor or on a landing zone; alone (Level I
@@ -52,8 +61,9 @@ import numpy as np
 import pybullet as p
 from tqdm import tqdm
 
-from marl_land.config import load_world
+from marl_land.config import VideoLinkSpec, load_world
 from marl_land.detection.yolo_config import CLASS_NAMES
+from marl_land.envs.video_link import VideoLink
 from marl_land.sim.airframe import Airframe
 from marl_land.sim.camera import Camera, ImageEffects, Lighting, apply_image_effects
 from marl_land.sim.quadrotor import Quadrotor
@@ -64,6 +74,11 @@ __all__ = ["CLASS_NAMES", "TELLO_CLASS", "DatasetConfig", "Sample", "generate"]
 
 TELLO_CLASS = 1
 """The Tello's class (:data:`CLASS_NAMES`: class ``i`` of the YOLO labels is COCO category ``i + 1``)."""
+LINK_FRAMES = 8
+"""Frames coded per video-link image (``link_fraction``): a key frame, then P-frames up to the image."""
+LINK_SPEED, LINK_YAW_RATE = 0.4, 0.6
+"""Largest camera speed (m/s) and yaw rate (rad/s) over a video-link image's frames: Level II's cruise
+speed and a turn towards the board."""
 _TRIES, _ROUNDS = 50, 5
 """Placements tried per camera pose, and camera poses per image, before an image fails."""
 
@@ -97,6 +112,16 @@ class DatasetConfig:
     distractor_shapes: str = "pool"
     """``"pool"``: the distractors are a fixed pool of shapes drawn from the seed, placed and coloured per
     image; ``"per_image"``: each image draws its own shapes (kind, size) too, so no shape recurs."""
+    pad_view_fraction: float = 0.0
+    """Fraction of the frames that are negatives of Level I's empty pad seen from Level II's side (a level
+    camera 0.2-1.8 m up, 0.8-4 m away on the start side, heading at the pad give or take 30 deg; Level I out
+    of view): before Level I arrives or after it has taken off, Level II looks at the pad's tag alone.
+    Drawn from a separate random stream, so ``0`` reproduces the datasets made before the option existed;
+    a frame with a Tello is never one of them."""
+    link_fraction: float = 0.0
+    """Fraction of the frames passed through the Tello's video link as in flight (module docstring): H.264
+    at the documented bitrate after a short camera motion, half of them after a burst of lost frames (drawn
+    from a separate random stream, so ``0`` reproduces the datasets made before the option existed)."""
     tello_fraction: float = 0.0
     """Fraction of the frames showing a Tello (class 1), seen by a level camera (drawn from a separate
     random stream, so ``0`` reproduces datasets made before the option existed)."""
@@ -115,7 +140,13 @@ class DatasetConfig:
             raise ValueError(f"n_images must be >= 1, got {self.n_images}")
         if not 0.0 <= self.mission_fraction <= 1.0:
             raise ValueError(f"mission_fraction must be in [0, 1], got {self.mission_fraction}")
-        for name in ("tello_fraction", "tello_with_level1", "tello_rest_fraction"):
+        for name in (
+            "pad_view_fraction",
+            "link_fraction",
+            "tello_fraction",
+            "tello_with_level1",
+            "tello_rest_fraction",
+        ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not 0 < self.tello_distance[0] < self.tello_distance[1]:
@@ -163,6 +194,11 @@ class Sample:
     tello_visible_px: int = 0
     tello_truncated: bool = False
     tello_distance_m: float | None = None
+    pad_view: bool = False
+    """A hard negative of Level I's empty pad (``pad_view_fraction``)."""
+    link: str = ""
+    """How the image was delivered (``link_fraction``): ``""`` rendered, ``"coded"`` through the H.264 link,
+    ``"lost"`` through the link after a burst of lost frames (error concealment)."""
 
 
 class _Renderer:
@@ -191,6 +227,7 @@ class _Renderer:
         }
         self.renderer_names = [resolve_renderer(r) for r in cfg.renderers]
         self.level1 = w.drones["level_1"].body_id
+        self.pad_tag = w.pad_tag_bodies["level_1"]
         self.bottom = w.drones["level_1"].airframe.bottom
         # Level II carries the camera but must not appear in its own images.
         p.resetBasePositionAndOrientation(
@@ -219,6 +256,11 @@ class _Renderer:
                 for d in w.spec.drones.values()
                 if d.site.kind == "zone"
             ]
+        # The Tello's video link at the documented figures, without random loss (the lost frame is chosen)
+        # or delay (a still image has none); the bitrate refers to the nominal size, as in flight.
+        video = VideoLinkSpec(drop_prob=0.0, burst_prob=0.0, latency=0.0, jitter=0.0)
+        spec2 = w.spec.drones["level_2"].camera
+        self.link = VideoLink(video, self.camera.intrinsics.size, i.size, spec2.rate_hz)
         # Half the field of view's tangents (horizontal, vertical) at the render size.
         self.tan_half = (self.size[0] / 2 / self.K[0, 0], self.size[1] / 2 / self.K[1, 1])
 
@@ -264,6 +306,11 @@ class _Renderer:
         tello_rng = np.random.default_rng([cfg.seed, index, 3])
         tello = self.tello is not None and tello_rng.uniform() < cfg.tello_fraction
         T_body = self._camera_body_pose(rng)
+        # The empty pad's own stream (drawn after the Tello's: a Tello frame is never a pad view).
+        pad_rng = np.random.default_rng([cfg.seed, index, 4])
+        pad_view = not tello and pad_rng.uniform() < cfg.pad_view_fraction
+        if pad_view:
+            T_body = self._view_of(pad_rng, self._pad_top())
         if tello:
             with_level1 = bool(tello_rng.uniform() < cfg.tello_with_level1)
             r = tello_rng.uniform()
@@ -284,11 +331,17 @@ class _Renderer:
         negative = rng.uniform() < cfg.negative_fraction
         if tello:
             negative = not with_level1  # a Tello alone: Level I out of view
+        negative = negative or pad_view
         mission = mission and not negative
         tello_found: tuple[tuple[float, float, float, float], tuple[int, int, int, int]] | None = None
         tello_visible, tello_distance = 0, None
         for attempt in range(_TRIES * _ROUNDS):
-            if attempt and attempt % _TRIES == 0 and not mission:
+            if pad_view and attempt:
+                # The last view hid the pad's tag (a distractor in front of it): another view, new scenery.
+                T_body = self._view_of(pad_rng, self._pad_top())
+                T_cam = self.camera.T_world_camera(T_body)
+                self._scenery(rng, T_cam, extra_rng)
+            elif attempt and attempt % _TRIES == 0 and not mission:
                 # A camera pose from which no placement shows what the image needs (a level camera the
                 # floor Tello never enters, say): draw another. Only after a whole round of tries, so that
                 # every image the first round finds stays as it was.
@@ -318,6 +371,8 @@ class _Renderer:
                 tello_visible, tello_found = self._visible(seg, self.tello)
                 if tello_found is None:
                     continue
+            if pad_view and self._visible(seg, self.pad_tag)[1] is None:
+                continue  # a pad view shows the pad's tag (the small-instance rule's size, at least)
             if negative and n_px == 0:
                 box, visible = None, 0
                 break
@@ -334,6 +389,10 @@ class _Renderer:
             exposure=float(rng.uniform(0.65, 1.35)),
         )
         image = apply_image_effects(image, effects, rng)
+        link_rng = np.random.default_rng([cfg.seed, index, 5])
+        link = ""
+        if link_rng.uniform() < cfg.link_fraction:
+            image, link = self._through_link(link_rng, camera, T_body, lighting, effects, image)
         name = f"{index:06d}"
         cv2.imwrite(
             str(out_dir / "images" / cfg.split / f"{name}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
@@ -356,8 +415,45 @@ class _Renderer:
             index, f"images/{cfg.split}/{name}.png", width, height, box, visible, truncated,
             None if negative else round(distance, 3), renderer, tello_box,
             tello_visible if tello_box is not None else 0, tello_truncated,
-            None if tello_distance is None else round(tello_distance, 3),
+            None if tello_distance is None else round(tello_distance, 3), pad_view, link,
         )  # fmt: skip
+
+    def _through_link(
+        self,
+        rng: np.random.Generator,
+        camera: Camera,
+        T_body: np.ndarray,
+        lighting: Lighting,
+        effects: ImageEffects,
+        image: np.ndarray,
+    ) -> tuple[np.ndarray, str]:
+        """``image`` (the frame at ``T_body``, effects applied) as the video link delivers it after
+        :data:`LINK_FRAMES` - 1 frames along a straight camera motion and a turn (the scene stands still);
+        in half the draws a burst of 1-3 of the middle frames is lost (never the first or the last).
+        Returns the image and :attr:`Sample.link`."""
+        dt = 1.0 / self.link.rate_hz
+        v = rng.uniform(-1.0, 1.0, 3) * (1.0, 1.0, 0.3)
+        v *= LINK_SPEED * rng.uniform() / max(float(np.linalg.norm(v)), 1e-9)
+        yaw_rate = rng.uniform(-LINK_YAW_RATE, LINK_YAW_RATE)
+        start, n_lost = int(rng.integers(1, LINK_FRAMES - 3)), int(rng.integers(1, 4))
+        lost = range(start, start + n_lost) if rng.uniform() < 0.5 else range(0)
+        self.link.reset(rng)
+        out: np.ndarray | None = None
+        for k in range(LINK_FRAMES):
+            back = (LINK_FRAMES - 1 - k) * dt  # s before the image's frame
+            if back == 0.0:
+                frame = image
+            else:
+                T = T_body.copy()
+                c, s = math.cos(-yaw_rate * back), math.sin(-yaw_rate * back)
+                T[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ T_body[:3, :3]
+                T[:3, 3] = T_body[:3, 3] - v * back
+                frame = apply_image_effects(camera.render(T, lighting), effects, rng)
+            got = self.link.send(frame, lost=k in lost)
+            out = None if got is None else got[0]
+        # The last frame is never the lost one, and the key frame (the first) always decodes.
+        assert out is not None
+        return out, "lost" if len(lost) else "coded"
 
     def _visible(
         self, seg: np.ndarray, body: int
@@ -457,6 +553,11 @@ class _Renderer:
         cam = np.array([target[0] + d * math.cos(bearing), target[1] + d * math.sin(bearing), h])
         yaw = math.atan2(target[1] - cam[1], target[0] - cam[0]) + rng.uniform(-0.5, 0.5)
         return self._body_pose(cam, (math.radians(rng.uniform(-5, 5)), math.radians(rng.uniform(-8, 8)), yaw))
+
+    def _pad_top(self) -> np.ndarray:
+        """The centre of the top of Level I's pad, world frame, m."""
+        pad = self.world.spec.site("level_1")
+        return np.array([pad.position[0], pad.position[1], pad.position[2] + pad.thickness])
 
     def _mission_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         """Level I on or over its pad and a level camera looking roughly at it from the start side, as
@@ -593,6 +694,10 @@ def generate(
             {q: round(float(np.quantile(boxes[:, 3], q / 100)), 1) for q in (5, 50, 95)} if len(boxes) else {}
         ),
     }
+    if cfg.pad_view_fraction > 0:
+        summary["pad_views"] = sum(s["pad_view"] for s in samples)
+    if cfg.link_fraction > 0:
+        summary["link"] = {k: sum(s["link"] == k for s in samples) for k in ("coded", "lost")}
     if cfg.tello_fraction > 0:  # ``positives`` counts Level I's boxes, these the Tello's
         heights = np.array([s["tello_box"][3] for s in samples if s["tello_box"] is not None])
         summary["tello"] = int(tellos)
@@ -610,7 +715,7 @@ def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -
     for s in samples:
         images.append(
             {"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"],
-             "renderer": s["renderer"]}
+             "renderer": s["renderer"], "pad_view": s["pad_view"], "link": s["link"]}
         )  # fmt: skip
         for category, prefix in ((1, ""), (1 + TELLO_CLASS, "tello_")):
             if s[f"{prefix}box"] is None:
