@@ -260,3 +260,51 @@ def test_emulated_fixes_follow_the_tags_in_view(spec):
     lander.truth_rotation = facing
     lander.truth_position = np.array([0.0, 4.5 - 12.0, 1.1])
     assert lander.tags_detectable() == 0
+
+
+def test_emulated_detector_sees_the_empty_pad_only_through_the_video_link(spec, world):
+    """The pad false positives (issue 16's rendered finding): on the pad's projected box, at the fitted
+    rate per frame, only with the video link on and only while Level I is not on the pad."""
+    import dataclasses
+
+    from marl_land.baseline.emulated import FIT, EmulatedLander, pad_top_corners
+    from marl_land.detection.boxes import box_iou
+    from marl_land.geometry import rpy_to_matrix
+
+    errors = dataclasses.replace(
+        FIT,
+        fp_rate=0.0,
+        fp_rate_out_of_view=0.0,
+        fp_rate_link=0.0,
+        fp_rate_out_of_view_link=0.0,
+        fp_rate_pad=0.5,
+    )
+    lander = EmulatedLander(
+        spec, LearnedLanderParams(), errors=errors, rng=np.random.default_rng(3), policy=lambda f: np.zeros(3)
+    )
+    lander.reset(0)
+    lander.pad_corners = pad_top_corners(world)
+    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, math.pi / 2])  # facing the board, the pad ahead
+    lander.truth_position = np.array([0.6, 1.5, 0.6])  # Level II's start, 0.6 m up
+    pad = lander.pad_box()
+    assert pad is not None and pad[3] > 10
+    lander.truth_box = None
+    lander.video_link = False
+    assert all(lander.detect({}, True) == [] for _ in range(50))  # no link: none added
+    lander.video_link = True
+    counts = []
+    for _ in range(2000):
+        boxes = lander.detect({}, True)
+        counts.append(len(boxes))
+        assert all(box_iou([b], [pad])[0, 0] > 0.3 for b, _ in boxes)
+    assert abs(np.mean(counts) - 0.5) < 0.05  # Poisson mean 0.5: the sd of the mean is 0.016
+    lander.truth_box = pad  # Level I resting on its pad: the pad is not empty, the one box is the hit
+    assert all(len(lander.detect({}, True)) <= 1 for _ in range(50))
+    lander.truth_box = None
+    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # the pad behind the camera
+    assert lander.pad_box() is None and all(lander.detect({}, True) == [] for _ in range(50))
+    # Elsewhere than on the pad, the link's own false-positive rate replaces the one fitted without it.
+    lander.errors = dataclasses.replace(errors, fp_rate_out_of_view_link=0.5)
+    assert np.mean([len(lander.detect({}, True)) for _ in range(2000)]) == pytest.approx(0.5, abs=0.05)
+    lander.video_link = False
+    assert all(lander.detect({}, True) == [] for _ in range(50))

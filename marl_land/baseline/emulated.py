@@ -46,6 +46,16 @@ the rule's path); ``--rows FILE`` summarises saved records.
   20 px high. Hits: centre error mean (1.06, -1.48) px, std (2.69, 1.92) px; relative size error mean
   (-0.047, -0.016), std (0.061, 0.136); confidence 0.994 +- 0.035. False positives 0.0038 per frame with
   Level I in view, 0.0017 without (median height 23.8 px, confidence 0.692).
+* With the video link (the documented sensors; records ``python -m marl_land.baseline.fit --experiment
+  compare_stress --episodes 3 --seed 9600 --level2 level2_ppo --save ppo.json`` and ``--seed 9700 --level2
+  level2_paper_rule --save paper.json``, both summarised together with ``--rows both.json --pad``: 6
+  stressed episodes, 5533 airborne frames) false positives are far more frequent: 0.0221 per frame with
+  Level I out of view (without the link 0.0017) and 0.0072 with it in view, plus **Level I's empty pad**:
+  0.0385 per frame on the pad's box while it is in view at 40 px high or more (364 frames; 1 in 1126
+  smaller views), nearly all from the learned lander's close, low views (0.5-0.6 m up, 1.5-2 m away).
+  The error concealment after lost frames smears the picture; the tag on its white square is what the
+  detector then takes for Level I. A policy that reads "Level I seen" from one box is fooled by them
+  (``agents/weights/MODEL_CARD_level2_ppo.md``).
 * The emulator's true box is ``projected_box`` (collision bounds), the fit's the segmentation mask's:
   ``python -m marl_land.baseline.fit --boxes`` (153 frames of a scripted flight, latency 0) gives the
   projected minus the mask centre (2.39, 3.27) +- (2.66, 2.97) px and the size ratio (1.107, 1.23); the
@@ -90,14 +100,15 @@ from marl_land.config import (
     NonNegFloat,
     RewardSpec,
     ScenarioSpec,
+    WorldSpec,
     _as_range,
     load_agent,
     load_experiment,
     validate_params,
 )
-from marl_land.detection.boxes import touches_border
+from marl_land.detection.boxes import box_iou, touches_border
 from marl_land.envs.landing import LandingEnv
-from marl_land.geometry import pose, quaternion_to_matrix, tag_edges_in_view
+from marl_land.geometry import pinhole, pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
 from marl_land.policies.registry import lander_spec
@@ -115,6 +126,15 @@ __all__ = [
 
 OBS_LIMIT = 10.0
 """The features are clipped to +- this (they are O(1) by construction)."""
+PAD_CLEAR_IOU = 0.1
+"""Level I's true box overlaps its pad's box less than this: the pad is empty (a pad false positive is
+possible). Level I on or low over its pad overlaps it more."""
+PAD_FP_MIN_PX = 40.0
+"""The pad gives false positives when its box is at least this high, px (a close, low view: see
+``fp_rate_pad``'s fit)."""
+PAD_HIT_IOU = 0.3
+"""A kept box on the pad: IoU with the pad's box at least this (the fit's rule; a pad false positive covers
+the tag and part of its square, not always the whole tile)."""
 
 
 @dataclass(frozen=True)
@@ -146,6 +166,18 @@ class PerceptionErrors:
         fp_rate: false-positive boxes per frame with Level I in view (Poisson mean), placed within one box
             size of Level I's box (poorly localised detections).
         fp_rate_out_of_view: the same with Level I out of view, placed anywhere in the image.
+        fp_rate_link: ``fp_rate`` when Level II's frames come through the video link (the documented
+            sensors): its error concealment after lost frames smears pictures into shapes the detector takes
+            for Level I.
+        fp_rate_out_of_view_link: ``fp_rate_out_of_view`` with the video link (false positives elsewhere than
+            on the pad).
+        fp_rate_pad: false-positive boxes per frame ON LEVEL I'S EMPTY PAD (Poisson mean) while the pad is
+            in view close (its projected box at least :data:`PAD_FP_MIN_PX` high) and Level I's true box is
+            not on it, when Level II's frames come through the video link (the documented sensors): the
+            detector takes the pad's tag on
+            its white square, smeared by the link's error concealment, for Level I. Placed on the pad's
+            projected box with a hit's errors. Without the link none are added (``fp_rate_out_of_view``'s fit,
+            on flights without it, counts the pad's).
         fp_height_px: median height of a false positive, px (width the same).
         fp_conf: mean confidence of a false positive.
         truth_centre_offset: the emulator's true box (``projected_box``: the collision bounds' corners) minus
@@ -173,6 +205,9 @@ class PerceptionErrors:
     conf_std: float
     fp_rate: float
     fp_rate_out_of_view: float
+    fp_rate_link: float
+    fp_rate_out_of_view_link: float
+    fp_rate_pad: float
     fp_height_px: float
     fp_conf: float
     truth_centre_offset: tuple[float, float]
@@ -200,6 +235,9 @@ FIT = PerceptionErrors(
     conf_std=0.035,
     fp_rate=0.0038,
     fp_rate_out_of_view=0.0017,
+    fp_rate_link=0.0072,
+    fp_rate_out_of_view_link=0.0221,
+    fp_rate_pad=0.0385,
     fp_height_px=23.8,
     fp_conf=0.692,
     truth_centre_offset=(2.39, 3.27),
@@ -380,6 +418,10 @@ class EmulatedLander(LearnedLander):
         self.truth_position = np.zeros(3)
         self.truth_rotation = np.eye(3)
         self.truth_box: tuple[float, float, float, float] | None = None
+        self.pad_corners: np.ndarray | None = None
+        """Level I's pad top's corners, (4, 3) world frame, m, set by the env (None: no pad positives)."""
+        self.video_link = False
+        """Whether Level II's frames come through the video link this episode (set by the env)."""
         super().__init__(*args, **kwargs)
 
     def reset(self, seed: int | None = None) -> None:
@@ -409,6 +451,15 @@ class EmulatedLander(LearnedLander):
         edges = tag_edges_in_view(self.spec.tag_map, self.spec.K, self.spec.image_size, T)
         return sum(e >= self.errors.fix_min_edge_px for e in edges.values())
 
+    def pad_box(self) -> tuple[float, float, float, float] | None:
+        """PRIVILEGED: Level I's pad in the true camera's image, ``[x, y, w, h]`` px clipped to it (the
+        current pose: the frame's latency is neglected for the pad, which does not move), or None when out
+        of view, behind the camera or under 4 px high."""
+        if self.pad_corners is None:
+            return None
+        T = pose(self.truth_rotation, self.truth_position) @ self.spec.T_body_camera
+        return image_box(self.pad_corners, self.spec.K, self.spec.image_size, T)
+
     def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
         if not new_frame:
             return self.boxes
@@ -431,7 +482,11 @@ class EmulatedLander(LearnedLander):
                 h = mh * max(0.2, 1.0 + e.size_bias[1] + rng.normal(0.0, e.size_std[1]))
                 conf = float(np.clip(rng.normal(e.conf_mean, e.conf_std), self.params.conf_threshold, 1.0))
                 dets.append((np.array([cx, cy, w, h], np.float32), conf))
-        for _ in range(int(rng.poisson(e.fp_rate if tb is not None else e.fp_rate_out_of_view))):
+        if self.video_link:
+            rate = e.fp_rate_link if tb is not None else e.fp_rate_out_of_view_link
+        else:
+            rate = e.fp_rate if tb is not None else e.fp_rate_out_of_view
+        for _ in range(int(rng.poisson(rate))):
             s = e.fp_height_px * float(rng.uniform(0.5, 1.5))
             if tb is None:
                 cx, cy = rng.uniform(0, width), rng.uniform(0, height)
@@ -440,6 +495,19 @@ class EmulatedLander(LearnedLander):
             box = np.array([np.clip(cx, 0, width), np.clip(cy, 0, height), s, s], np.float32)
             conf = float(np.clip(rng.normal(e.fp_conf, 0.05), self.params.conf_threshold, 1.0))
             dets.append((box, conf))
+        pad = self.pad_box() if self.video_link and e.fp_rate_pad > 0 else None
+        if (
+            pad is not None
+            and pad[3] >= PAD_FP_MIN_PX
+            and (tb is None or box_iou([pad], [tb])[0, 0] < PAD_CLEAR_IOU)
+        ):
+            for _ in range(int(rng.poisson(e.fp_rate_pad))):
+                cx = pad[0] + rng.normal(0.0, e.centre_std[0])
+                cy = pad[1] + rng.normal(0.0, e.centre_std[1])
+                w = pad[2] * max(0.2, 1.0 + rng.normal(0.0, e.size_std[0]))
+                h = pad[3] * max(0.2, 1.0 + rng.normal(0.0, e.size_std[1]))
+                conf = float(np.clip(rng.normal(e.fp_conf, 0.05), self.params.conf_threshold, 1.0))
+                dets.append((np.array([cx, cy, w, h], np.float32), conf))
         self.boxes = sorted(dets, key=lambda d: -d[1])
         return self.boxes
 
@@ -507,6 +575,7 @@ class EmulatedLandingEnv(gym.Env):
         spec = lander_spec(agent_spec, self.env.world_spec, self.control_dt)
         self._err_rng = np.random.default_rng(0)
         self.lander = EmulatedLander(spec, params, errors=errors or FIT, rng=self._err_rng, policy=_no_policy)
+        self.lander.pad_corners = pad_top_corners(self.env.world_spec)
         if level1_stress is not None and not isinstance(level1_stress, Level1Stress):
             level1_stress = Level1Stress.model_validate(level1_stress)
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)
@@ -527,6 +596,7 @@ class EmulatedLandingEnv(gym.Env):
         self._err_rng.bit_generator.state = np.random.default_rng(episode_seed + 1).bit_generator.state
         self.level1.reset(self._err_rng)
         self.lander.reset(episode_seed)
+        self.lander.video_link = self.env.episode_world.drones["level_2"].sensors.video is not None
         self._obs, self._info, self._ep = obs, dict(infos), _Episode()
         features, _, done, _ = self._advance(None)
         assert not done, "the episode ended during the take-off"
@@ -623,6 +693,34 @@ class EmulatedLandingEnv(gym.Env):
 
     def close(self) -> None:
         self.env.close()
+
+
+def image_box(
+    points: np.ndarray, K: np.ndarray, image_size: tuple[int, int], T_world_camera: np.ndarray
+) -> tuple[float, float, float, float] | None:
+    """The box ``[x, y, w, h]`` (px, clipped to the image) of world ``points`` (N, 3) seen by a camera at
+    ``T_world_camera`` with ``K``; None when one is behind the camera or the clipped box is under 4 px
+    (as :func:`~marl_land.envs.sensors.projected_box` rules)."""
+    uv, depth = pinhole(K, T_world_camera, points)
+    if (depth <= 0.0).any():
+        return None
+    width, height = image_size
+    u0, v0 = np.clip(uv.min(0), -0.5, (width - 0.5, height - 0.5))
+    u1, v1 = np.clip(uv.max(0), -0.5, (width - 0.5, height - 0.5))
+    if u1 - u0 < 4.0 or v1 - v0 < 4.0:
+        return None
+    return (float(u0 + u1) / 2, float(v0 + v1) / 2, float(u1 - u0), float(v1 - v0))
+
+
+def pad_top_corners(world: WorldSpec) -> np.ndarray:
+    """Level I's pad top's four corners, (4, 3) world frame, m."""
+    pad = world.site("level_1")
+    (pw, pl), z = pad.size, pad.position[2] + pad.thickness
+    c, s = math.cos(pad.yaw), math.sin(pad.yaw)
+    return np.array(
+        [[pad.position[0] + c * dx - s * dy, pad.position[1] + s * dx + c * dy, z]
+         for dx in (-pw / 2, pw / 2) for dy in (-pl / 2, pl / 2)]
+    )  # fmt: skip
 
 
 def _no_policy(features: np.ndarray) -> np.ndarray:

@@ -345,6 +345,65 @@ def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
     }
 
 
+def pad_false_positives(rows: list[dict], agent: str = "level2_paper_rule", world: str = "paper_lab") -> dict:
+    """The emulator's pad false positives (``PerceptionErrors.fp_rate_pad``) from records of flights with the
+    video link: over the airborne new frames whose true camera pose sees Level I's pad large (projected
+    box at least ``PAD_FP_MIN_PX`` high, :func:`~marl_land.baseline.emulated.image_box`: a close, low view;
+    the smaller views, counted beside it, show almost none) while Level I's true box is not on it, the kept
+    boxes on the pad (IoU >= ``PAD_HIT_IOU`` with its box) per frame; beside it the other false positives
+    per frame with Level I out of view and in view (``fp_rate_out_of_view_link``, ``fp_rate_link``), and
+    the pad ones' confidence. ``agent`` gives the camera (its calibration and mount)."""
+    from marl_land.baseline.emulated import (
+        PAD_CLEAR_IOU,
+        PAD_FP_MIN_PX,
+        PAD_HIT_IOU,
+        image_box,
+        pad_top_corners,
+    )
+    from marl_land.config import load_agent, load_world
+    from marl_land.geometry import pose, quaternion_to_matrix
+    from marl_land.policies.registry import lander_spec
+
+    world_spec = load_world(world)
+    spec = lander_spec(load_agent(agent), world_spec, 1.0 / world_spec.physics.control_hz, "level_2")
+    corners = pad_top_corners(world_spec)
+    pad_frames = on_pad = other_out = out_frames = other_in = in_frames = small_frames = on_small = 0
+    conf: list[float] = []
+    for r in (r for r in rows if r["state"] != "takeoff" or r["height"] > 0.05):  # airborne, as summarise
+        T = pose(quaternion_to_matrix(r["quaternion"]), np.asarray(r["position"])) @ spec.T_body_camera
+        pad = image_box(corners, spec.K, spec.image_size, T)
+        truth = r["true_box"]
+        dets = [b for b, c in r["dets"] if truth is None or _iou(b, truth) < MATCH_IOU]  # false positives
+        hits_pad = [b for b in dets if pad is not None and _iou(b, pad) >= PAD_HIT_IOU]
+        if pad is not None and (truth is None or _iou(pad, truth) < PAD_CLEAR_IOU):
+            if pad[3] >= PAD_FP_MIN_PX:
+                pad_frames += 1
+                on_pad += len(hits_pad)
+                conf += [c for b, c in r["dets"] if any(b is h for h in hits_pad)]
+            else:
+                small_frames += 1
+                on_small += len(hits_pad)
+        if truth is None:
+            out_frames += 1
+            other_out += len(dets) - len(hits_pad)
+        else:
+            in_frames += 1
+            other_in += len(dets) - len(hits_pad)
+    return {
+        "airborne_frames": out_frames + in_frames,
+        "pad_in_view_frames": pad_frames,
+        "fp_on_pad": on_pad,
+        "fp_rate_pad": round(on_pad / pad_frames, 4) if pad_frames else None,
+        "pad_small_frames": small_frames,
+        "fp_on_small_pad": on_small,
+        "pad_fp_conf_mean": round(float(np.mean(conf)), 3) if conf else None,
+        "level1_out_of_view_frames": out_frames,
+        "fp_rate_out_of_view_not_pad": round(other_out / out_frames, 4) if out_frames else None,
+        "level1_in_view_frames": in_frames,
+        "fp_rate_in_view_not_pad": round(other_in / in_frames, 4) if in_frames else None,
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     """``python -m marl_land.baseline.fit [--experiment NAME] [--episodes N] [--seed S] [--json]``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -360,6 +419,9 @@ def main(argv: list[str] | None = None) -> None:
         "--fix-visibility", action="store_true", help="fit the geometric PnP-fix model (with --rows)"
     )
     ap.add_argument("--tag-sizes", action="store_true", help="only measure the smallest tag that decodes")
+    ap.add_argument(
+        "--pad", action="store_true", help="the false positives on Level I's empty pad (fp_rate_pad)"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.tag_sizes:
@@ -378,6 +440,8 @@ def main(argv: list[str] | None = None) -> None:
             json.dump(rows, fh)
     if args.fix_visibility:
         out = fix_visibility(rows)
+    elif args.pad:
+        out = pad_false_positives(rows, args.level2)
     else:
         from marl_land.config import load_experiment, load_world
 
