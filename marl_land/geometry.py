@@ -29,6 +29,7 @@ __all__ = [
     "MOUNT_TO_OPTICAL",
     "PAD_TAG_LIFT",
     "camera_mount",
+    "image_box",
     "pinhole",
     "scale_K",
     "invert_pose",
@@ -290,6 +291,27 @@ def pinhole(
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = uvw[:, :2] / uvw[:, 2:3]
     return uv, pc[:, 2]
+
+
+def image_box(
+    points_world: np.ndarray,
+    K: np.ndarray,
+    image_size: tuple[int, int],
+    T_world_camera: np.ndarray,
+    min_px: float = 4.0,
+) -> tuple[float, float, float, float] | None:
+    """The box ``[x, y, w, h]`` (centre form, px, clipped to the image's pixel edges) of world points
+    (N, 3, m) seen by a camera at ``T_world_camera`` with ``K``; None when a point is behind the camera or
+    the clipped box is under ``min_px`` wide or high."""
+    uv, depth = pinhole(K, T_world_camera, points_world)
+    if (depth <= 0.0).any():
+        return None
+    width, height = image_size
+    u0, v0 = np.clip(uv.min(0), -0.5, (width - 0.5, height - 0.5))
+    u1, v1 = np.clip(uv.max(0), -0.5, (width - 0.5, height - 0.5))
+    if u1 - u0 < min_px or v1 - v0 < min_px:
+        return None
+    return (float(u0 + u1) / 2, float(v0 + v1) / 2, float(u1 - u0), float(v1 - v0))
 
 
 def scale_K(K: np.ndarray, size: tuple[int, int], new_size: tuple[int, int]) -> np.ndarray:

@@ -108,7 +108,7 @@ from marl_land.config import (
 )
 from marl_land.detection.boxes import box_iou, touches_border
 from marl_land.envs.landing import LandingEnv
-from marl_land.geometry import pinhole, pose, quaternion_to_matrix, tag_edges_in_view
+from marl_land.geometry import image_box, pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import Detection
 from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
 from marl_land.policies.registry import lander_spec
@@ -693,23 +693,6 @@ class EmulatedLandingEnv(gym.Env):
 
     def close(self) -> None:
         self.env.close()
-
-
-def image_box(
-    points: np.ndarray, K: np.ndarray, image_size: tuple[int, int], T_world_camera: np.ndarray
-) -> tuple[float, float, float, float] | None:
-    """The box ``[x, y, w, h]`` (px, clipped to the image) of world ``points`` (N, 3) seen by a camera at
-    ``T_world_camera`` with ``K``; None when one is behind the camera or the clipped box is under 4 px
-    (as :func:`~marl_land.envs.sensors.projected_box` rules)."""
-    uv, depth = pinhole(K, T_world_camera, points)
-    if (depth <= 0.0).any():
-        return None
-    width, height = image_size
-    u0, v0 = np.clip(uv.min(0), -0.5, (width - 0.5, height - 0.5))
-    u1, v1 = np.clip(uv.max(0), -0.5, (width - 0.5, height - 0.5))
-    if u1 - u0 < 4.0 or v1 - v0 < 4.0:
-        return None
-    return (float(u0 + u1) / 2, float(v0 + v1) / 2, float(u1 - u0), float(v1 - v0))
 
 
 def pad_top_corners(world: WorldSpec) -> np.ndarray:

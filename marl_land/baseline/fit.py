@@ -348,7 +348,7 @@ def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
 def pad_false_positives(rows: list[dict], agent: str = "level2_paper_rule", world: str = "paper_lab") -> dict:
     """The emulator's pad false positives (``PerceptionErrors.fp_rate_pad``) from records of flights with the
     video link: over the airborne new frames whose true camera pose sees Level I's pad large (projected
-    box at least ``PAD_FP_MIN_PX`` high, :func:`~marl_land.baseline.emulated.image_box`: a close, low view;
+    box at least ``PAD_FP_MIN_PX`` high, :func:`~marl_land.geometry.image_box`: a close, low view;
     the smaller views, counted beside it, show almost none) while Level I's true box is not on it, the kept
     boxes on the pad (IoU >= ``PAD_HIT_IOU`` with its box) per frame; beside it the other false positives
     per frame with Level I out of view and in view (``fp_rate_out_of_view_link``, ``fp_rate_link``), and
@@ -357,11 +357,10 @@ def pad_false_positives(rows: list[dict], agent: str = "level2_paper_rule", worl
         PAD_CLEAR_IOU,
         PAD_FP_MIN_PX,
         PAD_HIT_IOU,
-        image_box,
         pad_top_corners,
     )
     from marl_land.config import load_agent, load_world
-    from marl_land.geometry import pose, quaternion_to_matrix
+    from marl_land.geometry import image_box, pose, quaternion_to_matrix
     from marl_land.policies.registry import lander_spec
 
     world_spec = load_world(world)

@@ -43,7 +43,7 @@ from gymnasium import spaces
 from marl_land.envs.faults import acting
 from marl_land.envs.sensor_models import Baro, Imu, Range
 from marl_land.envs.video_link import VideoLink, motion_blur
-from marl_land.geometry import pinhole
+from marl_land.geometry import image_box
 from marl_land.sim.world import RANGE_MAX, World
 
 IMU_SIZE = 9
@@ -95,14 +95,7 @@ def projected_box(world: World, camera: str, target: str) -> Box | None:
     intr = cam.render_intrinsics
     T = world.T_world_body(camera) @ cam.T_body_camera
     # The unchecked projection (camera.project_points' input checks cost more than this).
-    uv, depth = pinhole(intr.K, T, corners)
-    if (depth <= 0.0).any():
-        return None
-    u0, v0 = np.clip(uv.min(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
-    u1, v1 = np.clip(uv.max(0), -0.5, (intr.width - 0.5, intr.height - 0.5))
-    if u1 - u0 < MIN_BOX_PX or v1 - v0 < MIN_BOX_PX:
-        return None
-    return (float(u0 + u1) / 2, float(v0 + v1) / 2, float(u1 - u0), float(v1 - v0))
+    return image_box(corners, intr.K, (intr.width, intr.height), T, MIN_BOX_PX)
 
 
 class Sensors:
