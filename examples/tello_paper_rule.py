@@ -64,9 +64,9 @@ def main() -> int:
 
     tello = Tello()
     tello.connect()
+    t0 = time.time()  # the mission clock starts with the SDK session (the twin's world does too) ...
     tello.streamon()
-    reader = tello.get_frame_read()
-    t0 = time.time()
+    reader = tello.get_frame_read()  # ... and runs while PyAV opens the stream (about 2 s)
     state, position, yaw = "takeoff", None, None
     lag = round(DT / SAMPLE_PERIOD)
     samples: deque[tuple[float, float] | None] = deque(maxlen=lag)  # the last DT of samples, oldest first
@@ -78,7 +78,7 @@ def main() -> int:
         print(f"{time.time() - t0:7.2f} s  {state}", flush=True)
 
     say("takeoff")
-    time.sleep(TAKEOFF_DELAY)
+    time.sleep(max(0.0, TAKEOFF_DELAY - (time.time() - t0)))
     tello.takeoff()
     say("normal")
     last = None

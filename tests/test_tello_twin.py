@@ -240,19 +240,13 @@ PAPER_STATES = ["takeoff", "normal", "waiting", "moving", "landing", "landed"]
 @needs_netns
 # At real time both clients once waited to the end (f(t) never above sigma): they ran the detector on every
 # frame of the wait and fell behind the video. The paper's rule now detects only at its samples while it
-# waits. Later both waited to the end again, at real-time factor 0.98: the twin's client sees Level I some
-# 0.9 s later than `marl-land run paper`'s Level II (its takeoff() blocks until the climb is done), and
-# samples 1.5 s apart from that sighting split Level I's touch-down into two steps under sigma (in the
-# env, 1 of 13 take-off times 0.125 s apart did the same). Both clients here sample every 0.5 s against the
-# sample 1.5 s before (`sample_period`; the example's SAMPLE_PERIOD), which has no such blind spot.
-@pytest.mark.xfail(
-    reason="known failure since 2026-12-22, also at commit a19dc75 (whose CI passed on 2026-12-17): at real "
-    "time the paper rule's first box on the twin's video sits on Level I's pad before Level I is down there "
-    "(the pad false positives of agents/weights/MODEL_CARD.md, 'Hard examples from flight'), and the box it "
-    "tracks never moves: Level I's landing gives no jump over sigma and it waits to the end. Not changed by "
-    "heading_fix_gain 0 or OpenCV 4.",
-    strict=False,
-)
+# waits. Later both waited to the end again, at real-time factor 0.98: samples 1.5 s apart from a late
+# sighting split Level I's touch-down into two steps under sigma (in the env, 1 of 13 take-off times
+# 0.125 s apart did the same); both clients here sample every 0.5 s against the sample 1.5 s before
+# (`sample_period`; the example's SAMPLE_PERIOD), which has no such blind spot. Then both waited to the end
+# a third time, first seeing Level I already on its pad: their clocks started once the video had opened
+# (djitellopy's get_frame_read() blocks about 2 s while PyAV probes the stream), so Level II took off 2 s
+# late in the twin's time. Both now start their clock with the SDK session, as the twin starts its world.
 @pytest.mark.parametrize(
     "client",
     [
@@ -285,6 +279,11 @@ def test_the_paper_rule_on_djitellopy_lands_in_its_zone_after_level1(tmp_path, c
     assert states == PAPER_STATES, proc.stdout
     assert m["success"] and m["level2_on_target"] and not m["contact"]
     assert m["level2_landed_at_s"] > m["level1_landed_at_s"]  # it waited for Level I
+    # Its clock is the session's: the take-off leaves after the experiment's delay in the twin's time too
+    # (the twin's time runs at the real-time factor; a clock started with the video was 1.9 s late).
+    sent, _ = _answered(_commands(run_dir), "takeoff")
+    delay = experiment["params"]["level_2"]["takeoff_delay"]
+    assert delay * m["realtime_factor"] - 0.5 < sent["time"] < delay + 0.75
 
 
 def test_user_errors_are_one_line_and_exit_2(capsys):

@@ -7,8 +7,10 @@ The same policy code as in the PettingZoo environment: its observation is built 
 observation key    from the Tello
 =================  ===========================================================================
 ``"image"``        the latest decoded 960x720 frame, resized to the camera's render size of the
-                   world file (the size the agent's calibration and thresholds are scaled to)
-``"image_stamp"``  wall time the frame was first seen, s since the start
+                   world file (the size the agent's calibration and thresholds are scaled to);
+                   black until the stream's first frame
+``"image_stamp"``  time the frame was first seen, s on the loop's clock (since the SDK session,
+                   less the blocking ``takeoff()``)
 ``"imu"``          body velocity from ``vgx, vgy, vgz`` (dm/s; heading frame x forward, y right,
                    z down -> FLU, m/s), roll and pitch from the state (deg -> rad, ENU/FLU signs),
                    yaw = the world file's start heading minus the Tello's yaw (clockwise from
@@ -26,6 +28,7 @@ and a descent below :data:`LAND_BELOW` m calls ``land()``. The loop runs at the 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -75,6 +78,14 @@ def observation(
     }
 
 
+def _open_video(tello: Any, out: list[Any]) -> None:
+    """Append ``tello.get_frame_read()`` to ``out`` (or the exception it raised): run in a thread."""
+    try:
+        out.append(tello.get_frame_read())
+    except Exception as e:  # noqa: BLE001 -- handed to the flight loop, which raises it
+        out.append(e)
+
+
 def fly(
     agent_file: str | Path,
     host: str = "192.168.10.1",
@@ -119,23 +130,28 @@ def fly(
     Tello.LOGGER.setLevel("WARNING")
     tello = Tello(host)
     tello.connect()
+    # The mission clock starts with the SDK session (the twin's world starts there too), not when the video
+    # arrives: djitellopy's get_frame_read() blocks while PyAV probes the stream (about 2 s here), and a
+    # policy clock started after it took off 2 s late in the scenario's time -- in the paper flight, after
+    # Level I had landed. The stream opens in a thread; until its first frame the policy sees a black image.
+    t0 = time.perf_counter()
     tello.streamon()
-    reader = tello.get_frame_read()
-    deadline = time.time() + 10.0
-    while reader.frame.shape[:2] != (720, 960) and time.time() < deadline:
-        time.sleep(0.02)
+    readers: list[Any] = []  # the frame reader once open (or the exception that opening it raised)
+    threading.Thread(target=_open_video, args=(tello, readers), daemon=True).start()
+    no_video = np.zeros((720, 960, 3), np.uint8)
     states: list[tuple[float, str]] = []
     flying, landed = False, False
     last_frame, stamp = None, 0.0
     last_att = None
     rates = np.zeros(3)
     baro_zero = float(tello.get_current_state().get("baro", 0.0))
-    t0 = time.perf_counter()
     tick = 0
     try:
         while not landed and tick * control_dt < max_time:
             now = time.perf_counter() - t0
-            frame = reader.frame
+            if readers and isinstance(readers[0], Exception):
+                raise readers[0]
+            frame = readers[0].frame if readers else no_video
             if frame is not last_frame:
                 last_frame, stamp = frame, now
             state = tello.get_current_state()
@@ -152,8 +168,12 @@ def fly(
                 print(f"{now:7.2f} s  {name}", flush=True)
             if not flying:
                 if action[2] > TAKEOFF_STICK and name != "landed":
-                    tello.takeoff()
+                    began = time.perf_counter()
+                    tello.takeoff()  # blocks until the firmware's climb is done (a few seconds)
                     flying = True
+                    # The policy did not run meanwhile: its clock resumes where it stopped, instead of
+                    # catching up by sending a second of control periods' rc commands at once.
+                    t0 += time.perf_counter() - began
             elif action[2] < 0 and float(obs["height"][0]) < LAND_BELOW:
                 tello.land()
                 flying, landed = False, True
