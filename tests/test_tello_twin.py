@@ -286,6 +286,69 @@ def test_the_paper_rule_on_djitellopy_lands_in_its_zone_after_level1(tmp_path, c
     assert delay * m["realtime_factor"] - 0.5 < sent["time"] < delay + 0.75
 
 
+class _ClockTello:
+    """A djitellopy ``Tello`` without a network, for ``fly``'s clock: the video takes ``video_s`` to open (as
+    PyAV's probe does) and ``takeoff()`` blocks ``climb_s``; every call is logged with its wall time."""
+
+    LOGGER = __import__("logging").getLogger("clock-tello")
+    video_s, climb_s = 1.0, 1.0
+
+    def __init__(self, host: str) -> None:
+        self.log: list[tuple[float, str]] = []
+        self.flying = False
+        _ClockTello.last = self
+
+    def _note(self, what: str) -> None:
+        self.log.append((time.perf_counter(), what))
+
+    def connect(self) -> None:
+        self._note("connect")
+
+    def streamon(self) -> None:
+        self._note("streamon")
+
+    def get_frame_read(self):
+        time.sleep(self.video_s)
+        self._note("video")
+        return type("Reader", (), {"frame": np.zeros((720, 960, 3), np.uint8)})()
+
+    def get_current_state(self) -> dict:
+        return {"tof": 70 if self.flying else 1, "baro": 0.0}
+
+    def takeoff(self) -> None:
+        self._note("takeoff")
+        time.sleep(self.climb_s)
+        self.flying = True
+
+    def send_rc_control(self, *sticks: int) -> None:
+        self._note("rc")
+
+    def land(self) -> None:
+        self._note("land")
+
+    def end(self) -> None:
+        self._note("end")
+
+
+def test_fly_counts_the_take_off_delay_from_the_sdk_session_not_from_the_video(monkeypatch):
+    """The twin's world (and a real mission) starts at ``command``: a clock started once the video had opened
+    took off late by the stream's opening time. After the blocking take-off the clock resumes (no burst of
+    the missed periods' ``rc`` commands)."""
+    djitellopy = pytest.importorskip("djitellopy")
+    from marl_land.tello.fly import fly
+
+    monkeypatch.setattr(djitellopy, "Tello", _ClockTello)
+    result = fly("level2_no_avoidance", max_time=3.5)  # its takeoff_delay: 3 s
+    log = _ClockTello.last.log
+    at = {what: t for t, what in reversed(log)}  # the first time of each call
+    assert at["video"] - at["connect"] >= _ClockTello.video_s - 0.05
+    assert at["takeoff"] - at["connect"] == pytest.approx(3.0, abs=0.25)
+    climbed = at["takeoff"] + _ClockTello.climb_s
+    burst = [t for t, what in log if what == "rc" and climbed <= t < climbed + 0.1]
+    assert len(burst) <= 15  # about one a control period (48 Hz; 5 in 0.1 s), not the climb's 48 at once
+    assert [s for _, s in result["states"]][:2] == ["takeoff", "normal"]
+
+
 def test_user_errors_are_one_line_and_exit_2(capsys):
     from marl_land.cli import main
 
