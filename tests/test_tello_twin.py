@@ -11,6 +11,7 @@ namespaces the twin makes (192.168.10.0/24).
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import shutil
@@ -290,7 +291,7 @@ class _ClockTello:
     """A djitellopy ``Tello`` without a network, for ``fly``'s clock: the video takes ``video_s`` to open (as
     PyAV's probe does) and ``takeoff()`` blocks ``climb_s``; every call is logged with its wall time."""
 
-    LOGGER = __import__("logging").getLogger("clock-tello")
+    LOGGER = logging.getLogger("clock-tello")
     video_s, climb_s = 1.0, 1.0
 
     def __init__(self, host: str) -> None:

@@ -138,7 +138,7 @@ def fly(
     tello.streamon()
     readers: list[Any] = []  # the frame reader once open (or the exception that opening it raised)
     threading.Thread(target=_open_video, args=(tello, readers), daemon=True).start()
-    no_video = np.zeros((720, 960, 3), np.uint8)
+    no_video = np.zeros((size[1], size[0], 3), np.uint8)  # at the render size: observation() needs no resize
     states: list[tuple[float, str]] = []
     flying, landed = False, False
     last_frame, stamp = None, 0.0
