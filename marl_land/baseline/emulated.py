@@ -22,13 +22,13 @@ AprilTag PnP and the YOLO detector so that PPO gets ~100x more experience per CP
   frame (``projected_box`` of its collision bounds, delayed by the scenario's image latency like the frame)
   passed through the detector error model. Both models are :class:`PerceptionErrors`.
 
-Observation: the feature vector (:data:`~marl_land.policies.learned.FEATURE_NAMES`, float32, clipped to
-+-10). Action: ``Box(-1, 1, (3,))``, the learned lander's velocity action; one env step is one decision
-period (``command_hold`` of the agent file, control ticks in between are simulated with the held command;
-before the first decision the take-off is flown). Reward: the sum over the period of the landing env's
-``level_2`` reward, with the weights of :data:`TRAIN_REWARD` (shaping, see there), plus :data:`EARLY_LANDING`
-when Level II touches down before Level I has. The episode ends when
-Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
+Observation: the feature vector (:func:`~marl_land.policies.learned.feature_names` of the agent's
+``feature_set``, float32, clipped to +-10). Action: ``Box(-1, 1, (3,))``, the learned lander's velocity
+action; one env step is one decision period (``command_hold`` of the agent file, control ticks in between are
+simulated with the held command; before the first decision the take-off is flown). Reward: the sum over the
+period of the landing env's ``level_2`` reward, with the weights of :data:`TRAIN_REWARD` (shaping, see there),
+plus :data:`EARLY_LANDING` when Level II touches down before Level I has. The episode ends when Level II
+terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
 ``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
 
 Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt`` (v2) at
@@ -110,7 +110,7 @@ from marl_land.detection.boxes import box_iou, touches_border
 from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import image_box, pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import Detection
-from marl_land.policies.learned import FEATURE_NAMES, LearnedLander, LearnedLanderParams
+from marl_land.policies.learned import OBS_LIMIT, LearnedLander, LearnedLanderParams
 from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
 
@@ -124,8 +124,6 @@ __all__ = [
     "ScriptedLevel1",
 ]
 
-OBS_LIMIT = 10.0
-"""The features are clipped to +- this (they are O(1) by construction)."""
 PAD_CLEAR_IOU = 0.1
 """Level I's true box overlaps its pad's box less than this: the pad is empty (a pad false positive is
 possible). Level I on or low over its pad overlaps it more."""
@@ -579,7 +577,7 @@ class EmulatedLandingEnv(gym.Env):
         if level1_stress is not None and not isinstance(level1_stress, Level1Stress):
             level1_stress = Level1Stress.model_validate(level1_stress)
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)
-        n = len(FEATURE_NAMES)
+        n = len(self.lander.features_builder.names)  # the agent's feature_set
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (n,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self._obs: dict[str, dict[str, np.ndarray]] | None = None

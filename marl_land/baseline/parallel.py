@@ -22,7 +22,8 @@ Agents count           1
 Action shape           ``(3,)``
 Action values          ``[-1, 1]``: world-frame velocity ``(vx, vy)`` x ``max_speed``, ``vz`` x
                        ``land_speed`` (m/s), held one decision period (``command_hold`` s)
-Observation shape      ``(len(FEATURE_NAMES),)`` (:data:`~marl_land.policies.learned.FEATURE_NAMES`)
+Observation shape      ``(n,)``, n the length of the agent's ``feature_set``
+                       (:func:`~marl_land.policies.learned.feature_names`)
 Observation values     ``[-10, 10]`` (float32; the features are O(1) and clipped)
 =====================  ===================================================================================
 
@@ -145,7 +146,8 @@ class EmulatedLandingParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gym.spaces.Box:
-        """The feature vector's space (float32, ``(len(FEATURE_NAMES),)``, +-10); the same object always."""
+        """The feature vector's space (float32, ``(n,)`` for the agent's ``feature_set``, +-10); the same
+        object always."""
         return self.observation_spaces[self._check(agent)]
 
     def action_space(self, agent: str) -> gym.spaces.Box:

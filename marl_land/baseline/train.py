@@ -157,6 +157,14 @@ class PPOTrainConfig(BaseModel):
     """Start from this SB3 PPO zip's network (relative to ``agents/`` or absolute): a fine-tune. Only the
     policy's weights are taken (actor, critic and action spread); every ``ppo`` setting is this config's.
     None: a fresh network from ``seed``."""
+    init_zero_inputs: list[str] = []
+    """Features (names of the agent's ``feature_set``, :func:`~marl_land.policies.learned.feature_names`)
+    whose input weights are set to zero once ``init_model`` is copied, so that the network starts acting as
+    if it did not see them. For a network that was trained without them: an ablation's weights for the
+    detector features never trained (its inputs there were always zero) and are leftovers of its own
+    initialisation, which would act on the box at random. ``detector`` stands for every detector-derived
+    feature (:data:`~marl_land.policies.learned.BOX_FEATURE_NAMES` and
+    :data:`~marl_land.policies.learned.WATCH_FEATURE_NAMES`)."""
 
     @field_validator("scenario", mode="after")
     @classmethod
@@ -171,6 +179,12 @@ class PPOTrainConfig(BaseModel):
         from marl_land.baseline.emulated import Level1Stress
 
         return _validated_as(Level1Stress, stress)
+
+    @model_validator(mode="after")
+    def _zero_inputs_need_a_model(self) -> PPOTrainConfig:
+        if self.init_zero_inputs and self.init_model is None:
+            raise ValueError("init_zero_inputs: needs init_model (the network whose inputs it zeroes)")
+        return self
 
     @model_validator(mode="after")
     def _seedable_layout(self) -> PPOTrainConfig:
@@ -351,6 +365,7 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     scenario, stress = training_scenario(config), config.level1_stress
     # Read before anything is made: a bad init_model is one line, with no run folder or env left behind.
     init = None if config.init_model is None else _init_network(_resolve(config.init_model))
+    zero = _input_indices(agent, config.init_zero_inputs)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if config.vec_env == "supersuit":
@@ -401,6 +416,7 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     )
     if init is not None:
         _copy_network(model, *init)
+        _zero_inputs(model, zero)
     model.set_logger(configure(str(out / "logs"), formats))
 
     class _WallClock(BaseCallback):
@@ -494,17 +510,70 @@ def _init_network(path: Path) -> tuple[Any, str]:
 
 
 def _copy_network(model: Any, source: Any, name: str) -> None:
-    """Copy ``source``'s policy weights into ``model``'s; another shape is one line naming ``init_model``."""
-    if source.observation_space.shape != model.observation_space.shape:
+    """Copy ``source``'s policy weights into ``model``'s; another shape is one line naming ``init_model``.
+
+    A source that observes FEWER features is widened: the feature sets only append
+    (:func:`~marl_land.policies.learned.feature_names`: set 2 is set 1 plus the watch features), so the
+    first layers' weights are copied for the old inputs and the new inputs' start at zero. The widened
+    network acts exactly as the source did, and training teaches it to use the new inputs.
+    """
+    import torch
+
+    from marl_land.policies.learned import feature_names
+
+    old, new = source.observation_space.shape, model.observation_space.shape
+    n_old, n_new = old[0], new[0]
+    widen = (n_old, n_new) == (len(feature_names(1)), len(feature_names(2)))
+    if old != new and not widen:
         raise ValueError(
             f"init_model: {name} observes {source.observation_space.shape}, this training "
             f"{model.observation_space.shape}"
         )
+    state = source.policy.state_dict()
+    if widen:
+        target = model.policy.state_dict()
+        for key, tensor in state.items():
+            want = target.get(key)
+            if want is not None and tensor.ndim == 2 and tensor.shape[1] == n_old and want.shape[1] == n_new:
+                wide = torch.zeros(tensor.shape[0], n_new, dtype=tensor.dtype)
+                wide[:, :n_old] = tensor
+                state[key] = wide
     try:
-        model.policy.load_state_dict(source.policy.state_dict())
+        model.policy.load_state_dict(state)
     except RuntimeError as err:  # torch's message lists every mismatched tensor, one per line
         detail = " ".join(str(err).split())
         raise ValueError(f"init_model: {name}'s network does not match net_arch ({detail})") from None
+
+
+def _input_indices(agent: Any, names: list[str]) -> list[int]:
+    """Positions of ``names`` in ``agent``'s observation; an unknown name is one line naming the field."""
+    from marl_land.policies.learned import BOX_FEATURE_NAMES, WATCH_FEATURE_NAMES, feature_names
+
+    known = feature_names(int(agent.params.get("feature_set", 1)))
+    detector = [n for n in known if n in BOX_FEATURE_NAMES or n in WATCH_FEATURE_NAMES]
+    names = list(dict.fromkeys(m for n in names for m in (detector if n == "detector" else [n])))
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"init_zero_inputs: not features of the agent's feature_set: {', '.join(unknown)}")
+    return [known.index(n) for n in names]
+
+
+def _zero_inputs(model: Any, indices: list[int]) -> None:
+    """Zero the first layers' weights of the inputs at ``indices``: the actor's and the critic's."""
+    import torch
+
+    if not indices:
+        return
+    policy = model.policy
+    firsts = []
+    for seq, head in (
+        (policy.mlp_extractor.policy_net, policy.action_net),
+        (policy.mlp_extractor.value_net, policy.value_net),
+    ):
+        firsts.append(next((m for m in seq if isinstance(m, torch.nn.Linear)), head))  # net_arch []: the head
+    with torch.no_grad():
+        for layer in firsts:
+            layer.weight[:, indices] = 0.0
 
 
 def _cpu_count() -> int:
@@ -547,8 +616,8 @@ def evaluate(
         if model is not None
         else _resolve(str(spec.params.get("model", "weights/level2_ppo.zip")))
     )
-    decide = load_model_policy(path, deterministic=True)
     env = EmulatedLandingEnv(agent=spec, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
+    decide = load_model_policy(path, deterministic=True, n_features=env.observation_space.shape[0])
     rows = []
     t0 = time.perf_counter()
     try:

@@ -3,9 +3,15 @@
 The policy sees what the paper's rule sees, and nothing more: :class:`FeatureBuilder` turns the
 :class:`~marl_land.policies.lander.Lander`'s own estimates (PnP position fused with the IMU, IMU velocity
 and attitude, range-sensor height, fix age) and its detections (YOLOv4-tiny + the paper's NMS, or the
-PRIVILEGED oracle box with ``detector: oracle``) into a fixed vector (:data:`FEATURE_NAMES`). The SAME
+PRIVILEGED oracle box with ``detector: oracle``) into a fixed vector (:func:`feature_names`). The SAME
 builder makes the training observations in :mod:`marl_land.baseline.emulated`, where the estimates and
 boxes are emulated from ground truth.
+
+Two feature sets (``feature_set``, fixed by the model): 1, :data:`FEATURE_NAMES`, the first models'
+(``weights/level2_ppo.zip``); 2 appends a clock and :data:`WATCH_FEATURE_NAMES`, which keep what the
+network has seen of Level I (the largest box jump and its age; where the box's bottom meets the ground,
+against Level I's pad; a sighting confirmed over three samples), since an MLP has no memory of the
+paper's one-sample cue (``weights/level2_ppo_watch.zip``).
 
 The network's action is ``Box(-1, 1, (3,))``: a world-frame (ENU) velocity set-point ``(vx, vy)`` times
 ``max_speed`` and ``vz`` times ``land_speed`` (m/s), turned into the ``rc`` command with heading hold by
@@ -30,7 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -49,11 +55,14 @@ from marl_land.policies.lander import (
 
 __all__ = [
     "BOX_FEATURE_NAMES",
+    "CLOCK_FEATURE",
     "FEATURE_NAMES",
     "WAIT_SPEED",
+    "WATCH_FEATURE_NAMES",
     "FeatureBuilder",
     "LearnedLander",
     "LearnedLanderParams",
+    "feature_names",
 ]
 
 WAIT_SPEED = 0.05
@@ -65,7 +74,10 @@ HISTORY = 3
 FIX_AGE_CAP = 5.0
 """Fix age (s) reported when there has been no fix, or longer ago than this."""
 TIME_CAP = 30.0
-"""Times since an event are clipped to this, s."""
+"""Times since an event are clipped to this, s (the network's input is clipped to :data:`OBS_LIMIT` after)."""
+OBS_LIMIT = 10.0
+"""The network sees every feature clipped to +- this (they are O(1) by construction), in training
+(:mod:`marl_land.baseline.emulated`) and in flight alike."""
 
 FEATURE_NAMES: tuple[str, ...] = (
     "zone_dx_m",  # own position minus the zone centre, world x
@@ -95,13 +107,60 @@ height (so it compares with the paper's sigma / 720) and ``valid`` 1.0 when both
 BOX_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES[FEATURE_NAMES.index("box_visible") :]
 """The features derived from the detector (everything from ``box_visible`` on: the best box's visibility,
 centre, size and confidence, the box-centre displacement history with its validity flags, ``seen`` and
-``seen_for_s``). ``box_features: false`` (:class:`LearnedLanderParams`) writes zeros for all of them."""
+``seen_for_s``; with ``feature_set: 2`` also :data:`WATCH_FEATURE_NAMES`, not the clock).
+``box_features: false`` (:class:`LearnedLanderParams`) writes zeros for all of them."""
 
-_BOX_SLICE = slice(len(FEATURE_NAMES) - len(BOX_FEATURE_NAMES), None)
+CONFIRM_SAMPLES = 3
+"""``feature_set: 2``: consecutive box-centre samples with a box (``sample_dt`` apart, so 1 s at 0.5 s) before
+Level I counts as seen. Why: with the Tello's video link the detector gives 0.022 false positives per frame
+with Level I out of view (:data:`marl_land.baseline.emulated.FIT`), so ``seen`` latched on one box was set in
+nearly every episode within seconds, and ``seen_for_s`` became a clock the policy could time its landing by.
+Three independent false positives in a row: about 1e-5 per sample."""
+REST_RADIUS = 0.3
+"""``feature_set: 2``: Level I counts as resting on its pad while the box's ground point is within this of the
+pad centre, m (the pad's half-width; Level I hovering 0.3 m up puts the point about 1 m beyond it from the
+rule's vantage)."""
+GROUND_CAP = 5.0
+"""``ground_dist_m`` without a box, or when the box's bottom ray does not meet the ground ahead, m."""
+
+CLOCK_FEATURE = "clock_10s"
+"""``feature_set: 2``: time since the episode start / 10 s (clipped at :data:`OBS_LIMIT`, i.e. 100 s). Not a
+detector feature: the ablation keeps it, so that a network without the box CAN time its landing by the
+clock -- the strategy the box is meant to beat -- instead of being unable to land at all for want of any
+sense of time."""
+
+WATCH_FEATURE_NAMES: tuple[str, ...] = (
+    "track_s",  # how long the current box track has lasted (consecutive samples with a box), s
+    "ground_dist_m",  # Level I's pad centre to where the best box's bottom-centre ray meets the ground, m
+    "rest_s",  # how long consecutive samples have had ground_dist_m under REST_RADIUS, s
+    "jump_max",  # largest box-centre displacement between two samples since Level I was seen / image height
+    "since_jump_s",  # time since that displacement, s (0 before Level I is seen)
+    "box_age_s",  # time since the last sample with a box, s (OBS_LIMIT before the first)
+)
+"""``feature_set: 2`` appends :data:`CLOCK_FEATURE` and these to :data:`FEATURE_NAMES`: what the first set
+lacked to *watch* Level I with a network that has no memory. The paper's cue, f(t) over sigma, is a one-sample
+transient: the first set carried it for three samples (1.5 s), after which nothing in the observation said
+Level I had landed but the box's position, which the network would have to relate to its own pose. Here the
+largest jump is kept, with its age, and the box's bottom edge is put on the ground through the lander's own
+pose estimate and calibration (:meth:`~marl_land.policies.lander.Lander.pixel_rays`): about 0 m from the pad
+centre when Level I stands on its pad, and further away the higher it flies. All are times in s clipped to
+:data:`OBS_LIMIT`, distances in m clipped to :data:`GROUND_CAP`, and ``jump_max`` clipped to 1. Every one is
+detector-derived (zeroed with ``box_features: false``). In this set ``seen`` also needs
+:data:`CONFIRM_SAMPLES` samples in a row with a box."""
+
+
+def feature_names(feature_set: int = 1) -> tuple[str, ...]:
+    """The observation's names in order for ``feature_set`` 1 (:data:`FEATURE_NAMES`) or 2 (then
+    :data:`CLOCK_FEATURE` and :data:`WATCH_FEATURE_NAMES`)."""
+    if feature_set == 1:
+        return FEATURE_NAMES
+    if feature_set == 2:
+        return (*FEATURE_NAMES, CLOCK_FEATURE, *WATCH_FEATURE_NAMES)
+    raise ValueError(f"feature_set: expected 1 or 2, got {feature_set!r}")
 
 
 class FeatureBuilder:
-    """The learned policy's observation vector from a Level II's estimates (see :data:`FEATURE_NAMES`).
+    """The learned policy's observation vector from a Level II's estimates (see :func:`feature_names`).
 
     Call :meth:`reset` at the episode start and :meth:`update` once per control period; the box-centre
     history is sampled every ``sample_dt`` s of the ``t`` passed in (the first sample at the first call).
@@ -114,6 +173,8 @@ class FeatureBuilder:
         sample_dt: interval of the box-centre samples, s.
         box_features: False: every detector-derived feature (:data:`BOX_FEATURE_NAMES`) is 0.0 (the
             ablation without the box). :attr:`seen_at` is still kept (the lander's state labels use it).
+        feature_set: 1 (:data:`FEATURE_NAMES`) or 2 (with :data:`WATCH_FEATURE_NAMES`, and ``seen`` only
+            after :data:`CONFIRM_SAMPLES` samples in a row with a box).
     """
 
     def __init__(
@@ -124,6 +185,7 @@ class FeatureBuilder:
         image_size: tuple[int, int],
         sample_dt: float,
         box_features: bool = True,
+        feature_set: int = 1,
     ) -> None:
         self.zone = np.asarray(zone, dtype=float)
         self.pad = np.asarray(pad, dtype=float)
@@ -131,6 +193,10 @@ class FeatureBuilder:
         self.width, self.height = (float(v) for v in image_size)
         self.sample_dt = float(sample_dt)
         self.box_features = bool(box_features)
+        self.feature_set = int(feature_set)
+        self.names = feature_names(self.feature_set)
+        detector = set(BOX_FEATURE_NAMES) | set(WATCH_FEATURE_NAMES)
+        self._box_mask = np.array([n in detector for n in self.names])
         self.reset()
 
     def reset(self) -> None:
@@ -138,6 +204,12 @@ class FeatureBuilder:
         self._samples: list[np.ndarray | None] = []  # newest last; None: that sample had no box
         self._next_sample = -math.inf
         self.seen_at: float | None = None
+        self._track_since: float | None = None  # time of the first sample of the current run with a box
+        self._track_len = 0  # samples in that run
+        self._rest_since: float | None = None  # first sample of the current run on the pad
+        self._last_box_at: float | None = None  # the latest sample with a box
+        self._jump_max, self._jump_at = 0.0, None  # largest displacement since seen (/ height), its time
+        self._ground = GROUND_CAP  # the latest sample's ground distance
 
     def sample_due(self, t: float) -> bool:
         """Whether :meth:`update` at time ``t`` (s) takes a box-centre sample."""
@@ -152,8 +224,9 @@ class FeatureBuilder:
         height: float,
         fix_age: float | None,
         box: Detection | None,
+        ground_dist: float | None = None,
     ) -> np.ndarray:
-        """The feature vector, float32 ``(len(FEATURE_NAMES),)``.
+        """The feature vector, float32 ``(len(self.names),)``.
 
         Args:
             t: time since the episode start, s.
@@ -163,13 +236,19 @@ class FeatureBuilder:
             height: range-sensor height, m.
             fix_age: time since the last PnP fix, s, or None without one.
             box: the best kept detection ``(box [x, y, w, h] px, confidence)`` of the current frame, or None.
+            ground_dist: ``feature_set: 2``: horizontal distance from Level I's pad centre to where ``box``'s
+                bottom-centre ray meets the ground, m, or None (no box, or the ray misses the ground).
         """
-        if box is not None and self.seen_at is None:
+        watch = self.feature_set == 2
+        if box is not None and self.seen_at is None and not watch:
             self.seen_at = t
         if self.sample_due(t):
-            self._samples.append(None if box is None else np.asarray(box[0][:2], dtype=float))
+            centre = None if box is None else np.asarray(box[0][:2], dtype=float)
+            self._samples.append(centre)
             del self._samples[: -(HISTORY + 1)]
             self._next_sample = (t if self._next_sample == -math.inf else self._next_sample) + self.sample_dt
+            if watch:
+                self._watch_sample(t, centre, ground_dist)
         age = FIX_AGE_CAP if fix_age is None else min(float(fix_age), FIX_AGE_CAP)
         f: list[float] = [
             *(position[:2] - self.zone),
@@ -194,10 +273,48 @@ class FeatureBuilder:
                 f += [*((a - b) / self.height), 1.0]
         seen = self.seen_at is not None
         f += [float(seen), min(t - self.seen_at, TIME_CAP) if seen else 0.0]
+        if watch:
+            f += [t / 10.0, *self._watch_features(t)]
         out = np.asarray(f, dtype=np.float32)
         if not self.box_features:
-            out[_BOX_SLICE] = 0.0
+            out[self._box_mask] = 0.0
         return out
+
+    def _watch_sample(self, t: float, centre: np.ndarray | None, ground_dist: float | None) -> None:
+        """Book one box-centre sample for :data:`WATCH_FEATURE_NAMES` (``feature_set: 2``)."""
+        if centre is None:
+            self._track_since, self._track_len, self._rest_since = None, 0, None
+            self._ground = GROUND_CAP
+            return
+        self._last_box_at = t
+        if self._track_since is None:
+            self._track_since = t
+        self._track_len += 1
+        if self.seen_at is None and self._track_len >= CONFIRM_SAMPLES:
+            self.seen_at = t
+        self._ground = GROUND_CAP if ground_dist is None else min(float(ground_dist), GROUND_CAP)
+        if self._ground < REST_RADIUS:
+            self._rest_since = t if self._rest_since is None else self._rest_since
+        else:
+            self._rest_since = None
+        prev = self._samples[-2] if len(self._samples) >= 2 else None
+        if self.seen_at is not None and prev is not None:
+            jump = float(np.hypot(*(centre - prev))) / self.height
+            if jump > self._jump_max:
+                self._jump_max, self._jump_at = jump, t
+
+    def _watch_features(self, t: float) -> list[float]:
+        def since(t0: float | None, default: float = 0.0) -> float:
+            return default if t0 is None else min(t - t0, OBS_LIMIT)
+
+        return [
+            since(self._track_since),
+            self._ground,
+            since(self._rest_since),
+            min(self._jump_max, 1.0),
+            since(self._jump_at),
+            since(self._last_box_at, OBS_LIMIT),
+        ]
 
 
 class LearnedLanderParams(DetectingLanderParams):
@@ -217,6 +334,10 @@ class LearnedLanderParams(DetectingLanderParams):
     at run time, so the network cannot use the detector. The detector still runs (its boxes still label the
     ``waiting`` / ``moving`` states for the metrics). A model trained with one setting is meant to be flown
     with the same one."""
+    feature_set: Literal[1, 2] = 1
+    """The observation (:func:`feature_names`): 1, the first models' (``weights/level2_ppo.zip`` and its
+    ablation); 2, with the features that let a network without memory watch Level I
+    (:data:`WATCH_FEATURE_NAMES`). Fixed by the model: a model is flown with the set it was trained on."""
 
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
@@ -244,7 +365,13 @@ class LearnedLander(Lander):
     ) -> None:
         params = params or LearnedLanderParams()
         self.features_builder = FeatureBuilder(
-            spec.zone, spec.pad, 0.0, spec.image_size, params.sample_dt, box_features=params.box_features
+            spec.zone,
+            spec.pad,
+            0.0,
+            spec.image_size,
+            params.sample_dt,
+            box_features=params.box_features,
+            feature_set=params.feature_set,
         )  # heading set below, once the board is known
         self._policy = policy
         super().__init__(spec, params, detector)
@@ -253,7 +380,7 @@ class LearnedLander(Lander):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self.features_builder.reset()
-        self.features = np.zeros(len(FEATURE_NAMES), np.float32)
+        self.features = np.zeros(len(self.features_builder.names), np.float32)
         self.action = np.zeros(3, np.float32)
         self._waited = False
         self._due = False
@@ -283,10 +410,23 @@ class LearnedLander(Lander):
             self._undetected = False
         best = self.boxes[0] if self.boxes else None
         fix_age = None if self.last_fix_time is None else self.time - self.last_fix_time
+        ground = self.ground_distance(best) if best is not None and self.params.feature_set == 2 else None
         self.features = self.features_builder.update(
-            self.time, self.position, self.velocity, self.yaw, self.height, fix_age, best
+            self.time, self.position, self.velocity, self.yaw, self.height, fix_age, best, ground
         )
         return self._due
+
+    def ground_distance(self, box: Detection) -> float | None:
+        """Horizontal distance from Level I's pad centre to where the ray through ``box``'s bottom-centre
+        pixel meets the ground plane (z = 0; the pad is a few cm proud of it), m, from the lander's OWN pose
+        estimate and calibration; None when the ray does not descend (the point lies above the horizon)."""
+        (x, y, _, h), _ = box
+        origin, rays = self.pixel_rays([(float(x), float(y) + float(h) / 2)])
+        d = rays[0]
+        if d[2] > -1e-3 or origin[2] <= 0.0:
+            return None
+        ground = origin + d * (-origin[2] / d[2])
+        return float(np.hypot(*(ground[:2] - self.features_builder.pad)))
 
     def command(self, action: np.ndarray | None) -> np.ndarray:
         """The ``rc`` command for this tick given the network's ``action`` (when one was due; else None)."""
@@ -297,8 +437,14 @@ class LearnedLander(Lander):
         return self._finish_tick(self._flight())
 
     def _decide(self, features: np.ndarray) -> np.ndarray:
+        # Clipped as in training: until 2026-12-22 flight fed the network seen_for_s up to TIME_CAP (30 s)
+        # where training had clipped it at 10, so every figure of a flown level2_ppo before then saw inputs
+        # it was never trained on once Level I had been in view for 10 s.
+        features = np.clip(features, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
         if self._policy is None:
-            self._policy = load_model_policy(self._model_path(), self.params.deterministic)
+            self._policy = load_model_policy(
+                self._model_path(), self.params.deterministic, len(self.features_builder.names)
+            )
         return self._policy(features)
 
     def _model_path(self) -> Path:
@@ -351,8 +497,11 @@ class LearnedLander(Lander):
         return {"action": self.action.round(3).tolist()}
 
 
-def load_model_policy(path: str | Path, deterministic: bool = True) -> PolicyFn:
-    """A decision function from an SB3 PPO zip (torch and SB3 imported here, single-threaded)."""
+def load_model_policy(
+    path: str | Path, deterministic: bool = True, n_features: int = len(FEATURE_NAMES)
+) -> PolicyFn:
+    """A decision function from an SB3 PPO zip (torch and SB3 imported here, single-threaded) that observes
+    ``n_features`` features (a model of another shape is a one-line ``ValueError`` naming the feature set)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"learned lander: no model at {path} (train one: marl-land baseline train)")
@@ -361,9 +510,14 @@ def load_model_policy(path: str | Path, deterministic: bool = True) -> PolicyFn:
 
     torch.set_num_threads(1)
     model = PPO.load(str(path), device="cpu")
-    expected = (len(FEATURE_NAMES),)
+    expected = (n_features,)
     if tuple(model.observation_space.shape) != expected:
-        raise ValueError(f"{path}: observation shape {model.observation_space.shape}, expected {expected}")
+        sets = {(len(feature_names(k)),): k for k in (1, 2)}
+        got = tuple(model.observation_space.shape)
+        hint = f" (feature_set: {sets[got]})" if got in sets else ""
+        raise ValueError(
+            f"{path}: observation shape {model.observation_space.shape}{hint}, expected {expected}"
+        )
 
     def decide(features: np.ndarray) -> np.ndarray:
         action, _ = model.predict(np.asarray(features, np.float32), deterministic=deterministic)
