@@ -232,6 +232,14 @@ def test_train_and_eval_build_their_envs_with_the_stress(monkeypatch, tmp_path):
     monkeypatch.setattr(train_mod, "evaluate", fake_evaluate)
     assert main(["baseline", "eval", "--config", "level2_ppo_train", "--episodes", "1", "--json"]) == 0
     assert seen["level1_stress"] == config.level1_stress and seen["max_time"] == config.max_time
+    # --scenario-config: the ablation's agent (no box) and model, flown under the late Level I of stage 2.
+    late, _ = train_mod.load_train_config("level2_ppo_watch_no_box_train")
+    args = ["--config", "level2_ppo_watch_stage1_train", "--scenario-config", "level2_ppo_watch_no_box_train"]
+    assert main(["baseline", "eval", *args, "--episodes", "1", "--json"]) == 0
+    assert seen["level1_stress"] == late.level1_stress and seen["max_time"] == late.max_time == 180.0
+    assert seen["scenario"].level1_takeoff_delay == (0.0, 60.0)
+    assert seen["agent"].params["box_features"] is False
+    assert seen["model"].name == "level2_ppo_watch_stage1.zip"
 
 
 def test_init_model_copies_the_network_and_refuses_another_shape(tmp_path):

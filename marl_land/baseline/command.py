@@ -40,6 +40,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="a training config (name or path): fly the agent as it trained it (its agent_params, "
         "scenario, level1_stress and max_time; the model: its model_out) instead of --agent",
     )
+    ev.add_argument(
+        "--scenario-config",
+        help="a training config (name or path) whose scenario, level1_stress and max_time to fly under "
+        "instead (the agent and model still come from --config or --agent): a scenario not trained on",
+    )
     ev.add_argument("--model", help="SB3 zip (default: the agent file's params.model)")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--seed", type=int, default=50_000, help="episode i uses seed + i")
@@ -83,24 +88,23 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from marl_land.baseline.train import evaluate, load_train_config, training_agent, training_scenario
+    from marl_land.baseline.train import evaluate, load_train_config, training_agent
 
     if args.episodes < 1:
         raise ValueError(f"--episodes: expected a positive integer, got {args.episodes}")
+    flight: dict[str, Any] = {}
     if args.config is None:
-        out = evaluate(model=args.model, agent=args.agent, episodes=args.episodes, seed=args.seed)
+        agent: Any = args.agent
+        model = None
     else:
         config, _ = load_train_config(args.config)
         agent, model = training_agent(config)
-        out = evaluate(
-            model=args.model or model,
-            agent=agent,
-            episodes=args.episodes,
-            seed=args.seed,
-            max_time=config.max_time,
-            scenario=training_scenario(config),
-            level1_stress=config.level1_stress,
-        )
+        flight = _flight(config)
+    if args.scenario_config is not None:
+        flight = _flight(load_train_config(args.scenario_config)[0])
+    out = evaluate(model=args.model or model, agent=agent, episodes=args.episodes, seed=args.seed, **flight)
+    # Which episodes these were: the training config flown under (None: the emulated env's defaults).
+    out["flown_under"] = args.scenario_config or args.config
     if not args.per_episode:
         out.pop("per_episode")
     if args.json:
@@ -110,3 +114,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             if key != "per_episode":
                 print(f"{key:24s} {value}")
     return 0
+
+
+def _flight(config: Any) -> dict[str, Any]:
+    """A training config's episodes: its max_time, scenario and Level I stress, as evaluate() takes them."""
+    from marl_land.baseline.train import training_scenario
+
+    return {
+        "max_time": config.max_time,
+        "scenario": training_scenario(config),
+        "level1_stress": config.level1_stress,
+    }
