@@ -222,6 +222,7 @@ def test_train_and_eval_build_their_envs_with_the_stress(monkeypatch, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         train_mod.train(config, progress=False)
     assert [c["level1_stress"] for c in calls] == [config.level1_stress] * 2
+    assert [c["watch_reward"] for c in calls] == [0.0, 0.0]  # off unless the config turns it on
 
     seen: dict[str, Any] = {}
 
@@ -311,3 +312,40 @@ def test_an_early_touch_down_costs_more_than_never_landing():
     assert summaries["land"]["intrusion_s"] == 0.0
     assert not summaries["hover"]["level2_landed"] and not summaries["hover"]["level1_landed"]
     assert returns["land"] < returns["hover"] < 0.0, returns
+
+
+def test_watch_reward_pays_while_level1_flies_in_view_and_only_then():
+    """The same episode (seed, hovering) with and without ``watch_reward``: the returns differ by the reward
+    times the seconds Level I was airborne inside Level II's image, counted here from the env's own truth."""
+    envs = {
+        w: EmulatedLandingEnv(agent="level2_ppo_watch", max_time=40.0, scenario={}, watch_reward=w)
+        for w in (0.0, 2.0)
+    }
+    returns, watched = {0.0: 0.0, 2.0: 0.0}, 0
+    try:
+        for w, env in envs.items():
+            env.reset(seed=5)
+            base = env.env.step
+            in_view = []
+
+            def counting_step(actions: Any, env: Any = env, base: Any = base, log: list = in_view) -> Any:
+                out = base(actions)
+                events = out[4].get("level_1", {}).get("events", [])  # gone once it has landed
+                landing = any(e["type"] == "landed" and e["drone"] == "level_1" for e in events)
+                airborne = env._ep.l1_landed_at is None and not landing
+                log.append(airborne and out[4]["level_2"]["level_1_bbox"] is not None)
+                return out
+
+            env.env.step = counting_step
+            done = False
+            while not done:
+                _, r, term, trunc, _ = env.step(np.zeros(3, np.float32))
+                returns[w] += r
+                done = term or trunc
+            watched = sum(in_view)
+    finally:
+        for env in envs.values():
+            env.close()
+    dt = envs[0.0].control_dt
+    assert watched > 0  # Level I flew through the view in this episode
+    assert returns[2.0] - returns[0.0] == pytest.approx(2.0 * dt * watched, abs=1e-6)

@@ -27,8 +27,9 @@ Observation: the feature vector (:func:`~marl_land.policies.learned.feature_name
 action; one env step is one decision period (``command_hold`` of the agent file, control ticks in between are
 simulated with the held command; before the first decision the take-off is flown). Reward: the sum over the
 period of the landing env's ``level_2`` reward, with the weights of :data:`TRAIN_REWARD` (shaping, see there),
-plus :data:`EARLY_LANDING` when Level II touches down before Level I has. The episode ends when Level II
-terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
+plus :data:`EARLY_LANDING` when Level II touches down before Level I has, plus ``watch_reward`` per second
+while Level I is airborne and in Level II's image (:data:`WATCH_REWARD`, off by default). The episode ends
+when Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
 ``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
 
 Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt`` (v2) at
@@ -259,6 +260,15 @@ more than never landing (hovering 120 s costs 6 in ``time``, and the early touch
 At -10 (the unstressed model's training) an early touch-down on target netted about +1 against -3 to -6 for
 hovering: under stress, fine-tuned from that model, PPO landed about 12 s after its take-off, before a
 Level I that lands about 47 s in."""
+
+WATCH_REWARD = 0.0
+"""Default of the env's ``watch_reward``: training reward per second while Level I is airborne and inside
+Level II's image (its true box, ``infos["level_2"]["level_1_bbox"]``; the reward may use ground truth, the
+observation never does). Off by default. Why it exists: the learned landers of the second feature set,
+trained without it, hovered where Level I was almost never in view (5-14 decisions of about 380 with a box
+in an episode, never three samples in a row: the model card), so the box could not tell them when Level I
+was down, and they landed by the clock. At 0.05 /s it pays back the ``time`` term's cost of waiting while
+Level I is in view, until Level I lands; after that only landing pays."""
 
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
@@ -535,6 +545,8 @@ class EmulatedLandingEnv(gym.Env):
         early_landing: reward when Level II touches down before Level I has landed (:data:`EARLY_LANDING`).
         level1_stress: the scripted Level I's stress behaviours (:class:`Level1Stress` or its mapping),
             drawn per episode; None: off (the mission of :class:`ScriptedLevel1` alone).
+        watch_reward: reward per second while Level I is airborne and in Level II's image
+            (:data:`WATCH_REWARD`).
     """
 
     metadata = {"render_modes": []}
@@ -549,6 +561,7 @@ class EmulatedLandingEnv(gym.Env):
         errors: PerceptionErrors | None = None,
         early_landing: float = EARLY_LANDING,
         level1_stress: Level1Stress | Mapping[str, Any] | None = None,
+        watch_reward: float = WATCH_REWARD,
     ) -> None:
         agent_spec = agent if isinstance(agent, AgentSpec) else load_agent(agent)
         if agent_spec.policy != "learned_lander":
@@ -570,6 +583,7 @@ class EmulatedLandingEnv(gym.Env):
         self.env.max_cycles = max(1, round(max_time / self.control_dt))
         self.max_time = float(max_time)
         self.early_landing = float(early_landing)
+        self.watch_reward = float(watch_reward)
         spec = lander_spec(agent_spec, self.env.world_spec, self.control_dt)
         self._err_rng = np.random.default_rng(0)
         self.lander = EmulatedLander(spec, params, errors=errors or FIT, rng=self._err_rng, policy=_no_policy)
@@ -629,6 +643,8 @@ class EmulatedLandingEnv(gym.Env):
             self._info.update(infos)
             self._book(infos)
             total += float(rewards["level_2"])
+            if self._ep.l1_landed_at is None and infos["level_2"]["level_1_bbox"] is not None:
+                total += self.watch_reward * self.control_dt
             if terms["level_2"] and infos["level_2"]["landed"] and self._ep.l1_landed_at is None:
                 total += self.early_landing
             if terms["level_2"] or truncs["level_2"]:

@@ -52,6 +52,7 @@ Arguments (all keyword; those of :class:`~marl_land.baseline.emulated.EmulatedLa
 ``early_landing``  reward when Level II touches down before Level I has landed (``EARLY_LANDING``)
 ``level1_stress``  the scripted Level I's stress behaviours (hold over the pad, aborted landing, detour:
                    :class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off
+``watch_reward``   reward per second while Level I is airborne and in Level II's image (``WATCH_REWARD``: 0)
 ``render_mode``    must be None: the env does not render (that is its point)
 =================  ========================================================================================
 
@@ -73,7 +74,13 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from marl_land.baseline.emulated import EARLY_LANDING, EmulatedLandingEnv, Level1Stress, PerceptionErrors
+from marl_land.baseline.emulated import (
+    EARLY_LANDING,
+    WATCH_REWARD,
+    EmulatedLandingEnv,
+    Level1Stress,
+    PerceptionErrors,
+)
 from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec
 
 __all__ = ["AGENT", "EmulatedLandingParallelEnv", "parallel_env"]
@@ -95,6 +102,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         early_landing: reward when Level II touches down before Level I has landed.
         level1_stress: the scripted Level I's stress behaviours
             (:class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off.
+        watch_reward: reward per second while Level I is airborne and in Level II's image.
         render_mode: None (the env does not render).
 
     Attributes:
@@ -113,6 +121,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         errors: PerceptionErrors | None = None,
         early_landing: float = EARLY_LANDING,
         level1_stress: Level1Stress | Mapping[str, Any] | None = None,
+        watch_reward: float = WATCH_REWARD,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
@@ -127,6 +136,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
             "errors": errors,
             "early_landing": early_landing,
             "level1_stress": level1_stress,
+            "watch_reward": watch_reward,
         }
         self.env = EmulatedLandingEnv(**self._kwargs)
         self.possible_agents: list[str] = [AGENT]

@@ -147,6 +147,11 @@ class PPOTrainConfig(BaseModel):
     :class:`~marl_land.baseline.emulated.Level1Stress` mapping: ``hold_before_descent`` [low, high] s,
     ``abort_probability``, ``abort_height`` m, ``detour`` [[x, y], ...] world m, ``detour_probability``);
     None: off (the plain scripted mission)."""
+    watch_reward: float = Field(0.0, ge=0.0)
+    """Training reward per second while Level I is airborne and inside Level II's image (privileged
+    shaping: the reward reads the true box, the observation does not;
+    :data:`~marl_land.baseline.emulated.WATCH_REWARD`). It pays the policy to hover where it can see Level I.
+    The evaluation env of the training (model choice) has it too; ``marl-land baseline eval`` does not."""
     eval_freq: int = Field(10_000, ge=1)
     """Evaluate every this many decisions over all envs."""
     eval_episodes: int = Field(10, ge=1)
@@ -254,6 +259,7 @@ def make_env(
     seed: int | None = None,
     scenario: ScenarioSpec | None = None,
     level1_stress: Mapping[str, Any] | None = None,
+    watch_reward: float = 0.0,
 ) -> Any:
     """One emulated Gymnasium env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded.
 
@@ -263,13 +269,20 @@ def make_env(
         seed: the first reset's seed (SB3's ``VecEnv.seed`` replaces it at its first reset).
         scenario: the episode randomisation (None: the emulated env's default).
         level1_stress: the scripted Level I's stress behaviours (None: off).
+        watch_reward: reward per second while Level I is airborne and in Level II's image.
     """
     from stable_baselines3.common.monitor import Monitor
 
     from marl_land.baseline.emulated import EmulatedLandingEnv
 
     env = Monitor(
-        EmulatedLandingEnv(agent=agent, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
+        EmulatedLandingEnv(
+            agent=agent,
+            max_time=max_time,
+            scenario=scenario,
+            level1_stress=level1_stress,
+            watch_reward=watch_reward,
+        )
     )
     env.reset(seed=seed)
     return env
@@ -283,6 +296,7 @@ def make_vec_env(
     seed: int | None = None,
     scenario: ScenarioSpec | None = None,
     level1_stress: Mapping[str, Any] | None = None,
+    watch_reward: float = 0.0,
 ) -> Any:
     """The SuperSuit training ``VecEnv``: ``n_envs`` copies of the PettingZoo emulated env
     (:func:`marl_land.baseline.parallel.parallel_env`), as an SB3 ``VecEnv`` in ``VecMonitor``.
@@ -301,6 +315,7 @@ def make_vec_env(
             ``PPO(seed=...)`` calls).
         scenario: the episode randomisation (None: the emulated env's default).
         level1_stress: the scripted Level I's stress behaviours (None: off).
+        watch_reward: reward per second while Level I is airborne and in Level II's image.
     """
     import warnings
 
@@ -336,7 +351,13 @@ def make_vec_env(
     if num_cpus > 1 and num_cpus != n_envs:
         raise ValueError(f"num_cpus: expected 0, 1 or n_envs ({n_envs}), got {num_cpus}")
     env = ss.pettingzoo_env_to_vec_env_v1(
-        parallel_env(agent=agent, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
+        parallel_env(
+            agent=agent,
+            max_time=max_time,
+            scenario=scenario,
+            level1_stress=level1_stress,
+            watch_reward=watch_reward,
+        )
     )
     venv = ss.concat_vec_envs_v1(env, n_envs, num_cpus=num_cpus, base_class="stable_baselines3")
     with warnings.catch_warnings():  # SuperSuit's wrapper has no per-env render_mode; SB3 warns, sets None
@@ -368,24 +389,25 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     zero = _input_indices(agent, config.init_zero_inputs)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    env_kw: dict[str, Any] = {
+        "scenario": scenario,
+        "level1_stress": stress,
+        "watch_reward": config.watch_reward,
+    }
     if config.vec_env == "supersuit":
-        venv = make_vec_env(
-            agent, config.max_time, config.n_envs, config.num_cpus, scenario=scenario, level1_stress=stress
-        )
-        eval_env = make_vec_env(
-            agent, config.max_time, 1, 0, seed=config.seed + 99_991, scenario=scenario, level1_stress=stress
-        )
+        venv = make_vec_env(agent, config.max_time, config.n_envs, config.num_cpus, **env_kw)
+        eval_env = make_vec_env(agent, config.max_time, 1, 0, seed=config.seed + 99_991, **env_kw)
         vec_name = f"supersuit ({type(venv.venv.venv.venv).__name__})"
     else:
         # The first-reset seeds here are replaced by PPO(seed=...)'s VecEnv.seed: env i starts at seed + i.
         factories = [
-            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, scenario, stress)
+            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, **env_kw)
             for i in range(config.n_envs)
         ]
         vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
         venv = vec_cls(factories)
         eval_env = DummyVecEnv(
-            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, scenario, stress)]
+            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, **env_kw)]
         )
         vec_name = vec_cls.__name__
     formats = ["csv"] + (["stdout"] if progress else [])
