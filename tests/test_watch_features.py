@@ -105,6 +105,24 @@ def test_ablation_zeroes_the_detector_features_and_keeps_the_clock():
     assert b[names.index(CLOCK_FEATURE)] > 0  # the ablation can still time its landing
 
 
+def test_without_the_clock_only_the_clock_is_zero():
+    clocked = _builder()
+    blind = FeatureBuilder(ZONE, PAD, HEADING, SIZE, 0.5, feature_set=2, clock=False)
+    i = clocked.names.index(CLOCK_FEATURE)
+    for k in range(12):
+        args = dict(STILL, box=_box(200, 100 + 10 * k) if k > 2 else None, ground_dist=1.0)
+        a, b = clocked.update(2.0 * k, **args), blind.update(2.0 * k, **args)
+        assert b[i] == 0.0 and a[i] == pytest.approx(0.2 * k)
+        np.testing.assert_array_equal(np.delete(a, i), np.delete(b, i))
+    assert b[clocked.names.index("seen_for_s")] > 0  # the sighting's own clock stays
+    flown = LearnedLander(
+        lander_spec(load_agent("level2_ppo_watch_no_clock"), load_world("paper_lab"), 1 / 48),
+        LearnedLanderParams(**load_agent("level2_ppo_watch_no_clock").params),
+        policy=lambda f: np.zeros(3, np.float32),
+    )
+    assert flown.features_builder.clock is False and flown.features_builder.feature_set == 2
+
+
 @pytest.fixture(scope="module")
 def lander() -> LearnedLander:
     world = load_world("paper_lab")
@@ -222,7 +240,11 @@ def test_every_shipped_training_config_loads_and_names_a_known_model():
     from marl_land.baseline.train import _input_indices, _resolve, load_train_config, training_agent
 
     configs = sorted(p for p in (assets.data_dir("agents").parent / "training").glob("level2_*_train.yaml"))
-    assert {p.stem for p in configs} >= {"level2_ppo_watch_train", "level2_ppo_watch_no_box_train"}
+    assert {p.stem for p in configs} >= {
+        "level2_ppo_watch_train",
+        "level2_ppo_watch_no_box_train",
+        "level2_ppo_watch_no_clock_train",
+    }
     for path in configs:
         config, _ = load_train_config(path)
         agent, model = training_agent(config)

@@ -175,6 +175,8 @@ class FeatureBuilder:
             ablation without the box). :attr:`seen_at` is still kept (the lander's state labels use it).
         feature_set: 1 (:data:`FEATURE_NAMES`) or 2 (with :data:`WATCH_FEATURE_NAMES`, and ``seen`` only
             after :data:`CONFIRM_SAMPLES` samples in a row with a box).
+        clock: False: :data:`CLOCK_FEATURE` is 0.0 (``feature_set: 2``): a network without memory then has
+            no sense of the episode's time but what the box gives it.
     """
 
     def __init__(
@@ -186,6 +188,7 @@ class FeatureBuilder:
         sample_dt: float,
         box_features: bool = True,
         feature_set: int = 1,
+        clock: bool = True,
     ) -> None:
         self.zone = np.asarray(zone, dtype=float)
         self.pad = np.asarray(pad, dtype=float)
@@ -194,6 +197,7 @@ class FeatureBuilder:
         self.sample_dt = float(sample_dt)
         self.box_features = bool(box_features)
         self.feature_set = int(feature_set)
+        self.clock = bool(clock)
         self.names = feature_names(self.feature_set)
         detector = set(BOX_FEATURE_NAMES) | set(WATCH_FEATURE_NAMES)
         self._box_mask = np.array([n in detector for n in self.names])
@@ -274,7 +278,7 @@ class FeatureBuilder:
         seen = self.seen_at is not None
         f += [float(seen), min(t - self.seen_at, TIME_CAP) if seen else 0.0]
         if watch:
-            f += [t / 10.0, *self._watch_features(t)]
+            f += [t / 10.0 if self.clock else 0.0, *self._watch_features(t)]
         out = np.asarray(f, dtype=np.float32)
         if not self.box_features:
             out[self._box_mask] = 0.0
@@ -338,6 +342,10 @@ class LearnedLanderParams(DetectingLanderParams):
     """The observation (:func:`feature_names`): 1, the first models' (``weights/level2_ppo.zip`` and its
     ablation); 2, with the features that let a network without memory watch Level I
     (:data:`WATCH_FEATURE_NAMES`). Fixed by the model: a model is flown with the set it was trained on."""
+    clock_feature: bool = True
+    """``feature_set: 2``; False: :data:`CLOCK_FEATURE` is 0.0, in training and at run time, so the network
+    cannot time its landing from the episode's start (it keeps ``seen_for_s``, which starts at a confirmed
+    sighting). As with ``box_features``, a model is flown with the setting it was trained with."""
 
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
@@ -372,6 +380,7 @@ class LearnedLander(Lander):
             params.sample_dt,
             box_features=params.box_features,
             feature_set=params.feature_set,
+            clock=params.clock_feature,
         )  # heading set below, once the board is known
         self._policy = policy
         super().__init__(spec, params, detector)
