@@ -1,0 +1,54 @@
+# Stage 1 of the learned Level II that WATCHES Level I (issue 16), and of its ablation: a network on the second
+# feature set (marl_land.policies.learned.feature_names(2)) trained WITHOUT the box (box_features: false): on
+# its pose estimate and a clock, under the stress of training/level2_ppo_train.yaml. It learns to land by the
+# clock, late enough for a Level I of compare_stress's timing (both landed on target in 12 of 20 emulated
+# episodes, 1 of 20 down first; model card). Stage 2 starts both the watching policy and its ablation from it
+# (training/level2_ppo_watch_train.yaml, training/level2_ppo_watch_no_box_train.yaml). It starts from the
+# unstressed first model, widened (zero weights for the new inputs: it starts as that model flew).
+# `marl-land baseline train --config training/level2_ppo_watch_stage1_train.yaml --seed 2` made
+# agents/weights/level2_ppo_watch_stage1.zip (3300 s on one core, 175k decisions).
+# Paths: agent / model_out relative to agents/, out_dir relative to the working directory.
+agent: level2_ppo_watch_no_box.yaml
+model_out: weights/level2_ppo_watch_stage1.zip
+out_dir: runs/baseline/level2_ppo_watch_stage1
+seed: 0
+total_timesteps: 400000       # decisions over all envs (0.25 s each); the wall-clock cap ends it first
+time_limit_s: 3300            # s: wall-clock cap, one core
+init_model: weights/level2_ppo_unstressed.zip
+n_envs: 2                     # env i starts from seed + i (the eval env from seed + 99991)
+vec_env: supersuit            # supersuit (PettingZoo ParallelEnv -> SuperSuit -> SB3), subproc or dummy
+num_cpus: 1                   # supersuit: worker processes, 0/1 (in this process) or n_envs (one per core)
+max_time: 120.0               # s per emulated episode (compare_stress's: time for a late, stressed Level I)
+# The stress scenario (experiments/compare_stress.yaml), keys over compare_level2's randomisation (start
+# jitter kept); the emulated env models no occluder (its boxes and tag fixes ignore occlusion), so none here.
+scenario:
+  sensors: documented                 # every sensor-error model at its documented values (IMU, range, baro,
+                                      # Tello flow positioning, video link: frame loss and latency)
+  level1_takeoff_delay: [0.0, 26.0]   # s: Level I leaves up to 23 s after Level II's 3 s take-off delay
+  wind_speed: [0.0, 0.5]              # m/s, random direction
+  gust_std: [0.0, 0.4]                # m/s, Ornstein-Uhlenbeck gusts
+  image_latency: [0.0, 0.1]           # s, on top of the video link's
+# The scripted Level I's stress behaviours (marl_land.baseline.emulated.Level1Stress), the values of
+# agents/level1_stress.yaml, each drawn per episode:
+level1_stress:
+  hold_before_descent: [0.0, 30.0]    # s hovering over its pad before the descent
+  abort_probability: 0.3              # one go-around: down to abort_height, back up to cruise, land again
+  abort_height: 0.3                   # m
+  detour: [[1.8, 2.6], [-1.2, 2.6]]   # m, world: across Level II's view and back, at cruise height
+  detour_probability: 0.3
+eval_freq: 16384              # decisions between evaluations (EvalCallback, deterministic)
+eval_episodes: 8              # 120 s episodes: each evaluation costs ~3400 decisions
+checkpoint_freq: 20000
+ppo:
+  learning_rate: 0.0003
+  n_steps: 1024               # per env
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99                 # 0.25 s decisions: a ~25 s horizon
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  net_arch: [64, 64]
+  log_std_init: -0.5
