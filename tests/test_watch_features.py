@@ -115,11 +115,10 @@ def test_without_the_clock_only_the_clock_is_zero():
         assert b[i] == 0.0 and a[i] == pytest.approx(0.2 * k)
         np.testing.assert_array_equal(np.delete(a, i), np.delete(b, i))
     assert b[clocked.names.index("seen_for_s")] > 0  # the sighting's own clock stays
-    flown = LearnedLander(
-        lander_spec(load_agent("level2_ppo_watch_no_clock"), load_world("paper_lab"), 1 / 48),
-        LearnedLanderParams(**load_agent("level2_ppo_watch_no_clock").params),
-        policy=lambda f: np.zeros(3, np.float32),
-    )
+    # The agent parameter reaches the builder (and a training's agent_params, as stage 3 in results/ppo_v6).
+    agent = load_agent("level2_ppo_watch")
+    params = LearnedLanderParams(**{**agent.params, "clock_feature": False})
+    flown = LearnedLander(lander_spec(agent, load_world("paper_lab"), 1 / 48), params, policy=lambda f: f[:3])
     assert flown.features_builder.clock is False and flown.features_builder.feature_set == 2
 
 
@@ -240,11 +239,7 @@ def test_every_shipped_training_config_loads_and_names_a_known_model():
     from marl_land.baseline.train import _input_indices, _resolve, load_train_config, training_agent
 
     configs = sorted(p for p in (assets.data_dir("agents").parent / "training").glob("level2_*_train.yaml"))
-    assert {p.stem for p in configs} >= {
-        "level2_ppo_watch_train",
-        "level2_ppo_watch_no_box_train",
-        "level2_ppo_watch_no_clock_train",
-    }
+    assert {p.stem for p in configs} >= {"level2_ppo_watch_train", "level2_ppo_watch_no_box_train"}
     for path in configs:
         config, _ = load_train_config(path)
         agent, model = training_agent(config)
