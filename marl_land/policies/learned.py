@@ -56,6 +56,7 @@ from marl_land.policies.lander import (
 __all__ = [
     "BOX_FEATURE_NAMES",
     "CLOCK_FEATURE",
+    "DETECTOR_FEATURE_NAMES",
     "FEATURE_NAMES",
     "WAIT_SPEED",
     "WATCH_FEATURE_NAMES",
@@ -148,6 +149,10 @@ centre when Level I stands on its pad, and further away the higher it flies. All
 detector-derived (zeroed with ``box_features: false``). In this set ``seen`` also needs
 :data:`CONFIRM_SAMPLES` samples in a row with a box."""
 
+DETECTOR_FEATURE_NAMES: frozenset[str] = frozenset(BOX_FEATURE_NAMES) | frozenset(WATCH_FEATURE_NAMES)
+"""Every detector-derived feature of either set: what ``box_features: false`` zeroes, and what a training
+config's ``init_zero_inputs: [detector]`` stands for."""
+
 
 def feature_names(feature_set: int = 1) -> tuple[str, ...]:
     """The observation's names in order for ``feature_set`` 1 (:data:`FEATURE_NAMES`) or 2 (then
@@ -199,8 +204,7 @@ class FeatureBuilder:
         self.feature_set = int(feature_set)
         self.clock = bool(clock)
         self.names = feature_names(self.feature_set)
-        detector = set(BOX_FEATURE_NAMES) | set(WATCH_FEATURE_NAMES)
-        self._box_mask = np.array([n in detector for n in self.names])
+        self._box_mask = np.array([n in DETECTOR_FEATURE_NAMES for n in self.names])
         self.reset()
 
     def reset(self) -> None:
