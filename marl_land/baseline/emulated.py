@@ -23,8 +23,9 @@ AprilTag PnP and the YOLO detector so that PPO gets ~100x more experience per CP
   passed through the detector error model. Both models are :class:`PerceptionErrors`.
 
 Observation: the feature vector (:func:`~marl_land.policies.learned.feature_names` of the agent's
-``feature_set``, float32, clipped to +-10). Action: ``Box(-1, 1, (3,))``, the learned lander's velocity
-action; one env step is one decision period (``command_hold`` of the agent file, control ticks in between are
+``feature_set``, float32, clipped to +-10). Action: the learned lander's, ``Box(-1, 1, (3,))`` (velocity) or
+``Box(-1, 1, (1,))`` (``action: decision``: once it commits, the rest of the episode is one step); one env
+step is one decision period (``command_hold`` of the agent file, control ticks in between are
 simulated with the held command; before the first decision the take-off is flown). Reward: the sum over the
 period of the landing env's ``level_2`` reward, with the weights of :data:`TRAIN_REWARD` (shaping, see there),
 plus :data:`EARLY_LANDING` when Level II touches down before Level I has, plus ``watch_reward`` per second
@@ -111,7 +112,7 @@ from marl_land.detection.boxes import box_iou, touches_border
 from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import image_box, pose, quaternion_to_matrix, tag_edges_in_view
 from marl_land.policies.lander import Detection
-from marl_land.policies.learned import OBS_LIMIT, LearnedLander, LearnedLanderParams
+from marl_land.policies.learned import OBS_LIMIT, LearnedLander, LearnedLanderParams, action_dim
 from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
 
@@ -593,7 +594,7 @@ class EmulatedLandingEnv(gym.Env):
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)
         n = len(self.lander.features_builder.names)  # the agent's feature_set
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (n,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (action_dim(params.action),), np.float32)
         self._obs: dict[str, dict[str, np.ndarray]] | None = None
         self._info: dict[str, dict[str, Any]] = {}
         self._ep = _Episode()

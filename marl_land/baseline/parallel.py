@@ -19,9 +19,10 @@ Parallel API           yes
 Manual control         no
 Agents                 ``agents = ["level_2"]`` (Level I is the scripted mission inside, not an agent)
 Agents count           1
-Action shape           ``(3,)``
+Action shape           ``(3,)``; ``(1,)`` for an agent with ``action: decision``
 Action values          ``[-1, 1]``: world-frame velocity ``(vx, vy)`` x ``max_speed``, ``vz`` x
-                       ``land_speed`` (m/s), held one decision period (``command_hold`` s)
+                       ``land_speed`` (m/s), held one decision period (``command_hold`` s); decision:
+                       positive commits (fly to the zone and land), else hover at the vantage point
 Observation shape      ``(n,)``, n the length of the agent's ``feature_set``
                        (:func:`~marl_land.policies.learned.feature_names`)
 Observation values     ``[-10, 10]`` (float32; the features are O(1) and clipped)
@@ -161,7 +162,8 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         return self.observation_spaces[self._check(agent)]
 
     def action_space(self, agent: str) -> gym.spaces.Box:
-        """``Box(-1, 1, (3,), float32)``: the velocity action; the same object each call."""
+        """``Box(-1, 1, (3,), float32)``, the velocity action (``(1,)``: the decision action); the same object
+        each call."""
         return self.action_spaces[self._check(agent)]
 
     def _check(self, agent: str) -> str:
@@ -195,7 +197,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         """One decision period (``command_hold`` s of simulated time).
 
         Args:
-            actions: ``{"level_2": action}``, the action a float array ``(3,)`` in [-1, 1].
+            actions: ``{"level_2": action}``, the action a float array ``(3,)`` (or ``(1,)``) in [-1, 1].
 
         Returns:
             observations, rewards, terminations, truncations, infos: dicts keyed by ``"level_2"``; after the

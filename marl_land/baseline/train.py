@@ -11,7 +11,8 @@
 * ``subproc`` / ``dummy``: ``n_envs`` Gymnasium :class:`~marl_land.baseline.emulated.EmulatedLandingEnv`
   instances, each in SB3's ``Monitor``, in a ``SubprocVecEnv`` (one per core) or a ``DummyVecEnv``.
 
-The ``EvalCallback`` (deterministic actions, the best model kept) evaluates on one more env of the same
+The ``EvalCallback`` (the best model kept; mean actions, or draws for an agent with ``deterministic: false``,
+as it flies) evaluates on one more env of the same
 kind: for ``supersuit`` a one-copy SuperSuit ``VecEnv`` in this process (with ``VecMonitor``), for
 ``subproc`` / ``dummy`` a ``DummyVecEnv`` of one monitored Gymnasium env. Periodic checkpoints, a wall-time
 cap, and logs through SB3's logger: CSV and stdout always, TensorBoard only when the ``tensorboard``
@@ -91,6 +92,12 @@ class PPOSpec(BaseModel):
     max_grad_norm: float = Field(0.5, gt=0)
     net_arch: list[int] = [64, 64]
     log_std_init: float = 0.0
+    action_mean_init: float | None = Field(None, ge=-3.0, le=3.0)
+    """A fresh network's mean action in every state at the start (the actor's output bias; its weights
+    start near zero), before the env's clip to [-1, 1]; None: SB3's (about 0). For ``action: decision``,
+    where a positive action commits for good: at a mean of 0 half the first decisions commit, every
+    episode is an early landing and PPO hardly sees a wait; a negative mean starts it waiting (at -1.25
+    and ``log_std_init`` -0.5 it commits on about 2 % of the decisions). Not applied over ``init_model``."""
 
 
 def _validated_as(model: type[BaseModel], value: dict[str, Any] | None) -> dict[str, Any] | None:
@@ -439,6 +446,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     if init is not None:
         _copy_network(model, *init)
         _zero_inputs(model, zero)
+    elif hp.action_mean_init is not None:
+        _init_action_mean(model, hp.action_mean_init)
     model.set_logger(configure(str(out / "logs"), formats))
 
     class _WallClock(BaseCallback):
@@ -459,7 +468,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
         eval_freq=max(1, config.eval_freq // per_env),
         best_model_save_path=str(out / "best"),
         log_path=str(out / "eval"),
-        deterministic=True,
+        # As the agent flies: a decision network whose mean never commits is chosen by its draws.
+        deterministic=bool(agent.params.get("deterministic", True)),
         verbose=1 if progress else 0,
     )
     checkpoints = CheckpointCallback(
@@ -529,6 +539,15 @@ def _init_network(path: Path) -> tuple[Any, str]:
     if not path.is_file():
         raise ValueError(f"init_model: no such file: {path}")
     return PPO.load(str(path), device="cpu"), path.name
+
+
+def _init_action_mean(model: Any, mean: float) -> None:
+    """Set a fresh SB3 PPO network's mean action to about ``mean`` in every state (``action_mean_init``):
+    the actor's output bias (its weights start at SB3's 0.01-gain orthogonal init, so they add little)."""
+    import torch
+
+    with torch.no_grad():
+        model.policy.action_net.bias.fill_(float(mean))
 
 
 def _copy_network(model: Any, source: Any, name: str) -> None:
@@ -613,7 +632,8 @@ def evaluate(
     scenario: ScenarioSpec | None = None,
     level1_stress: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The model flown deterministically in the emulated env for ``episodes`` (seeds ``seed + i``).
+    """The model flown in the emulated env for ``episodes`` (seeds ``seed + i``): with its mean action, or,
+    where the agent says ``deterministic: false``, with draws from its Gaussian seeded by the episode.
 
     ``agent`` is an agent file or a spec (:func:`training_agent` gives a training config's, with its
     ``agent_params``: the ablation's ``box_features: false`` must be flown as it was trained);
@@ -639,12 +659,22 @@ def evaluate(
         else _resolve(str(spec.params.get("model", "weights/level2_ppo.zip")))
     )
     env = EmulatedLandingEnv(agent=spec, max_time=max_time, scenario=scenario, level1_stress=level1_stress)
-    decide = load_model_policy(path, deterministic=True, n_features=env.observation_space.shape[0])
+    deterministic = bool(spec.params.get("deterministic", True))
+    draw = np.random.default_rng(0)
+    decide = load_model_policy(
+        path,
+        deterministic=deterministic,
+        n_features=env.observation_space.shape[0],
+        n_actions=env.action_space.shape[0],
+        rng=draw,
+    )
     rows = []
     t0 = time.perf_counter()
     try:
         for i in range(episodes):
             obs, _ = env.reset(seed=seed + i)
+            # deterministic: false: the action draws of episode i come from seed + i (it repeats).
+            draw.bit_generator.state = np.random.default_rng(seed + i).bit_generator.state
             ret, done, info = 0.0, False, {}
             while not done:
                 obs, r, term, trunc, info = env.step(decide(obs))
@@ -677,6 +707,7 @@ def evaluate(
         "mean_level1_landed_s": mean("level1_landed_s"),
         "mean_intrusion_s": mean("intrusion_s"),
         "mean_return": mean("return"),
+        "deterministic": deterministic,
         **landing_time_fit(
             [
                 (r["level1_landed_s"], r["level2_landed_s"])

@@ -13,17 +13,29 @@ network has seen of Level I (the largest box jump and its age; where the box's b
 against Level I's pad; a sighting confirmed over three samples), since an MLP has no memory of the
 paper's one-sample cue (``weights/level2_ppo_watch.zip``).
 
-The network's action is ``Box(-1, 1, (3,))``: a world-frame (ENU) velocity set-point ``(vx, vy)`` times
-``max_speed`` and ``vz`` times ``land_speed`` (m/s), turned into the ``rc`` command with heading hold by
-:func:`~marl_land.policies.lander.velocity_rc`, the conversion the rules' cruise uses. A command is held
-``command_hold`` s (the decision period) before the next decision. Take-off is the Lander's; once the drone
-touches the surface the Lander's touch-down (descend until the firmware cuts the motors, confirmed after
-:data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s) takes over.
+Two actions (``action``, fixed by the model):
+
+* ``velocity`` (the default, every model but ``level2_ppo_decide*``): ``Box(-1, 1, (3,))``, a world-frame
+  (ENU) velocity set-point ``(vx, vy)`` times ``max_speed`` and ``vz`` times ``land_speed`` (m/s), turned
+  into the ``rc`` command with heading hold by :func:`~marl_land.policies.lander.velocity_rc`, the conversion
+  the rules' cruise uses. A command is held ``command_hold`` s (the decision period) before the next decision.
+* ``decision``: ``Box(-1, 1, (1,))``, the paper's State 1 -> State 2 switch learned and nothing else. Until
+  the network's action is positive the lander hovers at the vantage point (the take-off point at cruise
+  height, facing the board: Level I's pad and approach in its forward camera's view, where the rules wait
+  too); the first positive action commits it for good (the decision) and it flies the rules' cruise to its
+  zone and lands there. Why: the velocity networks, trained from the take-off, hovered where Level I was
+  out of view and learned to land by the clock (``agents/weights/MODEL_CARD_level2_ppo.md``); flown from
+  where the box can tell it something, the network learns what the rules were hand-written to do -- when
+  Level I is down.
+
+Take-off is the Lander's; once the drone touches the surface the Lander's touch-down (descend until the
+firmware cuts the motors, confirmed after :data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s) takes over.
 
 ``debug["state"]`` for the runner's metrics: ``takeoff``; ``normal`` (Level I never seen, or seen and
 flown past without stopping); ``waiting`` (Level I seen, commanded horizontal speed under
-:data:`WAIT_SPEED`); ``moving`` (moving again after having waited: the first switch is the decision);
-``landing`` (touching the surface); ``landed``.
+:data:`WAIT_SPEED`; ``decision``: seen, not committed); ``moving`` (moving again after having waited: the
+first switch is the decision; ``decision``: committed, flying to the zone); ``landing`` (touching the
+surface; ``decision``: descending in the zone); ``landed``.
 
 Parameters: ``agents/level2_ppo.yaml`` (:class:`LearnedLanderParams`). torch and SB3 are imported when the
 model is first needed, not on import.
@@ -61,6 +73,7 @@ __all__ = [
     "WAIT_SPEED",
     "WATCH_FEATURE_NAMES",
     "FeatureBuilder",
+    "action_dim",
     "LearnedLander",
     "LearnedLanderParams",
     "feature_names",
@@ -335,7 +348,8 @@ class LearnedLanderParams(DetectingLanderParams):
     sample_dt: float = Field(0.5, gt=0.0)
     """Interval of the box-centre history samples, s."""
     deterministic: bool = True
-    """Act with the network's mean action (False: sample from it)."""
+    """Act with the network's mean action (False: a draw from its Gaussian, the policy PPO trained, from
+    :attr:`LearnedLander.sampler`, seeded by the episode: :func:`load_model_policy`)."""
     box_features: bool = True
     """False: the ablation without the box -- every detector-derived feature (:data:`BOX_FEATURE_NAMES`)
     is 0.0, in training (the emulated env builds its observations with the same :class:`FeatureBuilder`) and
@@ -346,6 +360,11 @@ class LearnedLanderParams(DetectingLanderParams):
     """The observation (:func:`feature_names`): 1, the first models' (``weights/level2_ppo.zip`` and its
     ablation); 2, with the features that let a network without memory watch Level I
     (:data:`WATCH_FEATURE_NAMES`). Fixed by the model: a model is flown with the set it was trained on."""
+    action: Literal["velocity", "decision"] = "velocity"
+    """The network's action (module docstring): ``velocity``, ``Box(-1, 1, (3,))`` flown as a velocity
+    set-point; ``decision``, ``Box(-1, 1, (1,))``, hover at the vantage point until it is positive, then fly
+    the rules' cruise to the zone and land (``cruise_*``, ``arrive_tolerance``, ``fix_timeout``; the
+    decision period is ``command_hold``). Fixed by the model."""
     clock_feature: bool = True
     """``feature_set: 2``; False: :data:`CLOCK_FEATURE` is 0.0, in training and at run time, so the network
     cannot time its landing from the episode's start (it keeps ``seen_for_s``, which starts at a confirmed
@@ -353,7 +372,12 @@ class LearnedLanderParams(DetectingLanderParams):
 
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
-"""A decision function: feature vector -> action ``(3,)`` in [-1, 1]."""
+"""A decision function: feature vector -> action ``(action_dim(action),)`` in [-1, 1]."""
+
+
+def action_dim(action: str) -> int:
+    """The network's action size for :attr:`LearnedLanderParams.action`: 3 (velocity) or 1 (decision)."""
+    return {"velocity": 3, "decision": 1}[action]
 
 
 class LearnedLander(Lander):
@@ -387,14 +411,22 @@ class LearnedLander(Lander):
             clock=params.clock_feature,
         )  # heading set below, once the board is known
         self._policy = policy
+        self.sampler = np.random.default_rng(0)
+        """``deterministic: false``: the generator of the network's action draws, reseeded from the episode's
+        seed at each :meth:`reset` (so that an episode repeats)."""
         super().__init__(spec, params, detector)
         self.features_builder.heading = self.heading
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
+        self.sampler.bit_generator.state = np.random.default_rng(seed).bit_generator.state
         self.features_builder.reset()
         self.features = np.zeros(len(self.features_builder.names), np.float32)
-        self.action = np.zeros(3, np.float32)
+        self.action = np.zeros(action_dim(self.params.action), np.float32)
+        self.committed = False
+        """``action: decision``: the network has decided (the first positive action); it then flies to the
+        zone and lands, and is asked nothing more."""
+        self._next_decision = 0  # decision: the tick of the next decision
         self._waited = False
         self._due = False
         self._undetected = False  # a new frame arrived that the detector has not seen yet
@@ -413,12 +445,19 @@ class LearnedLander(Lander):
         detector ran on 317 frames of a 19 s ``compare_level2`` episode instead of 65, which took 44 s of wall
         time instead of 30 s (seed 1000, the same flight). Before and after the flight (take-off, landing)
         every new frame is detected, so that the first sighting (``time since seen``) keeps its frame's time.
+        With ``action: decision`` nothing is detected once the network has committed (nothing reads it).
         """
         if self._sense(observation):
             self._undetected = True
         flying = self.state in ("normal", "waiting", "moving")
-        self._due = flying and (self._held is None or self.tick >= self._hold_until)
-        if self._undetected and (not flying or self._due or self.features_builder.sample_due(self.time)):
+        if self.params.action == "decision":
+            # Asked only until it commits, every command_hold (its own timer: _held is the cruise's).
+            self._due = flying and not self.committed and self.tick >= self._next_decision
+        else:
+            self._due = flying and (self._held is None or self.tick >= self._hold_until)
+        if self.committed:
+            self.boxes, self.box_classes = [], []  # decided: no detector any more (as the rules after theirs)
+        elif self._undetected and (not flying or self._due or self.features_builder.sample_due(self.time)):
             self.detect(observation, True)
             self._undetected = False
         best = self.boxes[0] if self.boxes else None
@@ -446,7 +485,11 @@ class LearnedLander(Lander):
         if self._due:
             if action is None:
                 raise ValueError("an action is due this tick (observe() returned True)")
-            self._apply(np.clip(np.asarray(action, dtype=float).reshape(3), -1.0, 1.0))
+            a = np.clip(np.asarray(action, dtype=float).reshape(len(self.action)), -1.0, 1.0)
+            if self.params.action == "decision":
+                self._apply_decision(a)
+            else:
+                self._apply(a)
         return self._finish_tick(self._flight())
 
     def _decide(self, features: np.ndarray) -> np.ndarray:
@@ -456,7 +499,11 @@ class LearnedLander(Lander):
         features = np.clip(features, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
         if self._policy is None:
             self._policy = load_model_policy(
-                self._model_path(), self.params.deterministic, len(self.features_builder.names)
+                self._model_path(),
+                self.params.deterministic,
+                len(self.features_builder.names),
+                action_dim(self.params.action),
+                rng=self.sampler,
             )
         return self._policy(features)
 
@@ -484,9 +531,43 @@ class LearnedLander(Lander):
             else:
                 self.state = "normal"
 
+    def _apply_decision(self, action: np.ndarray) -> None:
+        """``action: decision``: commit on a positive action, else keep hovering at the vantage point."""
+        self.action = action.astype(np.float32)
+        self._next_decision = self.tick + self._hold_ticks
+        if action[0] > 0.0:
+            self.committed = True
+            self.decision_time = self.time
+            self.state = "moving"
+            self._release_hold()
+        elif self.features_builder.seen_at is not None:
+            self.state, self._waited = "waiting", True
+
+    @property
+    def vantage(self) -> tuple[float, float]:
+        """Where ``action: decision`` hovers until it commits: the take-off point's x, y (world, m), which
+        the take-off climbs above (as :attr:`~marl_land.policies.lander.AvoidingLander.vantage`)."""
+        return float(self.spec.home[0]), float(self.spec.home[1])
+
+    def _decision_flight(self) -> np.ndarray:
+        """``action: decision``: hover at the vantage point, or (committed) fly to the zone and land."""
+        if self.state in ("normal", "waiting"):
+            rc = self._cruise(self.vantage)
+            return np.zeros(4) if rc is None else rc
+        if self.state == "moving":
+            rc = self._cruise(self.spec.zone)
+            if rc is not None:
+                return rc
+            self.state = "landing"  # in the zone: the Lander's touch-down
+        if self.state == "landing":
+            return self._land()
+        return np.zeros(4)  # landed
+
     def _flight(self) -> np.ndarray:
         if self.state == "takeoff":
             return self._takeoff()
+        if self.params.action == "decision":
+            return self._decision_flight()
         if self.state in ("normal", "waiting", "moving") and self.height < TOUCHDOWN_HEIGHT:
             self.state = "landing"  # touching the surface: the Lander's touch-down takes over
         if self.state == "landing":
@@ -511,10 +592,19 @@ class LearnedLander(Lander):
 
 
 def load_model_policy(
-    path: str | Path, deterministic: bool = True, n_features: int = len(FEATURE_NAMES)
+    path: str | Path,
+    deterministic: bool = True,
+    n_features: int = len(FEATURE_NAMES),
+    n_actions: int = 3,
+    rng: np.random.Generator | None = None,
 ) -> PolicyFn:
     """A decision function from an SB3 PPO zip (torch and SB3 imported here, single-threaded) that observes
-    ``n_features`` features (a model of another shape is a one-line ``ValueError`` naming the feature set)."""
+    ``n_features`` features and acts with ``n_actions`` (a model of another shape is a one-line
+    ``ValueError`` naming the feature set or the action).
+
+    ``deterministic``: the network's mean action; else a draw from its Gaussian, ``mean + std * N(0, 1)``,
+    with ``rng`` (reseed it to repeat an episode; None: a fresh unseeded generator) -- the policy PPO
+    trained, not SB3's ``predict``, which draws from torch's global generator."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"learned lander: no model at {path} (train one: marl-land baseline train)")
@@ -531,9 +621,27 @@ def load_model_policy(
         raise ValueError(
             f"{path}: observation shape {model.observation_space.shape}{hint}, expected {expected}"
         )
+    if tuple(model.action_space.shape) != (n_actions,):
+        kinds = {(3,): "velocity", (1,): "decision"}
+        got_a = tuple(model.action_space.shape)
+        hint = f" (action: {kinds[got_a]})" if got_a in kinds else ""
+        raise ValueError(f"{path}: action shape {got_a}{hint}, expected ({n_actions},)")
 
-    def decide(features: np.ndarray) -> np.ndarray:
-        action, _ = model.predict(np.asarray(features, np.float32), deterministic=deterministic)
-        return np.asarray(action, dtype=np.float32).reshape(3)
+    if deterministic:
 
-    return decide
+        def decide(features: np.ndarray) -> np.ndarray:
+            action, _ = model.predict(np.asarray(features, np.float32), deterministic=True)
+            return np.asarray(action, dtype=np.float32).reshape(n_actions)
+
+        return decide
+    draw = rng if rng is not None else np.random.default_rng()
+
+    def sample(features: np.ndarray) -> np.ndarray:
+        obs = torch.as_tensor(np.asarray(features, np.float32).reshape(1, -1))
+        with torch.no_grad():
+            dist = model.policy.get_distribution(obs).distribution
+        mean, std = dist.mean.numpy().reshape(n_actions), dist.stddev.numpy().reshape(n_actions)
+        action = mean + std * draw.standard_normal(n_actions)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)  # as SB3 clips a sampled action to the Box
+
+    return sample
