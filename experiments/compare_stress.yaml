@@ -14,7 +14,8 @@ world: paper_lab
 agents:
   level_1: level1_stress
   level_2: [level2_paper_rule, level2_tracking, level2_no_avoidance, level2_paper_oracle, level2_ppo,
-            level2_ppo_no_box, level2_ppo_watch, level2_ppo_watch_no_box]
+            level2_ppo_no_box, level2_ppo_watch, level2_ppo_watch_no_box, level2_ppo_decide,
+            level2_ppo_decide_no_box]
 episodes: 100
 seed: 9000
 max_time: 120.0

@@ -69,6 +69,8 @@ def test_compare_stress_resolves_with_every_level2_agent() -> None:
         "level2_ppo_no_box",
         "level2_ppo_watch",
         "level2_ppo_watch_no_box",
+        "level2_ppo_decide",
+        "level2_ppo_decide_no_box",
     }
     level1 = resolved.variants[0].agents["level_1"].params
     assert level1["abort_probability"] > 0 and level1["detour"] and level1["hold_before_descent"]
