@@ -340,3 +340,17 @@ def test_agent_params_calibration_and_models_are_checked_before_the_run_director
     assert "params.model" in err and "not a Stable-Baselines3 model" in err
     agent = _agent(tmp_path, "level2_ppo", "no_model", model=str(tmp_path / "missing.zip"))
     assert "params.model: file not found" in _refused(tmp_path, capsys, agent)
+
+
+def test_the_comparison_plots_skip_failed_lines(tmp_path: Path) -> None:
+    """A worker killed mid-episode (compare_stress seed 9038, SIGSEGV) left a failed line without metrics:
+    the comparison's plots read every line's touch-down times and raised a bare KeyError at the run's end."""
+    from marl_land.runner.compare import _per_episode
+
+    done = {"variant": "v", "failed": False, "level1_landed_at_s": 20.0, "level2_landed_at_s": 31.0,
+            "decision_latency_s": 4.0}  # fmt: skip
+    failed = {"variant": "v", "policy": "p", "cell": {}, "episode": 1, "seed": 1, "failed": True,
+              "error_type": "WorkerDied", "error": "SIGSEGV", "traceback": "failures/x.txt"}  # fmt: skip
+    assert _per_episode([done, failed], "v", "both_landed_at_s") == [31.0]
+    assert _per_episode([failed, done], "v", "decision_latency_s") == [4.0]
+    assert _per_episode([failed], "v", "level2_waiting_s") == []

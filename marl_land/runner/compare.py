@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from marl_land.runner.report import landing_pairs
+from marl_land.runner.report import is_failed, landing_pairs
 
 RATES = ("success_rate", "collision_rate", "premature_rate", "level2_first_rate")
 DISTRIBUTIONS = {
@@ -26,8 +26,8 @@ DISTRIBUTIONS = {
 def _per_episode(episodes: list[dict[str, Any]], variant: str, metric: str) -> list[float]:
     out = []
     for e in episodes:
-        if e["variant"] != variant:
-            continue
+        if e["variant"] != variant or is_failed(e):
+            continue  # a failed episode (a line with an error, not a result) has no metrics to plot
         if metric == "both_landed_at_s":
             a, b = e["level1_landed_at_s"], e["level2_landed_at_s"]
             v = None if a is None or b is None else max(a, b)
