@@ -1,0 +1,56 @@
+"""The README's "Under stress" columns from the ``episodes.jsonl`` of ``marl-land compare`` runs.
+
+    python results/ppo_v7/stress_table.py results/compare_stress_v7 results/compare_stress_v8
+
+One row per policy, over every episode of the runs given (Wilson 95 % intervals): success, Level II down while
+Level I flew, contact, premature decision, never landed, landed off its zone, and the mean time to both down
+over the successes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from marl_land.runner.report import wilson
+
+
+def main(runs: list[Path]) -> None:
+    by_policy: dict[str, list[dict]] = defaultdict(list)
+    for run in runs:
+        for line in (run / "episodes.jsonl").read_text().splitlines():
+            row = json.loads(line)
+            by_policy[row["policy"]].append(row)
+    print(
+        "| Level II agent | success | L2 down while L1 flew | contact | premature decision "
+        "| L2 never landed | L2 off its zone | both down (successes), mean | episodes (seeds) |"
+    )
+    print("| --- | --- | --- | --- | --- | ---: | ---: | ---: | --- |")
+    for policy, rows in by_policy.items():
+        n = len(rows)
+
+        def rate(flags: list[bool], n: int = n) -> str:
+            k = sum(flags)
+            if k == 0:
+                return f"0 [0, {wilson(0, n)[1]:.2f}]"
+            lo, hi = wilson(k, n)
+            return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
+
+        premature = [r["decision_latency_s"] is not None and r["decision_latency_s"] < 0 for r in rows]
+        both = [max(r["level1_landed_at_s"], r["level2_landed_at_s"]) for r in rows if r["success"]]
+        seeds = sorted(r["seed"] for r in rows)
+        print(
+            f"| `{policy}` | {rate([r['success'] for r in rows])} | {rate([r['lower_first'] for r in rows])} "
+            f"| {sum(r['contact'] for r in rows)} | {rate(premature)} "
+            f"| {sum(not r['level2_landed'] for r in rows)} "
+            f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
+            f"| {np.mean(both):.1f} s | {n} ({seeds[0]}-{seeds[-1]}) |"
+        )
+
+
+if __name__ == "__main__":
+    main([Path(p) for p in sys.argv[1:]])
