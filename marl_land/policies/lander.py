@@ -417,6 +417,13 @@ class Lander:
         """Time of the current observation since :meth:`reset`, s."""
         return self.tick * self.spec.control_dt
 
+    @property
+    def vantage(self) -> tuple[float, float]:
+        """The take-off point's x, y (world, m), which the take-off climbs above, facing the board: Level I's
+        pad and approach are in view from there. An avoiding lander that reached its zone without a sighting
+        looks from it; the learned decision (``action: decision``) hovers there until it commits."""
+        return float(self.spec.home[0]), float(self.spec.home[1])
+
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         new_frame = self._sense(observation)
         rc = self._step(observation, new_frame)
@@ -761,11 +768,6 @@ class AvoidingLander(Lander):
     """
 
     params: AvoidingLanderParams
-
-    @property
-    def vantage(self) -> tuple[float, float]:
-        """Where a drone that reached its zone without a sighting looks from: the take-off point's x, y."""
-        return float(self.spec.home[0]), float(self.spec.home[1])
 
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
         undecided = self.decision_time is None and self.state in ("normal", "looking", "waiting", "landing")

@@ -543,12 +543,6 @@ class LearnedLander(Lander):
         elif self.features_builder.seen_at is not None:
             self.state, self._waited = "waiting", True
 
-    @property
-    def vantage(self) -> tuple[float, float]:
-        """Where ``action: decision`` hovers until it commits: the take-off point's x, y (world, m), which
-        the take-off climbs above (as :attr:`~marl_land.policies.lander.AvoidingLander.vantage`)."""
-        return float(self.spec.home[0]), float(self.spec.home[1])
-
     def _decision_flight(self) -> np.ndarray:
         """``action: decision``: hover at the vantage point, or (committed) fly to the zone and land."""
         if self.state in ("normal", "waiting"):
@@ -622,7 +616,7 @@ def load_model_policy(
             f"{path}: observation shape {model.observation_space.shape}{hint}, expected {expected}"
         )
     if tuple(model.action_space.shape) != (n_actions,):
-        kinds = {(3,): "velocity", (1,): "decision"}
+        kinds = {(action_dim(k),): k for k in ("velocity", "decision")}
         got_a = tuple(model.action_space.shape)
         hint = f" (action: {kinds[got_a]})" if got_a in kinds else ""
         raise ValueError(f"{path}: action shape {got_a}{hint}, expected ({n_actions},)")
