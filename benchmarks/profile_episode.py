@@ -4,10 +4,12 @@
         [--top 12] [--out FILE.prof]
 
 Flies the experiment's first episode through :func:`marl_land.runner.episode.run_episode` (no video), as
-``marl-land bench env`` does for ``realtime_factor_vision``, under cProfile, then prints the top lines and a
-summary: simulated time; profiled total; the renderer's share, i.e. ``pybullet.getCameraImage`` and, in
-all, the time spent inside the camera / renderer modules of :mod:`marl_land.sim` (entered from outside
-them: image conversions and effects included); and the rest per simulated second.
+``marl-land bench env`` does for ``realtime_factor_vision`` (the paper's rule detecting on every new
+frame while it waits: :func:`marl_land.bench.env.vision_experiment`), under cProfile, then prints the
+top lines and a summary: simulated time; profiled total; the renderer's share, i.e.
+``pybullet.getCameraImage`` and, in all, the time spent inside the camera / renderer modules of
+:mod:`marl_land.sim` (entered from outside them: image conversions and effects included); and the rest
+per simulated second.
 
 ``--timer cpu`` (the default) measures this process's CPU time (``time.process_time``), which other jobs
 on a shared machine do not inflate the way they do wall time; ``--timer wall`` measures wall time. Both
@@ -50,12 +52,12 @@ def profile(
     out: str | None = None,
 ) -> str:
     """Fly the experiment's first episode under cProfile; returns the report (see the module docstring)."""
+    from marl_land.bench.env import vision_experiment
     from marl_land.config import load_experiment
     from marl_land.runner.episode import run_episode
-    from marl_land.runner.experiment import resolve
 
     spec, _ = load_experiment(experiment)
-    resolved = resolve(spec)
+    resolved = vision_experiment(experiment)
     clock = time.process_time if timer == "cpu" else time.perf_counter
     prof = cProfile.Profile(clock)
     wall0 = time.perf_counter()

@@ -70,15 +70,24 @@ def _render_costs(world: str, frames: int = 30) -> dict[str, Any]:
     }
 
 
-def _vision(experiment: str, repeats: int) -> dict[str, Any]:
-    from marl_land.runner.episode import run_episode
+def vision_experiment(experiment: str = "paper") -> Any:
+    """The resolved experiment of ``realtime_factor_vision`` (``benchmarks/profile_episode.py`` profiles it).
+
+    The speed target's setting: the paper's rule detects on every new frame while it waits too (by
+    default it detects only at its samples then; the decisions are the same).
+    """
     from marl_land.runner.experiment import resolve
 
     spec, _ = load_experiment(experiment)
-    # The speed target's setting: the paper's rule detects on every new frame while it waits too (by
-    # default it detects only at its samples then; the decisions are the same).
     every_frame = {f"{spec.compared[0]}.detect_between_samples": True}
-    resolved = resolve(spec.model_copy(update={"params": {**spec.params, **every_frame}}))
+    return resolve(spec.model_copy(update={"params": {**spec.params, **every_frame}}))
+
+
+def _vision(experiment: str, repeats: int) -> dict[str, Any]:
+    from marl_land.runner.episode import run_episode
+
+    spec, _ = load_experiment(experiment)
+    resolved = vision_experiment(experiment)
     walls, metrics = [], {}
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -56,6 +56,12 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
         "file, e.g. level2_tracking; the run's config.yaml records only the policies flown, so --resume "
         "needs no --policy (and refuses one)",
     )  # fmt: skip
+    run.add_argument(
+        "--sensors", choices=("world", "ideal", "documented"),
+        help="the sensor errors of every episode, over the file's scenario.sensors: world (as each "
+        "drone's sensors block says), ideal (none) or documented (every model at its documented values); "
+        "recorded in the run's config.yaml",
+    )  # fmt: skip
     run.add_argument("--out", help="run directory (default: runs/<experiment>/<timestamp>/)")
     run.add_argument(
         "--resume",
@@ -187,6 +193,20 @@ def select_policies(spec: ExperimentSpec, names: list[str], option: str = "--pol
     return ExperimentSpec.model_validate({**spec.model_dump(), "agents": agents, "expect": expect})
 
 
+def with_sensors(spec: ExperimentSpec, setting: str) -> ExperimentSpec:
+    """``spec`` with every episode's sensor errors set to ``setting`` (its scenario's ``sensors``).
+
+    Raises:
+        ValueError: one line, when the experiment sweeps ``scenario.sensors`` (its cells set them).
+    """
+    from marl_land.config import SENSORS_SWEEP
+
+    if SENSORS_SWEEP in spec.sweep:
+        raise ValueError(f"--sensors: experiment {spec.name} sweeps {SENSORS_SWEEP} (each cell sets them)")
+    scenario = spec.scenario.model_copy(update={"sensors": setting})
+    return spec.model_copy(update={"scenario": scenario})
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, object]:
     out: dict[str, object] = {}
     if args.episodes is not None:
@@ -221,8 +241,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.policy:
             hint = "the run's config.yaml records the policies it flies"
             raise ValueError(f"{args.policy_source}: not with --resume RUN_DIR ({hint})")
-        if args.experiment or args.seed is not None:
-            raise ValueError("--resume RUN_DIR takes no experiment or --seed (--episodes N extends the run)")
+        if args.experiment or args.seed is not None or args.sensors:
+            raise ValueError(
+                "--resume RUN_DIR takes no experiment, --seed or --sensors (--episodes N extends the run)"
+            )
         run_dir = Path(args.resume)
         resolved = None
     else:
@@ -237,6 +259,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 spec = ExperimentSpec.model_validate({**spec.model_dump(), **updates})
             except ValidationError as err:
                 raise ValueError(_format_error("command line", err)) from None
+        if args.sensors:
+            spec = with_sensors(spec, args.sensors)
         if args.policy:
             spec = select_policies(spec, args.policy, args.policy_source)
         resolved = resolve(spec, path)
