@@ -280,11 +280,16 @@ def test_the_paper_rule_on_djitellopy_lands_in_its_zone_after_level1(tmp_path, c
     assert states == PAPER_STATES, proc.stdout
     assert m["success"] and m["level2_on_target"] and not m["contact"]
     assert m["level2_landed_at_s"] > m["level1_landed_at_s"]  # it waited for Level I
-    # Its clock is the session's: the take-off leaves after the experiment's delay in the twin's time too
-    # (the twin's time runs at the real-time factor; a clock started with the video was 1.9 s late).
-    sent, _ = _answered(_commands(run_dir), "takeoff")
+    # Its clock is the session's: the take-off leaves the experiment's delay after the SDK session began.
+    # Not early: on the wall clock the client counts on, from the session's `command` (the twin's time
+    # runs at a real-time factor that start-up lag makes uneven, so a bound scaled by the run's average
+    # factor failed once). Not late: in the twin's time too (a clock started with the video was 1.9 s late).
+    rows = _commands(run_dir)
+    session, _ = _answered(rows, "command")
+    sent, _ = _answered(rows, "takeoff")
     delay = experiment["params"]["level_2"]["takeoff_delay"]
-    assert delay * m["realtime_factor"] - 0.5 < sent["time"] < delay + 0.75
+    assert sent["wall"] - session["wall"] > delay - 0.1, (session, sent)
+    assert sent["time"] < delay + 0.75, sent
 
 
 class _ClockTello:
