@@ -1,15 +1,18 @@
 # Level II policies side by side on identical randomised scenarios (same seeds for every policy):
 # the paper's rule, the tracking rule (the paper's future work), no avoidance (the risk the paper
 # addresses) and the paper's rule with a perfect detector (PRIVILEGED: isolates decision errors from
-# detector errors) and the learned PPO lander (agents/level2_ppo.yaml, trained in the emulated env, flown
-# here through the real rendered pipeline). `marl-land compare compare_level2 --workers 2`.
+# detector errors), the learned PPO lander (agents/level2_ppo.yaml: a velocity network) and the learned
+# decision (agents/level2_ppo_decide.yaml: when to leave the vantage point), both trained in the emulated
+# env and flown here through the real rendered pipeline. `marl-land compare compare_level2 --workers 2`;
+# `--sensors documented` flies the same episodes with every sensor error at its documented values.
 description: >-
-  Paper rule vs tracking rule vs no avoidance vs oracle-detector paper rule vs learned PPO, on the same
-  randomised paper-lab scenarios.
+  Paper rule vs tracking rule vs no avoidance vs oracle-detector paper rule vs learned PPO vs learned
+  decision, on the same randomised paper-lab scenarios.
 world: paper_lab
 agents:
   level_1: level1_tag_follower
-  level_2: [level2_paper_rule, level2_tracking, level2_no_avoidance, level2_paper_oracle, level2_ppo]
+  level_2: [level2_paper_rule, level2_tracking, level2_no_avoidance, level2_paper_oracle, level2_ppo,
+            level2_ppo_decide]
 episodes: 100
 seed: 1000
 max_time: 90.0

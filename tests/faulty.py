@@ -9,6 +9,8 @@ from the environment, which they inherit: ``MARL_LAND_TEST_FAULT=KIND:INDEX`` ma
 * ``kill``: fly, and SIGKILL its own process :data:`KILL_AFTER_S` into the episode (mid-episode, or
   before its result is returned: the runner never gets it). Only in a worker process: it kills the
   process it runs in.
+* ``segv``: crash in C before flying (a read of address 0 through ctypes: SIGSEGV), as a native library
+  would. Only in a worker process.
 
 Every other episode, and every episode without the variable, is flown by the real ``fly_episode``.
 """
@@ -46,6 +48,11 @@ def fly(config: dict[str, Any], task: EpisodeTask, out_dir: str | Path) -> dict[
     if chosen is not None and chosen[1] == task.index:
         if chosen[0] == "raise":
             raise InjectedFault(f"injected fault in episode {task.index}\nsecond line of the message")
+        if chosen[0] == "segv":
+            import ctypes
+
+            ctypes.string_at(0)  # SIGSEGV: the process dies here
+            raise AssertionError("no segfault")
         if chosen[0] == "kill":
             pid = os.getpid()
             threading.Timer(KILL_AFTER_S, os.kill, (pid, signal.SIGKILL)).start()

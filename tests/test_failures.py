@@ -10,6 +10,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -168,6 +169,28 @@ def test_a_worker_killed_mid_episode_is_a_failed_line_and_the_run_goes_on(
     assert len((out / EPISODES_FILE).read_text(encoding="utf-8").splitlines()) == 3
     assert {k: after[k] for k in (0, 2)} == {k: before[k] for k in (0, 2)}
     assert not any(e.get("failed") for e in read_episodes(out))
+
+
+@pytest.mark.slow
+def test_a_worker_that_crashes_in_c_leaves_its_python_stack_in_the_failure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(local, "fly_episode", faulty.fly)
+    monkeypatch.setenv(faulty.VARIABLE, "segv:1")
+    crash_dir = tmp_path / "tmp"
+    crash_dir.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(crash_dir))  # the workers' crash files go here
+    out = tmp_path / "run"
+    assert main(["run", str(_quick(tmp_path)), "--workers", "2", "--out", str(out), "--json"]) == 1
+    capsys.readouterr()
+    record = _one_failure(out, 1)
+    assert record["error_type"] == "WorkerDied" and "SIGSEGV" in record["error"]
+    text = (out / record["traceback"]).read_text(encoding="utf-8")
+    # faulthandler's dump names the Python line that called into C: where a real segfault came from.
+    stacks = text.split("(faulthandler):", 1)[1]
+    assert "Fatal Python error: Segmentation fault" in stacks and "faulty.py" in stacks and "in fly" in stacks
+    assert len([e for e in read_episodes(out) if not e.get("failed")]) == 2  # the others flew
+    assert list(crash_dir.iterdir()) == []  # the workers' crash files are removed
 
 
 @pytest.mark.slow

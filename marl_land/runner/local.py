@@ -8,15 +8,19 @@ the other in this process, with the caller's threads. The interface is
 Failures are results: an episode that raises is handed to ``failed`` with its (remote) traceback and its
 worker flies the next one. Each worker is a pool of one process (a *slot*), so when a worker dies (SIGKILL,
 the OOM killer, a segfault in C code) the episode it was flying is known exactly: that one is handed to
-``failed`` as :data:`~marl_land.runner.task.WORKER_DIED` (with the signal or exit code), the slot gets a
-fresh process, and the episodes in the other slots run on untouched.
+``failed`` as :data:`~marl_land.runner.task.WORKER_DIED` (with the signal or exit code, and the Python
+stacks :mod:`faulthandler` wrote when it was a crash in C), the slot gets a fresh process, and the episodes
+in the other slots run on untouched.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing as mp
+import os
 import signal
+import tempfile
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -54,12 +58,21 @@ def run_tasks(
 
 
 class _Slot:
-    """One worker process (a pool of one) and the episode it flies."""
+    """One worker process (a pool of one), the episode it flies, and the file its crash stacks go to."""
 
     def __init__(self) -> None:
-        self.pool = process_pool(1)
+        self.crash_path = _crash_path()
+        self.pool = process_pool(1, self.crash_path)
         self.task: EpisodeTask | None = None
         self.process: mp.process.BaseProcess | None = None
+
+    def crash_stacks(self) -> str:
+        """What :mod:`faulthandler` wrote in the worker when it crashed ('' if nothing: a SIGKILL)."""
+        try:
+            with open(self.crash_path, encoding="utf-8", errors="replace") as f:
+                return f.read().strip()
+        except OSError:
+            return ""
 
     def submit(self, config: dict[str, Any], task: EpisodeTask, run_dir: Path) -> cf.Future:
         future = self.pool.submit(fly_episode, config, task, str(run_dir))
@@ -95,7 +108,9 @@ class _Slot:
     def replace(self) -> None:
         """A fresh process after this one died (the broken pool cannot take more work)."""
         self.pool.shutdown(wait=False, cancel_futures=True)
-        self.pool = process_pool(1)
+        _remove(self.crash_path)
+        self.crash_path = _crash_path()
+        self.pool = process_pool(1, self.crash_path)
         self.process = None
 
     def stop(self) -> None:
@@ -104,6 +119,24 @@ class _Slot:
         self.pool.shutdown(wait=False, cancel_futures=True)
         for proc in procs:
             proc.terminate()
+        _remove(self.crash_path)
+
+    def close(self) -> None:
+        """Wait for the worker to finish and exit, and remove its crash file."""
+        self.pool.shutdown()
+        _remove(self.crash_path)
+
+
+def _crash_path() -> str:
+    """A new, empty file in the temporary directory for one worker process's crash stacks."""
+    fd, path = tempfile.mkstemp(prefix="marl_land-worker-", suffix=".txt")
+    os.close(fd)
+    return path
+
+
+def _remove(path: str) -> None:
+    with contextlib.suppress(OSError):
+        os.remove(path)
 
 
 def _run_pool(
@@ -131,8 +164,12 @@ def _run_pool(
                     metrics = future.result()
                 except BrokenProcessPool as exc:
                     why = slot.death()
+                    text = f"{why}\n{type(exc).__name__}: {exc}\n"
+                    stacks = slot.crash_stacks()
+                    if stacks:
+                        text += f"\nThe worker's Python stacks when it crashed (faulthandler):\n{stacks}\n"
                     slot.replace()
-                    failed(EpisodeFailure(task, WORKER_DIED, why, f"{why}\n{type(exc).__name__}: {exc}\n"))
+                    failed(EpisodeFailure(task, WORKER_DIED, why, text))
                 except Exception as exc:
                     failed(EpisodeFailure.from_exception(task, exc))
                 else:
@@ -144,16 +181,20 @@ def _run_pool(
             slot.stop()  # running episodes stop now; their lines were never written
         raise
     for slot in slots:
-        slot.pool.shutdown()
+        slot.close()
 
 
-def process_pool(workers: int) -> cf.ProcessPoolExecutor:
+def process_pool(workers: int, crash_path: str | None = None) -> cf.ProcessPoolExecutor:
     """A pool of ``workers`` processes, each single-threaded and deaf to Ctrl-C (the backend uses pools of
     one, a slot each).
 
     spawn: a fresh interpreter per worker (no PyBullet client, GL context or torch thread pool inherited by
     fork), which imports only the light :mod:`marl_land.runner.workers` before its initializer runs, so the
-    thread limits hold before numpy, torch or a GL context are loaded.
+    thread limits hold before numpy, torch or a GL context are loaded. ``crash_path``: where each worker's
+    :mod:`faulthandler` writes its Python stacks if it crashes (see
+    :func:`~marl_land.runner.workers.pool_initializer`; meant for a pool of one).
     """
     ctx = mp.get_context("spawn")
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=pool_initializer)
+    return cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=pool_initializer, initargs=(crash_path,)
+    )

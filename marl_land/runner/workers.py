@@ -11,9 +11,11 @@ the first task is unpickled, i.e. before numpy, torch, pybullet or a GL context 
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
+from typing import IO
 
 THREAD_ENV: dict[str, str] = {
     "OMP_NUM_THREADS": "1",  # OpenMP: torch's intra-op pool (read when torch is imported), libgomp users
@@ -74,11 +76,24 @@ def limit_threads() -> None:
         torch.set_num_threads(1)
 
 
-def pool_initializer() -> None:
+_crash_file: IO[str] | None = None
+"""Where :mod:`faulthandler` writes this worker's Python stacks if it crashes (kept open for it)."""
+
+
+def pool_initializer(crash_path: str | None = None) -> None:
     """Initializer of the local process pool's workers: single-threaded, and Ctrl-C left to the parent.
 
     The parent stops the pool on Ctrl-C and keeps what finished; a worker dying on the same SIGINT would
     break the pool first.
+
+    Args:
+        crash_path: a file for :mod:`faulthandler`: on a fatal signal in C code (SIGSEGV, SIGFPE, SIGABRT,
+            SIGBUS, SIGILL) it writes every thread's Python stack there before the process dies, so the
+            parent can tell which call crashed (a segfault leaves no Python traceback otherwise).
     """
+    global _crash_file
     limit_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if crash_path:
+        _crash_file = open(crash_path, "w", encoding="utf-8")  # noqa: SIM115 (open for the process's life)
+        faulthandler.enable(file=_crash_file, all_threads=True)

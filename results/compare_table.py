@@ -1,0 +1,77 @@
+"""The README's ``compare_level2`` table from the ``episodes.jsonl`` of ``marl-land compare`` runs.
+
+    python results/compare_table.py results/compare_level2_v5 [--sensors documented]
+
+One row per policy over every episode of the runs given (with ``--sensors``, only the episodes flown with
+that sensor setting: a sweep's cell or the run's scenario), Wilson 95 % intervals: success, contact,
+premature decision (a decision before Level I's touch-down), Level II down while Level I flew, never
+landed, landed off its zone, the mean time until both are down (successes), the minimum separation (mean
+and worst) and the mean time Level II waited; then the episodes and their seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from marl_land.runner.report import wilson
+
+
+def _rate(flags: list[bool]) -> str:
+    n, k = len(flags), sum(flags)
+    if k == 0:
+        return f"0 [0, {wilson(0, n)[1]:.2f}]"
+    lo, hi = wilson(k, n)
+    return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _sensors(run: Path, row: dict) -> str:
+    """The sensor setting an episode flew with: its sweep cell's, else its run's scenario's."""
+    cell = row.get("cell") or {}
+    if "scenario.sensors" in cell:
+        return str(cell["scenario.sensors"])
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    return str(config["experiment"].get("scenario", {}).get("sensors", "world"))
+
+
+def main(runs: list[Path], sensors: str | None) -> None:
+    by_policy: dict[str, list[dict]] = defaultdict(list)
+    for run in runs:
+        for line in (run / "episodes.jsonl").read_text().splitlines():
+            row = json.loads(line)
+            if "error_type" in row or (sensors is not None and _sensors(run, row) != sensors):
+                continue  # failed episodes (flown again by --retry-failed) and the other sensor cell
+            by_policy[row["policy"]].append(row)
+    print(
+        "| Level II | success | contact | premature decision | L2 down while L1 flew | never landed "
+        "| off its zone | both down (s), mean | min sep. (m), mean / worst | L2 waiting (s), mean "
+        "| episodes (seeds) |"
+    )
+    print("| --- | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |")
+    for policy, rows in by_policy.items():
+        decides = any(r["decision_latency_s"] is not None for r in rows)
+        premature = [r["decision_latency_s"] is not None and r["decision_latency_s"] < 0 for r in rows]
+        both = [max(r["level1_landed_at_s"], r["level2_landed_at_s"]) for r in rows if r["success"]]
+        sep = [r["min_separation_m"] for r in rows]
+        seeds = sorted(r["seed"] for r in rows)
+        print(
+            f"| `{policy}` | {_rate([r['success'] for r in rows])} | {sum(r['contact'] for r in rows)} "
+            f"| {_rate(premature) if decides else '-'} | {_rate([r['lower_first'] for r in rows])} "
+            f"| {sum(not r['level2_landed'] for r in rows)} "
+            f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
+            f"| {np.mean(both):.1f} | {np.mean(sep):.2f} / {min(sep):.2f} "
+            f"| {np.mean([r['level2_waiting_s'] for r in rows]):.1f} | {len(rows)} ({seeds[0]}-{seeds[-1]}) |"
+        )
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--sensors", choices=["world", "ideal", "documented"])
+    args = ap.parse_args()
+    main(args.runs, args.sensors)
