@@ -6,32 +6,19 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
 
 from marl_land.cli import main
 from marl_land.config import load_experiment
 from marl_land.runner.command import policy_names, select_policies
 from marl_land.runner.rundir import read_config, read_episodes
+from tests.experiment_files import headless_experiment
 
 TWO = ["level2_no_avoidance", "level2_paper_oracle"]
 
 
 def _tiny(tmp_path: Path, **overrides: object) -> Path:
     """Two Level II policies, one 1 s headless episode each (runner mechanics, not flight quality)."""
-    spec = {
-        "name": "tiny",
-        "world": "paper_lab",
-        "agents": {"level_1": "level1_tag_follower", "level_2": TWO},
-        "episodes": 1,
-        "seed": 5,
-        "max_time": 1.0,
-        "env": {"render_cameras": False},
-        "video": False,
-        **overrides,
-    }
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
-    return path
+    return headless_experiment(tmp_path, TWO, **overrides)
 
 
 @pytest.fixture(autouse=True)

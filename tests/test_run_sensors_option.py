@@ -6,31 +6,13 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
 
 from marl_land.cli import main
 from marl_land.config import ExperimentSpec, load_experiment
 from marl_land.runner.command import with_sensors
 from marl_land.runner.experiment import resolve
 from marl_land.runner.rundir import read_config
-
-
-def _tiny(tmp_path: Path, **overrides: object) -> Path:
-    """One Level II policy, one 1 s headless episode (runner mechanics, not flight quality)."""
-    spec = {
-        "name": "tiny",
-        "world": "paper_lab",
-        "agents": {"level_1": "level1_tag_follower", "level_2": ["level2_no_avoidance"]},
-        "episodes": 1,
-        "seed": 5,
-        "max_time": 1.0,
-        "env": {"render_cameras": False},
-        "video": False,
-        **overrides,
-    }
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
-    return path
+from tests.experiment_files import headless_experiment
 
 
 def test_with_sensors_sets_every_cell_and_keeps_the_rest_of_the_scenario() -> None:
@@ -70,7 +52,7 @@ def test_sensors_with_resume_is_one_line_exit_2(tmp_path: Path, capsys: pytest.C
 def test_the_setting_is_recorded_and_resume_keeps_it(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = _tiny(tmp_path)
+    path = headless_experiment(tmp_path, ["level2_no_avoidance"])
     out = tmp_path / "out"
     assert (
         main(["run", str(path), "--sensors", "documented", "--out", str(out), "--workers", "1", "--json"])
