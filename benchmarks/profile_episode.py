@@ -53,10 +53,8 @@ def profile(
 ) -> str:
     """Fly the experiment's first episode under cProfile; returns the report (see the module docstring)."""
     from marl_land.bench.env import vision_experiment
-    from marl_land.config import load_experiment
     from marl_land.runner.episode import run_episode
 
-    spec, _ = load_experiment(experiment)
     resolved = vision_experiment(experiment)
     clock = time.process_time if timer == "cpu" else time.perf_counter
     prof = cProfile.Profile(clock)
@@ -75,7 +73,7 @@ def profile(
     m = result["metrics"]
     sim = float(m["sim_time_s"])
     lines = [
-        f"experiment {spec.name}, variant {resolved.variants[0].name}: {sim:.2f} s simulated, "
+        f"experiment {resolved.spec.name}, variant {resolved.variants[0].name}: {sim:.2f} s simulated, "
         f"success {m['success']}, detector backend {m.get('detector_backend')}",
         f"profiled total ({timer} time): {total:.2f} s = {total / sim:.3f} s per simulated s "
         f"(wall {wall:.1f} s under the profiler)",

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from marl_land.config import SENSOR_SETTINGS, SENSORS_SWEEP
 from marl_land.runner.report import wilson
 
 
@@ -30,11 +31,8 @@ def _rate(flags: list[bool]) -> str:
     return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def _sensors(run: Path, row: dict) -> str:
-    """The sensor setting an episode flew with: its sweep cell's, else its run's scenario's."""
-    cell = row.get("cell") or {}
-    if "scenario.sensors" in cell:
-        return str(cell["scenario.sensors"])
+def _run_sensors(run: Path) -> str:
+    """The sensor setting of a run's scenario (its ``config.yaml``)."""
     config = yaml.safe_load((run / "config.yaml").read_text())
     return str(config["experiment"].get("scenario", {}).get("sensors", "world"))
 
@@ -42,9 +40,12 @@ def _sensors(run: Path, row: dict) -> str:
 def main(runs: list[Path], sensors: str | None) -> None:
     by_policy: dict[str, list[dict]] = defaultdict(list)
     for run in runs:
+        scenario_sensors = _run_sensors(run) if sensors is not None else None
         for line in (run / "episodes.jsonl").read_text().splitlines():
             row = json.loads(line)
-            if "error_type" in row or (sensors is not None and _sensors(run, row) != sensors):
+            # The setting an episode flew with: its sweep cell's, else its run's scenario's.
+            flown = (row.get("cell") or {}).get(SENSORS_SWEEP, scenario_sensors)
+            if "error_type" in row or (sensors is not None and flown != sensors):
                 continue  # failed episodes (flown again by --retry-failed) and the other sensor cell
             by_policy[row["policy"]].append(row)
     print(
@@ -72,6 +73,6 @@ def main(runs: list[Path], sensors: str | None) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
-    ap.add_argument("--sensors", choices=["world", "ideal", "documented"])
+    ap.add_argument("--sensors", choices=SENSOR_SETTINGS)
     args = ap.parse_args()
     main(args.runs, args.sensors)

@@ -86,7 +86,6 @@ def vision_experiment(experiment: str = "paper") -> Any:
 def _vision(experiment: str, repeats: int) -> dict[str, Any]:
     from marl_land.runner.episode import run_episode
 
-    spec, _ = load_experiment(experiment)
     resolved = vision_experiment(experiment)
     walls, metrics = [], {}
     for _ in range(repeats):
@@ -98,7 +97,7 @@ def _vision(experiment: str, repeats: int) -> dict[str, Any]:
     return {
         "realtime_factor_vision": round(metrics["sim_time_s"] / wall, 2),
         "vision_episode": {
-            "experiment": spec.name,
+            "experiment": resolved.spec.name,
             "variant": resolved.variants[0].name,
             "sim_time_s": metrics["sim_time_s"],
             "wall_time_s": round(wall, 2),
