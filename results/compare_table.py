@@ -20,15 +20,7 @@ import numpy as np
 import yaml
 
 from marl_land.config import SENSOR_SETTINGS, SENSORS_SWEEP
-from marl_land.runner.report import wilson
-
-
-def _rate(flags: list[bool]) -> str:
-    n, k = len(flags), sum(flags)
-    if k == 0:
-        return f"0 [0, {wilson(0, n)[1]:.2f}]"
-    lo, hi = wilson(k, n)
-    return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
+from marl_land.runner.report import rate_text
 
 
 def _run_sensors(run: Path) -> str:
@@ -61,8 +53,8 @@ def main(runs: list[Path], sensors: str | None) -> None:
         sep = [r["min_separation_m"] for r in rows]
         seeds = sorted(r["seed"] for r in rows)
         print(
-            f"| `{policy}` | {_rate([r['success'] for r in rows])} | {sum(r['contact'] for r in rows)} "
-            f"| {_rate(premature) if decides else '-'} | {_rate([r['lower_first'] for r in rows])} "
+            f"| `{policy}` | {rate_text([r['success'] for r in rows])} | {sum(r['contact'] for r in rows)} "
+            f"| {rate_text(premature) if decides else '-'} | {rate_text([r['lower_first'] for r in rows])} "
             f"| {sum(not r['level2_landed'] for r in rows)} "
             f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
             f"| {np.mean(both):.1f} | {np.mean(sep):.2f} / {min(sep):.2f} "

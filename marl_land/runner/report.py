@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +54,16 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def rate_text(flags: Sequence[bool]) -> str:
+    """``"rate [lo, hi]"`` of a list of per-episode flags, Wilson 95 % (``"0 [0, hi]"`` when none is set), as
+    the README's tables print it (``results/compare_table.py``, ``results/ppo_v7/stress_table.py``)."""
+    n, k = len(flags), sum(bool(f) for f in flags)
+    lo, hi = wilson(k, n)
+    if k == 0:
+        return f"0 [0, {hi:.2f}]"
+    return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
 def _mean(values: list[Any]) -> float | None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from marl_land.runner.report import wilson
+from marl_land.runner.report import rate_text
 
 
 def main(runs: list[Path]) -> None:
@@ -33,19 +33,13 @@ def main(runs: list[Path]) -> None:
     for policy, rows in by_policy.items():
         n = len(rows)
 
-        def rate(flags: list[bool], n: int = n) -> str:
-            k = sum(flags)
-            if k == 0:
-                return f"0 [0, {wilson(0, n)[1]:.2f}]"
-            lo, hi = wilson(k, n)
-            return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}]"
-
         premature = [r["decision_latency_s"] is not None and r["decision_latency_s"] < 0 for r in rows]
         both = [max(r["level1_landed_at_s"], r["level2_landed_at_s"]) for r in rows if r["success"]]
         seeds = sorted(r["seed"] for r in rows)
         print(
-            f"| `{policy}` | {rate([r['success'] for r in rows])} | {rate([r['lower_first'] for r in rows])} "
-            f"| {sum(r['contact'] for r in rows)} | {rate(premature)} "
+            f"| `{policy}` | {rate_text([r['success'] for r in rows])} "
+            f"| {rate_text([r['lower_first'] for r in rows])} "
+            f"| {sum(r['contact'] for r in rows)} | {rate_text(premature)} "
             f"| {sum(not r['level2_landed'] for r in rows)} "
             f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
             f"| {np.mean(both):.1f} s | {n} ({seeds[0]}-{seeds[-1]}) |"
