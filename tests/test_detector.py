@@ -153,3 +153,19 @@ def test_one_class_detector_gives_class_zero(tmp_path):
     assert det.class_names == ("level_1",)
     out = det.detect_with_classes(np.zeros((60, 80, 3), np.uint8))
     assert out and {cls for _, _, cls in out} == {0} and (det.last_classes == 0).all()
+
+
+def test_boxes_are_cut_to_the_image(tmp_path):
+    # An untrained net regresses boxes past the border at every threshold; the labels never are.
+    det = Detector.load(_checkpoint(tmp_path / "w.pt"), conf_threshold=0.0)
+    image = np.random.default_rng(1).integers(0, 255, (90, 120, 3), dtype=np.uint8)
+    boxes, scores = det.candidates(image)
+    assert len(boxes) > 0
+    x1, y1 = boxes[:, 0] - boxes[:, 2] / 2, boxes[:, 1] - boxes[:, 3] / 2
+    x2, y2 = boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2
+    eps = 1e-9
+    assert (x1 >= -eps).all() and (y1 >= -eps).all() and (x2 <= 120 + eps).all() and (y2 <= 90 + eps).all()
+    assert (boxes[:, 2] > 0).all() and (boxes[:, 3] > 0).all()
+    assert len(scores) == len(boxes)
+    for box, _ in det(image):
+        assert box[0] - box[2] / 2 >= -1e-4 and box[0] + box[2] / 2 <= 120 + 1e-4  # float32

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from marl_land.detection import box_area, box_iou, nms, xywh_to_xyxy, xyxy_to_xywh
+from marl_land.detection import box_area, box_iou, clip_to_image, nms, xywh_to_xyxy, xyxy_to_xywh
 
 
 def ref_iou(a: list[float], b: list[float]) -> float:
@@ -146,3 +146,25 @@ def test_nms_is_fast_for_a_frame_of_candidates():
     for _ in range(20):
         nms(boxes, scores)
     assert (time.perf_counter() - t) / 20 < 0.05
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(-80, 200), st.floats(-80, 200), st.floats(0, 150), st.floats(0, 150)), max_size=20
+    )
+)
+def test_clipping_keeps_the_part_of_a_box_inside_the_image(
+    rows: list[tuple[float, float, float, float]],
+) -> None:
+    w, h = 120, 90
+    boxes = np.array(rows, dtype=float).reshape(-1, 4)
+    cut = clip_to_image(boxes, (w, h))
+    c = xywh_to_xyxy(cut)
+    assert (c[:, 0] >= 0).all() and (c[:, 1] >= 0).all() and (c[:, 2] <= w).all() and (c[:, 3] <= h).all()
+    # The cut box is the intersection with the image: its area is the box's overlap with the frame.
+    frame = np.array([[w / 2, h / 2, w, h]])
+    overlap = box_iou(boxes, frame)[:, 0] * (box_area(boxes) + w * h) / (1 + box_iou(boxes, frame)[:, 0])
+    np.testing.assert_allclose(box_area(cut), overlap, rtol=1e-9, atol=1e-6)
+    # A box inside the image is unchanged.
+    inside = (xywh_to_xyxy(boxes)[:, :2] >= 0).all(1) & (xywh_to_xyxy(boxes)[:, 2:] <= [w, h]).all(1)
+    np.testing.assert_allclose(cut[inside], boxes[inside], atol=1e-9)

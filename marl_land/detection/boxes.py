@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 BoxFormat = Literal["xywh", "xyxy"]
 
-__all__ = ["BoxFormat", "as_boxes", "box_area", "box_iou", "xywh_to_xyxy", "xyxy_to_xywh"]
+__all__ = ["BoxFormat", "as_boxes", "box_area", "box_iou", "clip_to_image", "xywh_to_xyxy", "xyxy_to_xywh"]
 
 
 def as_boxes(boxes: ArrayLike, name: str = "boxes") -> NDArray[np.float64]:
@@ -45,6 +45,17 @@ def xyxy_to_xywh(boxes: ArrayLike) -> NDArray[np.float64]:
     """Corners ``[x1, y1, x2, y2]`` -> centre ``[x, y, w, h]`` (pixels), for any ``(..., 4)`` array."""
     b = np.asarray(boxes, dtype=np.float64)
     return np.concatenate([(b[..., 0:2] + b[..., 2:4]) / 2.0, b[..., 2:4] - b[..., 0:2]], axis=-1)
+
+
+def clip_to_image(boxes: ArrayLike, image_size: tuple[int, int]) -> NDArray[np.float64]:
+    """Centre ``[x, y, w, h]`` boxes ``(..., 4)`` cut to the image ``image_size = (width, height)``: the
+    part of each box inside ``[0, width] x [0, height]`` (pixels), as centre boxes; one wholly outside
+    gets a zero width or height. The labels are the visible part of an object, so a box is too."""
+    c = xywh_to_xyxy(boxes)
+    w, h = image_size
+    c[..., 0::2] = np.clip(c[..., 0::2], 0.0, float(w))
+    c[..., 1::2] = np.clip(c[..., 1::2], 0.0, float(h))
+    return xyxy_to_xywh(c)
 
 
 def box_area(boxes: ArrayLike, fmt: BoxFormat = "xywh") -> NDArray[np.float64]:

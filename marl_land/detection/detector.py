@@ -12,13 +12,14 @@ detection's class is its best class score's (``0`` Level I, ``1`` the Tello for 
 are :attr:`Detector.last_classes`, and :meth:`Detector.detect_with_classes` returns
 ``(box, confidence, class)`` triples. A 1-class network's detections are all class 0.
 
-One call: letterbox to the network's input size (as in training), forward, decode, map back to image
-pixels, NMS. Two backends run the forward: ``"torch"`` (the checkpoint's ``nn.Module``, eval mode, no grad)
-and ``"onnx"`` (ONNX Runtime on the ``.onnx`` file that ``marl-land detector export`` writes beside the
-weights; see :mod:`marl_land.detection.export`). Preprocessing and NMS are the same code for both; the
-decode is :func:`~marl_land.detection.yolo.decode` for torch and the same float32 arithmetic in numpy
-(:func:`~marl_land.detection.yolo_config.decode_numpy`) for ONNX Runtime, which therefore never imports
-torch. The backends differ only by float rounding (the forward's, and the last bit of ``exp``).
+One call: letterbox to the network's input size (as in training), forward, decode, map back to image pixels,
+cut the boxes to the image (the labels are the visible part of a drone), NMS. Two backends run the forward:
+``"torch"`` (the checkpoint's ``nn.Module``, eval mode, no grad) and ``"onnx"`` (ONNX Runtime on the ``.onnx``
+file that ``marl-land detector export`` writes beside the weights; see :mod:`marl_land.detection.export`).
+Preprocessing and NMS are the same code for both; the decode is :func:`~marl_land.detection.yolo.decode` for
+torch and the same float32 arithmetic in numpy (:func:`~marl_land.detection.yolo_config.decode_numpy`) for
+ONNX Runtime, which therefore never imports torch. The backends differ only by float rounding (the forward's,
+and the last bit of ``exp``).
 
 ``backend="auto"`` (the default) picks ONNX Runtime when it is installed and the ``.onnx`` file beside the
 checkpoint was exported from it (and runs at the requested ``input_size``), and torch otherwise, with a
@@ -44,6 +45,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from marl_land import assets
+from marl_land.detection.boxes import clip_to_image
 from marl_land.detection.letterbox import letterbox
 from marl_land.detection.nms import nms
 from marl_land.detection.yolo_config import CLASS_NAMES, YoloV4TinyConfig, decode_numpy
@@ -378,8 +380,9 @@ class Detector:
     def candidates(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Raw boxes of an RGB uint8 image before NMS: the ``max_candidates`` highest-scoring ones.
 
-        Returns ``(boxes, scores)``: float64 ``(K, 4)`` ``[x, y, w, h]`` in the image's pixels and ``(K,)``
-        confidences (objectness * class score), in decreasing score order.
+        Returns ``(boxes, scores)``: float64 ``(K, 4)`` ``[x, y, w, h]`` in the image's pixels, cut to the
+        image (a candidate wholly outside it is dropped), and ``(K,)`` confidences (objectness * class
+        score), in decreasing score order.
         """
         boxes, scores, _ = self.candidates_with_classes(image)
         return boxes, scores
@@ -397,7 +400,14 @@ class Detector:
         boxes[:, 0] = (boxes[:, 0] - pad_x) / ratio
         boxes[:, 1] = (boxes[:, 1] - pad_y) / ratio
         boxes[:, 2:] /= ratio
-        return boxes, scores, classes
+        # Cut to the image, as the labels are: the network's regression is unbounded, and for a drone
+        # cut by the border it reaches past the edge, which costs the box its IoU with the visible part
+        # (on fresh 600-image test splits, recall +0.004 and mAP50 +0.006 on average; detector model
+        # card). A candidate left without area (wholly outside) is dropped.
+        h, w = image.shape[:2]
+        boxes = clip_to_image(boxes, (w, h))
+        inside = (boxes[:, 2] > 0.0) & (boxes[:, 3] > 0.0)
+        return boxes[inside], scores[inside], classes[inside]
 
     def _torch_candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Forward, decode and top-k in torch: float64 ``(K, 4)`` letterbox boxes, ``(K,)`` scores and
