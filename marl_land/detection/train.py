@@ -39,6 +39,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
 from marl_land.config import _format_error, read_yaml
+from marl_land.detection.boxes import clip_to_image
 from marl_land.detection.letterbox import PAD_VALUE, letterbox, letterbox_boxes
 from marl_land.detection.metrics import map50, map50_95, per_class, precision_recall_at
 from marl_land.detection.nms import nms
@@ -133,11 +134,7 @@ def load_train_config(path: str | Path) -> DetectorTrainConfig:
 
 def _clip_boxes(boxes: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """Clip centre-format boxes to ``[0, size]``; returns them and the mask of those >= 2 px each way."""
-    x1 = np.clip(boxes[:, 0] - boxes[:, 2] / 2, 0, size)
-    y1 = np.clip(boxes[:, 1] - boxes[:, 3] / 2, 0, size)
-    x2 = np.clip(boxes[:, 0] + boxes[:, 2] / 2, 0, size)
-    y2 = np.clip(boxes[:, 1] + boxes[:, 3] / 2, 0, size)
-    out = np.stack([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1], 1)
+    out = clip_to_image(boxes, (size, size))
     return out, (out[:, 2] >= MIN_BOX_PX) & (out[:, 3] >= MIN_BOX_PX)
 
 
