@@ -76,3 +76,22 @@ def test_compare_stress_resolves_with_every_level2_agent() -> None:
     assert level1["abort_probability"] > 0 and level1["detour"] and level1["hold_before_descent"]
     assert spec.scenario.occluder is not None and spec.scenario.level1_takeoff_delay[1] >= 20.0 + 6.0
     assert spec.scenario.sensors == "documented"  # as the learned agents trained
+
+
+def test_compare_late_is_later_than_the_learned_decision_trained_on() -> None:
+    """compare_late exists to break a clock: its Level I must leave later after Level II than any Level I of
+    the learned decision's training, and otherwise be compare_stress (same Level I and Level II start)."""
+    from marl_land.baseline.train import load_train_config
+
+    late, late_path = load_experiment("compare_late")
+    stress, _ = load_experiment("compare_stress")
+    training, _ = load_train_config("level2_ppo_decide_train")
+    trained_latest = training.scenario["level1_takeoff_delay"][1]  # s, after the emulated env's start
+    level2_takeoff = late.params["level_2.takeoff_delay"]
+    assert late.scenario.level1_takeoff_delay[0] - level2_takeoff >= trained_latest
+    assert late.params == stress.params and late.agents["level_1"] == stress.agents["level_1"]
+    assert late.scenario.occluder == stress.scenario.occluder and late.scenario.sensors == "documented"
+    # Room for the latest Level I (take-off, 30 s hold, an aborted landing) and Level II after it.
+    assert late.max_time >= late.scenario.level1_takeoff_delay[1] + 100.0
+    resolved = resolve(late, late_path)
+    assert {"level2_ppo_decide", "level2_ppo_decide_no_box"} <= {v.policy for v in resolved.variants}

@@ -3,8 +3,8 @@
     python results/ppo_v7/stress_table.py results/compare_stress_v7 results/compare_stress_v8
 
 One row per policy, over every episode of the runs given (Wilson 95 % intervals): success, Level II down while
-Level I flew, contact, premature decision, never landed, landed off its zone, and the mean time to both down
-over the successes.
+Level I flew, contact, premature decision, the median decision time after Level I's touch-down (over the
+episodes with both), never landed, landed off its zone, and the mean time to both down over the successes.
 """
 
 from __future__ import annotations
@@ -27,19 +27,22 @@ def main(runs: list[Path]) -> None:
             by_policy[row["policy"]].append(row)
     print(
         "| Level II agent | success | L2 down while L1 flew | contact | premature decision "
-        "| L2 never landed | L2 off its zone | both down (successes), mean | episodes (seeds) |"
+        "| decision after L1 down, median (episodes) | L2 never landed | L2 off its zone "
+        "| both down (successes), mean | episodes (seeds) |"
     )
-    print("| --- | --- | --- | --- | --- | ---: | ---: | ---: | --- |")
+    print("| --- | --- | --- | --- | --- | ---: | ---: | ---: | ---: | --- |")
     for policy, rows in by_policy.items():
         n = len(rows)
 
         premature = [r["decision_latency_s"] is not None and r["decision_latency_s"] < 0 for r in rows]
+        latency = [r["decision_latency_s"] for r in rows if r["decision_latency_s"] is not None]
         both = [max(r["level1_landed_at_s"], r["level2_landed_at_s"]) for r in rows if r["success"]]
         seeds = sorted(r["seed"] for r in rows)
         print(
             f"| `{policy}` | {rate_text([r['success'] for r in rows])} "
             f"| {rate_text([r['lower_first'] for r in rows])} "
             f"| {sum(r['contact'] for r in rows)} | {rate_text(premature)} "
+            f"| {f'{np.median(latency):.1f} s ({len(latency)})' if latency else '-'} "
             f"| {sum(not r['level2_landed'] for r in rows)} "
             f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
             f"| {np.mean(both):.1f} s | {n} ({seeds[0]}-{seeds[-1]}) |"
