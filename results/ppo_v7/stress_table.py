@@ -5,6 +5,8 @@
 One row per policy, over every episode of the runs given (Wilson 95 % intervals): success, Level II down while
 Level I flew, contact, premature decision, the median decision time after Level I's touch-down (over the
 episodes with both), never landed, landed off its zone, and the mean time to both down over the successes.
+An agent that never decides (no avoidance) shows "-" for its decisions. A failed episode (``"failed": true``:
+its worker died) has no metrics; it is named on stderr and not counted.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ def main(runs: list[Path]) -> None:
     for run in runs:
         for line in (run / "episodes.jsonl").read_text().splitlines():
             row = json.loads(line)
+            if row.get("failed"):  # a dead worker's line has no metrics: fly it again (--retry-failed)
+                print(f"{run}: {row['policy']} seed {row['seed']} failed, not counted", file=sys.stderr)
+                continue
             by_policy[row["policy"]].append(row)
     print(
         "| Level II agent | success | L2 down while L1 flew | contact | premature decision "
@@ -41,7 +46,7 @@ def main(runs: list[Path]) -> None:
         print(
             f"| `{policy}` | {rate_text([r['success'] for r in rows])} "
             f"| {rate_text([r['lower_first'] for r in rows])} "
-            f"| {sum(r['contact'] for r in rows)} | {rate_text(premature)} "
+            f"| {sum(r['contact'] for r in rows)} | {rate_text(premature) if latency else '-'} "
             f"| {f'{np.median(latency):.1f} s ({len(latency)})' if latency else '-'} "
             f"| {sum(not r['level2_landed'] for r in rows)} "
             f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
