@@ -377,3 +377,18 @@ def test_the_comparison_plots_skip_failed_lines(tmp_path: Path) -> None:
     assert _per_episode([done, failed], "v", "both_landed_at_s") == [31.0]
     assert _per_episode([failed, done], "v", "decision_latency_s") == [4.0]
     assert _per_episode([failed], "v", "level2_waiting_s") == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("verb", ["run", "compare"])
+def test_the_retry_hint_names_the_command_that_made_the_run(
+    verb: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``marl-land run --resume`` of a compare run flies the failed episodes but writes no comparison
+    (plots, reading): the hint at a run's end names the sub-command that made the run."""
+    monkeypatch.setattr(local, "fly_episode", faulty.fly)
+    monkeypatch.setenv(faulty.VARIABLE, "raise:1")
+    out = tmp_path / "run"
+    assert main([verb, str(_quick(tmp_path)), "--workers", "1", "--out", str(out)]) == 1
+    hints = [line.strip() for line in capsys.readouterr().out.splitlines() if "fly them again" in line]
+    assert hints == [f"fly them again: marl-land {verb} --resume {out} --retry-failed"]

@@ -279,7 +279,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             retry_failed=args.retry_failed,
         )
     except KeyboardInterrupt as exc:
-        hint = f"finish with: marl-land run --resume {run_dir}"
+        hint = f"finish with: marl-land {_verb(args)} --resume {run_dir}"
         print(f"marl-land: interrupted: {exc}; {hint}", file=sys.stderr)
         return 130
     if args.compare:
@@ -288,6 +288,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         write_comparison(run_dir, summary, read_episodes(run_dir))
     return _report(args, summary, run_dir, rules)
+
+
+def _verb(args: argparse.Namespace) -> str:
+    """The sub-command to name in a hint: ``compare`` resumes with its plots and reading, ``run`` without."""
+    return "compare" if args.compare else "run"
 
 
 def _report(args: argparse.Namespace, summary: dict[str, Any], run_dir: Path, rules: list[Any]) -> int:
@@ -332,7 +337,7 @@ def _report(args: argparse.Namespace, summary: dict[str, Any], run_dir: Path, ru
                 f"{e['error']} (traceback: {run_dir / e['traceback']})"
             )
         if failed:
-            print(f"  fly them again: marl-land run --resume {run_dir} --retry-failed")
+            print(f"  fly them again: marl-land {_verb(args)} --resume {run_dir} --retry-failed")
         print(f"  report: {run_dir / 'summary.md'}")
         if outcomes:
             print(ex.table(outcomes))
