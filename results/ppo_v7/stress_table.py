@@ -50,7 +50,8 @@ def main(runs: list[Path]) -> None:
             f"| {f'{np.median(latency):.1f} s ({len(latency)})' if latency else '-'} "
             f"| {sum(not r['level2_landed'] for r in rows)} "
             f"| {sum(r['level2_landed'] and not r['level2_on_target'] for r in rows)} "
-            f"| {np.mean(both):.1f} s | {n} ({seeds[0]}-{seeds[-1]}) |"
+            # No success, no time to both down: a dash, not the mean of nothing.
+            f"| {f'{np.mean(both):.1f} s' if both else '-'} | {n} ({seeds[0]}-{seeds[-1]}) |"
         )
 
 
