@@ -16,12 +16,13 @@ box-blind agent touching down early more often than one that watches: waiting to
 
 from __future__ import annotations
 
-import json
 import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+
+from marl_land.runner.rundir import is_failed, read_episodes
 
 
 def main(runs: list[Path]) -> None:
@@ -29,9 +30,11 @@ def main(runs: list[Path]) -> None:
     flights: list[float] = []
     max_time: float | None = None
     for run in runs:
-        for line in (run / "episodes.jsonl").read_text().splitlines():
-            row = json.loads(line)
-            if row.get("failed"):
+        rows = read_episodes(run)
+        if not rows:
+            sys.exit(f"clock_bound: {run}: no episodes.jsonl with episodes")
+        for row in rows:
+            if is_failed(row):
                 continue
             max_time = row["sim_time_s"] if max_time is None else max(max_time, row["sim_time_s"])
             # Level I never down: every clock touches down while it flies (an infinite touch-down time).

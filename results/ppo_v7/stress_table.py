@@ -11,7 +11,6 @@ its worker died) has no metrics; it is named on stderr and not counted.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -19,14 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from marl_land.runner.report import rate_text
+from marl_land.runner.rundir import is_failed, read_episodes
 
 
 def main(runs: list[Path]) -> None:
     by_policy: dict[str, list[dict]] = defaultdict(list)
     for run in runs:
-        for line in (run / "episodes.jsonl").read_text().splitlines():
-            row = json.loads(line)
-            if row.get("failed"):  # a dead worker's line has no metrics: fly it again (--retry-failed)
+        rows = read_episodes(run)
+        if not rows:
+            sys.exit(f"stress_table: {run}: no episodes.jsonl with episodes")
+        for row in rows:
+            if is_failed(row):  # a dead worker's line has no metrics: fly it again (--retry-failed)
                 print(f"{run}: {row['policy']} seed {row['seed']} failed, not counted", file=sys.stderr)
                 continue
             by_policy[row["policy"]].append(row)
