@@ -385,10 +385,13 @@ def test_the_retry_hint_names_the_command_that_made_the_run(
     verb: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """``marl-land run --resume`` of a compare run flies the failed episodes but writes no comparison
-    (plots, reading): the hint at a run's end names the sub-command that made the run."""
+    (plots, reading): the hints at a run's end and in its ``summary.md`` name the sub-command that made
+    the run."""
     monkeypatch.setattr(local, "fly_episode", faulty.fly)
     monkeypatch.setenv(faulty.VARIABLE, "raise:1")
     out = tmp_path / "run"
     assert main([verb, str(_quick(tmp_path)), "--workers", "1", "--out", str(out)]) == 1
     hints = [line.strip() for line in capsys.readouterr().out.splitlines() if "fly them again" in line]
     assert hints == [f"fly them again: marl-land {verb} --resume {out} --retry-failed"]
+    summary = (out / "summary.md").read_text(encoding="utf-8")
+    assert f"`marl-land {verb} --resume {out} --retry-failed` flies them again" in summary

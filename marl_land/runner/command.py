@@ -277,6 +277,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             address=args.address,
             extend_to=args.episodes if args.resume else None,
             retry_failed=args.retry_failed,
+            command=_verb(args),
         )
     except KeyboardInterrupt as exc:
         hint = f"finish with: marl-land {_verb(args)} --resume {run_dir}"

@@ -248,8 +248,11 @@ def _timeline(ep: dict[str, Any]) -> dict[str, float | None]:
     }
 
 
-def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict."""
+def write_report(
+    resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any]], command: str = "run"
+) -> dict[str, Any]:
+    """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict. ``command`` is
+    the ``marl-land`` sub-command that resumes the run, named in the hint for failed episodes."""
     # The experiment's variant order, not the order episodes finished in (a pool or Ray finishes them in
     # any order): the report is the same for every backend and worker count.
     order = {v.name: k for k, v in enumerate(resolved.variants)}
@@ -334,8 +337,8 @@ def write_report(resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any
             f"## Failed episodes ({len(failures)})",
             "",
             "Each raised an exception or lost its worker process; the traceback is in the run directory. "
-            f"`marl-land run --resume {run_dir} --retry-failed` flies them again; the command beside each "
-            "re-flies one with video.",
+            f"`marl-land {command} --resume {run_dir} --retry-failed` flies them again; the command beside "
+            "each re-flies one with video.",
             "",
             "| variant | episode | seed | error | traceback | replay |",
             "| --- | ---: | ---: | --- | --- | --- |",

@@ -80,6 +80,7 @@ def run_experiment(
     address: str | None = None,
     extend_to: int | None = None,
     retry_failed: bool = False,
+    command: str = "run",
 ) -> dict[str, Any]:
     """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
 
@@ -100,6 +101,8 @@ def run_experiment(
             seed ``seed + i``, so the first ones are those already flown); ``config.yaml`` is updated.
         retry_failed: ``resume`` only: fly the episodes recorded as failed again (their lines and
             tracebacks are replaced by the new outcome).
+        command: the ``marl-land`` sub-command that resumes this run (``run``, or ``compare``, which also
+            writes the comparison), named in ``summary.md``'s hint for failed episodes.
 
     Raises:
         ValueError: a bad argument (``workers < 1`` included) or run directory, an agent file, calibration,
@@ -150,7 +153,7 @@ def run_experiment(
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
         return _locked(resolved, run_dir, workers, resume, progress, on_episode, backend, address, extend_to,
-                       retry_failed)  # fmt: skip
+                       retry_failed, command)  # fmt: skip
     except BaseException:
         if created and not any(run_dir.iterdir()):
             run_dir.rmdir()  # failed before writing anything (Ray unreachable): leave no empty directory
@@ -168,6 +171,7 @@ def _locked(
     address: str | None,
     extend_to: int | None,
     retry_failed: bool,
+    command: str,
 ) -> dict[str, Any]:
     """The run itself, with ``run_dir`` locked: the backend, the episodes, the report."""
     with contextlib.ExitStack() as stack:
@@ -189,7 +193,7 @@ def _locked(
             print(f"local: {workers} worker processes ({cores} usable cores)", file=sys.stderr, flush=True)
         keep_config = resume and extend_to is None
         _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, keep_config, retry_failed)
-        return write_report(resolved, run_dir, read_episodes(run_dir))
+        return write_report(resolved, run_dir, read_episodes(run_dir), command=command)
 
 
 def _check_new(run_dir: Path) -> None:
