@@ -22,10 +22,10 @@ import math
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from marl_land import assets
+from marl_land.yaml_io import load_yaml
 
 Vec3 = tuple[float, float, float]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -826,18 +826,9 @@ def _format_error(source: str, err: ValidationError, prefix: str = "") -> str:
 
 
 def read_yaml(path: Path) -> dict:
-    """Parse a YAML mapping; any problem -> one ``ValueError`` line naming the file."""
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not UTF-8 text: {exc.reason} at byte {exc.start}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ValueError(f"{path}: invalid YAML{where}: {problem}") from None
+    """Parse a YAML mapping within :mod:`marl_land.yaml_io`'s bounds; any problem -> one ``ValueError`` line
+    naming the file."""
+    data = load_yaml(path)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     return data

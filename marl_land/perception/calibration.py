@@ -28,7 +28,8 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
-import yaml
+
+from marl_land.yaml_io import load_yaml
 
 __all__ = ["Calibration", "calibrate", "errors_vs_truth", "find_corners"]
 
@@ -165,12 +166,7 @@ class Calibration:
     def from_yaml(cls, path: str | Path) -> Calibration:
         """Read a file written by :meth:`to_yaml`; problems raise one ``ValueError`` naming the file."""
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path}: invalid YAML: {exc}") from None
+        data = load_yaml(path)
         if not isinstance(data, dict):
             raise ValueError(f"{path}: expected a mapping at the top level")
         missing = [

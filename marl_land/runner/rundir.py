@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from marl_land.yaml_io import load_yaml
+
 EPISODES_FILE = "episodes.jsonl"
 CONFIG_FILE = "config.yaml"
 TRAJECTORIES_DIR = "trajectories"
@@ -210,11 +212,18 @@ def lock(run_dir: Path) -> Iterator[Path]:
 
 
 def read_config(run_dir: Path) -> dict[str, Any] | None:
-    """The resolved experiment stored in ``config.yaml`` (a plain dict), or ``None`` if there is none."""
+    """The resolved experiment stored in ``config.yaml`` (a plain dict), or ``None`` if there is none.
+
+    Raises:
+        ValueError: one line naming the file, when it cannot be read as a mapping.
+    """
     path = run_dir / CONFIG_FILE
     if not path.is_file():
         return None
-    return yaml.safe_load(path.read_text(encoding="utf-8"))
+    data = load_yaml(path)  # bounded: an edited or foreign file is one error line
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a marl_land run configuration (expected a mapping)")
+    return data
 
 
 def write_config(run_dir: Path, config: dict[str, Any]) -> None:
