@@ -72,6 +72,11 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
         "--retry-failed", action="store_true",
         help="with --resume: fly the run's failed episodes (exception, dead worker) again",
     )  # fmt: skip
+    run.add_argument(
+        "--allow-mixed", action="store_true",
+        help="with --resume: resume even when this code, renderer or library set differs from the run's "
+        "(refused otherwise); config.yaml and every episode line record which flew what",
+    )  # fmt: skip
     run.add_argument("--no-video", action="store_true", help="skip the MP4 of episode 0")
     run.add_argument("--check", action="store_true", help="check the expectations; exit 1 if one fails")
     run.add_argument(
@@ -237,6 +242,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     rules = [ex.parse_rule(r) for r in args.expect]
     if args.retry_failed and not args.resume:
         raise ValueError("--retry-failed: only with --resume RUN_DIR (it flies a run's failed episodes)")
+    if args.allow_mixed and not args.resume:
+        raise ValueError("--allow-mixed: only with --resume RUN_DIR (a new run has one provenance)")
     if args.resume:
         if args.policy:
             hint = "the run's config.yaml records the policies it flies"
@@ -278,6 +285,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             extend_to=args.episodes if args.resume else None,
             retry_failed=args.retry_failed,
             command=_verb(args),
+            allow_mixed=args.allow_mixed,
         )
     except KeyboardInterrupt as exc:
         hint = f"finish with: marl-land {_verb(args)} --resume {run_dir}"
@@ -363,6 +371,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
         else:
             latency = m["decision_latency_s"]
             print(f"  success {m['success']} contact {m['contact']} decision latency {latency} s")
+        if result["same_provenance"] is False:
+            why = "; ".join(result["provenance_differences"]) or "another provenance"
+            print(f"  note: flown by other code than the recorded episode ({why})")
         if not result["recorded"]:
             print("  (no recorded line for this episode to compare with)")
         elif result["matches"] and result["recorded_failed"]:

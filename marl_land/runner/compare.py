@@ -120,7 +120,14 @@ def reading(summary: dict[str, Any]) -> str:
         return min(vals, key=lambda x: x[1]) if lowest else max(vals, key=lambda x: x[1])
 
     n = max(r["episodes"] for r in rows.values())
-    lines = [f"Over {n} episodes per policy on identical seeds:"]
+    lines = []
+    if summary.get("mixed_provenance"):
+        lines.append(
+            "**Mixed provenance**: these episodes were flown by more than one code, renderer or library set "
+            "(the table's `provenance` column says which); a difference between policies may be one "
+            "between codes."
+        )
+    lines.append(f"Over {n} episodes per policy on identical seeds:")
     b = best("success_rate", lowest=False)
     if b and b[1] == 0:
         lines.append("- no policy succeeded (both drones on target, no contact);")

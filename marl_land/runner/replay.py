@@ -5,7 +5,9 @@ A failing CI episode becomes something a person can watch: ``marl-land replay RU
 trajectory, plots and MP4 to ``RUN_DIR/replay/<variant>__<K>/`` and comparing its metrics with the line
 recorded in ``episodes.jsonl``. An episode recorded as failed (``"failed": true``) is re-flown the same way:
 if it raises again, its traceback goes to ``<output>/traceback.txt`` and the result says so (``failed``,
-``error_type``, ``error``); it matches the record when it fails with the same exception type.
+``error_type``, ``error``); it matches the record when it fails with the same exception type. The replay
+records its own provenance (:mod:`marl_land.runner.provenance`) and says where it is not the recorded
+episode's: a replay by other code is a new measurement, not the record's.
 """
 
 from __future__ import annotations
@@ -14,10 +16,13 @@ import json
 from pathlib import Path
 from typing import Any
 
+from marl_land.runner import provenance
 from marl_land.runner.experiment import Resolved
 from marl_land.runner.report import write_report
 from marl_land.runner.rundir import (
     CONFIG_FILE,
+    MIXED_KEY,
+    PROVENANCE_KEY,
     episode_stem,
     is_failed,
     jsonable,
@@ -27,8 +32,9 @@ from marl_land.runner.rundir import (
 )
 from marl_land.runner.task import EpisodeFailure, EpisodeTask, fly_episode
 
-NONDETERMINISTIC = ("wall_time_s",)
-"""Metrics that legitimately differ between a run and its replay."""
+NONDETERMINISTIC = ("wall_time_s", PROVENANCE_KEY)
+"""Fields of an episode line that legitimately differ between a run and its replay (the provenance digest
+is compared on its own: ``same_provenance``)."""
 
 
 def replay(
@@ -36,7 +42,9 @@ def replay(
 ) -> dict[str, Any]:
     """Replay episode ``episode`` of ``variant`` (default: the run's first); returns
     ``{"variant", "episode", "seed", "output_dir", "recorded", "recorded_failed", "failed", "error_type",
-    "error", "matches", "differences", "metrics"}`` (``metrics`` is ``None`` when the replay raised)."""
+    "error", "matches", "differences", "metrics", "provenance", "same_provenance",
+    "provenance_differences"}`` (``metrics`` is ``None`` when the replay raised; ``same_provenance``: this
+    process's provenance digest is the recorded line's, None where the line records none)."""
     stored = read_config(run_dir)
     if stored is None:
         raise ValueError(f"{run_dir}: not a run directory (no {CONFIG_FILE})")
@@ -52,6 +60,7 @@ def replay(
         raise ValueError(f"--episode: {episode} is outside 0..{resolved.spec.episodes - 1}")
     target = out or run_dir / "replay" / episode_stem(name, episode)
     target.mkdir(parents=True, exist_ok=True)
+    here = provenance.collect(resolved.world.renderer)
     task = EpisodeTask(name, episode, True)
     recorded = next(
         (e for e in read_episodes(run_dir) if e["variant"] == name and e["episode"] == episode), None
@@ -66,7 +75,7 @@ def replay(
             target / "traceback.txt", f"{failure.error_type}: {failure.error}\n\n{failure.traceback}"
         )
     else:
-        write_report(resolved, target, [metrics])
+        write_report(resolved, target, [{**metrics, PROVENANCE_KEY: here["digest"]}], provenance=[here])
     diff: list[str] = []
     if recorded is not None and is_failed(recorded):
         if failure is None or failure.error_type != recorded["error_type"]:
@@ -81,7 +90,16 @@ def replay(
                 for k in sorted(set(a) | set(recorded))
                 if k not in NONDETERMINISTIC and a.get(k) != recorded.get(k)
             ]
+    flown_with = None if recorded is None else recorded.get(PROVENANCE_KEY)
+    known = {r.get("digest"): r for r in [stored.get(PROVENANCE_KEY), *(stored.get(MIXED_KEY) or [])] if r}
     return {
+        "provenance": here,
+        "same_provenance": None if flown_with is None else flown_with == here["digest"],
+        "provenance_differences": (
+            []
+            if flown_with in (None, here["digest"])
+            else provenance.differences(known.get(flown_with), here)
+        ),
         "variant": name,
         "episode": episode,
         "seed": resolved.spec.seed + episode,

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from marl_land.runner.experiment import Resolved
-from marl_land.runner.rundir import is_failed, slug, trajectory_path
+from marl_land.runner.provenance import describe as describe_provenance
+from marl_land.runner.rundir import PROVENANCE_KEY, is_failed, slug, trajectory_path
 
 PAPER_TIMELINE = {"level2_sees_level1_s": 11.0, "decision_at_s": 37.0}
 """The paper's flight (Section III, Fig. 8): Level I detected after 11 s; "landed" decided at 37 s."""
@@ -248,11 +249,32 @@ def _timeline(ep: dict[str, Any]) -> dict[str, float | None]:
     }
 
 
+def provenance_mix(episodes: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Per variant, how many of its lines were flown with each provenance digest (``"unrecorded"`` for a
+    line that carries none); a variant with more than one key mixes code."""
+    out: dict[str, dict[str, int]] = {}
+    for e in episodes:
+        key = str(e.get(PROVENANCE_KEY) or "unrecorded")
+        per = out.setdefault(e["variant"], {})
+        per[key] = per.get(key, 0) + 1
+    return out
+
+
 def write_report(
-    resolved: Resolved, run_dir: Path, episodes: list[dict[str, Any]], command: str = "run"
+    resolved: Resolved,
+    run_dir: Path,
+    episodes: list[dict[str, Any]],
+    command: str = "run",
+    provenance: Sequence[dict[str, Any]] = (),
 ) -> dict[str, Any]:
-    """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict. ``command`` is
-    the ``marl-land`` sub-command that resumes the run, named in the hint for failed episodes."""
+    """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict.
+
+    :param command: the ``marl-land`` sub-command that resumes the run, named in the hint for failed
+        episodes.
+    :param provenance: the run's provenance records (``config.yaml``'s ``provenance`` and
+        ``mixed_provenance``): ``summary.md`` says what flew the run in one line, and where the episode
+        lines carry more than one digest, its table gains a ``provenance`` column.
+    """
     # The experiment's variant order, not the order episodes finished in (a pool or Ray finishes them in
     # any order): the report is the same for every backend and worker count.
     order = {v.name: k for k, v in enumerate(resolved.variants)}
@@ -282,6 +304,20 @@ def write_report(
     lines = [f"# {spec.name}", ""]
     if spec.description:
         lines += [spec.description.strip(), ""]
+    records = {str(r.get("digest")): r for r in provenance}
+    mix = provenance_mix(episodes)
+    digests = sorted({d for per in mix.values() for d in per})
+    mixed = len(digests) > 1
+    lines += [describe_provenance(provenance[0] if provenance else None), ""]
+    if mixed:
+        lines += [
+            f"**Mixed provenance**: the episodes were flown by {len(digests)} different codes, renderers or "
+            "library sets (`--resume --allow-mixed`); the `provenance` column counts each variant's "
+            "episodes per digest.",
+            "",
+        ]
+        lines += [f"- `{d}`: {describe_provenance(records[d])}" for d in digests if d in records]
+        lines += [""]
     lines += [
         f"World `{spec.world}`, {spec.episodes} episode(s) per variant, "
         f"seeds {spec.seed}..{spec.seed + spec.episodes - 1} (identical across variants). "
@@ -289,8 +325,10 @@ def write_report(
         "episodes that raised or whose worker died (left out of every figure).",
         "",
         "| variant | episodes | failed | success | collision | premature | L2 down first | min sep. (m) "
-        "| decision latency (s) | L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |",
-        "| --- | ---: | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| decision latency (s) | L1 landed (s) | L2 landed (s) | L2 waiting (s) | detector recall |"
+        + (" provenance |" if mixed else ""),
+        "| --- | ---: | ---: | --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"
+        + (" --- |" if mixed else ""),
     ]
 
     def rate(row: dict[str, Any], key: str) -> str:
@@ -305,6 +343,11 @@ def write_report(
             f"{_fmt(row['decision_latency_s'])} | "
             f"{_fmt(row['level1_landed_at_s'])} | {_fmt(row['level2_landed_at_s'])} | "
             f"{_fmt(row['level2_waiting_s'])} | {_fmt(row['detector_recall'])} |"
+            + (
+                " " + ", ".join(f"`{d}` x{n}" for d, n in sorted(mix.get(name, {}).items())) + " |"
+                if mixed
+                else ""
+            )
         )
     if any(len(row.get("pairs", {})) > 1 for row in policies.values()):
         lines += [
@@ -386,6 +429,8 @@ def write_report(
         ],
         "output_dir": str(run_dir),
         "policies": policies,
+        "provenance": list(provenance),
+        "mixed_provenance": mixed,
     }
 
 

@@ -40,12 +40,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from marl_land.runner import provenance
 from marl_land.runner.experiment import Resolved, Variant
 from marl_land.runner.report import write_report
 from marl_land.runner.rundir import (
     CONFIG_FILE,
     EPISODES_FILE,
     FAILURES_DIR,
+    MIXED_KEY,
+    PROVENANCE_KEY,
     append_episode,
     failure_path,
     is_failed,
@@ -81,6 +84,7 @@ def run_experiment(
     extend_to: int | None = None,
     retry_failed: bool = False,
     command: str = "run",
+    allow_mixed: bool = False,
 ) -> dict[str, Any]:
     """Run (or finish) an experiment in ``run_dir``; returns the summary (see :mod:`runner.report`).
 
@@ -103,11 +107,15 @@ def run_experiment(
             tracebacks are replaced by the new outcome).
         command: the ``marl-land`` sub-command that resumes this run (``run``, or ``compare``, which also
             writes the comparison), named in ``summary.md``'s hint for failed episodes.
+        allow_mixed: ``resume`` only: resume even where this process's provenance (code, renderer,
+            libraries: :mod:`marl_land.runner.provenance`) differs from the run's; the new record is added
+            to ``config.yaml``'s ``mixed_provenance`` and the report says which episodes came from which.
 
     Raises:
         ValueError: a bad argument (``workers < 1`` included) or run directory, an agent file, calibration,
             weights or model that does not load, a run directory locked by a live run, Ray missing or
-            unreachable (all before anything is written).
+            unreachable, a resume with other code than the run's without ``allow_mixed`` (all before
+            anything is written).
         KeyboardInterrupt: on Ctrl-C / SIGTERM, after the finished episodes are saved.
     """
     if workers is not None:
@@ -117,6 +125,7 @@ def run_experiment(
     if address and backend != "ray":
         raise ValueError("--address: a Ray cluster's address, only with --backend ray")
     config_path = run_dir / CONFIG_FILE
+    config: dict[str, Any] | None = None  # what config.yaml must hold before flying (None: keep it)
     if resume:
         stored = read_config(run_dir)
         if stored is None:
@@ -130,14 +139,21 @@ def run_experiment(
                 )
             spec = resolved.spec.model_copy(update={"episodes": int(extend_to)})
             resolved = dataclasses.replace(resolved, spec=spec)
+            config = {**stored, **resolved.to_dict()}  # the provenance records stay
+        here = provenance.collect(resolved.world.renderer)
+        config = _resume_provenance(run_dir, config or stored, here, allow_mixed, config is not None)
     elif extend_to is not None:
         raise ValueError("run_experiment: extend_to is for resuming a run")
     elif retry_failed:
         raise ValueError("--retry-failed: only with --resume RUN_DIR (it flies a run's failed episodes)")
+    elif allow_mixed:
+        raise ValueError("--allow-mixed: only with --resume RUN_DIR (a new run has one provenance)")
     elif resolved is None:
         raise ValueError("run_experiment: an experiment is needed unless resuming")
     else:
         _check_new(run_dir)
+        here = provenance.collect(resolved.world.renderer)
+        config = {**resolved.to_dict(), PROVENANCE_KEY: here}
     from marl_land.runner import preflight
 
     preflight.check(resolved)  # agents, calibrations, weights: before the run directory is made
@@ -152,8 +168,8 @@ def run_experiment(
     created = not run_dir.exists()
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
-        return _locked(resolved, run_dir, workers, resume, progress, on_episode, backend, address, extend_to,
-                       retry_failed, command)  # fmt: skip
+        return _locked(resolved, run_dir, workers, resume, progress, on_episode, backend, address, config,
+                       retry_failed, command, here["digest"])  # fmt: skip
     except BaseException:
         if created and not any(run_dir.iterdir()):
             run_dir.rmdir()  # failed before writing anything (Ray unreachable): leave no empty directory
@@ -169,11 +185,14 @@ def _locked(
     on_episode: Callable[[dict[str, Any]], None] | None,
     backend: str,
     address: str | None,
-    extend_to: int | None,
+    config: dict[str, Any] | None,
     retry_failed: bool,
     command: str,
+    digest: str,
 ) -> dict[str, Any]:
-    """The run itself, with ``run_dir`` locked: the backend, the episodes, the report."""
+    """The run itself, with ``run_dir`` locked: the backend, the episodes, the report. ``config``: what
+    ``config.yaml`` must hold before the episodes fly (None: it stays as it is); ``digest``: this process's
+    provenance digest, recorded in every line it appends."""
     with contextlib.ExitStack() as stack:
         stack.enter_context(lock(run_dir))
         if not resume:
@@ -191,9 +210,38 @@ def _locked(
             # Says what the default chose (or what was asked), as the Ray backend describes its cluster.
             cores = usable_cores()
             print(f"local: {workers} worker processes ({cores} usable cores)", file=sys.stderr, flush=True)
-        keep_config = resume and extend_to is None
-        _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, keep_config, retry_failed)
-        return write_report(resolved, run_dir, read_episodes(run_dir), command=command)
+        _fly(resolved, run_dir, todo, workers, backend, progress, on_episode, config, retry_failed, digest)
+        return write_report(
+            resolved, run_dir, read_episodes(run_dir), command=command, provenance=provenance_records(run_dir)
+        )
+
+
+def _resume_provenance(
+    run_dir: Path, config: dict[str, Any], here: dict[str, Any], allow_mixed: bool, rewrite: bool
+) -> dict[str, Any] | None:
+    """The config a resume writes (None: leave ``config.yaml`` as it is), after checking that this
+    process's provenance ``here`` is the run's (or ``allow_mixed``: then it joins ``mixed_provenance``).
+
+    Raises:
+        ValueError: the code, renderer or libraries differ and ``allow_mixed`` is not set (one line).
+    """
+    known = [config.get(PROVENANCE_KEY), *(config.get(MIXED_KEY) or [])]
+    if any(rec and rec.get("digest") == here["digest"] for rec in known):
+        return config if rewrite else None
+    what = provenance.differences(config.get(PROVENANCE_KEY), here)
+    if not allow_mixed:
+        raise ValueError(
+            f"{run_dir}: flown with other code than this: {'; '.join(what) or 'another provenance'}; "
+            "resuming would mix them in one record (--allow-mixed resumes anyway, each episode line "
+            "saying which it was flown with)"
+        )
+    return {**config, MIXED_KEY: [*(config.get(MIXED_KEY) or []), here]}
+
+
+def provenance_records(run_dir: Path) -> list[dict[str, Any]]:
+    """The provenance records of a run (``config.yaml``'s ``provenance``, then ``mixed_provenance``)."""
+    stored = read_config(run_dir) or {}
+    return [r for r in [stored.get(PROVENANCE_KEY), *(stored.get(MIXED_KEY) or [])] if r]
 
 
 def _check_new(run_dir: Path) -> None:
@@ -237,13 +285,14 @@ def _fly(
     backend: str,
     progress: bool,
     on_episode: Callable[[dict[str, Any]], None] | None,
-    keep_config: bool,
+    config: dict[str, Any] | None,
     retry_failed: bool = False,
+    digest: str | None = None,
 ) -> None:
-    """Write the config (a new or extended run), then fly ``todo``, appending each episode's line (finished
-    or failed)."""
-    if not keep_config:
-        write_config(run_dir, resolved.to_dict())
+    """Write the config (a new or extended run, a mixed resume), then fly ``todo``, appending each episode's
+    line (finished or failed, with the provenance ``digest`` it was flown with)."""
+    if config is not None:
+        write_config(run_dir, config)
     episodes = read_episodes(run_dir, repair=True)
     if retry_failed:
         retry = {(v.name, i) for v, i in todo}
@@ -264,6 +313,8 @@ def _fly(
     def record(line: dict[str, Any], outcome: str, bar_note: str | None = None) -> None:
         """Append one episode's line, count it, and say ``outcome`` (a line per episode without a tty;
         with the progress bar, only ``bar_note``)."""
+        if digest is not None:
+            line = {**line, PROVENANCE_KEY: digest}
         append_episode(run_dir, line)
         n = len(done) + 1
         done.add((line["variant"], line["episode"]))

@@ -1,12 +1,13 @@
 """The files of a run directory: their names, the slug of a variant, and ``episodes.jsonl``.
 
-A run directory holds ``config.yaml`` (the fully resolved experiment), ``episodes.jsonl`` (one complete JSON
-line per finished episode), ``trajectories/<variant>__<episode>.npz``, ``videos/<variant>__<episode>.mp4``,
-``summary.md`` / ``summary.csv``, ``plots/*.png``, ``failures/<variant>__<episode>.txt`` (the traceback of
-an episode that failed: its line in ``episodes.jsonl`` says ``"failed": true``) and ``run.lock`` while a run
-writes the directory (docs/architecture.md, "Run outputs"). Everything that names one of these files or
-reads or appends ``episodes.jsonl`` is here; the runner, its backends, the report and the replay import it,
-and it imports nothing of theirs.
+A run directory holds ``config.yaml`` (the fully resolved experiment and, under ``provenance``, what flew it:
+:mod:`marl_land.runner.provenance`), ``episodes.jsonl`` (one complete JSON line per finished episode, each
+with the ``provenance`` digest it was flown with), ``trajectories/<variant>__<episode>.npz``,
+``videos/<variant>__<episode>.mp4``, ``summary.md`` / ``summary.csv``, ``plots/*.png``,
+``failures/<variant>__<episode>.txt`` (the traceback of an episode that failed: its line in ``episodes.jsonl``
+says ``"failed": true``) and ``run.lock`` while a run writes the directory (docs/architecture.md, "Run
+outputs"). Everything that names one of these files or reads or appends ``episodes.jsonl`` is here; the
+runner, its backends, the report and the replay import it, and it imports nothing of theirs.
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ TRAJECTORIES_DIR = "trajectories"
 VIDEOS_DIR = "videos"
 FAILURES_DIR = "failures"
 LOCK_FILE = "run.lock"
+PROVENANCE_KEY = "provenance"
+"""``config.yaml``'s provenance record (the run's first), and each episode line's provenance digest."""
+MIXED_KEY = "mixed_provenance"
+"""``config.yaml``'s list of the other provenance records of a run resumed with ``--allow-mixed``."""
 
 
 def slug(name: str) -> str:

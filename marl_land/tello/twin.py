@@ -492,8 +492,10 @@ class TelloTwin:
         }
 
     def _write(self, run_dir: Path, metrics: dict[str, Any], log: Any) -> None:
+        from marl_land.runner import provenance
         from marl_land.runner.report import write_report
         from marl_land.runner.rundir import (
+            PROVENANCE_KEY,
             append_episode,
             read_episodes,
             trajectory_path,
@@ -501,11 +503,12 @@ class TelloTwin:
         )
 
         run_dir.mkdir(parents=True, exist_ok=True)
-        write_config(run_dir, self.base.to_dict())
+        here = provenance.collect(self.base.world.renderer)
+        write_config(run_dir, {**self.base.to_dict(), PROVENANCE_KEY: here})
         traj = trajectory_path(run_dir, self.variant.name, 0)
         traj.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(traj, **log.arrays())
-        append_episode(run_dir, metrics)
+        append_episode(run_dir, {**metrics, PROVENANCE_KEY: here["digest"]})
         tello = run_dir / "tello"
         tello.mkdir(exist_ok=True)
         with open(tello / "commands.jsonl", "w", encoding="utf-8") as f:
@@ -515,4 +518,4 @@ class TelloTwin:
             f.write("frame,capture_time_s,render_wall_s,bytes\n")
             for index, stamp, wall, size in self.video_log:
                 f.write(f"{index},{stamp:.5f},{wall:.6f},{size}\n")
-        write_report(self.base, run_dir, read_episodes(run_dir))
+        write_report(self.base, run_dir, read_episodes(run_dir), provenance=[here])
