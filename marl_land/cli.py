@@ -124,6 +124,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from marl_land.bench import detector
 
         result = detector.run(frames=args.frames or 100, world=args.world)
+    elif args.what == "soak" and args.mode == "perception":
+        from marl_land.bench import frames
+
+        if not args.frames_dir:
+            raise ValueError("bench soak --mode perception: --frames-dir (made by marl-land bench frames)")
+        result = frames.perception_soak(Path(args.frames_dir), calls=args.calls, progress=not args.json)
     elif args.what == "soak":
         from marl_land.bench import soak
 
@@ -133,6 +139,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             render_episodes=args.render_episodes,
             steps=args.steps,
             episodes_per_env=args.episodes_per_env,
+        )
+    elif args.what == "frames":
+        from marl_land.bench import frames
+
+        if not args.frames_dir:
+            raise ValueError("bench frames: --frames-dir DIR (where the recorded frames go)")
+        result = frames.record(
+            args.experiment,
+            Path(args.frames_dir),
+            episodes=args.record_episodes,
+            seed=args.record_seed,
+            policies=args.policy or (),
+            every=args.every,
+            progress=not args.json,
         )
     else:
         from marl_land.bench import control
@@ -248,13 +268,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench.add_argument(
-        "what", choices=["physics", "render", "control", "perception", "detector", "env", "soak"]
+        "what", choices=["physics", "render", "control", "perception", "detector", "env", "soak", "frames"]
     )
     bench.add_argument("--world", default="paper_lab")
     bench.add_argument(
         "--seconds", type=float, default=4.0, help="physics, env: simulated seconds per repeat (stepping)"
     )
-    bench.add_argument("--experiment", default="paper", help="env: the experiment whose episode is timed")
+    bench.add_argument(
+        "--experiment", default="paper", help="env: the experiment whose episode is timed; frames: recorded"
+    )
     bench.add_argument("--repeats", type=int, default=5, help="physics, env: repeats (median reported)")
     bench.add_argument(
         "--frames", type=int, help="render: frames per camera (default 20); detector: calls per backend (100)"
@@ -278,6 +300,30 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes-per-env", type=_positive, default=10,
         help="soak: episodes (resets) of one env before it is closed and a new one made (default 10)",
     )  # fmt: skip
+    bench.add_argument(
+        "--mode", choices=["env", "perception"], default="env",
+        help="soak: env (reset, step and render the env; default) or perception (recorded frames through "
+        "tag detection, PnP, the detector and the tracking filter; --frames-dir, --calls)",
+    )  # fmt: skip
+    bench.add_argument(
+        "--frames-dir", metavar="DIR",
+        help="frames: where the recorded frames go; soak --mode perception: the recording to replay",
+    )  # fmt: skip
+    bench.add_argument(
+        "--calls", type=_positive, default=100_000,
+        help="soak --mode perception: native calls to make (tag detection + PnP + detector; default 100000)",
+    )  # fmt: skip
+    bench.add_argument(
+        "--record-episodes", type=_positive, default=1,
+        help="frames: episodes per variant of --experiment to record (default 1)",
+    )  # fmt: skip
+    bench.add_argument("--record-seed", type=int, help="frames: the first seed (default: the experiment's)")
+    bench.add_argument(
+        "--policy", action="append", metavar="NAME", help="frames: record only this policy (repeatable)"
+    )
+    bench.add_argument(
+        "--every", type=_positive, default=1, help="frames: keep every N-th new frame of each camera (1)"
+    )
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_cmd_bench)
 

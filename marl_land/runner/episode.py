@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -235,9 +236,16 @@ class _Video:
 
 
 def run_episode(
-    resolved: Resolved, variant: Variant, index: int, record_video: bool = False
+    resolved: Resolved,
+    variant: Variant,
+    index: int,
+    record_video: bool = False,
+    observe: Callable[[str, dict[str, np.ndarray]], None] | None = None,
 ) -> dict[str, Any]:
     """Fly episode ``index`` of ``variant``; returns ``{"metrics", "trajectory", "frames"}``.
+
+    ``observe(drone, observation)``, if given, sees each live drone's observation just before its policy
+    does (every control step; :func:`marl_land.bench.frames.record` keeps the camera frames).
 
     The episode depends only on ``(resolved, variant, index)``: the env and the policies are seeded with
     ``spec.seed + index`` and torch runs single-threaded (so results do not depend on the worker count):
@@ -286,6 +294,9 @@ def run_episode(
         video = _Video(spec.video_fps if record_video else None)
         events: list[dict[str, Any]] = []
         while env.agents:
+            if observe is not None:
+                for a in env.agents:
+                    observe(a, obs[a])
             actions = {a: policies[a].act(obs[a]) for a in env.agents}
             report = policies[focus].report
             t = rec.record(last_info, report, obs[focus], alive=focus in env.agents)
