@@ -457,3 +457,80 @@ def test_run_with_gl_asked_for_where_it_cannot_run_is_one_error_line(monkeypatch
         err[-1] == "marl-land: error: MARL_LAND_RENDERER: gl cannot run here (no EGL here); use auto or tiny"
     )
     assert "Traceback" not in "\n".join(err)
+
+
+# ------------------------------------------------------------------------------------ llvmpipe's threads
+def _on_llvmpipe() -> bool:
+    return ok and "llvmpipe" in gl_mod.gl_info()["renderer"].lower()
+
+
+needs_llvmpipe = pytest.mark.skipif(not _on_llvmpipe(), reason="the OpenGL context is not Mesa's llvmpipe")
+
+_RENDER_LOOP = """
+import json, os, sys, warnings
+import numpy as np
+if sys.argv[2] == "no-fix":
+    import marl_land.sim.gl as gl
+    gl.rasterize_in_calling_thread = lambda: None  # llvmpipe's threads as LP_NUM_THREADS asks
+from marl_land.envs.landing import LandingEnv
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    env = LandingEnv(world="paper_lab", render_cameras=True, max_cycles=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for k in range(int(sys.argv[1])):
+        if not env.agents:
+            env.reset(seed=k)
+        env.step({a: np.array([*rng.uniform(-0.3, 0.3, 2), 0.3, 0.0], np.float32) for a in env.agents})
+threads = [open(f"/proc/self/task/{t}/comm").read().strip() for t in os.listdir("/proc/self/task")]
+env.close()
+print(json.dumps({"threads": threads, "warnings": [str(w.message) for w in caught]}))
+"""
+
+
+@needs_llvmpipe
+@pytest.mark.slow
+def test_llvmpipe_rasterizes_in_the_drawing_thread_whatever_lp_num_threads_says() -> None:
+    """No rasterizer thread, so no fence race (marl_land.sim.gl): the user's LP_NUM_THREADS is replaced."""
+    import json
+    import subprocess
+    import sys
+
+    env = {**os.environ, "LP_NUM_THREADS": "2"}
+    cmd = [sys.executable, "-c", _RENDER_LOOP, "20", "fix"]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not [t for t in out["threads"] if t.startswith("llvmpipe-")], out["threads"]
+    assert [w for w in out["warnings"] if w.startswith("LP_NUM_THREADS=2 replaced by 0")]
+
+
+@needs_llvmpipe
+@pytest.mark.slow
+def test_no_fence_is_freed_while_a_rasterizer_thread_still_writes_to_it(tmp_path) -> None:
+    """The race harness (marl_land/bench/native/llvmpipe_race.c): each llvmpipe rasterizer thread pauses
+    before it releases a mutex, and a block freed meanwhile is reported. With llvmpipe's threads (the fix
+    turned off) it finds Mesa's fence race in a short loop; with marl_land's context, never."""
+    import shutil
+    import sys
+
+    from marl_land.bench import memcheck
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler to build the race harness")
+    loop = [sys.executable, "-c", _RENDER_LOOP, "150"]
+    env_before = os.environ.get("LP_NUM_THREADS")
+    os.environ["LP_NUM_THREADS"] = "1"  # what the child inherits (this process's context exists already)
+    try:
+        without = memcheck.run("race", [*loop, "no-fix"], tmp_path / "without")
+        with_fix = memcheck.run("race", [*loop, "fix"], tmp_path / "with")
+    finally:
+        if env_before is None:
+            os.environ.pop("LP_NUM_THREADS", None)
+        else:
+            os.environ["LP_NUM_THREADS"] = env_before
+    assert without["exit_code"] == 0 and with_fix["exit_code"] == 0
+    if not without["errors"]:
+        pytest.skip("this Mesa shows no fence race even with rasterizer threads: nothing to guard against")
+    assert without["errors"][memcheck.RACE_REPORT] > 0
+    assert with_fix["errors"] == {}, (tmp_path / "with" / "stderr.txt").read_text()[-2000:]

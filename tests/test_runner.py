@@ -227,7 +227,7 @@ def test_pool_workers_run_torch_blas_llvmpipe_and_opencv_single_threaded(monkeyp
         seen = [f.result() for f in [pool.submit(_threads_seen) for _ in range(2)]]
     for worker in seen:
         assert worker["pid"] != os.getpid()
-        assert worker["torch"] == 1 and worker["cv2"] == 1 and worker["LP_NUM_THREADS"] == "1"
+        assert worker["torch"] == 1 and worker["cv2"] == 1 and worker["LP_NUM_THREADS"] == "0"
         assert {k: worker[k] for k in THREAD_ENV} == THREAD_ENV
     assert all(os.environ[k] == "4" for k in THREAD_ENV)  # this process keeps its own threads
     # The Ray backend's tasks get the same environment (one helper, not a copy); it imports Ray lazily.

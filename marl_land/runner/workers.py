@@ -21,11 +21,14 @@ THREAD_ENV: dict[str, str] = {
     "OMP_NUM_THREADS": "1",  # OpenMP: torch's intra-op pool (read when torch is imported), libgomp users
     "MKL_NUM_THREADS": "1",  # MKL's BLAS (torch on x86)
     "OPENBLAS_NUM_THREADS": "1",  # numpy's BLAS (read when numpy is imported)
-    "LP_NUM_THREADS": "1",  # Mesa llvmpipe's rasteriser threads (read when a software GL context is made)
+    # Mesa llvmpipe: rasterise in the drawing thread, no rasterizer thread (read when a software GL context
+    # is made). With one, Mesa frees a frame's fence while that thread still writes to it: the heap
+    # corruption that killed workers (marl_land.sim.gl; the renderer sets it in every process anyway).
+    "LP_NUM_THREADS": "0",
     "OPENCV_FOR_THREADS_NUM": "1",  # OpenCV's parallel_for pool (colour conversions; read when cv2 loads)
 }
-"""Environment of every worker process: one thread each for OpenMP, BLAS, llvmpipe and OpenCV. It overrides
-the caller's values: those are meant for one process, not for one per core."""
+"""Environment of every worker process: one thread each for OpenMP, BLAS and OpenCV, none of llvmpipe's own.
+It overrides the caller's values: those are meant for one process, not for one per core."""
 
 
 def usable_cores() -> int:

@@ -33,12 +33,26 @@ One OpenGL context per process (:func:`gl_context`), shared by every scene, came
 process and kept across resets; it is made on first use. On a machine without a GPU it is Mesa's
 llvmpipe (Debian: ``libegl1 libegl-mesa0 libgl1-mesa-dri``); with a GPU and its driver, the same code runs
 on the GPU.
+
+llvmpipe rasterises in the thread that draws (:func:`rasterize_in_calling_thread`: ``LP_NUM_THREADS=0``,
+set before the context is made). With rasterizer threads, Mesa frees a finished frame's fence while the
+rasterizer thread that signalled it is still releasing the fence's mutex: the main thread polls the
+fence's count without its lock (``lp_fence_signalled``), sees it complete and frees it, and the rasterizer's
+``pthread_mutex_unlock`` then writes into the freed 112-byte block (valgrind: "Invalid write of size 4 ...
+16 bytes inside a block of size 112 free'd", in ``pthread_mutex_unlock`` on a ``llvmpipe-0`` thread). The
+window is a few instructions wide, so it opens when the machine is loaded; the freed block is usually
+in glibc's tcache or a fastbin, where the write is harmless, and now and then in a small bin, whose
+list it breaks: a later ``malloc`` anywhere in the process crashes (in pupil-apriltags' ``detect``,
+OpenCV's PnP, PyBullet, Mesa itself). Rendering in the calling thread costs nothing here: every frame is
+read back at once, so the caller waited for the rasterizer anyway (``marl-land bench render``: 1.72 /
+4.92 ms per frame with ``LP_NUM_THREADS=0``, 1.64 / 5.10 with 1, 1.73 / 5.07 with 2).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -48,7 +62,15 @@ import cv2
 import numpy as np
 import pybullet as p
 
-__all__ = ["GLScene", "GLUnavailable", "gl_available", "gl_context", "gl_info"]
+__all__ = [
+    "LLVMPIPE_THREADS_VAR",
+    "GLScene",
+    "GLUnavailable",
+    "gl_available",
+    "gl_context",
+    "gl_info",
+    "rasterize_in_calling_thread",
+]
 
 # Vertex layout of every mesh: position (3), normal (3), texture coordinate (2), float32.
 _VERTEX_FORMAT = "3f 3f 2f"
@@ -128,6 +150,28 @@ _INSTALL_HINT = (
 )
 
 
+LLVMPIPE_THREADS_VAR = "LP_NUM_THREADS"
+"""Mesa llvmpipe's rasterizer thread count, read when a context's screen is made (0: the drawing thread)."""
+_THREADS_WARNED: set[str] = set()
+
+
+def rasterize_in_calling_thread() -> None:
+    """Set ``LP_NUM_THREADS=0`` for the OpenGL contexts this process makes from now on, so that Mesa's
+    llvmpipe rasterises in the thread that draws, with no rasterizer thread to race with (module
+    docstring). A value the user set is replaced, with one warning per value. Drivers other than
+    llvmpipe (a GPU's) do not read the variable."""
+    value = os.environ.get(LLVMPIPE_THREADS_VAR, "")
+    if value.strip() not in ("", "0") and value not in _THREADS_WARNED:
+        _THREADS_WARNED.add(value)
+        warnings.warn(
+            f"{LLVMPIPE_THREADS_VAR}={value} replaced by 0: Mesa llvmpipe's rasterizer threads free a "
+            "frame's fence while still writing to it, which corrupts the heap (marl_land.sim.gl)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    os.environ[LLVMPIPE_THREADS_VAR] = "0"
+
+
 @cache
 def _context_or_error() -> tuple[Any, str]:
     """Make the process's context once; ``(context, "")`` or ``(None, why)``."""
@@ -137,6 +181,7 @@ def _context_or_error() -> tuple[Any, str]:
         import moderngl
     except ImportError:
         return None, f"moderngl is not installed; {_INSTALL_HINT}"
+    rasterize_in_calling_thread()
     try:
         ctx = moderngl.create_context(standalone=True, backend="egl")
     except Exception as exc:  # glcontext raises plain Exceptions with the EGL error text

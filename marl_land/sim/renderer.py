@@ -280,6 +280,9 @@ def _load_egl(client: int) -> tuple[bool, str]:
         # The plugin registers visual shapes as they are created: earlier ones would never be drawn.
         return False, f"the client already holds {bodies} bodies, which the plugin would never draw"
     origin = importlib.util.find_spec("eglRenderer").origin  # type: ignore[union-attr]
+    from marl_land.sim.gl import rasterize_in_calling_thread
+
+    rasterize_in_calling_thread()  # the plugin's context too, should it ever run on llvmpipe
     with c_stdout_to_stderr():
         plugin = p.loadPlugin(origin, "_eglRendererPlugin", physicsClientId=client)
     if plugin < 0:
