@@ -1,5 +1,9 @@
 """The Tello twin end to end: unmodified djitellopy code in its own network namespace flies the simulated
-Level II (``marl-land tello ... -- python THIS_FILE client ...``).
+Level II (``marl-land tello ... --clock sim -- python THIS_FILE client ...``).
+
+Every session runs on the twin's simulated clock (``--clock sim``, :mod:`marl_land.tello.clock`): the client's
+time follows the world's, so a loaded machine slows the client with the twin and the assertions hold on any
+machine (none of these tests skips for load).
 
 Each session is one ``marl-land tello`` subprocess; this file is also the client it runs (``python
 tests/test_tello_twin.py client SCENARIO OUT.json``), which records what djitellopy saw. The ground truth
@@ -25,8 +29,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FUZZ_DATAGRAMS = 3000
-MIN_REALTIME = 0.75
-"""Below this real-time factor a twin session is skipped: a starved twin fails its client, not the code."""
+SESSION_TIMEOUT_S = 900.0
+"""Wall-clock limit of one session: generous, since a loaded machine slows the twin (and its client) down."""
 
 
 def _namespaces_work() -> bool:
@@ -38,35 +42,18 @@ def _namespaces_work() -> bool:
 needs_netns = pytest.mark.skipif(not _namespaces_work(), reason="unprivileged network namespaces unavailable")
 
 
-def _session(tmp: Path, scenario: str, *options: str, timeout: float = 150.0) -> tuple[dict, Path, str]:
-    """Run one twin session with this file as its client; returns (client results, run dir, stderr)."""
+def _session(tmp: Path, scenario: str, *options: str) -> tuple[dict, Path, str]:
+    """Run one twin session (simulated clock) with this file as its client; returns (client results, run
+    dir, stderr)."""
     out, run_dir = tmp / f"{scenario}.json", tmp / f"run_{scenario}"
     cmd = [
-        sys.executable, "-m", "marl_land.cli", "tello", "paper", "--no-video", "--out", str(run_dir),
-        *options,
+        sys.executable, "-m", "marl_land.cli", "tello", "paper", "--no-video", "--clock", "sim",
+        "--out", str(run_dir), *options,
         "--", sys.executable, str(Path(__file__).resolve()), "client", scenario, str(out),
     ]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
-    if proc.returncode != 0:
-        _skip_if_starved(run_dir)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=SESSION_TIMEOUT_S, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(out.read_text()), run_dir, proc.stderr
-
-
-def _skip_if_starved(run_dir: Path) -> None:
-    """Skip a failed session that the machine starved: the twin answers on wall time, as a Tello does, and
-    djitellopy gives up after 7 s without a reply, so a twin far behind real time fails the client, not
-    the code under test. Starved: the twin's recorded real-time factor is under :data:`MIN_REALTIME`, or,
-    where it recorded none, more processes are runnable than there are cores."""
-    episodes = run_dir / "episodes.jsonl"
-    if episodes.is_file() and episodes.read_text().strip():
-        factor = json.loads(episodes.read_text().splitlines()[-1]).get("realtime_factor")
-        if factor is not None and factor < MIN_REALTIME:
-            pytest.skip(f"machine too loaded for a real-time twin (real-time factor {factor})")
-        return
-    load, cores = os.getloadavg()[0], len(os.sched_getaffinity(0))
-    if load > cores:
-        pytest.skip(f"machine too loaded for a real-time twin (load average {load:.1f} on {cores} cores)")
 
 
 def _commands(run_dir: Path) -> list[dict]:
@@ -123,8 +110,9 @@ def test_streamon_decodes_720p_frames_of_the_simulated_camera(flight):
     # 30 fps of simulated time (frames fall on the 48 Hz control ticks: 1/48 and 2/48 s apart) ...
     per_frame = (stamps[-1] - stamps[0]) / (index[-1] - index[0])
     assert len(stamps) > 100 and per_frame == pytest.approx(1 / 30, rel=0.01)
-    # ... and nearly all of them sent (the encoder drops a frame when 6 wait: a starved CPU)
-    assert len(index) >= 0.9 * (index[-1] - index[0] + 1)
+    # ... and, on the simulated clock, every one of them sent (the world waits for the encoder)
+    assert len(index) == index[-1] - index[0] + 1
+    assert _metrics(run_dir)["tello"]["dropped_frames"] == 0
 
 
 @pytest.mark.slow
@@ -201,7 +189,8 @@ def test_land_and_the_run_is_scored(flight):
     assert done["reply"] == "ok" and done["mode"] == "landed"
     m = _metrics(run_dir)
     assert m["level2_landed"] and m["level1_landed"] and m["level1_on_target"]
-    assert m["tello"]["state_packets"] >= 9 * m["wall_time_s"]  # 10 Hz
+    assert m["tello"]["clock"] == "sim"
+    assert m["tello"]["state_packets"] >= 9 * m["sim_time_s"]  # 10 Hz of the client's (simulated) time
     assert (run_dir / "summary.md").is_file() and (run_dir / "config.yaml").is_file()
 
 
@@ -267,23 +256,23 @@ def test_the_paper_rule_on_djitellopy_lands_in_its_zone_after_level1(tmp_path, c
     path.write_text(yaml.safe_dump(experiment))
     if client[0] == "marl-land":
         client = [str(Path(sys.executable).with_name("marl-land")), *client[1:], str(path)]
-    cmd = [sys.executable, "-m", "marl_land.cli", "tello", str(path), "--no-video", "--out", str(run_dir)]
-    cmd.append("--")
-    proc = subprocess.run([*cmd, *client], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    cmd = [sys.executable, "-m", "marl_land.cli", "tello", str(path), "--no-video", "--clock", "sim"]
+    cmd += ["--out", str(run_dir), "--"]
+    proc = subprocess.run(
+        [*cmd, *client], capture_output=True, text=True, timeout=SESSION_TIMEOUT_S, cwd=ROOT
+    )
     m = _metrics(run_dir)
-    if m["realtime_factor"] < MIN_REALTIME:
-        # The client's timers run on wall time, as on a real Tello: a twin far behind real time changes
-        # the scenario (Level II takes off earlier in simulated time), not the code under test.
-        pytest.skip(f"machine too loaded for a real-time flight (real-time factor {m['realtime_factor']})")
+    # On the simulated clock the client's timers follow the world: however loaded the machine, Level II
+    # takes off at the experiment's time in the scenario (on the wall clock a twin behind real time made
+    # it take off early in simulated time).
     assert proc.returncode == 0, f"real-time factor {m['realtime_factor']}\n{proc.stdout[-2000:]}"
     states = [line.split()[2] for line in proc.stdout.splitlines() if line.strip().split()[1:2] == ["s"]]
     assert states == PAPER_STATES, proc.stdout
     assert m["success"] and m["level2_on_target"] and not m["contact"]
     assert m["level2_landed_at_s"] > m["level1_landed_at_s"]  # it waited for Level I
     # Its clock is the session's: the take-off leaves the experiment's delay after the SDK session began.
-    # Not early: on the wall clock the client counts on, from the session's `command` (the twin's time
-    # runs at a real-time factor that start-up lag makes uneven, so a bound scaled by the run's average
-    # factor failed once). Not late: in the twin's time too (a clock started with the video was 1.9 s late).
+    # Not early: on the clock the client counts on (the log's `wall`: here the simulated one), from the
+    # session's `command`. Not late: in the twin's time too (a clock started with the video was 1.9 s late).
     rows = _commands(run_dir)
     session, _ = _answered(rows, "command")
     sent, _ = _answered(rows, "takeoff")
@@ -446,15 +435,18 @@ def _client(scenario: str, out: str) -> None:
         ]  # fmt: skip
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("", 9001))
-        sock.settimeout(1.5)
+        sock.settimeout(0.1)
         replies: list[str] = []
 
         def collect() -> None:
-            try:
-                while True:
+            # Until 1.5 s of the client's clock (the twin's, with --clock sim) without a reply.
+            last = time.time()
+            while time.time() - last < 1.5:
+                try:
                     replies.append(sock.recv(2048).decode("ascii", "replace"))
-            except TimeoutError:
-                pass
+                except TimeoutError:
+                    continue
+                last = time.time()
 
         reader_thread = threading.Thread(target=collect)
         reader_thread.start()

@@ -79,6 +79,11 @@ def _options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--realtime-factor", type=float, default=1.0, help="simulated seconds per wall second (default 1.0)"
     )
+    parser.add_argument(
+        "--clock", choices=("wall", "sim"), default="wall",
+        help="wall: the twin answers on real time, as a Tello (default); sim: a Python client's time "
+        "follows the simulation's, so a loaded machine slows the client with the world (tests, CI)",
+    )  # fmt: skip
     parser.add_argument("--drone", help="the drone the SDK flies (default: the experiment's compared drone)")
     parser.add_argument("--seed", type=int, help="the flight's seed (default: the experiment's)")
     parser.add_argument("--max-time", type=float, help="stop after this much simulated time, s")
@@ -165,6 +170,7 @@ def _serve(args: argparse.Namespace, resolved: Any, drone: str, client: list[str
         seed=args.seed,
         max_time=args.max_time,
         video=not args.no_video,
+        clock=args.clock,
     )
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) if args.out else Path("runs") / "tello" / resolved.spec.name / stamp
@@ -186,11 +192,11 @@ def _serve(args: argparse.Namespace, resolved: Any, drone: str, client: list[str
         twin.ready.wait()
         if twin._stop.is_set():
             return
-        proc = netns.start_client(holder)
+        proc = netns.start_client(holder, env=twin.client_env())
         print(
             f"marl-land tello: {drone} of {resolved.spec.name} is a Tello at {netns.TWIN_IP} (commands UDP "
             f"{COMMAND_PORT}; state to the client's {STATE_PORT}, video to its {VIDEO_PORT}); client "
-            f"namespace {netns.CLIENT_IP}; real-time factor {args.realtime_factor:g}; "
+            f"namespace {netns.CLIENT_IP}; real-time factor {args.realtime_factor:g}; clock {args.clock}; "
             f"run directory {run_dir}",
             file=sys.stderr,
             flush=True,

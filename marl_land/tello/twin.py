@@ -11,6 +11,12 @@ default the experiment's compared drone: Level II, the Tello) to whoever speaks 
 * the client's port 11111, after ``streamon``: the SDK drone's camera (its sensor, rendered at 960x720 with
   the camera's rate, noise and latency) as H.264 (:mod:`marl_land.tello.video`).
 
+Clocks (:mod:`marl_land.tello.clock`): with ``clock="wall"`` (a real Tello's) the world is paced to wall time
+and a loaded machine makes it fall behind its client; with ``clock="sim"`` it is paced the same way, but the
+client it starts keeps the simulation's time (:meth:`TelloTwin.client_env`), every video frame is sent (the
+world waits for the encoder instead of dropping frames) and the state goes out at 10 Hz of simulated time:
+a starved machine slows the client with the world. The command log's ``wall`` column is the client's clock.
+
 The client is whoever sent ``command`` last (as on the real drone). Threads: one receives commands (bad
 datagrams are answered or dropped right there), one sends the state, one encodes and sends the video; the
 simulation runs in the thread that calls :meth:`TelloTwin.run` (PyBullet and the renderer are used from it
@@ -38,6 +44,7 @@ import numpy as np
 
 from marl_land.geometry import rpy_to_matrix
 from marl_land.runner.experiment import Resolved, Variant
+from marl_land.tello.clock import CLOCKS, SharedClock, client_env
 from marl_land.tello.firmware import Firmware, Reading
 from marl_land.tello.protocol import MAX_DATAGRAM, Command, parse, state_string
 from marl_land.tello.video import VIDEO_PORT, Encoder, packets
@@ -91,6 +98,8 @@ class TelloTwin:
         bind: the address to serve on ("" = all of this network namespace's addresses).
         max_time: stop after this much simulated time, s (``None``: until :meth:`stop`).
         video: record the run's overview + camera video (``videos/*.mp4`` of the run directory).
+        clock: ``"wall"`` (real time, as a real Tello) or ``"sim"`` (the client follows the simulated
+            clock; see the module docstring).
     """
 
     def __init__(
@@ -102,9 +111,12 @@ class TelloTwin:
         bind: str = "",
         max_time: float | None = None,
         video: bool = True,
+        clock: str = "wall",
     ) -> None:
         if not (math.isfinite(realtime_factor) and realtime_factor > 0):
             raise ValueError(f"--realtime-factor must be a positive number, got {realtime_factor!r}")
+        if clock not in CLOCKS:
+            raise ValueError(f"--clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
         self.drone = drone or resolved.spec.compared[0]
         if self.drone not in resolved.world.drones:
             raise ValueError(
@@ -117,6 +129,10 @@ class TelloTwin:
         self.seed = resolved.spec.seed if seed is None else int(seed)
         self.max_time = max_time
         self.record_video = video
+        self.clock_mode = clock
+        control_dt = 1.0 / resolved.world.physics.control_hz
+        self.clock = SharedClock(self.realtime_factor, control_dt) if clock == "sim" else None
+        self._sim_now: float | None = None  # simulated time once the session runs (read by the threads)
         self.firmware = Firmware()
         self._stop = threading.Event()
         self._client: str | None = None
@@ -144,6 +160,23 @@ class TelloTwin:
         """Ask the session to end (thread-safe); :meth:`run` returns after its current step."""
         self._stop.set()
 
+    def client_env(self, base: dict[str, str] | None = None) -> dict[str, str] | None:
+        """The environment for the client command (``clock="sim"``: one that follows the twin's clock;
+        None: the caller's own)."""
+        return None if self.clock is None else client_env(self.clock.path, base)
+
+    def client_time(self) -> float:
+        """Now on the client's clock, epoch seconds (the wall clock, or the twin's simulated one)."""
+        return time.time() if self.clock is None else self.clock.now(self._sim_now)
+
+    def _wait_client_time(self, until: float) -> None:
+        """Sleep until the client's clock reads ``until`` (or the session stops)."""
+        while not self._stop.is_set():
+            left = until - self.client_time()
+            if left <= 0:
+                return
+            time.sleep(min(left, 0.005) if self.clock is not None else left)
+
     def _receive(self) -> None:
         while not self._stop.is_set():
             try:
@@ -164,11 +197,11 @@ class TelloTwin:
                 continue
             if parsed.name == "command":
                 self._client = sender[0]
-            self._commands.put((parsed, sender, time.time()))
+            self._commands.put((parsed, sender, self.client_time()))
 
     def _send_state(self) -> None:
         period = 1.0 / STATE_HZ
-        next_t = time.perf_counter()
+        next_t = self.client_time()
         while not self._stop.is_set():
             next_t += period
             with self._lock:
@@ -177,7 +210,7 @@ class TelloTwin:
                 with contextlib.suppress(OSError):
                     self.out_sock.sendto(text.encode(), (client, STATE_PORT))
                     self.state_packets += 1
-            time.sleep(max(0.0, next_t - time.perf_counter()))
+            self._wait_client_time(next_t)
 
     def _send_video(self) -> None:
         encoder = Encoder(*VIDEO_SIZE)
@@ -285,7 +318,7 @@ class TelloTwin:
                 for sender, text in fw.replies:
                     with contextlib.suppress(OSError):
                         self.cmd_sock.sendto(text.encode(), sender)
-                    self._log_command(None, text, now, time.time(), quad)
+                    self._log_command(None, text, now, self.client_time(), quad)
                 fw.replies.clear()
                 if fw.sdk_mode and session_start is None:
                     session_start = time.perf_counter()
@@ -294,7 +327,12 @@ class TelloTwin:
                     # does not depend on how long the twin and its client took to start.
                     time.sleep(0.005)
                     wall0 = time.perf_counter() - sim.time / self.realtime_factor
+                    if self.clock is not None:
+                        self.clock.publish(None)
                     continue
+                if self.clock is not None and self._sim_now is None:
+                    self.clock.start_session(sim.time)
+                self._sim_now = sim.time
                 activity_s[fw.activity] = activity_s.get(fw.activity, 0.0) + control_dt
                 # The other drones' policies see their own observations only, as in an episode.
                 actions = {a: policies[a].act(obs[a]) for a in env.agents if a != sdk}
@@ -338,12 +376,13 @@ class TelloTwin:
                     last_stamp = stamp
                     if fw.streaming:
                         self._stamps[frame_index] = (stamp,)
-                        try:
-                            self._frames.put_nowait((frame_index, obs[sdk]["image"], time.time()))
-                        except queue.Full:
+                        if not self._queue_frame((frame_index, obs[sdk]["image"], time.time())):
                             self.dropped_frames += 1
                             self._stamps.pop(frame_index, None)
                         frame_index += 1
+                self._sim_now = sim.time
+                if self.clock is not None:
+                    self.clock.publish(sim.time)
                 ahead = wall0 + sim.time / self.realtime_factor - time.perf_counter()
                 if ahead > 0:
                     time.sleep(ahead)
@@ -384,6 +423,7 @@ class TelloTwin:
                         "video_frames": len(self.video_log),
                         "dropped_frames": self.dropped_frames,
                         "battery_pct": round(self.firmware.battery, 2),
+                        "clock": self.clock_mode,
                     },
                 }
             )
@@ -400,9 +440,28 @@ class TelloTwin:
                     t.join(timeout=2.0)
             for s in (self.cmd_sock, self.out_sock, self.video_sock):
                 s.close()
+            if self.clock is not None:
+                self.clock.close()
             if writer is not None:
                 writer.close()
             env.close()
+
+    def _queue_frame(self, item: tuple[int, np.ndarray, float]) -> bool:
+        """Hand a frame to the encoder thread; False if it was dropped. On the wall clock a frame that finds
+        six waiting is dropped (the link of a starved Tello); on the simulated clock the world waits."""
+        if self.clock is None:
+            try:
+                self._frames.put_nowait(item)
+            except queue.Full:
+                return False
+            return True
+        while not self._stop.is_set():
+            try:
+                self._frames.put(item, timeout=0.1)
+            except queue.Full:
+                continue
+            return True
+        return False
 
     def _log_command(self, text: str | None, reply: str | None, sim_t: float, wall: float, quad: Any) -> None:
         x, y, z = quad.position
