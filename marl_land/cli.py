@@ -129,7 +129,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         if not args.frames_dir:
             raise ValueError("bench soak --mode perception: --frames-dir (made by marl-land bench frames)")
-        result = frames.perception_soak(Path(args.frames_dir), calls=args.calls, progress=not args.json)
+        dirs = [Path(d) for d in args.frames_dir]
+        result = frames.perception_soak(dirs, calls=args.calls, progress=not args.json)
     elif args.what == "soak":
         from marl_land.bench import soak
 
@@ -145,9 +146,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         if not args.frames_dir:
             raise ValueError("bench frames: --frames-dir DIR (where the recorded frames go)")
+        if len(args.frames_dir) > 1:
+            raise ValueError("bench frames: one --frames-dir (where the recorded frames go)")
         result = frames.record(
             args.experiment,
-            Path(args.frames_dir),
+            Path(args.frames_dir[0]),
             episodes=args.record_episodes,
             seed=args.record_seed,
             policies=args.policy or (),
@@ -306,8 +309,9 @@ def build_parser() -> argparse.ArgumentParser:
         "tag detection, PnP, the detector and the tracking filter; --frames-dir, --calls)",
     )  # fmt: skip
     bench.add_argument(
-        "--frames-dir", metavar="DIR",
-        help="frames: where the recorded frames go; soak --mode perception: the recording to replay",
+        "--frames-dir", metavar="DIR", action="append",
+        help="frames: where the recorded frames go; soak --mode perception: a recording to replay "
+        "(repeatable: each through its own experiment's perception)",
     )  # fmt: skip
     bench.add_argument(
         "--calls", type=_positive, default=100_000,

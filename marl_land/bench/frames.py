@@ -11,7 +11,8 @@ each checker):
   ``every``-th; exactly the images its policy received) as ``<variant>__<episode>.npz`` (``<drone>`` arrays
   of shape (N, H, W, C) uint8, ``<drone>_t`` their capture times in s), with the run's resolved experiment
   (``config.yaml``, with provenance) beside them.
-* :func:`perception_soak` rebuilds every drone's policy from that ``config.yaml`` (its own tag detector and
+* :func:`perception_soak` (one or more recordings) rebuilds every drone's policy from each one's
+  ``config.yaml`` (its own tag detector and
   parameters, localiser with its calibrated intrinsics and tag map, YOLO detector with its runtime and
   NMS thresholds) and loops over the frames calling, per frame, what the policy would: tag detection,
   PnP on the tags it knows, the detector (with NMS) where the policy has one, and the constant-velocity
@@ -26,7 +27,6 @@ crash prints.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -220,66 +220,85 @@ def _cycle(frames: dict[str, list[np.ndarray]]) -> Iterator[tuple[str, np.ndarra
                 yield drone, images[k]
 
 
-def perception_soak(frames_dir: Path, calls: int = 100_000, progress: bool = False) -> dict[str, Any]:
-    """Replay the frames recorded in ``frames_dir`` through each drone's perception until ``calls``
+def perception_soak(
+    frames_dirs: Path | Sequence[Path], calls: int = 100_000, progress: bool = False
+) -> dict[str, Any]:
+    """Replay the frames recorded in ``frames_dirs`` through each drone's perception until ``calls``
     native calls have been made (module docstring).
 
-    :param frames_dir: a directory written by :func:`record`.
+    :param frames_dirs: one or more directories written by :func:`record` (each with its own experiment:
+        its frames go through its own drones' perception).
     :param calls: tag detections + PnP solves + detector forwards to make, >= 1.
     :param progress: print a line every pass over the frames.
-    :raises ValueError: no recording in ``frames_dir``, or ``calls < 1``.
+    :raises ValueError: a directory without a recording, or ``calls < 1``.
     """
-    from marl_land.policies.registry import build_policy
-    from marl_land.runner.experiment import Resolved
-    from marl_land.runner.rundir import CONFIG_FILE, read_config
-
     if calls < 1:
         raise ValueError(f"soak: --calls must be >= 1, got {calls}")
-    stored = read_config(frames_dir)
-    if stored is None:
-        raise ValueError(f"{frames_dir}: no {CONFIG_FILE} (not a recording of marl-land bench frames)")
-    resolved = Resolved.from_dict(stored, str(frames_dir / CONFIG_FILE))
-    files = _recordings(frames_dir)
-    world = resolved.world
-    control_dt = 1.0 / world.physics.control_hz
-    # One perception per drone and variant's agent (the recorded frames are each drone's own camera).
-    stacks: dict[str, _Perception] = {}
-    for variant in resolved.variants:
-        for drone, agent in variant.agents.items():
-            key = f"{drone}:{agent.source or agent.policy}"
-            if key not in stacks:
-                stacks[key] = _Perception(build_policy(agent, world, control_dt, drone), drone)
-    frames = _load_frames(files, sorted({s.drone for s in stacks.values()}))
-    frames = {d: v for d, v in frames.items() if v}
-    if not frames:
-        raise ValueError(f"{frames_dir}: the recording holds no frames of its drones")
-    per_drone = {d: [s for s in stacks.values() if s.drone == d] for d in frames}
-    rates = {d: world.drones[d].camera.rate_hz for d in frames}
+    dirs = [Path(frames_dirs)] if isinstance(frames_dirs, (str, Path)) else [Path(d) for d in frames_dirs]
+    if not dirs:
+        raise ValueError("soak: give at least one --frames-dir")
+    recordings = [_Recording(d) for d in dirs]
+    frames = [(r.stacks[d], image, r.rates[d]) for r in recordings for d, image in _cycle(r.frames)]
     rss0, t0 = rss_mb(), time.perf_counter()
     made = passes = 0
     while made < calls:
-        for drone, image in _cycle(frames):
-            for stack in per_drone[drone]:
-                made += stack.frame(image, 1.0 / rates[drone])
+        for stacks, image, rate in frames:
+            for stack in stacks:
+                made += stack.frame(image, 1.0 / rate)
             if made >= calls:
                 break
         passes += 1
         if progress:
             print(f"soak: pass {passes}: {made} calls, {time.perf_counter() - t0:.0f} s", flush=True)
     by_component: dict[str, int] = {}
-    for stack in stacks.values():
+    every = [s for r in recordings for per in r.stacks.values() for s in per]
+    for stack in every:
         for name, n in stack.calls.items():
             by_component[name] = by_component.get(name, 0) + n
+    counts: dict[str, int] = {}
+    for r in recordings:
+        for d, v in r.frames.items():
+            counts[d] = counts.get(d, 0) + len(v)
     return {
         "calls": made,
         "calls_by_component": by_component,
-        "frames": {d: len(v) for d, v in frames.items()},
-        "recordings": len(files),
+        "frames": counts,
+        "recordings": sum(len(r.files) for r in recordings),
         "passes": passes,
-        "fixes": sum(s.fixes for s in stacks.values()),
-        "boxes": sum(s.boxes for s in stacks.values()),
+        "fixes": sum(s.fixes for s in every),
+        "boxes": sum(s.boxes for s in every),
         "rss_start_mb": round(rss0, 1),
         "rss_end_mb": round(rss_mb(), 1),
         "wall_s": round(time.perf_counter() - t0, 1),
-        "us_per_call": round(1e6 * (time.perf_counter() - t0) / max(made, 1), 1) if made else math.nan,
+        "us_per_call": round(1e6 * (time.perf_counter() - t0) / max(made, 1), 1),
     }
+
+
+class _Recording:
+    """One recording directory: its frames per drone, and the perception of each drone's agents."""
+
+    def __init__(self, frames_dir: Path) -> None:
+        from marl_land.policies.registry import build_policy
+        from marl_land.runner.experiment import Resolved
+        from marl_land.runner.rundir import CONFIG_FILE, read_config
+
+        stored = read_config(frames_dir)
+        if stored is None:
+            raise ValueError(f"{frames_dir}: no {CONFIG_FILE} (not a recording of marl-land bench frames)")
+        resolved = Resolved.from_dict(stored, str(frames_dir / CONFIG_FILE))
+        self.files = _recordings(frames_dir)
+        world = resolved.world
+        control_dt = 1.0 / world.physics.control_hz
+        # One perception per drone and agent file (the recorded frames are each drone's own camera).
+        built: dict[str, _Perception] = {}
+        for variant in resolved.variants:
+            for drone, agent in variant.agents.items():
+                key = f"{drone}:{agent.source or agent.policy}"
+                if key not in built:
+                    built[key] = _Perception(build_policy(agent, world, control_dt, drone), drone)
+        frames = _load_frames(self.files, sorted({s.drone for s in built.values()}))
+        self.frames = {d: v for d, v in frames.items() if v}
+        if not self.frames:
+            raise ValueError(f"{frames_dir}: the recording holds no frames of its drones")
+        self.stacks = {d: [s for s in built.values() if s.drone == d] for d in self.frames}
+        self.rates = {d: world.drones[d].camera.rate_hz for d in self.frames}
