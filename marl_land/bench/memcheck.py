@@ -151,7 +151,8 @@ def checker_setup(checker: str, log_dir: Path, amplify: bool = False) -> tuple[l
         env["PYTHONMALLOC"] = "malloc"
         prefix = [
             valgrind, "--tool=memcheck", "--undef-value-errors=no", "--leak-check=no", "--num-callers=40",
-            "--smc-check=all-non-file", "--trace-children=yes", f"--suppressions={SUPPRESSIONS}",
+            "--smc-check=all-non-file", "--fair-sched=yes", "--trace-children=yes",
+            f"--suppressions={SUPPRESSIONS}",
             f"--log-file={log_dir / 'valgrind.%p.log'}",
         ]  # fmt: skip
         return prefix, env
