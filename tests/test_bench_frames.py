@@ -8,28 +8,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from marl_land.bench import frames
 from marl_land.cli import main
 from marl_land.runner.rundir import read_config
+from tests.experiment_files import headless_experiment
 
 
 def _short(tmp_path: Path) -> Path:
     """Four rendered seconds of the paper's flight (Level II takes off at once, so that it sees tags)."""
-    spec = {
-        "name": "short",
-        "world": "paper_lab",
-        "agents": {"level_1": "level1_tag_follower", "level_2": "level2_paper_rule"},
-        "episodes": 1,
-        "seed": 0,
-        "max_time": 4.0,
-        "params": {"level_2": {"takeoff_delay": 0.0}},
-        "video": False,
-    }
-    path = tmp_path / "short.yaml"
-    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
-    return path
+    return headless_experiment(
+        tmp_path,
+        ["level2_paper_rule"],
+        name="short",
+        seed=0,
+        max_time=4.0,
+        env={"render_cameras": True},
+        params={"level_2": {"takeoff_delay": 0.0}},
+    )
 
 
 @pytest.fixture(scope="module")

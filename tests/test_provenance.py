@@ -15,23 +15,12 @@ from marl_land.cli import main
 from marl_land.runner import provenance
 from marl_land.runner.rundir import EPISODES_FILE, read_episodes
 from marl_land.sim.renderer import resolve_renderer
+from tests.experiment_files import headless_experiment
 
 
 def _quick(tmp_path: Path) -> Path:
     """One short episode without cameras: runner mechanics only."""
-    spec = {
-        "name": "quick",
-        "world": "paper_lab",
-        "agents": {"level_1": "level1_tag_follower", "level_2": "level2_no_avoidance"},
-        "episodes": 1,
-        "seed": 3,
-        "max_time": 2.0,
-        "env": {"render_cameras": False},
-        "video": False,
-    }
-    path = tmp_path / "quick.yaml"
-    path.write_text(yaml.safe_dump(spec), encoding="utf-8")
-    return path
+    return headless_experiment(tmp_path, ["level2_no_avoidance"], seed=3, max_time=2.0)
 
 
 def _git(repo: Path, *args: str) -> None:
