@@ -432,9 +432,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def split_command(argv: Sequence[str]) -> tuple[list[str], list[str] | None]:
+    """Cut a command line at its first ``--``: (the words before it, the client command after it, or None
+    when there is no ``--``). Done before argparse, whose ``REMAINDER`` keeps or drops a ``--`` depending on
+    the Python version and on the positionals before it."""
+    words = list(argv)
+    if "--" not in words:
+        return words, None
+    cut = words.index("--")
+    return words[:cut], words[cut + 1 :]
+
+
+def parse(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse a command line; a verb that runs a client command (``takes_command``) gets it as
+    ``args.client`` (the words after ``--``; None without one, [] for a bare ``--``). Unknown words before
+    the ``--`` of such a verb are one error line (exit 2); other verbs keep argparse's own handling."""
+    parser = build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    head, client = split_command(words)
+    args, unknown = parser.parse_known_args(head)
+    if not getattr(args, "takes_command", False):
+        return parser.parse_args(words)
+    if unknown:
+        word = unknown[0]
+        why = "unknown option" if word.startswith("-") else "unexpected"
+        hint = "(put the client command after `--`)"
+        parser.exit(2, f"marl-land: error: {args.command}: {why} {word!r} {hint}\n")
+    args.client = client
+    return args
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``marl-land`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    args = parse(argv)
     try:
         if getattr(args, "world", None) is not None:
             # Validate the world before the verb imports the simulator (pybullet prints a banner to stderr

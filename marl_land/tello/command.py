@@ -33,8 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "experiment", nargs="?", default="paper", help="experiment name or path (default: paper)"
     )
     _options(tello)
-    tello.add_argument("client", nargs=argparse.REMAINDER, help="-- COMMAND ...: the client to run beside it")
-    tello.set_defaults(func=cmd_tello)
+    # The client command is cut off at the first `--` by the CLI before argparse parses the rest
+    # (marl_land/cli.py: split_command): argparse's REMAINDER treats `--` differently across Python versions.
+    tello.set_defaults(func=cmd_tello, takes_command=True)
     fly = sub.add_parser(
         "fly",
         help="fly a marl_land Level II agent on a Tello (real, or the twin) through djitellopy",
@@ -75,7 +76,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _options(parser: argparse.ArgumentParser) -> None:
-    """The options of ``marl-land tello`` (also parsed after the experiment, before ``--``)."""
+    """The options of ``marl-land tello`` (before or after the experiment, before ``--``)."""
     parser.add_argument(
         "--realtime-factor", type=float, default=1.0, help="simulated seconds per wall second (default 1.0)"
     )
@@ -100,43 +101,14 @@ def _resolve(experiment: str) -> Any:
     return resolve(spec, path)
 
 
-def _split(args: argparse.Namespace) -> list[str]:
-    """The client command, from what follows the experiment: options before ``--`` are parsed into
-    ``args``, the rest is the command. (argparse drops a ``--`` that comes before the experiment: then the
-    first word after it landed in ``experiment``, which the raw command line tells.)"""
-    tokens = list(args.client)
-    raw = sys.argv[1:]
-    if (
-        "--" in raw
-        and "--" not in tokens
-        and raw[raw.index("--") + 1 : raw.index("--") + 2] == [args.experiment]
-    ):
-        tokens = ["--", args.experiment, *tokens]
-        args.experiment = "paper"
-    if "--" in tokens:
-        cut = tokens.index("--")
-        before, command = tokens[:cut], tokens[cut + 1 :]
-        if not command:
-            raise ValueError("tello: nothing after `--` (give the command to run beside the twin)")
-    else:
-        before, command = tokens, []
-    if before:
-        extra = argparse.ArgumentParser(prog="marl-land tello", add_help=False, exit_on_error=False)
-        _options(extra)
-        try:
-            _, unknown = extra.parse_known_args(before, namespace=args)
-        except argparse.ArgumentError as exc:
-            raise ValueError(f"tello: {exc}") from None
-        if unknown:
-            raise ValueError(f"tello: unexpected {unknown[0]!r} (put the client command after `--`)")
-    return command
-
-
 def cmd_tello(args: argparse.Namespace) -> int:
     """``marl-land tello``; see the module docstring. User errors raise ``ValueError`` (exit 2)."""
     from marl_land.tello import netns
 
-    client = _split(args)
+    client = args.client
+    if client == []:
+        raise ValueError("tello: nothing after `--` (give the command to run beside the twin)")
+    client = client or []
     if not (args.realtime_factor > 0 and args.realtime_factor < float("inf")):
         raise ValueError(f"--realtime-factor must be a positive number, got {args.realtime_factor}")
     if args.max_time is not None and not args.max_time > 0:
