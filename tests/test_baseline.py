@@ -207,7 +207,7 @@ def test_shipped_agent_builds_and_acts(world):
     agent = agent.model_copy(update={"params": {**agent.params, "takeoff_delay": 0.0}})
     policy = build_policy(agent, world, CONTROL_DT)
     assert isinstance(policy, LearnedLander)
-    policy._detector = lambda image: []  # no YOLO here: the model is what is under test
+    policy.watcher.detector = lambda image: []  # no YOLO here: the model is what is under test
     policy.reset(0)
     for k in range(3):
         rc = policy.act(_obs(0.7, stamp=k * CONTROL_DT))
@@ -240,26 +240,26 @@ def test_cli_bad_config_exits_two_with_one_line(tmp_path, capsys):
 
 def test_emulated_fixes_follow_the_tags_in_view(spec):
     """The emulator gives a PnP fix only when the true camera sees the lander's min_tags board tags."""
-    from marl_land.baseline.emulated import FIT, EmulatedLander
+    from marl_land.baseline.emulated import FIT, Truth, TruthPose, emulated_lander
     from marl_land.geometry import rpy_to_matrix
 
-    lander = EmulatedLander(
-        spec, LearnedLanderParams(), errors=FIT, rng=np.random.default_rng(0), policy=lambda f: np.zeros(3)
-    )
+    truth = Truth(spec, FIT, np.random.default_rng(0))
+    lander = emulated_lander(spec, LearnedLanderParams(), truth, policy=lambda f: np.zeros(3))
+    assert isinstance(lander.pose, TruthPose)
     lander.reset(0)
     facing = rpy_to_matrix([0.0, 0.0, math.pi / 2])  # the paper lab's board is at +y
-    lander.truth_rotation = facing
-    lander.truth_position = np.array([0.6, 1.5, 1.1])  # Level II's start, at the board's height
-    assert lander.tags_detectable() == 6
-    lander.truth_position = np.array([0.75, 3.1, 0.1])  # in the zone, low: the board leaves the view
-    assert lander.tags_detectable() < lander.localizer.min_tags
-    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # back to the board
-    lander.truth_position = np.array([0.6, 1.5, 1.1])
-    assert lander.tags_detectable() == 0
+    truth.rotation = facing
+    truth.position = np.array([0.6, 1.5, 1.1])  # Level II's start, at the board's height
+    assert truth.tags_detectable() == 6
+    truth.position = np.array([0.75, 3.1, 0.1])  # in the zone, low: the board leaves the view
+    assert truth.tags_detectable() < lander.pose.localizer.min_tags
+    truth.rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # back to the board
+    truth.position = np.array([0.6, 1.5, 1.1])
+    assert truth.tags_detectable() == 0
     # Far enough back, the tags shrink under the decoder's limit.
-    lander.truth_rotation = facing
-    lander.truth_position = np.array([0.0, 4.5 - 12.0, 1.1])
-    assert lander.tags_detectable() == 0
+    truth.rotation = facing
+    truth.position = np.array([0.0, 4.5 - 12.0, 1.1])
+    assert truth.tags_detectable() == 0
 
 
 def test_emulated_detector_sees_the_empty_pad_only_through_the_video_link(spec, world):
@@ -267,7 +267,7 @@ def test_emulated_detector_sees_the_empty_pad_only_through_the_video_link(spec, 
     rate per frame, only with the video link on and only while Level I is not on the pad."""
     import dataclasses
 
-    from marl_land.baseline.emulated import FIT, EmulatedLander, pad_top_corners
+    from marl_land.baseline.emulated import FIT, Truth, emulated_lander, pad_top_corners
     from marl_land.detection.boxes import box_iou
     from marl_land.geometry import rpy_to_matrix
 
@@ -279,32 +279,31 @@ def test_emulated_detector_sees_the_empty_pad_only_through_the_video_link(spec, 
         fp_rate_out_of_view_link=0.0,
         fp_rate_pad=0.5,
     )
-    lander = EmulatedLander(
-        spec, LearnedLanderParams(), errors=errors, rng=np.random.default_rng(3), policy=lambda f: np.zeros(3)
-    )
+    truth = Truth(spec, errors, np.random.default_rng(3))
+    lander = emulated_lander(spec, LearnedLanderParams(), truth, policy=lambda f: np.zeros(3))
     lander.reset(0)
-    lander.pad_corners = pad_top_corners(world)
-    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, math.pi / 2])  # facing the board, the pad ahead
-    lander.truth_position = np.array([0.6, 1.5, 0.6])  # Level II's start, 0.6 m up
-    pad = lander.pad_box()
+    truth.pad_corners = pad_top_corners(world)
+    truth.rotation = rpy_to_matrix([0.0, 0.0, math.pi / 2])  # facing the board, the pad ahead
+    truth.position = np.array([0.6, 1.5, 0.6])  # Level II's start, 0.6 m up
+    pad = truth.pad_box()
     assert pad is not None and pad[3] > 10
-    lander.truth_box = None
-    lander.video_link = False
+    truth.box = None
+    truth.video_link = False
     assert all(lander.detect({}, True) == [] for _ in range(50))  # no link: none added
-    lander.video_link = True
+    truth.video_link = True
     counts = []
     for _ in range(2000):
         boxes = lander.detect({}, True)
         counts.append(len(boxes))
         assert all(box_iou([b], [pad])[0, 0] > 0.3 for b, _ in boxes)
     assert abs(np.mean(counts) - 0.5) < 0.05  # Poisson mean 0.5: the sd of the mean is 0.016
-    lander.truth_box = pad  # Level I resting on its pad: the pad is not empty, the one box is the hit
+    truth.box = pad  # Level I resting on its pad: the pad is not empty, the one box is the hit
     assert all(len(lander.detect({}, True)) <= 1 for _ in range(50))
-    lander.truth_box = None
-    lander.truth_rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # the pad behind the camera
-    assert lander.pad_box() is None and all(lander.detect({}, True) == [] for _ in range(50))
+    truth.box = None
+    truth.rotation = rpy_to_matrix([0.0, 0.0, -math.pi / 2])  # the pad behind the camera
+    assert truth.pad_box() is None and all(lander.detect({}, True) == [] for _ in range(50))
     # Elsewhere than on the pad, the link's own false-positive rate replaces the one fitted without it.
-    lander.errors = dataclasses.replace(errors, fp_rate_out_of_view_link=0.5)
+    truth.errors = dataclasses.replace(errors, fp_rate_out_of_view_link=0.5)
     assert np.mean([len(lander.detect({}, True)) for _ in range(2000)]) == pytest.approx(0.5, abs=0.05)
-    lander.video_link = False
+    truth.video_link = False
     assert all(lander.detect({}, True) == [] for _ in range(50))

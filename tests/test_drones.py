@@ -155,8 +155,8 @@ def k2_spec():
 def _waiting(lander, feed, boxes) -> None:
     """Put the lander in the air and make it wait on ``boxes``."""
     lander.reset(0)
-    lander.state, lander.tick = "normal", lander._delay_ticks
-    lander._detector.boxes = boxes
+    lander.state, lander.tick = "normal", lander.pilot._delay_ticks
+    lander.watcher.detector.boxes = boxes
     lander.act(feed())
     assert lander.state == "waiting"
 

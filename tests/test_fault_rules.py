@@ -131,10 +131,10 @@ def pad_point(spec: LanderSpec, z: float = 0.0) -> np.ndarray:
 @pytest.mark.slow
 def test_blank_frame_in_normal_flight_hovers_with_no_fix_and_no_detections(spec):
     lander, det = paper(spec, camera_check=True)
-    lander.localizer = loc = Localizer()
+    lander.pose.localizer = loc = Localizer()
     feed = Feed()
     actions = fly(lander, feed, 0.5, moving_texture=True)
-    assert lander.state == "normal" and actions[-1][1] > 0.1 and lander.camera_ok
+    assert lander.state == "normal" and actions[-1][1] > 0.1 and lander.camera.ok
     fixes, calls = loc.calls, det.calls
     assert fixes > 0 and calls > 0
     feed.image = np.zeros_like(feed.image)  # camera blackout
@@ -147,20 +147,20 @@ def test_blank_frame_in_normal_flight_hovers_with_no_fix_and_no_detections(spec)
     det.boxes = []
     feed.image = texture(1)  # the camera back
     again = fly(lander, feed, 0.2, moving_texture=True)
-    assert lander.camera_ok and lander.state == "normal" and again[-1][1] > 0.1  # cruising again
+    assert lander.camera.ok and lander.state == "normal" and again[-1][1] > 0.1  # cruising again
 
 
 @pytest.mark.slow
 def test_frozen_frame_while_moving_is_stale_until_a_frame_differs(spec):
     lander, det = paper(spec, camera_check=True)
-    lander.localizer = loc = Localizer()
+    lander.pose.localizer = loc = Localizer()
     feed = Feed()
     feed.velocity_body = np.array([0.3, 0.0, 0.0])  # flying forward at 0.3 m/s
     fly(lander, feed, 0.5, moving_texture=True)
-    assert lander.state == "normal" and lander.camera_ok
+    assert lander.state == "normal" and lander.camera.ok
     fixes = loc.calls
     frozen = fly(lander, feed, STALE_TIME + 0.3)  # the decoder repeats its last picture while it cruises
-    assert lander.debug["camera_fault"] == "stale" and not lander.camera_ok
+    assert lander.debug["camera_fault"] == "stale" and not lander.camera.ok
     fixes_frozen = loc.calls  # fixes only until the picture counted as stale ...
     assert fixes_frozen <= fixes + round(STALE_TIME / DT) + 1
     assert all(np.array_equal(a, ZEROS) for a in frozen[-5:])  # ... and then it hovers
@@ -169,7 +169,7 @@ def test_frozen_frame_while_moving_is_stale_until_a_frame_differs(spec):
     assert lander.debug["camera_fault"] == "stale" and loc.calls == fixes_frozen
     feed.image = texture(2)  # a frame that differs: usable again
     fly(lander, feed, 0.1)
-    assert lander.camera_ok and loc.calls > fixes_frozen
+    assert lander.camera.ok and loc.calls > fixes_frozen
 
 
 @pytest.mark.slow
@@ -179,7 +179,7 @@ def test_identical_frames_while_still_are_not_stale_and_the_tracking_rule_measur
     feed = Feed()  # hovering, a static scene: every frame is pixel-identical (no pixel noise)
     det.boxes = [(box_of(spec, pad_point(spec)), 0.95)]  # Level I resting on its pad
     fly(lander, feed, 4.0)
-    assert lander.camera_ok and lander.debug["camera_fault"] is None
+    assert lander.camera.ok and lander.debug["camera_fault"] is None
     assert lander.state == "moving"  # it measured every frame and decided
 
 
@@ -191,9 +191,9 @@ def test_an_imu_velocity_bias_does_not_make_a_commanded_hover_stale(spec):
     feed.velocity_body = np.array([0.15, 0.0, 0.0])  # the bias: the drone comes to rest, then is still
     det.boxes = [((240.0, 100.0, 40.0, 20.0), 0.9)]
     fly(lander, feed, 2.2, moving_texture=True)  # Level I seen; stopping: the view changes
-    assert lander.state == "waiting" and lander.camera_ok
+    assert lander.state == "waiting" and lander.camera.ok
     fly(lander, feed, 2.0)  # at rest: identical frames, the IMU still says 0.15 m/s
-    assert lander.state == "waiting" and lander.camera_ok
+    assert lander.state == "waiting" and lander.camera.ok
     det.boxes = [((240.0, 300.0, 40.0, 20.0), 0.9)]  # Level I's touch-down jump
     feed.image = texture(3)
     fly(lander, feed, 1.0)
@@ -209,7 +209,7 @@ def test_the_fixes_correct_a_drifted_imu_heading_so_the_landed_level1_is_on_its_
     det = Detector()
     params = TrackingLanderParams(rest_time=1.0, heading_fix_gain=gain)
     lander = TrackingLander(spec, params, detector=det)
-    lander.localizer = Localizer()
+    lander.pose.localizer = Localizer()
     feed = Feed()
     fly(lander, feed, 1.0, moving_texture=True)  # fixes with a true IMU heading first
     feed.yaw_error = 0.3
@@ -217,10 +217,10 @@ def test_the_fixes_correct_a_drifted_imu_heading_so_the_landed_level1_is_on_its_
     fly(lander, feed, 4.0, moving_texture=True)
     off_pad = math.dist(lander.kf.position[:2], spec.pad)
     if gain > 0.0:
-        assert abs(wrap_angle(lander.yaw - math.pi / 2)) < 1e-3
+        assert abs(wrap_angle(lander.pose.yaw - math.pi / 2)) < 1e-3
         assert off_pad < 0.05 and lander.state == "moving"
     else:
-        assert lander.yaw == pytest.approx(math.pi / 2 + 0.3, abs=1e-6)  # the IMU's, as it drifted
+        assert lander.pose.yaw == pytest.approx(math.pi / 2 + 0.3, abs=1e-6)  # the IMU's, as it drifted
         assert off_pad > params.pad_radius and lander.state == "waiting"
 
 
@@ -230,7 +230,7 @@ def test_camera_check_off_keeps_measuring_blank_frames(spec):
     feed.image = np.zeros_like(feed.image)
     det.boxes = [((240.0, 150.0, 40.0, 20.0), 0.9)]
     fly(lander, feed, 0.3)
-    assert lander.camera_ok and lander.state == "waiting"
+    assert lander.camera.ok and lander.state == "waiting"
 
 
 # ---------------------------------------------------------------------------------- height validity
@@ -240,19 +240,19 @@ def test_tof_dropout_during_take_off_keeps_climbing_on_the_estimate(spec):
     feed = Feed(height=0.3)
     feed.velocity_body = np.array([0.0, 0.0, 0.5])  # climbing at 0.5 m/s
     fly(lander, feed, 0.2)
-    assert lander.state == "takeoff" and lander.height == pytest.approx(0.3, abs=1e-6)
+    assert lander.state == "takeoff" and lander.pose.height == pytest.approx(0.3, abs=1e-6)
     feed.height = RANGE_MAX  # no return
     climb = fly(lander, feed, 0.4)
     assert all(a[2] > 0.0 for a in climb)  # never descends (10 m read as a height would)
-    assert not lander.height_ok and not lander.debug["height_ok"]
-    assert lander.height == pytest.approx(0.3 + 0.5 * 0.4, abs=0.02)  # continued with the IMU's vz
-    assert lander.position[2] == pytest.approx(lander.height, abs=1e-9)
+    assert not lander.pose.height_ok and not lander.debug["height_ok"]
+    assert lander.pose.height == pytest.approx(0.3 + 0.5 * 0.4, abs=0.02)  # continued with the IMU's vz
+    assert lander.pose.position[2] == pytest.approx(lander.pose.height, abs=1e-9)
     feed.height, feed.velocity_body = 0.5, np.zeros(3)  # a valid reading again: taken as is
     lander.act(feed())
-    assert lander.height_ok and lander.height == pytest.approx(0.5, abs=1e-6)
+    assert lander.pose.height_ok and lander.pose.height == pytest.approx(0.5, abs=1e-6)
     feed.height = float("nan")
     lander.act(feed())
-    assert not lander.height_ok and lander.height == pytest.approx(0.5, abs=1e-6)
+    assert not lander.pose.height_ok and lander.pose.height == pytest.approx(0.5, abs=1e-6)
 
 
 # ---------------------------------------------------------------------------- no unseen-pad landing
@@ -260,8 +260,8 @@ def _at_zone(lander: PaperLander, feed: Feed) -> np.ndarray:
     """Put the estimate on the zone in normal flight; the action once the arrival is checked."""
     fly(lander, feed, 0.2)
     assert lander.state == "normal"
-    lander.position[:2] = lander.spec.zone
-    lander._release_hold()
+    lander.pose.position[:2] = lander.spec.zone
+    lander.pilot.release_hold()
     return lander.act(feed())
 
 
@@ -272,8 +272,8 @@ def test_zone_reached_without_a_sighting_goes_to_the_vantage_point_and_looks(spe
     action = _at_zone(lander, feed)
     assert lander.state == "looking" and lander.vantage == HOVER[:2]
     assert action[1] < -0.1 and action[2] == 0.0  # back towards the take-off point (-y), no descent
-    lander.position[:2] = HOVER[:2]  # at the vantage point: hovering, looking
-    lander._release_hold()
+    lander.pose.position[:2] = HOVER[:2]  # at the vantage point: hovering, looking
+    lander.pilot.release_hold()
     actions = fly(lander, feed, 5.0)
     assert lander.state == "looking" and all(np.array_equal(a, ZEROS) for a in actions)
     assert lander.debug["state"] == "looking" and lander.report.state == "looking"
@@ -413,7 +413,7 @@ class Faults:
 @pytest.mark.slow
 def test_the_perception_fault_seam_is_applied_and_kept_across_reset(spec):
     lander, det = paper(spec)
-    lander.localizer = loc = Localizer(position=(0.5, 1.4, 0.7))
+    lander.pose.localizer = loc = Localizer(position=(0.5, 1.4, 0.7))
     faults = lander.perception_faults = Faults()
     lander.reset()
     assert lander.perception_faults is faults
@@ -421,7 +421,7 @@ def test_the_perception_fault_seam_is_applied_and_kept_across_reset(spec):
     det.boxes = [((240.0, 150.0, 40.0, 20.0), 0.9)]
     fly(lander, feed, 0.2)
     assert faults.fix_calls and all(ok for _, ok in faults.fix_calls) and loc.calls == len(faults.fix_calls)
-    assert lander.fixes == 0  # every fix dropped by the fault
+    assert lander.pose.fixes == 0  # every fix dropped by the fault
     t, n, size = faults.box_calls[0]
     assert n == 1 and size == spec.image_size
     assert t == pytest.approx(2 * DT)  # the policy's own time: its first new frame in normal flight
@@ -429,7 +429,7 @@ def test_the_perception_fault_seam_is_applied_and_kept_across_reset(spec):
     assert confidences == sorted(confidences, reverse=True) and confidences[0] == pytest.approx(0.97)
     faults.drop_fix = False
     fly(lander, feed, 0.1)
-    assert lander.fixes > 0
+    assert lander.pose.fixes > 0
     # The oracle path too: the true box, then the fault's extra one, most confident first.
     oracle, _ = paper(spec, detector="oracle")
     oracle.perception_faults = Faults()
@@ -456,7 +456,7 @@ class LostLocalizer(Localizer):
 @pytest.mark.slow
 def test_without_a_fix_for_fix_timeout_the_cruise_stops_and_hovers_until_one_returns(spec):
     lander, _ = paper(spec, fix_timeout=1.0)
-    lander.localizer = loc = LostLocalizer()
+    lander.pose.localizer = loc = LostLocalizer()
     feed = Feed()
     feed.velocity_body = np.array([-0.12, 0.0, 0.0])  # a biased IMU: it reads a backward drift
     cruising = fly(lander, feed, 0.5, moving_texture=True)
@@ -471,7 +471,7 @@ def test_without_a_fix_for_fix_timeout_the_cruise_stops_and_hovers_until_one_ret
     back = fly(lander, feed, 0.3, moving_texture=True)
     assert back[-1][1] > 0.1  # a fix again: cruising
     lander2, _ = paper(spec)  # the default (the paper's): dead-reckon for as long as it takes
-    lander2.localizer = loc2 = LostLocalizer()
+    lander2.pose.localizer = loc2 = LostLocalizer()
     fly(lander2, feed, 0.5, moving_texture=True)
     loc2.ok = False
     assert fly(lander2, feed, 2.0, moving_texture=True)[-1][1] > 0.1

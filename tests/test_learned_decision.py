@@ -32,7 +32,7 @@ def test_decider_hovers_at_the_vantage_until_it_commits_then_lands_in_its_zone()
         assert not (terminated or truncated)
         steps += 1
         states.add(info["state"])
-        truth = lander.truth_position
+        truth = env.truth.position
         offsets.append(float(np.hypot(*(truth[:2] - home))))
         assert abs(truth[2] - lander.params.cruise_height) < 0.15
     # One decision per command_hold (1 s), hovering where it took off, looking at Level I's pad.
@@ -57,7 +57,7 @@ def test_a_negative_action_never_commits_and_a_positive_one_does_for_good():
     lander = LearnedLander(spec, params, policy=lambda f: np.array([-1.0], np.float32))
     lander.reset(0)
     lander.state = "normal"  # airborne, as after the take-off
-    lander.height = params.cruise_height
+    lander.pose.height = params.cruise_height
     obs = {"image_stamp": np.zeros(1)}
     lander._due = True
     lander.command(np.array([-0.01]))

@@ -18,13 +18,14 @@ import pytest
 
 from marl_land.config import load_agent, load_world, validate_params
 from marl_land.geometry import pose, rpy_to_matrix
+from marl_land.perception.tracking import ConstantVelocityKF
 from marl_land.policies.base import Policy
 from marl_land.policies.lander import ORACLE_KEY, LanderSpec, board_heading
 from marl_land.policies.no_avoidance import NoAvoidanceLander
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
 from marl_land.policies.registry import build_policy, lander_spec, tag_follower_spec
 from marl_land.policies.tag_follower import TagFollower
-from marl_land.policies.tracking_lander import ConstantVelocityKF, TrackingLander, TrackingLanderParams
+from marl_land.policies.tracking_lander import TrackingLander, TrackingLanderParams
 
 DT = 1.0 / 48.0
 CAMERA_PERIOD = 1.0 / 30.0
@@ -269,7 +270,7 @@ def test_no_avoidance_flies_to_the_zone_and_runs_no_detector(spec):
     feed = Feed()
     action = fly(lander, feed, 0.5)[-1]
     assert lander.state == "normal" and action[1] > 0.1
-    assert lander._detector is None  # never loaded
+    assert lander.watcher is None and not lander.detects  # no detector at all
 
 
 # -------------------------------------------------------------------------------------------- tracking
@@ -392,7 +393,7 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     pad = np.array([spec.pad[0], spec.pad[1], 0.0])
     det.boxes = [(box_of(lander.spec, pad), 0.95)]
     fly(lander, feed, 1.0)
-    camera = lander.T_world_camera[:3, 3].copy()
+    camera = lander.pose.T_world_camera[:3, 3].copy()
     det.boxes = []
     fly(lander, feed, 2.0)
     assert lander.state == "waiting" and lander.debug["track"] == "lost"
@@ -403,7 +404,7 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     before, after = pad[:2] - camera[:2], pad[:2] - target
     assert np.linalg.norm(after) > np.linalg.norm(before) + 0.1
     assert abs(math.atan2(after[1], after[0]) - math.atan2(before[1], before[0])) < 0.05
-    offset = camera[:2] - lander.position[:2]  # the camera sits ahead of the body
+    offset = camera[:2] - lander.pose.position[:2]  # the camera sits ahead of the body
     depression = math.atan2(camera[2], float(np.linalg.norm(pad[:2] - target - offset)))
     assert depression == pytest.approx(lander.params.reacquire_depression, abs=0.01)
     # It goes there (commands that are not zero) and keeps waiting: a lost track is no decision.
@@ -463,8 +464,9 @@ def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec)
         feed = Feed()
         det.boxes = [(box_of(lander.spec, pad), 0.95)]
         fly(lander, feed, 1.0)
-        camera = lander.T_world_camera[:3, 3].copy()
-        offset = camera - np.array([*lander.position[:2], lander.height])  # the camera ahead and above
+        camera = lander.pose.T_world_camera[:3, 3].copy()
+        est = lander.pose
+        offset = camera - np.array([*est.position[:2], est.height])  # the camera ahead and above
         det.boxes = []
         fly(lander, feed, 2.0)
         assert lander.state == "waiting" and lander.tracks[0].status == "lost"
@@ -485,10 +487,10 @@ def test_tracking_comes_closer_and_lower_to_see_a_track_lost_on_a_far_site(spec)
             assert min(a[2] for a in actions) < 0 and max(a[1] for a in actions) > 0  # descends, forward
             # Once it decides, it flies to its zone back at cruise height (lower, the tags leave the view).
             assert lander._transit_height() == lander.params.cruise_height
-            lander._release_hold()
-            assert lander._cruise(lander.position[:2], lander.height + 0.3)[2] > 0  # climbs there
-            lander._release_hold()
-            assert lander._cruise(lander.position[:2], lander.height) is None  # arrived: no command
+            lander.pilot.release_hold()
+            assert lander._cruise(lander.pose.position[:2], lander.pose.height + 0.3)[2] > 0  # climbs there
+            lander.pilot.release_hold()
+            assert lander._cruise(lander.pose.position[:2], lander.pose.height) is None  # arrived: no command
         else:
             # Stopped short: it keeps reacquire_clearance from the other drone's site.
             assert np.linalg.norm(after) > lander.params.reacquire_distance + 0.1
@@ -731,17 +733,17 @@ def test_detector_backend_param_picks_the_runtime(spec):
     try:
         forced = PaperLander(spec, PaperLanderParams(detector_backend="torch"))
         assert forced.detector_backend is None  # loaded on the first detection
-        forced._load_detector()
+        forced.watcher.load()
         assert forced.detector_backend == "torch"
         assert torch.get_num_threads() == 1  # a policy's forward runs on one core
     finally:
         torch.set_num_threads(before)
     auto = PaperLander(spec, PaperLanderParams())
-    auto._load_detector()
+    auto.watcher.load()
     has_ort = importlib.util.find_spec("onnxruntime") is not None
     assert auto.detector_backend == ("onnx" if has_ort else "torch")
     if has_ort:
-        assert auto._detector.model.threads == 1
+        assert auto.watcher.detector.model.threads == 1
     injected, _ = paper(spec)
     assert injected.detector_backend is None  # a scripted detector does not say
     with pytest.raises(ValidationError, match="detector_backend"):
@@ -926,7 +928,7 @@ def test_boxes_keep_their_classes_in_confidence_order_and_a_fault_box_takes_the_
     det.boxes = [([100.0, 90.0, 20.0, 16.0], 0.7, 1), ([300.0, 120.0, 50.0, 30.0], 0.9, 0)]
     lander = PaperLander(spec, PaperLanderParams(), detector=det)
     lander.detect(Feed()(), new_frame=True)
-    assert [c for _, c in lander.boxes] == [0.9, 0.7] and lander.box_classes == ["level_1", "tello"]
+    assert [c for _, c in lander.boxes] == [0.9, 0.7] and lander.watcher.classes == ["level_1", "tello"]
 
     class ExtraBox:  # a fault that adds a false box and keeps the real ones
         def boxes(self, t, boxes, image_size):
@@ -934,13 +936,13 @@ def test_boxes_keep_their_classes_in_confidence_order_and_a_fault_box_takes_the_
 
     lander.perception_faults = ExtraBox()
     lander.detect(Feed()(), new_frame=True)
-    assert lander.box_classes == [DEFAULT_CLASS, "level_1", "tello"]
+    assert lander.watcher.classes == [DEFAULT_CLASS, "level_1", "tello"]
     # A one-class detector (a plain callable) names no class: every box is Level I's.
     plain = ScriptedDetector()
     plain.boxes = [([100.0, 90.0, 20.0, 16.0], 0.7)]
     one = PaperLander(spec, PaperLanderParams(), detector=plain)
     one.detect(Feed()(), new_frame=True)
-    assert one.box_classes == [DEFAULT_CLASS]
+    assert one.watcher.classes == [DEFAULT_CLASS]
 
 
 def test_oracle_rows_take_the_class_of_their_drone(world):
@@ -955,7 +957,7 @@ def test_oracle_rows_take_the_class_of_their_drone(world):
     obs = Feed()()
     obs[ORACLE_KEY] = np.array([[120.0, 90.0, 50.0, 30.0, 0.0], [200.0, 100.0, 20.0, 12.0, 1.0]], np.float32)
     oracle.detect(obs, new_frame=True)
-    assert oracle.box_classes == ["tello"]  # row 0 (Level I) out of view
+    assert oracle.watcher.classes == ["tello"]  # row 0 (Level I) out of view
 
 
 def test_tracking_sizes_a_tello_box_with_the_tellos_width(spec):
@@ -966,7 +968,7 @@ def test_tracking_sizes_a_tello_box_with_the_tellos_width(spec):
     as_tello, _ = lander.measure(tello_box, bottom_cut=True, width=lander.width_of("tello"))
     as_level1, _ = lander.measure(tello_box, bottom_cut=True, width=lander.width_of("level_1"))
     assert np.linalg.norm(as_tello - airborne) < 0.05
-    origin = lander.T_world_camera[:3, 3]
+    origin = lander.pose.T_world_camera[:3, 3]
     # Read with Level I's width, the same box puts the Tello 0.39 / 0.18 times as far away.
     ratio = np.linalg.norm(as_level1 - origin) / np.linalg.norm(as_tello - origin)
     assert ratio == pytest.approx(0.39 / 0.18, rel=1e-6)
@@ -1018,5 +1020,5 @@ def test_a_drone_that_waits_for_a_tello_loads_the_two_class_network():
     agent = load_agent("level2_paper_rule")
     second = build_policy(agent, three, DT, "level_2")  # waits for Level I only: the paper's network
     third = build_policy(agent, three, DT, "level_3")  # waits for a Tello too
-    assert second._load_detector().class_names == ("level_1",)
-    assert third._load_detector().class_names == ("level_1", "tello")
+    assert second.watcher.load().class_names == ("level_1",)
+    assert third.watcher.load().class_names == ("level_1", "tello")

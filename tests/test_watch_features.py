@@ -136,17 +136,17 @@ def test_ground_distance_puts_the_box_bottom_on_the_pad(lander):
     from marl_land.geometry import pinhole
 
     lander.reset(0)
-    lander.position = np.array([0.4, 1.2, 0.8])
-    lander.yaw = lander.heading
-    lander.rotation = np.array(
+    lander.pose.position = np.array([0.4, 1.2, 0.8])
+    lander.pose.yaw = lander.heading
+    lander.pose.rotation = np.array(
         [
-            [math.cos(lander.yaw), -math.sin(lander.yaw), 0],
-            [math.sin(lander.yaw), math.cos(lander.yaw), 0],
+            [math.cos(lander.pose.yaw), -math.sin(lander.pose.yaw), 0],
+            [math.sin(lander.pose.yaw), math.cos(lander.pose.yaw), 0],
             [0, 0, 1],
         ]
     )
     pad = np.array([[*lander.spec.pad, 0.0]])
-    uv, depth = pinhole(lander.spec.K, lander.T_world_camera, pad)
+    uv, depth = pinhole(lander.spec.K, lander.pose.T_world_camera, pad)
     assert depth[0] > 0
     (u, v_px) = uv[0]
     d = lander.ground_distance((np.array([u, v_px - 15.0, 40.0, 30.0]), 0.9))

@@ -15,12 +15,14 @@ AprilTag PnP and the YOLO detector so that PPO gets ~100x more experience per CP
   :class:`Level1Stress`, off by default) it also flies the tag follower's stress behaviours of
   ``agents/level1_stress.yaml``: a hold over the pad before the descent, one aborted landing (down to the
   abort height, back up to cruise, a second approach) and a detour through waypoints at cruise height.
-* **Level II** is an :class:`EmulatedLander`: the :class:`~marl_land.policies.learned.LearnedLander` itself
-  (IMU dead reckoning, range-sensor height, fusion, take-off, touch-down, action -> ``rc`` conversion, the
-  :class:`~marl_land.policies.learned.FeatureBuilder` observation, the state labels) with two overrides:
-  a PnP fix is the TRUE position plus an error, and the detections are Level I's TRUE box in the delivered
-  frame (``projected_box`` of its collision bounds, delayed by the scenario's image latency like the frame)
-  passed through the detector error model. Both models are :class:`PerceptionErrors`.
+* **Level II** is the :class:`~marl_land.policies.learned.LearnedLander` itself (IMU dead reckoning,
+  range-sensor height, fusion, take-off, touch-down, action -> ``rc`` conversion, the
+  :class:`~marl_land.policies.learned.FeatureBuilder` observation, the state labels), assembled
+  (:func:`emulated_lander`) with truth-based parts in place of its perception: :class:`TruthPose` (a PnP fix
+  is the TRUE position plus an error), :class:`TruthWatcher` (the detections are Level I's TRUE box in the
+  delivered frame, ``projected_box`` of its collision bounds delayed by the scenario's image latency like the
+  frame, passed through the detector error model) and :class:`NoPicture` (no picture to judge). Both error
+  models are :class:`PerceptionErrors`; the parts read the simulation through :class:`Truth`.
 
 Observation: the feature vector (:func:`~marl_land.policies.learned.feature_names` of the agent's
 ``feature_set``, float32, clipped to +-10). Action: the learned lander's, ``Box(-1, 1, (3,))`` (velocity) or
@@ -111,15 +113,23 @@ from marl_land.config import (
 from marl_land.detection.boxes import box_iou, touches_border
 from marl_land.envs.landing import LandingEnv
 from marl_land.geometry import image_box, pose, quaternion_to_matrix, tag_edges_in_view
-from marl_land.policies.lander import Detection
-from marl_land.policies.learned import OBS_LIMIT, LearnedLander, LearnedLanderParams, action_dim
+from marl_land.perception.pnp import PoseFix
+from marl_land.policies.camera_health import CameraHealth
+from marl_land.policies.drone_watcher import DroneWatcher
+from marl_land.policies.lander import Detection, LanderSpec, Parts
+from marl_land.policies.learned import OBS_LIMIT, LearnedLander, LearnedLanderParams, PolicyFn, action_dim
+from marl_land.policies.pose_estimator import PoseEstimator
 from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
 
 __all__ = [
     "FIT",
     "TRAIN_REWARD",
-    "EmulatedLander",
+    "NoPicture",
+    "Truth",
+    "TruthPose",
+    "TruthWatcher",
+    "emulated_lander",
     "EmulatedLandingEnv",
     "Level1Stress",
     "PerceptionErrors",
@@ -410,72 +420,101 @@ class ScriptedLevel1:
         return rc
 
 
-class EmulatedLander(LearnedLander):
-    """The learned lander with emulated PnP fixes and detections (module docstring). PRIVILEGED: the env
-    sets :attr:`truth_position` (its true body position, m), :attr:`truth_rotation` (its true attitude,
-    world <- body) and :attr:`truth_box` (Level I's true box in the
-    delivered frame, px, or None) before each :meth:`observe`.
+class Truth:
+    """What the emulated perception reads of the simulation (PRIVILEGED), and its error model: the env sets
+    :attr:`position` (Level II's true body position, world frame, m), :attr:`rotation` (its true attitude,
+    world <- body) and :attr:`box` (Level I's true box in the delivered frame, ``[x, y, w, h]`` px, or None)
+    before each observation, :attr:`pad_corners` and :attr:`video_link` per episode.
 
-    Args:
-        errors: the error model.
-        rng: the random generator of the errors (the env reseeds it each episode).
+    :param spec: Level II's static spec (intrinsics, mount, tag map, image size).
+    :param errors: the error model.
+    :param rng: the random generator of the errors (the env reseeds it each episode).
     """
 
-    def __init__(self, *args: Any, errors: PerceptionErrors, rng: np.random.Generator, **kwargs: Any) -> None:
+    def __init__(self, spec: LanderSpec, errors: PerceptionErrors, rng: np.random.Generator) -> None:
+        self.spec = spec
         self.errors = errors
         self.rng = rng
-        self.truth_position = np.zeros(3)
-        self.truth_rotation = np.eye(3)
-        self.truth_box: tuple[float, float, float, float] | None = None
+        self.position = np.zeros(3)
+        self.rotation = np.eye(3)
+        self.box: tuple[float, float, float, float] | None = None
         self.pad_corners: np.ndarray | None = None
         """Level I's pad top's corners, (4, 3) world frame, m, set by the env (None: no pad positives)."""
         self.video_link = False
         """Whether Level II's frames come through the video link this episode (set by the env)."""
-        super().__init__(*args, **kwargs)
+        self.bias = np.zeros(2)
 
-    def reset(self, seed: int | None = None) -> None:
-        super().reset(seed)
+    def new_episode(self) -> None:
+        """Draw this episode's PnP bias (x, y, m)."""
         e = self.errors
-        self._bias = np.asarray(e.fix_bias_mean) + self.rng.normal(0.0, e.fix_bias_std, 2)  # this episode's
-
-    def _refix(self, observation: Mapping[str, np.ndarray]) -> bool:
-        stamp = float(observation["image_stamp"][0])
-        if stamp == self._last_stamp:
-            return False
-        self._last_stamp = stamp
-        e, rng = self.errors, self.rng
-        rate = e.fix_rate_visible if self.tags_detectable() >= self.localizer.min_tags else e.fix_rate_hidden
-        if rng.uniform() < rate:
-            fix = self.truth_position.copy()
-            fix[:2] += self._bias + rng.normal(0.0, e.fix_noise_std, 2)
-            fix[2] += rng.normal(0.0, e.fix_noise_z_std)
-            R = self.truth_rotation
-            yaw = math.atan2(R[1, 0], R[0, 0]) + rng.normal(0.0, e.fix_yaw_noise_std)
-            self._blend_fix(fix, yaw)
-        return True
+        self.bias = np.asarray(e.fix_bias_mean) + self.rng.normal(0.0, e.fix_bias_std, 2)
 
     def tags_detectable(self) -> int:
-        """PRIVILEGED: the board tags the true camera pose sees wholly, at ``fix_min_edge_px`` or more."""
-        T = pose(self.truth_rotation, self.truth_position) @ self.spec.T_body_camera
+        """The board tags the true camera pose sees wholly, at ``fix_min_edge_px`` or more."""
+        T = pose(self.rotation, self.position) @ self.spec.T_body_camera
         edges = tag_edges_in_view(self.spec.tag_map, self.spec.K, self.spec.image_size, T)
         return sum(e >= self.errors.fix_min_edge_px for e in edges.values())
 
     def pad_box(self) -> tuple[float, float, float, float] | None:
-        """PRIVILEGED: Level I's pad in the true camera's image, ``[x, y, w, h]`` px clipped to it (the
-        current pose: the frame's latency is neglected for the pad, which does not move), or None when out
-        of view, behind the camera or under 4 px high."""
+        """Level I's pad in the true camera's image, ``[x, y, w, h]`` px clipped to it (the current pose:
+        the frame's latency is neglected for the pad, which does not move), or None when out of view, behind
+        the camera or under 4 px high."""
         if self.pad_corners is None:
             return None
-        T = pose(self.truth_rotation, self.truth_position) @ self.spec.T_body_camera
+        T = pose(self.rotation, self.position) @ self.spec.T_body_camera
         return image_box(self.pad_corners, self.spec.K, self.spec.image_size, T)
 
-    def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
-        if not new_frame:
-            return self.boxes
-        e, rng = self.errors, self.rng
+
+class TruthPose(PoseEstimator):
+    """The lander's pose estimator with emulated PnP fixes: on each new frame, with the error model's rate
+    (tags in view or not), the TRUE position plus this episode's bias and noise, and the true yaw plus
+    noise, blended in as a real fix is. Dead reckoning and the height are the real estimator's."""
+
+    def __init__(self, spec: LanderSpec, params: LearnedLanderParams, truth: Truth) -> None:
+        self.truth = truth
+        super().__init__(spec, params)
+
+    def reset(self) -> None:
+        super().reset()
+        self.truth.new_episode()
+
+    def locate(self, image: np.ndarray, t: float, on_ground: bool, faults: Any = None) -> PoseFix:
+        truth, e = self.truth, self.truth.errors
+        rng = truth.rng
+        visible = truth.tags_detectable() >= self.localizer.min_tags
+        rate = e.fix_rate_visible if visible else e.fix_rate_hidden
+        if rng.uniform() < rate:
+            fix = truth.position.copy()
+            fix[:2] += truth.bias + rng.normal(0.0, e.fix_noise_std, 2)
+            fix[2] += rng.normal(0.0, e.fix_noise_z_std)
+            R = truth.rotation
+            yaw = math.atan2(R[1, 0], R[0, 0]) + rng.normal(0.0, e.fix_yaw_noise_std)
+            self.blend(fix, yaw, t, on_ground)
+        return self.fix
+
+
+class NoPicture(CameraHealth):
+    """The emulated camera's health: there is no picture to judge, so every frame is usable."""
+
+    def check(self, image: np.ndarray, t: float) -> bool:
+        return True
+
+
+class TruthWatcher(DroneWatcher):
+    """The lander's drone watcher with emulated detections: Level I's TRUE box through the detector error
+    model (misses, centre and size errors, confidences, false positives, the empty pad seen through the
+    video link)."""
+
+    def __init__(self, spec: LanderSpec, params: LearnedLanderParams, truth: Truth) -> None:
+        self.truth = truth
+        super().__init__(spec, params)
+
+    def detect(self, observation: Mapping[str, np.ndarray], t: float, faults: Any = None) -> list[Detection]:
+        truth = self.truth
+        e, rng = truth.errors, truth.rng
         width, height = self.spec.image_size
         dets: list[Detection] = []
-        tb = self.truth_box
+        tb = truth.box
         if tb is not None:
             if tb[3] / e.truth_size_ratio[1] < e.small_box_px:
                 miss = e.miss_rate_small
@@ -491,7 +530,7 @@ class EmulatedLander(LearnedLander):
                 h = mh * max(0.2, 1.0 + e.size_bias[1] + rng.normal(0.0, e.size_std[1]))
                 conf = float(np.clip(rng.normal(e.conf_mean, e.conf_std), self.params.conf_threshold, 1.0))
                 dets.append((np.array([cx, cy, w, h], np.float32), conf))
-        if self.video_link:
+        if truth.video_link:
             rate = e.fp_rate_link if tb is not None else e.fp_rate_out_of_view_link
         else:
             rate = e.fp_rate if tb is not None else e.fp_rate_out_of_view
@@ -504,7 +543,7 @@ class EmulatedLander(LearnedLander):
             box = np.array([np.clip(cx, 0, width), np.clip(cy, 0, height), s, s], np.float32)
             conf = float(np.clip(rng.normal(e.fp_conf, 0.05), self.params.conf_threshold, 1.0))
             dets.append((box, conf))
-        pad = self.pad_box() if self.video_link and e.fp_rate_pad > 0 else None
+        pad = truth.pad_box() if truth.video_link and e.fp_rate_pad > 0 else None
         if (
             pad is not None
             and pad[3] >= PAD_FP_MIN_PX
@@ -521,7 +560,17 @@ class EmulatedLander(LearnedLander):
         return self.boxes
 
 
-@dataclass
+def emulated_lander(
+    spec: LanderSpec, params: LearnedLanderParams, truth: Truth, policy: PolicyFn | None = None
+) -> LearnedLander:
+    """The learned lander assembled with the emulated parts (:class:`TruthPose`, :class:`NoPicture`,
+    :class:`TruthWatcher`) on ``truth``."""
+    parts = Parts(
+        pose=TruthPose(spec, params, truth), camera=NoPicture(), watcher=TruthWatcher(spec, params, truth)
+    )
+    return LearnedLander(spec, params, policy=policy, parts=parts)
+
+
 class _Episode:
     """Bookkeeping of one episode for :meth:`EmulatedLandingEnv.summary`."""
 
@@ -587,8 +636,10 @@ class EmulatedLandingEnv(gym.Env):
         self.watch_reward = float(watch_reward)
         spec = lander_spec(agent_spec, self.env.world_spec, self.control_dt)
         self._err_rng = np.random.default_rng(0)
-        self.lander = EmulatedLander(spec, params, errors=errors or FIT, rng=self._err_rng, policy=_no_policy)
-        self.lander.pad_corners = pad_top_corners(self.env.world_spec)
+        self.truth = Truth(spec, errors or FIT, self._err_rng)
+        """What the emulated perception reads of the simulation (PRIVILEGED)."""
+        self.truth.pad_corners = pad_top_corners(self.env.world_spec)
+        self.lander = emulated_lander(spec, params, self.truth, policy=_no_policy)
         if level1_stress is not None and not isinstance(level1_stress, Level1Stress):
             level1_stress = Level1Stress.model_validate(level1_stress)
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)
@@ -609,7 +660,7 @@ class EmulatedLandingEnv(gym.Env):
         self._err_rng.bit_generator.state = np.random.default_rng(episode_seed + 1).bit_generator.state
         self.level1.reset(self._err_rng)
         self.lander.reset(episode_seed)
-        self.lander.video_link = self.env.episode_world.drones["level_2"].sensors.video is not None
+        self.truth.video_link = self.env.episode_world.drones["level_2"].sensors.video is not None
         self._obs, self._info, self._ep = obs, dict(infos), _Episode()
         features, _, done, _ = self._advance(None)
         assert not done, "the episode ended during the take-off"
@@ -654,10 +705,10 @@ class EmulatedLandingEnv(gym.Env):
     def _observe_level2(self) -> bool:
         assert self._obs is not None
         info = self._info["level_2"]
-        self.lander.truth_position = np.asarray(info["pose"]["position"], dtype=float)
-        self.lander.truth_rotation = quaternion_to_matrix(info["pose"]["quaternion"])
+        self.truth.position = np.asarray(info["pose"]["position"], dtype=float)
+        self.truth.rotation = quaternion_to_matrix(info["pose"]["quaternion"])
         box = info["level_1_bbox"]
-        self.lander.truth_box = None if box is None else tuple(box)
+        self.truth.box = None if box is None else tuple(box)
         return self.lander.observe(self._obs["level_2"])
 
     def _features(self) -> np.ndarray:

@@ -69,7 +69,7 @@ def record(
         pols = {r: build_policy(a, world, control_dt) for r, a in agents.items()}
         cache: dict[str, Any] = {"dets": []}
         # The lander reuses the detections computed below for this frame (the detector runs once a frame).
-        pols["level_2"]._detector = functools.partial(_cached, cache)
+        pols["level_2"].watcher.detector = functools.partial(_cached, cache)
         env = LandingEnv(world=world, scenario=spec.scenario, max_cycles=round(max_time / control_dt))
         obs, infos = env.reset(seed=seed + i)
         for pol in pols.values():

@@ -162,17 +162,18 @@ class _Perception:
 
     def __init__(self, policy: Any, drone: str) -> None:
         self.drone = drone
-        # Level I's tag follower calls its tag detector `detector`; the landers, `tag_detector`.
-        self.tags = getattr(policy, "tag_detector", None) or policy.detector
-        self.localizer = policy.localizer
+        # Level I's tag follower has its tag detector and localiser itself; a lander, in its pose estimator.
+        estimator = getattr(policy, "pose", None)
+        self.tags = estimator.tag_detector if estimator is not None else policy.detector
+        self.localizer = estimator.localizer if estimator is not None else policy.localizer
         self.wanted = getattr(getattr(policy, "spec", None), "tag_id", None)  # the follower's one tag
         params = getattr(policy, "params", None)
         self.yolo = None
         if getattr(params, "detector", None) == "yolo":
-            self.yolo = policy._load_detector()  # the policy's own, with its runtime and NMS thresholds
+            self.yolo = policy.watcher.load()  # the policy's own, with its runtime and NMS thresholds
         self.kf = None
         if self.yolo is not None:
-            from marl_land.policies.tracking_lander import ConstantVelocityKF
+            from marl_land.perception.tracking import ConstantVelocityKF
 
             self.kf = ConstantVelocityKF(accel_std=2.0)
         self.calls = {"tag_detection": 0, "pnp": 0, "detector": 0, "tracking_filter": 0}

@@ -13,12 +13,28 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from marl_land.perception.pnp import PoseFix
+
 Detection = tuple[np.ndarray, float]
 """One kept detection: ``(box [x, y, w, h] pixels, confidence)``."""
+
+
+class PerceptionFaults(Protocol):
+    """Detector and localiser faults, injected by the runner into a lander's perception (its
+    ``perception_faults``; :class:`marl_land.perception.faults.PerceptionFaults` is the runner's)."""
+
+    def boxes(self, t: float, boxes: list[Detection], image_size: tuple[int, int]) -> list[Detection]:
+        """The kept detections that the faulty detector returns at policy time ``t`` (s)."""
+        ...
+
+    def fix(self, t: float, fix: PoseFix) -> PoseFix:
+        """The PnP fix that the faulty localiser returns at policy time ``t`` (s)."""
+        ...
 
 
 @dataclass(frozen=True)

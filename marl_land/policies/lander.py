@@ -30,7 +30,7 @@ run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``
 * **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
   paper's NMS (confidence 0.5, IoU 0.4) on each new frame the rule needs, or, with ``detector: oracle``,
   Level I's TRUE box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
-  Each kept box has a class (:attr:`Lander.box_classes`): the detector's own where it names classes (a
+  Each kept box has a class (the ``DroneWatcher``'s ``classes``): the detector's own where it names classes (a
   two-class network: ``level_1`` or ``tello``), the watched drone's airframe class for an oracle row
   (:attr:`LanderSpec.higher_classes`), else :data:`DEFAULT_CLASS`.
 
@@ -65,114 +65,74 @@ z forward); boxes ``[x, y, w, h]`` with ``(x, y)`` the centre, image pixels.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, Literal
 
-import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from marl_land import assets
-from marl_land.detection.yolo_config import CLASS_NAMES
-from marl_land.geometry import pose, rpy_to_matrix, wrap_angle
-from marl_land.perception.apriltag import TagDetector
-from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
-from marl_land.policies.base import Detection, Report
-from marl_land.policies.flight import (
-    RANGE_MAX,
-    TOUCHDOWN_CONFIRM,
-    TOUCHDOWN_HEIGHT,
-    dead_reckon,
-    inside_area,
-    resting,
+from marl_land.policies.base import Detection, PerceptionFaults, Report
+from marl_land.policies.camera_health import BLANK_BLOCK, BLANK_SPREAD, MOTION_STICK, STALE_TIME, CameraHealth
+from marl_land.policies.drone_watcher import (
+    DEFAULT_CLASS,
+    ORACLE_KEY,
+    ClassifyingDetector,
+    DetectFn,
+    DroneWatcher,
 )
+from marl_land.policies.flight import (
+    HEIGHT_TOLERANCE,
+    RC_SPEED,
+    RC_YAW_RATE,
+    RECOVER_SPEED,
+    RECOVER_TIME,
+    Pilot,
+    board_heading,
+    velocity_rc,
+)
+from marl_land.policies.pose_estimator import PoseEstimator
 
 __all__ = [
+    "BLANK_BLOCK",
+    "BLANK_SPREAD",
+    "DEFAULT_CLASS",
+    "HEIGHT_TOLERANCE",
+    "MOTION_STICK",
     "ORACLE_KEY",
-    "AvoidingLander",
-    "AvoidingLanderParams",
-    "PerceptionFaults",
     "RC_SPEED",
     "RC_YAW_RATE",
+    "RECOVER_SPEED",
+    "RECOVER_TIME",
+    "STALE_TIME",
+    "AvoidingLander",
+    "AvoidingLanderParams",
+    "ClassifyingDetector",
     "DetectFn",
-    "Detection",
     "DetectingLanderParams",
+    "Detection",
     "Lander",
     "LanderParams",
     "LanderSpec",
+    "Parts",
+    "PerceptionFaults",
     "State",
     "board_heading",
     "velocity_rc",
 ]
 
-RC_SPEED = 1.0
-"""Horizontal and vertical speed of a full ``rc`` stick, m/s (Tello SDK: 100 = 100 cm/s)."""
-RC_YAW_RATE = math.radians(100.0)
-"""Yaw rate of a full ``rc`` yaw stick, rad/s (Tello SDK: 100 = 100 deg/s, positive clockwise)."""
-DETECTOR_THREADS = 1
-"""Intra-op threads of the YOLO forward: an episode runs on one core (the runner's rule; several episodes
-fly at once, one per core), as the learned policy runs torch."""
-
-ORACLE_KEY = "oracle_bbox"
-"""PRIVILEGED observation key for ``detector: oracle``: float32 (5,) ``[x, y, w, h, visible]``, Level I's
-TRUE box in this drone's current image (pixels, centre form) and 1.0 if it is in view, else 0.0 (the
-box is then ignored); (K, 5), one such row per higher-priority drone (highest first), for a drone that
-waits for K > 1. Ground truth that a real drone never has: it exists to separate detector errors
-from decision errors when evaluating a rule. The environment provides it only when built with
-``oracle_bbox=True``."""
-
-DetectFn = Callable[[np.ndarray], list[Detection]]
-"""A detector: RGB uint8 image (H, W, 3) -> kept detections (after NMS)."""
-
-DEFAULT_CLASS = CLASS_NAMES[0]
-"""``"level_1"``: the class of a box whose detector names none (a one-class detector, an injected callable,
-a fault's false positive, an oracle row of a drone with no detector class): Level I's, the class the paper
-trained."""
-
-
-@runtime_checkable
-class ClassifyingDetector(Protocol):
-    """A detector that also names each box's class (:class:`~marl_land.detection.detector.Detector`)."""
-
-    @property
-    def class_names(self) -> tuple[str, ...]: ...
-
-    def detect_with_classes(self, image: np.ndarray) -> list[tuple[np.ndarray, float, int]]: ...
-
-
 State = Literal["takeoff", "normal", "looking", "waiting", "moving", "landing", "landed"]
 
-BLANK_SPREAD = 3.0
-"""A new frame whose 20 x 20 px block means (grey: the mean over channels) span less than this many grey
-levels is blank (featureless: a black frame; a lit scene spans tens of levels)."""
-BLANK_BLOCK = 20
-"""Block size of the blank check, px (block means average pixel noise out)."""
-RECOVER_SPEED = 0.1
-"""Speed at which a drone without a fix for ``fix_timeout`` backs away from the tag board, m/s."""
-RECOVER_TIME = 4.0
-"""How long it backs away before it hovers and waits for a fix, s (0.4 m at :data:`RECOVER_SPEED`)."""
-MOTION_STICK = 0.1
-"""A command with a horizontal or yaw stick, or a climb, of at least this (rc units: 10 cm/s, 10 deg/s)
-moves the camera: a picture unchanged for :data:`STALE_TIME` under it is stale."""
-STALE_TIME = 0.5
-"""How long the picture must stay unchanged under commanded motion to be stale, s."""
-HEIGHT_TOLERANCE = 0.05
-"""How close to a commanded height a cruise with one arrives, m (the ToF's spread is about 1 cm)."""
 
+@dataclass(frozen=True)
+class Parts:
+    """Parts a lander uses instead of building its own (each made with the lander's spec and params): the
+    emulated training env's truth-based perception (:mod:`marl_land.baseline.emulated`), tests. None: the
+    lander's own."""
 
-class PerceptionFaults(Protocol):
-    """Detector and localiser faults, injected by the runner (:attr:`Lander.perception_faults`)."""
-
-    def boxes(self, t: float, boxes: list[Detection], image_size: tuple[int, int]) -> list[Detection]:
-        """The kept detections that the faulty detector returns at policy time ``t`` (s)."""
-        ...
-
-    def fix(self, t: float, fix: PoseFix) -> PoseFix:
-        """The PnP fix that the faulty localiser returns at policy time ``t`` (s)."""
-        ...
+    pose: PoseEstimator | None = None
+    camera: CameraHealth | None = None
+    watcher: DroneWatcher | None = None
 
 
 @dataclass(frozen=True)
@@ -300,52 +260,19 @@ class AvoidingLanderParams(DetectingLanderParams):
     while Level I may still fly."""
 
 
-def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
-    """Yaw (rad, ENU) that faces the tag board: looking along minus the tags' mean outward normal."""
-    normal = np.zeros(3)
-    for c in tag_map.values():
-        c = np.asarray(c, dtype=float)
-        n = np.cross(c[1] - c[0], c[3] - c[0])  # tag x cross tag y: out of the printed side
-        normal += n / np.linalg.norm(n)
-    if math.hypot(normal[0], normal[1]) < 1e-6:
-        raise ValueError("the board tags lie flat: there is no horizontal direction facing them")
-    return math.atan2(-normal[1], -normal[0])
-
-
-def velocity_rc(velocity: Sequence[float], yaw: float, heading: float, heading_gain: float) -> np.ndarray:
-    """The ``rc`` command ``[lr, fb, ud, yaw]`` (clipped to [-1, 1]) for a world velocity, heading held.
-
-    Args:
-        velocity: ``(vx, vy, vz)`` set-point, world frame (ENU), m/s.
-        yaw: the drone's current heading, rad (ENU, from the IMU).
-        heading: heading to hold, rad (ENU).
-        heading_gain: yaw rate per radian of heading error, 1/s.
-    """
-    vx, vy, vz = (float(v) for v in velocity)
-    c, s = math.cos(yaw), math.sin(yaw)
-    forward, left = c * vx + s * vy, -s * vx + c * vy  # world -> heading frame (FLU)
-    # Tello yaw stick: positive turns clockwise, i.e. negative about ENU z.
-    yaw_rate = heading_gain * wrap_angle(heading - yaw)
-    rc = np.array([-left / RC_SPEED, forward / RC_SPEED, vz / RC_SPEED, -yaw_rate / RC_YAW_RATE])
-    return np.clip(rc, -1.0, 1.0)
-
-
-def _saturate(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v * (limit / n) if n > limit else v
-
-
 class Lander:
-    """Base of the Level II policies (see the module docstring); subclasses implement :meth:`_step`.
+    """Base of the Level II policies (module docstring), assembled from parts; subclasses implement
+    :meth:`_step`. Implements :class:`~marl_land.policies.base.Policy`.
 
-    Implements :class:`~marl_land.policies.base.Policy`. ``act`` senses (pose update, new-frame check),
-    then ``_step`` picks the command for the current :attr:`state`.
+    ``act`` senses (:attr:`pose`'s update, the new-frame check with :attr:`camera`'s verdict and a PnP
+    fix), then ``_step`` picks the command for the current :attr:`state`, flying with :attr:`pilot` and
+    seeing the drones above with :attr:`watcher`.
 
-    Args:
-        spec: the static spec.
-        params: flight (and, for detecting landers, detector) parameters.
-        detector: a callable image -> ``[(box, confidence)]`` replacing the YOLO detector (tests,
-            other detectors); by default :meth:`Detector.load` is called on first use.
+    :param spec: the static spec.
+    :param params: flight (and, for detecting landers, detector) parameters.
+    :param detector: a callable image -> ``[(box, confidence)]`` replacing the YOLO detector (tests, other
+        detectors); by default the shipped detector is loaded on first use.
+    :param parts: parts to use instead of its own (:class:`Parts`).
     """
 
     privileged_keys: tuple[str, ...] = ()
@@ -353,19 +280,31 @@ class Lander:
     detects: bool = False
     """Whether it runs a drone detector (a :class:`DetectingLanderParams` policy, YOLO or oracle)."""
 
-    def __init__(self, spec: LanderSpec, params: LanderParams, detector: DetectFn | None = None) -> None:
+    def __init__(
+        self,
+        spec: LanderSpec,
+        params: LanderParams,
+        detector: DetectFn | None = None,
+        parts: Parts | None = None,
+    ) -> None:
         self.spec = spec
         self.params = params
-        self._detector = detector
         self.detects = isinstance(params, DetectingLanderParams)
         if isinstance(params, DetectingLanderParams) and params.detector == "oracle":
             self.privileged_keys = (ORACLE_KEY,)
-        self.tag_detector = TagDetector(backend=params.tag_backend)
-        min_tags = min(params.min_tags, len(spec.tag_map))
-        self.localizer = Localizer(spec.K, spec.dist, spec.T_body_camera, spec.tag_map, min_tags=min_tags)
+        parts = parts or Parts()
+        self.pose = parts.pose or PoseEstimator(spec, params)
+        """Self-localisation: PnP fixes, dead reckoning, the height and its validity."""
+        self.camera = parts.camera or CameraHealth()
+        """Whether the latest new frame can be used (``camera_check``)."""
         self.heading = board_heading(spec.tag_map)
-        self._hold_ticks = max(1, round(params.command_hold / spec.control_dt))
-        self._delay_ticks = round(params.takeoff_delay / spec.control_dt)
+        """The heading that faces the board, which every flight holds, rad ENU."""
+        self.pilot = Pilot(spec, params, self.pose, self.heading)
+        """Take-off, cruise with the command hold, landing."""
+        self.watcher: DroneWatcher | None = parts.watcher
+        """The detector and the boxes of the drones above (detecting landers)."""
+        if self.watcher is None and isinstance(params, DetectingLanderParams):
+            self.watcher = DroneWatcher(spec, params, detector, self._low_confidence())
         self.perception_faults: PerceptionFaults | None = None
         """Detector and localiser faults (module docstring): set by the runner, kept across resets."""
         self.debug: dict[str, Any] = {}
@@ -376,39 +315,15 @@ class Lander:
         """Back on the ground at home with no fix, no detections and no decision (no randomness)."""
         self.state: State = "takeoff"
         self.tick = 0
-        self.position = np.array(self.spec.home, dtype=float)  # fused estimate, world frame, m
-        self.velocity = np.zeros(3)  # world frame, m/s (IMU)
-        self.rotation = np.eye(3)  # body -> world (IMU attitude, heading corrected by PnP)
-        self.yaw = 0.0  # heading estimate: the IMU's plus yaw_offset, rad ENU
-        self.yaw_offset = 0.0  # PnP's heading minus the IMU's, filtered (heading_fix_gain), rad
-        self._imu_attitude = np.zeros(3)  # the IMU's latest roll, pitch, yaw, rad
-        self.height = 0.0  # height estimate: the range sensor's, or dead-reckoned while it is invalid, m
-        self.height_ok = True  # whether the latest range reading was valid
-        self.fix: PoseFix = NO_FIX
-        self.fixes = 0
-        self.last_fix_time: float | None = None
-        self._ground_z_sum, self._ground_fixes = 0.0, 0
-        self.boxes: list[Detection] = []
+        self.pose.reset()
+        self.camera.reset()
+        self.pilot.reset()
+        if self.watcher is not None:
+            self.watcher.reset()
         self._detected = False  # whether detect() ran on a frame this tick (Report.detected)
         self._frame_pending = False  # a new frame went by without detection (AvoidingLander)
-        self.box_classes: list[str] = []
-        """The class of each of :attr:`boxes` (aligned; :data:`DEFAULT_CLASS` where none is known)."""
-        self.low_boxes: list[tuple[np.ndarray, float, str]] = []
-        """``(box, confidence, class)`` the detector kept below ``conf_threshold``, down to
-        :meth:`_low_confidence` (none unless a rule asks for them). They are no detection of the paper's:
-        they start no wait; a rule may use them to follow a drone it already tracks."""
         self.decision_time: float | None = None
         self._last_stamp: float | None = None
-        self._held: np.ndarray | None = None
-        self._hold_until = 0
-        self._down_for = 0.0
-        # Camera health (module docstring): the latest new frame's verdict, the last distinct picture and
-        # when it arrived, and since when motion has been commanded without a break (None: not now).
-        self.camera_ok = True
-        self.camera_fault: str | None = None  # None, "blank" or "stale"
-        self._last_image: np.ndarray | None = None
-        self._distinct_at = 0.0
-        self._motion_since: float | None = None
         self.debug = {"state": self.state}
         self.report = Report(self.state)
 
@@ -424,23 +339,34 @@ class Lander:
         looks from it; the learned decision (``action: decision``) hovers there until it commits."""
         return float(self.spec.home[0]), float(self.spec.home[1])
 
+    @property
+    def boxes(self) -> list[Detection]:
+        """The kept detections of the last detected frame, highest confidence first (none: no detector)."""
+        return [] if self.watcher is None else self.watcher.boxes
+
+    @property
+    def detector_backend(self) -> str | None:
+        """Runtime of the YOLO detector once loaded (``"torch"`` / ``"onnx"``), else None."""
+        return None if self.watcher is None else self.watcher.backend
+
     def act(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         new_frame = self._sense(observation)
         rc = self._step(observation, new_frame)
         return self._finish_tick(rc)
 
     def _finish_tick(self, rc: np.ndarray) -> np.ndarray:
-        """Refresh :attr:`debug`, advance the tick and return ``rc`` clipped, as float32."""
+        """Refresh :attr:`debug` and :attr:`report`, advance the tick and return ``rc`` clipped, float32."""
+        est = self.pose
         self.debug = {
             "state": self.state,
-            "position_estimate": self.position.round(3).tolist(),
-            "yaw": round(self.yaw, 4),
-            "fix_age": None if self.last_fix_time is None else round(self.time - self.last_fix_time, 3),
+            "position_estimate": est.position.round(3).tolist(),
+            "yaw": round(est.yaw, 4),
+            "fix_age": None if est.last_fix_time is None else round(self.time - est.last_fix_time, 3),
             "boxes": [(b.round(1).tolist(), round(c, 3)) for b, c in self.boxes],
             "decision_time": self.decision_time,
-            "camera_ok": self.camera_ok,
-            "camera_fault": self.camera_fault,
-            "height_ok": self.height_ok,
+            "camera_ok": self.camera.ok,
+            "camera_fault": self.camera.fault,
+            "height_ok": est.height_ok,
             **self._debug_extra(),
         }
         self.report = Report(
@@ -448,304 +374,85 @@ class Lander:
             tuple(self.boxes),
             self.decision_time,
             *self._report_extra(),
-            camera_ok=self.camera_ok,
+            camera_ok=self.camera.ok,
             detected=self._detected,
         )
         self._detected = False
         rc = np.clip(rc, -1.0, 1.0).astype(np.float32)
-        moving = max(abs(float(rc[0])), abs(float(rc[1])), abs(float(rc[3])), float(rc[2])) >= MOTION_STICK
-        if not moving:
-            self._motion_since = None
-        elif self._motion_since is None:
-            self._motion_since = self.time
+        self.camera.commanded(rc, self.time)
         self.tick += 1
         return rc
-
-    def _report_extra(self) -> tuple[float | None, float | None]:
-        """``(f_px, sigma_px)`` of :class:`~marl_land.policies.base.Report` (the paper's rule has them)."""
-        return None, None
 
     # ------------------------------------------------------------------------------------------ hooks
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
         """The ``rc`` command for this tick (may change :attr:`state`)."""
         raise NotImplementedError
 
+    def _report_extra(self) -> tuple[float | None, float | None]:
+        """``(f_px, sigma_px)`` of :class:`~marl_land.policies.base.Report` (the paper's rule has them)."""
+        return None, None
+
     def _debug_extra(self) -> dict[str, Any]:
         return {}
+
+    def _low_confidence(self) -> float | None:
+        """The confidence down to which the rule wants boxes below ``conf_threshold`` as the watcher's
+        ``low_boxes`` (None: none, the paper's NMS alone); asked once, when the watcher is made."""
+        return None
 
     # ---------------------------------------------------------------------------------------- sensing
     def _sense(self, observation: Mapping[str, np.ndarray]) -> bool:
         """Dead-reckon, then re-fix from the board tags if the frame is new. Returns whether it is."""
-        imu = np.asarray(observation["imu"], dtype=float)
-        self._imu_attitude = imu[3:6].copy()
-        self._set_attitude()
-        self.velocity = self.rotation @ imu[0:3]
-        reading = float(observation["height"][0])
-        self.height_ok = math.isfinite(reading) and reading < RANGE_MAX - 1e-3
-        if self.height_ok:
-            self.height = reading
-        elif self.tick > 0:  # no return: continue from the last valid reading with the IMU's vertical speed
-            self.height = max(0.0, self.height + float(self.velocity[2]) * self.spec.control_dt)
-        if self.tick > 0:  # the velocity now stands for the last control period's
-            dead_reckon(self.position, self.velocity, self.spec.control_dt)
+        self.pose.propagate(observation, first=self.tick == 0)
         new_frame = self._refix(observation)
-        # Height from the range sensor over the lab's flat floor: PnP's z degrades by up to ~0.14 m when
-        # Level I hides some of the tags, the sensor does not. The offset from the sensor's zero (the
-        # airframe's bottom) to the body origin is PnP's, averaged on the ground before take-off.
-        offset = self._ground_z_sum / self._ground_fixes if self._ground_fixes else 0.0
-        self.position[2] = self.height + offset
+        self.pose.settle()
         return new_frame
 
     def _refix(self, observation: Mapping[str, np.ndarray]) -> bool:
-        """A PnP fix from the board tags if the frame is new (blended into x, y). Returns whether it is."""
+        """A PnP fix from the board tags if the frame is new and usable. Returns whether it is new."""
         stamp = float(observation["image_stamp"][0])
         if stamp == self._last_stamp:
             return False
         self._last_stamp = stamp
         image = observation["image"]
-        if self.params.camera_check:
-            self._check_camera(image)
-            if not self.camera_ok:
-                return True  # no fix from a blank or frozen picture
-        tags = self.tag_detector.detect(image[:, :, 0] if image.shape[2] == 1 else image)
-        fix = self.localizer.locate(tags, prior=self.fix if self.fix.ok else None)
-        if self.perception_faults is not None:
-            fix = self.perception_faults.fix(self.time, fix)
-        if fix.ok:
-            self.fix = fix
-            self._blend_fix(np.asarray(fix.position, dtype=float), fix.yaw)
+        if self.params.camera_check and not self.camera.check(image, self.time):
+            return True  # no fix from a blank or frozen picture
+        self.pose.locate(image, self.time, self.state == "takeoff", self.perception_faults)
         return True
 
-    def _set_attitude(self) -> None:
-        """:attr:`yaw` and :attr:`rotation` from the IMU's attitude and the heading correction."""
-        roll, pitch, yaw = (float(v) for v in self._imu_attitude)
-        self.yaw = wrap_angle(yaw + self.yaw_offset)
-        self.rotation = rpy_to_matrix(np.array([roll, pitch, self.yaw]))
-
-    def _blend_fix(self, position: np.ndarray, yaw: float) -> None:
-        """Blend a PnP fix (body position, world frame, m; yaw, rad ENU) into the estimate: ``fix_gain``
-        into x, y, ``heading_fix_gain`` into the heading (the first fix is taken as is); on the ground
-        before take-off its z sets the range sensor's offset."""
-        first = self.fixes == 0
-        gain = 1.0 if first else self.params.fix_gain
-        self.position[:2] += gain * (position[:2] - self.position[:2])
-        heading_gain = self.params.heading_fix_gain
-        if heading_gain > 0.0 and math.isfinite(yaw):
-            self.yaw_offset = wrap_angle(
-                self.yaw_offset + (1.0 if first else heading_gain) * wrap_angle(yaw - self.yaw)
-            )
-            self._set_attitude()
-        self.fixes += 1
-        self.last_fix_time = self.time
-        if self.state == "takeoff" and self.height < TOUCHDOWN_HEIGHT:
-            self._ground_z_sum += float(position[2]) - self.height
-            self._ground_fixes += 1
-
-    def _check_camera(self, image: np.ndarray) -> None:
-        """Set :attr:`camera_ok` / :attr:`camera_fault` for a new frame (module docstring)."""
-        same = self._last_image is not None and np.array_equal(image, self._last_image)
-        if not same:
-            self._last_image = image.copy()
-            self._distinct_at = self.time
-            b = BLANK_BLOCK
-            h, w = image.shape[0] // b * b, image.shape[1] // b * b
-            blocks = image[:h, :w].reshape(h // b, b, w // b, b, -1).mean(axis=(1, 3, 4))
-            blank = float(blocks.max() - blocks.min()) < BLANK_SPREAD
-            self.camera_fault = "blank" if blank else None
-        elif (
-            self.camera_fault is None
-            and self._motion_since is not None
-            and self._motion_since <= self._distinct_at
-            and self.time - self._distinct_at >= STALE_TIME
-        ):
-            self.camera_fault = "stale"  # unchanged under commanded motion; until a frame that differs
-        self.camera_ok = self.camera_fault is None
-
-    @property
-    def T_world_camera(self) -> np.ndarray:
-        """Camera pose from the fused position and the IMU attitude, 4x4 (world <- OpenCV camera)."""
-        return pose(self.rotation, self.position) @ self.spec.T_body_camera
-
-    def pixel_rays(self, pixels: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
-        """Back-projection of image points through the calibrated ``K`` / ``dist`` and the drone's own pose.
-
-        Args:
-            pixels: ``(n, 2)`` image points ``(u, v)``, px.
-
-        Returns:
-            ``(camera centre (3,), unit directions (n, 3))``, world frame (m).
-        """
-        pix = np.asarray(pixels, dtype=float).reshape(-1, 1, 2)
-        norm = cv2.undistortPoints(pix, self.spec.K, self.spec.dist).reshape(-1, 2)
-        T = self.T_world_camera
-        rays = (T[:3, :3] @ np.column_stack([norm, np.ones(len(norm))]).T).T
-        return T[:3, 3], rays / np.linalg.norm(rays, axis=1, keepdims=True)
-
-    # ---------------------------------------------------------------------------------------- detection
     def detect(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> list[Detection]:
-        """Level I's kept detections in the current frame (computed once per new frame, then reused).
-
-        With ``detector: yolo`` the detector runs on the image (NMS inside it); with ``detector: oracle``
-        the PRIVILEGED :data:`ORACLE_KEY` is read instead: one detection of confidence 1.0 for each drone
-        of higher priority in view (highest priority first), none otherwise.
+        """The kept detections in the current frame (:class:`~marl_land.policies.drone_watcher.DroneWatcher`;
+        computed once per new frame, then reused; none from an unusable frame).
 
         Raises:
             ValueError: ``detector: oracle`` and the observation has no ``oracle_bbox``.
         """
         if not new_frame:
             return self.boxes
-        params = self.params
-        assert isinstance(params, DetectingLanderParams)
+        assert self.watcher is not None, "detect() on a lander without a detector"
         self._detected = True
-        if not self.camera_ok:
-            self.boxes, self.box_classes, self.low_boxes = [], [], []  # a blank or frozen picture
-            return self.boxes
-        found: list[tuple[np.ndarray, float, str]]
-        if params.detector == "oracle":
-            if ORACLE_KEY not in observation:
-                raise ValueError(
-                    f"detector: oracle needs the env built with oracle_bbox=True (the observation has no "
-                    f"{ORACLE_KEY!r} key; it has {sorted(observation)})"
-                )
-            o = np.asarray(observation[ORACLE_KEY], dtype=float)
-            if o.shape[-1:] != (5,) or o.ndim > 2:
-                raise ValueError(f"{ORACLE_KEY} must be [x, y, w, h, visible] rows, got shape {o.shape}")
-            classes = self.spec.higher_classes
-            found = [
-                (row[:4].astype(np.float32), 1.0, classes[i] if i < len(classes) else DEFAULT_CLASS)
-                for i, row in enumerate(o.reshape(-1, 5))
-                if row[4] > 0.5
-            ]
-        else:
-            image = observation["image"]
-            if image.shape[2] == 1:  # the detector was trained on RGB
-                image = np.repeat(image, 3, axis=2)
-            detector = self._load_detector()
-            if isinstance(detector, ClassifyingDetector):
-                names = detector.class_names
-                found = [(b, c, names[k]) for b, c, k in detector.detect_with_classes(image)]
-            else:
-                found = [(b, c, DEFAULT_CLASS) for b, c in detector(image)]
-        # Highest confidence first: the rules use the best box when NMS keeps several.
-        found = _by_confidence(found)
-        if self.perception_faults is not None:
-            # A fault returns boxes, not classes: a box it kept keeps its class; one it made up, the default.
-            size = self.spec.image_size
-            kept = self.perception_faults.boxes(self.time, [(b, c) for b, c, _ in found], size)
-            found = _by_confidence([(b, c, _class_of(b, found)) for b, c in kept])
-        if self._low_confidence() is not None:
-            # The NMS ran at the lower threshold; what it kept above conf_threshold is exactly what it
-            # keeps at conf_threshold (greedy NMS in score order: lower boxes suppress none above them).
-            self.low_boxes = [f for f in found if f[1] < params.conf_threshold]
-            found = [f for f in found if f[1] >= params.conf_threshold]
-        self.boxes = [(b, c) for b, c, _ in found]
-        self.box_classes = [k for _, _, k in found]
-        return self.boxes
-
-    def _load_detector(self) -> DetectFn | ClassifyingDetector:
-        if self._detector is None:
-            from marl_land.detection import Detector  # torch: imported only when a detector is needed
-            from marl_land.detection.detector import shipped_weights
-
-            params = self.params
-            assert isinstance(params, DetectingLanderParams)
-            path: Path | None = None  # the shipped one-class network (Detector.load's default)
-            if params.weights is not None:
-                path = Path(params.weights).expanduser()
-                if not path.is_absolute():
-                    path = assets.data_dir("agents") / path
-            elif any(c != DEFAULT_CLASS for c in self.spec.higher_classes):
-                path = shipped_weights(self.spec.higher_classes)  # it waits for a Tello: two classes
-            low = self._low_confidence()
-            self._detector = Detector.load(
-                path,
-                backend=params.detector_backend,
-                threads=DETECTOR_THREADS,
-                conf_threshold=params.conf_threshold if low is None else min(low, params.conf_threshold),
-                iou_threshold=params.iou_threshold,
-            )
-        return self._detector
-
-    def _low_confidence(self) -> float | None:
-        """The confidence down to which the rule wants boxes below ``conf_threshold`` as
-        :attr:`low_boxes` (None: none, the paper's NMS alone). An injected detector is not told; its
-        boxes under ``conf_threshold`` become :attr:`low_boxes` too."""
-        return None
-
-    @property
-    def detector_backend(self) -> str | None:
-        """Runtime of the YOLO detector once loaded (``"torch"`` / ``"onnx"``); None before the first
-        detection, with ``detector: oracle``, or for an injected detector that does not say."""
-        backend = getattr(self._detector, "backend", None)
-        return backend if isinstance(backend, str) else None
+        if not self.camera.ok:
+            return self.watcher.clear()  # a blank or frozen picture
+        return self.watcher.detect(observation, self.time, self.perception_faults)
 
     # ------------------------------------------------------------------------------------------ flying
     def _takeoff(self) -> np.ndarray:
-        """Wait ``takeoff_delay`` on the ground, then climb to ``cruise_height``; then state ``normal``."""
-        p = self.params
-        if self.tick < self._delay_ticks:
-            return np.zeros(4)
-        err = p.cruise_height - self.height
-        if abs(err) < 0.03 and abs(self.velocity[2]) < 0.1:
+        """:meth:`Pilot.takeoff`; then state ``normal``."""
+        rc, done = self.pilot.takeoff(self.tick)
+        if done:
             self.state = "normal"
-            self._release_hold()
-            return np.zeros(4)
-        # Slow down near the top: with the stick centred the firmware holds where it comes to rest.
-        vz = float(np.clip(2.0 * err, -p.climb_speed, p.climb_speed))
-        if self.height < 0.05:
-            vz = max(vz, p.climb_speed)  # above the firmware's take-off threshold until airborne
-        return np.array([0.0, 0.0, vz / RC_SPEED, 0.0])
+        return rc
 
     def _cruise(self, target: Sequence[float], height: float | None = None) -> np.ndarray | None:
-        """The held velocity command towards ``target`` (x, y), or None once within arrive_tolerance.
-
-        With ``height`` (m, height sensor) it also climbs or descends there, at ``cruise_gain`` per metre
-        like the horizontal error, and arrives only within ``HEIGHT_TOLERANCE`` of it too; without, it
-        holds its height. A new command is computed only when the last one has been held for
-        ``command_hold``; arrival is checked then too. Without a fix for ``fix_timeout`` it backs away
-        from the board, then hovers.
-        """
-        p = self.params
-        if p.fix_timeout is not None and self.last_fix_time is not None:
-            lost_for = self.time - self.last_fix_time - p.fix_timeout
-            if lost_for > 0.0:
-                # Lost: not on a drifting estimate. Back away from the board (it then shows more tags),
-                # then hover until a fix returns.
-                self._release_hold()
-                if lost_for > RECOVER_TIME:
-                    return np.zeros(4)
-                back = (-RECOVER_SPEED * math.cos(self.heading), -RECOVER_SPEED * math.sin(self.heading), 0.0)
-                return velocity_rc(back, self.yaw, self.heading, p.heading_gain)
-        if self._held is not None and self.tick < self._hold_until:
-            return self._held
-        err = self._inside_area(target) - self.position[:2]
-        climb = 0.0 if height is None else height - self.height
-        if float(np.linalg.norm(err)) < p.arrive_tolerance and abs(climb) < HEIGHT_TOLERANCE:
-            self._release_hold()
-            return None
-        v = _saturate(p.cruise_gain * err, p.cruise_speed)
-        vz = float(np.clip(p.cruise_gain * climb, -p.climb_speed, p.climb_speed))
-        self._held = velocity_rc((v[0], v[1], vz), self.yaw, self.heading, p.heading_gain)
-        self._hold_until = self.tick + self._hold_ticks
-        return self._held
-
-    def _release_hold(self) -> None:
-        """Forget the held command: the next :meth:`_cruise` computes a new one at once."""
-        self._held = None
+        """:meth:`Pilot.cruise` towards ``target`` (x, y, m) at this tick; None once there."""
+        return self.pilot.cruise(target, self.tick, self.time, height)
 
     def _land(self) -> np.ndarray:
-        """Descend with the horizontal sticks centred until touch-down is confirmed (state ``landed``)."""
-        dt = self.spec.control_dt
-        # Keep pushing down on contact: the firmware cuts the motors only while asked to descend.
-        self._down_for = self._down_for + dt if resting(self.height, self.velocity[2]) else 0.0
-        if self._down_for >= TOUCHDOWN_CONFIRM:
+        """:meth:`Pilot.land`; state ``landed`` once touch-down is confirmed."""
+        rc, landed = self.pilot.land()
+        if landed:
             self.state = "landed"
-            return np.zeros(4)
-        return np.array([0.0, 0.0, -self.params.land_speed / RC_SPEED, 0.0])
-
-    def _inside_area(self, xy: Sequence[float]) -> np.ndarray:
-        """``xy`` moved to the nearest point of the flight area (``flight.inside_area``)."""
-        return inside_area(xy, self.spec.flight_area)
+        return rc
 
 
 class AvoidingLander(Lander):
@@ -768,6 +475,7 @@ class AvoidingLander(Lander):
     """
 
     params: AvoidingLanderParams
+    watcher: DroneWatcher
 
     def _step(self, observation: Mapping[str, np.ndarray], new_frame: bool) -> np.ndarray:
         undecided = self.decision_time is None and self.state in ("normal", "looking", "waiting", "landing")
@@ -779,13 +487,13 @@ class AvoidingLander(Lander):
                 self._perceive(self.detect(observation, fresh), fresh)
             elif new_frame:
                 self._frame_pending = True
-        else:
-            self.boxes, self.box_classes, self.low_boxes = [], [], []
+        elif self.watcher is not None:
+            self.watcher.clear()
         if self.state == "takeoff":
             return self._takeoff()
         if undecided and self.state != "waiting" and self.boxes:
             self.state = "waiting"  # the paper's State 1: 0 cm/s at once
-            self._release_hold()
+            self.pilot.release_hold()
             self._start_waiting()
             return np.zeros(4)
         if self.state == "waiting":
@@ -793,8 +501,8 @@ class AvoidingLander(Lander):
                 return self._waiting_command()
             self.state = "moving"  # the paper's State 2
             self.decision_time = self.time
-        if self.decision_time is None and not self.camera_ok:
-            self._release_hold()  # blind before the decision: hover where it is
+        if self.decision_time is None and not self.camera.ok:
+            self.pilot.release_hold()  # blind before the decision: hover where it is
             return np.zeros(4)
         if self.state in ("normal", "moving"):
             rc = self._cruise(self.spec.zone, self._transit_height())
@@ -833,13 +541,3 @@ class AvoidingLander(Lander):
         """The height to fly to the zone at (m; None: hold the height it has, the take-off's
         ``cruise_height``). A rule that left that height while it waited says so."""
         return None
-
-
-def _by_confidence(found: Sequence[tuple[Any, float, str]]) -> list[tuple[np.ndarray, float, str]]:
-    """Detections with their classes as float32 boxes, highest confidence first (a stable sort)."""
-    return sorted(((np.asarray(b, dtype=np.float32), float(c), k) for b, c, k in found), key=lambda d: -d[1])
-
-
-def _class_of(box: Any, found: Sequence[tuple[np.ndarray, float, str]]) -> str:
-    """The class of the detection in ``found`` whose box is ``box``; :data:`DEFAULT_CLASS` for a new box."""
-    return next((k for b, _, k in found if np.array_equal(b, box)), DEFAULT_CLASS)

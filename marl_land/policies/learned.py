@@ -55,6 +55,7 @@ from pydantic import Field
 
 from marl_land import assets
 from marl_land.geometry import wrap_angle
+from marl_land.policies.drone_watcher import DroneWatcher
 from marl_land.policies.flight import TOUCHDOWN_HEIGHT
 from marl_land.policies.lander import (
     DetectFn,
@@ -62,6 +63,7 @@ from marl_land.policies.lander import (
     Detection,
     Lander,
     LanderSpec,
+    Parts,
     velocity_rc,
 )
 
@@ -156,7 +158,7 @@ lacked to *watch* Level I with a network that has no memory. The paper's cue, f(
 transient: the first set carried it for three samples (1.5 s), after which nothing in the observation said
 Level I had landed but the box's position, which the network would have to relate to its own pose. Here the
 largest jump is kept, with its age, and the box's bottom edge is put on the ground through the lander's own
-pose estimate and calibration (:meth:`~marl_land.policies.lander.Lander.pixel_rays`): about 0 m from the pad
+pose estimate and calibration (``PoseEstimator.pixel_rays``): about 0 m from the pad
 centre when Level I stands on its pad, and further away the higher it flies. All are times in s clipped to
 :data:`OBS_LIMIT`, distances in m clipped to :data:`GROUND_CAP`, and ``jump_max`` clipped to 1. Every one is
 detector-derived (zeroed with ``box_features: false``). In this set ``seen`` also needs
@@ -388,9 +390,12 @@ class LearnedLander(Lander):
         params: the parameters (the model path among them).
         detector: replaces the YOLO detector (image -> ``[(box, confidence)]``).
         policy: replaces the SB3 model (features -> action); by default the model is loaded on first use.
+        parts: parts used instead of its own (:class:`~marl_land.policies.lander.Parts`: the emulated
+            env's truth-based perception).
     """
 
     params: LearnedLanderParams
+    watcher: DroneWatcher
 
     def __init__(
         self,
@@ -398,6 +403,7 @@ class LearnedLander(Lander):
         params: LearnedLanderParams | None = None,
         detector: DetectFn | None = None,
         policy: PolicyFn | None = None,
+        parts: Parts | None = None,
     ) -> None:
         params = params or LearnedLanderParams()
         self.features_builder = FeatureBuilder(
@@ -414,7 +420,7 @@ class LearnedLander(Lander):
         self.sampler = np.random.default_rng(0)
         """``deterministic: false``: the generator of the network's action draws, reseeded from the episode's
         seed at each :meth:`reset` (so that an episode repeats)."""
-        super().__init__(spec, params, detector)
+        super().__init__(spec, params, detector, parts)
         self.features_builder.heading = self.heading
 
     def reset(self, seed: int | None = None) -> None:
@@ -451,20 +457,21 @@ class LearnedLander(Lander):
             self._undetected = True
         flying = self.state in ("normal", "waiting", "moving")
         if self.params.action == "decision":
-            # Asked only until it commits, every command_hold (its own timer: _held is the cruise's).
+            # Asked only until it commits, every command_hold (its own timer: the pilot's is the cruise's).
             self._due = flying and not self.committed and self.tick >= self._next_decision
         else:
-            self._due = flying and (self._held is None or self.tick >= self._hold_until)
+            self._due = flying and self.pilot.hold_due(self.tick)
         if self.committed:
-            self.boxes, self.box_classes = [], []  # decided: no detector any more (as the rules after theirs)
+            self.watcher.clear()  # decided: no detector any more (as the rules after theirs)
         elif self._undetected and (not flying or self._due or self.features_builder.sample_due(self.time)):
             self.detect(observation, True)
             self._undetected = False
         best = self.boxes[0] if self.boxes else None
-        fix_age = None if self.last_fix_time is None else self.time - self.last_fix_time
+        fix_age = None if self.pose.last_fix_time is None else self.time - self.pose.last_fix_time
         ground = self.ground_distance(best) if best is not None and self.params.feature_set == 2 else None
+        est = self.pose
         self.features = self.features_builder.update(
-            self.time, self.position, self.velocity, self.yaw, self.height, fix_age, best, ground
+            self.time, est.position, est.velocity, est.yaw, est.height, fix_age, best, ground
         )
         return self._due
 
@@ -473,7 +480,7 @@ class LearnedLander(Lander):
         pixel meets the ground plane (z = 0; the pad is a few cm proud of it), m, from the lander's OWN pose
         estimate and calibration; None when the ray does not descend (the point lies above the horizon)."""
         (x, y, _, h), _ = box
-        origin, rays = self.pixel_rays([(float(x), float(y) + float(h) / 2)])
+        origin, rays = self.pose.pixel_rays([(float(x), float(y) + float(h) / 2)])
         d = rays[0]
         if d[2] > -1e-3 or origin[2] <= 0.0:
             return None
@@ -518,8 +525,7 @@ class LearnedLander(Lander):
         self.action = action.astype(np.float32)
         v = np.array([action[0] * p.max_speed, action[1] * p.max_speed, action[2] * p.land_speed])
         v[:2] = self._keep_inside(v[:2])
-        self._held = velocity_rc(v, self.yaw, self.heading, p.heading_gain)
-        self._hold_until = self.tick + self._hold_ticks
+        self.pilot.hold(velocity_rc(v, self.pose.yaw, self.heading, p.heading_gain), self.tick)
         if self.features_builder.seen_at is not None:
             slow = float(np.hypot(v[0], v[1])) < WAIT_SPEED
             if slow:
@@ -534,12 +540,12 @@ class LearnedLander(Lander):
     def _apply_decision(self, action: np.ndarray) -> None:
         """``action: decision``: commit on a positive action, else keep hovering at the vantage point."""
         self.action = action.astype(np.float32)
-        self._next_decision = self.tick + self._hold_ticks
+        self._next_decision = self.tick + self.pilot.hold_ticks
         if action[0] > 0.0:
             self.committed = True
             self.decision_time = self.time
             self.state = "moving"
-            self._release_hold()
+            self.pilot.release_hold()
         elif self.features_builder.seen_at is not None:
             self.state, self._waited = "waiting", True
 
@@ -562,21 +568,22 @@ class LearnedLander(Lander):
             return self._takeoff()
         if self.params.action == "decision":
             return self._decision_flight()
-        if self.state in ("normal", "waiting", "moving") and self.height < TOUCHDOWN_HEIGHT:
+        if self.state in ("normal", "waiting", "moving") and self.pose.height < TOUCHDOWN_HEIGHT:
             self.state = "landing"  # touching the surface: the Lander's touch-down takes over
         if self.state == "landing":
             return self._land()
         if self.state == "landed":
             return np.zeros(4)
-        assert self._held is not None
-        return self._held
+        held = self.pilot.held
+        assert held is not None
+        return held
 
     def _keep_inside(self, v: np.ndarray) -> np.ndarray:
         """Zero the velocity components that would take the estimate further out of the flight area."""
         if self.spec.flight_area is None:
             return v
         x0, x1, y0, y1 = self.spec.flight_area
-        x, y = self.position[:2]
+        x, y = self.pose.position[:2]
         vx = 0.0 if (x <= x0 and v[0] < 0) or (x >= x1 and v[0] > 0) else v[0]
         vy = 0.0 if (y <= y0 and v[1] < 0) or (y >= y1 and v[1] > 0) else v[1]
         return np.array([vx, vy])

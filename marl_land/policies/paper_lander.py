@@ -35,7 +35,7 @@ Section II-C and III of the paper, as a state machine (``debug["state"]``)::
   false positive, a box swapping to another object or a detector glitch makes one too. With the check a
   track whose f(t) exceeds sigma is *pending*: it is done (Level I landed) once its box lies on a
   higher-priority site -- the box's bottom centre ``(x, y + h/2)`` (Level I's gear) back-projected
-  through the drone's own pose (:attr:`~marl_land.policies.lander.Lander.T_world_camera`, the
+  through the drone's own pose (:attr:`~marl_land.policies.pose_estimator.PoseEstimator.T_world_camera`, the
   calibrated ``K`` / ``dist``) onto the ground (z = 0 in the paper lab) within ``site_radius`` of one of
   :attr:`LanderSpec.higher_sites` -- checked at that sample and every later one (a pending track keeps
   following its box). In the nominal flight the jump sample already shows Level I on its pad (the
@@ -73,7 +73,14 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from marl_land.policies.lander import AvoidingLander, AvoidingLanderParams, DetectFn, Detection, LanderSpec
+from marl_land.policies.lander import (
+    AvoidingLander,
+    AvoidingLanderParams,
+    DetectFn,
+    Detection,
+    LanderSpec,
+    Parts,
+)
 
 __all__ = ["PaperLander", "PaperLanderParams"]
 
@@ -118,19 +125,24 @@ class PaperLander(AvoidingLander):
         spec: Level II's static spec.
         params: the rule's parameters (defaults: the paper's values).
         detector: replaces the YOLO detector (image -> ``[(box, confidence)]``); tests inject one.
+        parts: parts used instead of its own (:class:`~marl_land.policies.lander.Parts`).
     """
 
     params: PaperLanderParams
 
     def __init__(
-        self, spec: LanderSpec, params: PaperLanderParams | None = None, detector: DetectFn | None = None
+        self,
+        spec: LanderSpec,
+        params: PaperLanderParams | None = None,
+        detector: DetectFn | None = None,
+        parts: Parts | None = None,
     ) -> None:
         params = params or PaperLanderParams()
         self.sigma_px = params.sigma * spec.sigma_scale
         period = params.dt if params.sample_period is None else min(params.sample_period, params.dt)
         self._lag = max(1, round(params.dt / period))  # samples per dt: f(t) looks this many back
         self._sample_ticks = max(1, round(params.dt / self._lag / spec.control_dt))
-        super().__init__(spec, params, detector)
+        super().__init__(spec, params, detector, parts)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -181,7 +193,7 @@ class PaperLander(AvoidingLander):
         (z = 0), lies within ``site_radius`` of a higher-priority drone's site (sets
         :attr:`site_distance`)."""
         x, y, _, h = (float(v) for v in box)
-        origin, rays = self.pixel_rays([(x, y + h / 2.0)])
+        origin, rays = self.pose.pixel_rays([(x, y + h / 2.0)])
         ray = rays[0]
         if ray[2] > -1e-6:
             self.site_distance = None  # at or above the horizon: not on the ground

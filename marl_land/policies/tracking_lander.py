@@ -84,19 +84,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field
 
 from marl_land.geometry import wrap_angle
+from marl_land.perception.tracking import ConstantVelocityKF, Track
+from marl_land.policies.flight import inside_area
 from marl_land.policies.lander import (
     AvoidingLander,
     AvoidingLanderParams,
     DetectFn,
     Detection,
     LanderSpec,
+    Parts,
     velocity_rc,
 )
 
@@ -248,91 +250,6 @@ class TrackingLanderParams(AvoidingLanderParams):
     board's tags in the Tello's 70 deg horizontal field of view from its waiting points)."""
 
 
-class ConstantVelocityKF:
-    """Linear Kalman filter on ``[x, y, z, vx, vy, vz]`` (m, m/s) with white-acceleration process noise.
-
-    Args:
-        accel_std: process noise, m/s^2.
-        initial_speed_std: velocity uncertainty of a new track, m/s.
-    """
-
-    def __init__(self, accel_std: float, initial_speed_std: float = 1.0) -> None:
-        self.accel_std = accel_std
-        self.initial_speed_std = initial_speed_std
-        self.x = np.zeros(6)
-        self.P = np.eye(6)
-        self.initialised = False
-
-    def start(self, z: np.ndarray, R: np.ndarray) -> None:
-        """A new track at position ``z`` (3,) with covariance ``R`` (3, 3), at rest but unsure of it."""
-        self.x = np.concatenate([z, np.zeros(3)])
-        self.P = np.zeros((6, 6))
-        self.P[:3, :3] = R
-        self.P[3:, 3:] = np.eye(3) * self.initial_speed_std**2
-        self.initialised = True
-
-    def predict(self, dt: float) -> None:
-        F = np.eye(6)
-        F[:3, 3:] = np.eye(3) * dt
-        q = self.accel_std**2
-        Q = np.zeros((6, 6))
-        Q[:3, :3] = np.eye(3) * q * dt**4 / 4
-        Q[:3, 3:] = Q[3:, :3] = np.eye(3) * q * dt**3 / 2
-        Q[3:, 3:] = np.eye(3) * q * dt**2
-        self.x = F @ self.x
-        self.P = F @ self.P @ F.T + Q
-
-    def mahalanobis2(self, z: np.ndarray, R: np.ndarray) -> float:
-        """Squared Mahalanobis distance of a position measurement from the prediction."""
-        y = z - self.x[:3]
-        return float(y @ np.linalg.solve(self.P[:3, :3] + R, y))
-
-    def update(self, z: np.ndarray, R: np.ndarray) -> None:
-        S = self.P[:3, :3] + R
-        K = np.linalg.solve(S, self.P[:3, :]).T  # P H^T S^-1, with H = [I 0] and S symmetric
-        self.x = self.x + K @ (z - self.x[:3])
-        self.P = self.P - K @ self.P[:3, :]
-        self.P = 0.5 * (self.P + self.P.T)  # keep it symmetric against round-off
-
-    @property
-    def position(self) -> np.ndarray:
-        return self.x[:3]
-
-    @property
-    def velocity(self) -> np.ndarray:
-        return self.x[3:]
-
-    @property
-    def speed_std(self) -> float:
-        """Largest standard deviation of a velocity component, m/s."""
-        return float(math.sqrt(max(np.diag(self.P)[3:])))
-
-
-@dataclass
-class Track:
-    """One drone followed by :class:`TrackingLander`: its filter and what the decision needs."""
-
-    kf: ConstantVelocityKF
-    last_update: float = -math.inf
-    """Time of the last accepted measurement, s."""
-    rest_for: float = 0.0
-    """How long the drone has been at rest on a site, s."""
-    status: str = "none"
-    """``none`` (never started), ``tracking``, ``lost`` or ``done`` (the drone has landed)."""
-    rejected: int = 0
-    """Measurements rejected by the gate."""
-    rejected_in_a_row: int = 0
-    """Measurements rejected by the gate since the last accepted one (``restart_after``)."""
-    measurement: np.ndarray | None = None
-    """The last measurement compared with it (accepted or not), world frame, m."""
-    down: np.ndarray | None = None
-    """The down point of the last accepted box (``down_sigmas``; None: its size says the drone is up),
-    world x, y, m."""
-    site: int | None = None
-    """The site it rested on (index into :attr:`TrackingLander.sites`), once done; while lost, the site
-    it was lost near (``rebirth_on_site``), if any."""
-
-
 class TrackingLander(AvoidingLander):
     """Level II with a Kalman track of Level I (module docstring). Implements
     :class:`~marl_land.policies.base.Policy`.
@@ -341,17 +258,22 @@ class TrackingLander(AvoidingLander):
         spec: Level II's static spec.
         params: the rule's parameters.
         detector: replaces the YOLO detector (image -> ``[(box, confidence)]``); tests inject one.
+        parts: parts used instead of its own (:class:`~marl_land.policies.lander.Parts`).
     """
 
     params: TrackingLanderParams
 
     def __init__(
-        self, spec: LanderSpec, params: TrackingLanderParams | None = None, detector: DetectFn | None = None
+        self,
+        spec: LanderSpec,
+        params: TrackingLanderParams | None = None,
+        detector: DetectFn | None = None,
+        parts: Parts | None = None,
     ) -> None:
         # Before the base class's __init__, which resets (and reset builds the tracks).
         self.sites = [np.asarray(s, dtype=float) for s in (spec.higher_sites or (spec.pad,))]
         """Sites ``(x, y)`` a watched drone may land on: those of every drone of higher priority, m."""
-        super().__init__(spec, params or TrackingLanderParams(), detector)
+        super().__init__(spec, params or TrackingLanderParams(), detector, parts)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -452,7 +374,7 @@ class TrackingLander(AvoidingLander):
         p, K = self.params, self.spec.K
         x, y, w, h = (float(v) for v in box)
         inner = x + w / 2.0 if side < 0 else x - w / 2.0
-        origin, rays = self.pixel_rays([(inner, y + h / 2.0)])
+        origin, rays = self.pose.pixel_rays([(inner, y + h / 2.0)])
         ray = rays[0]
         if ray[2] >= -1e-6:
             return None
@@ -490,7 +412,7 @@ class TrackingLander(AvoidingLander):
         for a box that subtends no angle."""
         x, y, w, h = (float(v) for v in box)
         bottom = y + h / 2.0
-        origin, rays = self.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
+        origin, rays = self.pose.pixel_rays([(x, bottom), (x - w / 2.0, bottom), (x + w / 2.0, bottom)])
         # The angle the box subtends is the drone's width over its range (off-axis too, unlike the pixel
         # width over depth).
         angle = math.acos(float(np.clip(rays[1] @ rays[2], -1.0, 1.0)))
@@ -560,10 +482,11 @@ class TrackingLander(AvoidingLander):
                         self._follow_up(self.sites[track.site])
         if not new_frame:
             return
-        # ``boxes`` are :attr:`boxes` (detect's result), so :attr:`box_classes` holds their classes; the
+        # ``boxes`` are :attr:`boxes` (detect's result), so the watcher's ``classes`` holds their classes; the
         # low-score boxes (``continue_confidence``) come after them, only to continue tracks.
-        found = [(b, c, k) for (b, c), k in zip(boxes, self.box_classes, strict=True)]
-        usable = [(b, self.width_of(k), c) for b, c, k in found + self.low_boxes if self._usable(b, c)]
+        found = [(b, c, k) for (b, c), k in zip(boxes, self.watcher.classes, strict=True)]
+        low = self.watcher.low_boxes
+        usable = [(b, self.width_of(k), c) for b, c, k in found + low if self._usable(b, c)]
         measured = [(b, self._measurement(b, w, c), c) for b, w, c in usable]
         candidates = [m for _, m, _ in measured if m is not None]
         free = list(range(len(candidates)))
@@ -686,7 +609,7 @@ class TrackingLander(AvoidingLander):
             # turn changes the view of it (in three_drones seed 3044 Level II, turned 9 deg, saw the landed
             # Level I more diagonally, its box wider, and measured it 0.4 m short and 0.16 m up).
             return
-        if self.look_heading is not None and abs(wrap_angle(self.look_heading - self.yaw)) > 0.05:
+        if self.look_heading is not None and abs(wrap_angle(self.look_heading - self.pose.yaw)) > 0.05:
             return  # still turning
         base = self.heading if self.look_heading is None else self.look_heading
         # A box cut on the left lies to the left: turn counter-clockwise (ENU yaw grows).
@@ -710,7 +633,7 @@ class TrackingLander(AvoidingLander):
         p = self.params
         if not p.reacquire:
             return
-        camera = self.T_world_camera[:3, 3]
+        camera = self.pose.T_world_camera[:3, 3]
         spot = np.asarray(site, dtype=float)[:2]
         away = camera[:2] - spot
         distance = float(np.linalg.norm(away))
@@ -721,13 +644,13 @@ class TrackingLander(AvoidingLander):
         tan_view = math.tan(p.reacquire_depression)
         if drop / distance > tan_view:  # too steep: back away
             move = unit * min(drop / tan_view - distance, p.reacquire_max_back)
-            at = self._inside_area(self.position[:2] + move)
+            at = inside_area(self.pose.position[:2] + move, self.spec.flight_area)
             height = None
-            camera_at = float(np.linalg.norm(at + (camera[:2] - self.position[:2]) - spot))
+            camera_at = float(np.linalg.norm(at + (camera[:2] - self.pose.position[:2]) - spot))
             if p.reacquire_descend and drop > camera_at * tan_view + 1e-6:  # capped: still steep there
                 # The height sensor reads the body's height; the camera sits (drop - height) above that.
-                low = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.height))
-                height = low if low < self.height else None
+                low = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.pose.height))
+                height = low if low < self.pose.height else None
             self.reacquire_at, self.reacquire_height_at = at, height
             return
         if p.reacquire_distance is None or distance <= p.reacquire_distance:
@@ -738,25 +661,26 @@ class TrackingLander(AvoidingLander):
         others = [s for s in self.sites if math.dist(s, spot) > 1e-6]
         others += [t.kf.position[:2] for t in self.tracks if t.kf.initialised and t.status != "done"]
         for fraction in np.linspace(1.0, 0.0, 21):
-            at = self.position[:2] + fraction * move
+            at = self.pose.position[:2] + fraction * move
             if all(math.dist(at, s) >= p.reacquire_clearance for s in others):
                 break
         if fraction == 0.0:
             return
-        at = self._inside_area(self.position[:2] + fraction * move)
-        camera_at = float(np.linalg.norm(at + (camera[:2] - self.position[:2]) - spot))
+        at = inside_area(self.pose.position[:2] + fraction * move, self.spec.flight_area)
+        camera_at = float(np.linalg.norm(at + (camera[:2] - self.pose.position[:2]) - spot))
         # The height sensor reads the body's height; the camera sits (drop - height) above that.
-        height = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.height))
+        height = max(p.reacquire_min_height, camera_at * tan_view - (drop - self.pose.height))
         self.reacquire_at, self.reacquire_height_at = at, height
 
     def _waiting_command(self) -> np.ndarray:
         """Fly to :attr:`reacquire_at` once a track was lost landing (then hover there); otherwise turn
         to :attr:`look_heading` if set (``turn_to_cut``); otherwise, and while the camera is unusable,
         hover (zeros)."""
-        if self.reacquire_at is None or not self.camera_ok:
-            self._release_hold()
-            if self.look_heading is not None and self.camera_ok:
-                return velocity_rc((0.0, 0.0, 0.0), self.yaw, self.look_heading, self.params.heading_gain)
+        if self.reacquire_at is None or not self.camera.ok:
+            self.pilot.release_hold()
+            if self.look_heading is not None and self.camera.ok:
+                gain = self.params.heading_gain
+                return velocity_rc((0.0, 0.0, 0.0), self.pose.yaw, self.look_heading, gain)
             return np.zeros(4)
         rc = self._cruise(self.reacquire_at, self.reacquire_height_at)
         return np.zeros(4) if rc is None else rc
@@ -782,7 +706,7 @@ class TrackingLander(AvoidingLander):
             "ground_weight": round(self.ground_weight, 3),
             "rest_for": round(self.rest_for, 3),
             "down_point": None if self.tracks[0].down is None else self.tracks[0].down.round(3).tolist(),
-            "low_boxes": len(self.low_boxes),
+            "low_boxes": len(self.watcher.low_boxes),
             "rejected": self.rejected,
             "reacquire_at": None if self.reacquire_at is None else self.reacquire_at.round(3).tolist(),
             "reacquire_height": None
