@@ -446,7 +446,8 @@ def split_command(argv: Sequence[str]) -> tuple[list[str], list[str] | None]:
 def parse(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse a command line; a verb that runs a client command (``takes_command``) gets it as
     ``args.client`` (the words after ``--``; None without one, [] for a bare ``--``). Unknown words before
-    the ``--`` of such a verb are one error line (exit 2); other verbs keep argparse's own handling."""
+    the ``--`` of such a verb raise ValueError (:func:`main`: one error line, exit 2); other verbs keep
+    argparse's own handling."""
     parser = build_parser()
     words = list(sys.argv[1:] if argv is None else argv)
     head, client = split_command(words)
@@ -456,16 +457,15 @@ def parse(argv: Sequence[str] | None = None) -> argparse.Namespace:
     if unknown:
         word = unknown[0]
         why = "unknown option" if word.startswith("-") else "unexpected"
-        hint = "(put the client command after `--`)"
-        parser.exit(2, f"marl-land: error: {args.command}: {why} {word!r} {hint}\n")
+        raise ValueError(f"{args.command}: {why} {word!r} (put the client command after `--`)")
     args.client = client
     return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``marl-land`` console script; returns the exit code."""
-    args = parse(argv)
     try:
+        args = parse(argv)
         if getattr(args, "world", None) is not None:
             # Validate the world before the verb imports the simulator (pybullet prints a banner to stderr
             # on import) or creates its output directory: a bad file ends with one error line, no side effect.
