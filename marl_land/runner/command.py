@@ -88,7 +88,7 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``run``, ``compare`` and ``replay`` on the CLI's sub-parsers."""
+    """Register ``run``, ``compare``, ``replay`` and ``table`` on the CLI's sub-parsers."""
     run = sub.add_parser(
         "run",
         help="run an experiment (episodes -> episodes.jsonl, summary, plots, video)",
@@ -115,6 +115,41 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rep.add_argument("--out", help="output directory (default: RUN_DIR/replay/<variant>__<episode>/)")
     rep.add_argument("--json", action="store_true")
     rep.set_defaults(func=cmd_replay)
+
+    from marl_land.runner.table import FORMATS, PRESETS
+
+    tab = sub.add_parser(
+        "table",
+        help="print the comparison table of run directories (Markdown, CSV or JSON)",
+        description="The comparison table of the episodes of one or more run directories (merged by seed): "
+        "one row per policy, sweep cell or seed range; rates with Wilson 95 %% intervals.",
+    )
+    tab.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories (e.g. under results/)")
+    tab.add_argument(
+        "--columns", choices=list(PRESETS), default="compare",
+        help="compare: compare_level2's columns (default); stress: the Under-stress tables' columns",
+    )  # fmt: skip
+    tab.add_argument(
+        "--by", default="policy", metavar="GROUP",
+        help="rows: policy (default), cell (a sweep's cells) or seeds:N (ranges of N seeds)",
+    )  # fmt: skip
+    tab.add_argument(
+        "--sensors", choices=["world", "ideal", "documented"],
+        help="only the episodes flown with this sensor setting",
+    )  # fmt: skip
+    tab.add_argument("--format", choices=list(FORMATS), default="markdown")
+    tab.set_defaults(func=cmd_table)
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    """``marl-land table``: the table on stdout, what was left out on stderr."""
+    from marl_land.runner.table import make_table, render
+
+    table = make_table([Path(r) for r in args.runs], args.columns, args.by, args.sensors)
+    sys.stdout.write(render(table, args.format))
+    for note in table.notes:
+        print(note, file=sys.stderr)
+    return 0
 
 
 def _env_int(name: str, minimum: int) -> int | None:

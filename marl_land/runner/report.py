@@ -59,7 +59,7 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 def rate_text(flags: Sequence[bool]) -> str:
     """``"rate [lo, hi]"`` of a list of per-episode flags, Wilson 95 % (``"0 [0, hi]"`` when none is set), as
-    the README's tables print it (``results/compare_table.py``, ``results/ppo_v7/stress_table.py``)."""
+    the README's tables print it (``marl-land table``, :mod:`marl_land.runner.table`)."""
     n, k = len(flags), sum(bool(f) for f in flags)
     lo, hi = wilson(k, n)
     if k == 0:
