@@ -57,7 +57,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from marl_land.baseline.train import PPOTrainConfig, load_train_config, train
-    from marl_land.config import _format_error
+    from marl_land.config import format_error
 
     config, path = load_train_config(args.config)
     updates: dict[str, Any] = {
@@ -74,7 +74,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         try:
             config = PPOTrainConfig.model_validate({**config.model_dump(), **updates})
         except ValidationError as err:
-            raise ValueError(_format_error("command line", err)) from None
+            raise ValueError(format_error("command line", err)) from None
     figures = train(config, progress=not args.json)
     if args.json:
         print(json.dumps(figures))

@@ -105,7 +105,7 @@ from marl_land.config import (
     RewardSpec,
     ScenarioSpec,
     WorldSpec,
-    _as_range,
+    as_range,
     load_agent,
     load_experiment,
     validate_params,
@@ -311,7 +311,7 @@ class Level1Stress(BaseModel):
     @field_validator("hold_before_descent", mode="before")
     @classmethod
     def _scalar_is_a_range(cls, value: Any) -> Any:
-        return _as_range(value)  # the scenario specs' convention: a scalar fixes the value
+        return as_range(value)  # the scenario specs' convention: a scalar fixes the value
 
     @field_validator("hold_before_descent", mode="after")
     @classmethod

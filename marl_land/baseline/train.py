@@ -217,7 +217,7 @@ def load_train_config(path: str | Path | None = None) -> tuple[PPOTrainConfig, P
     """A training config by path or shipped name (``level2_ppo_no_box_train``: ``training/<name>.yaml``;
     None: the shipped :data:`DEFAULT_CONFIG`). An agent file (``policy:``) is accepted too: it is trained
     with the default settings. Any problem -> one ``ValueError`` line."""
-    from marl_land.config import _format_error, read_yaml
+    from marl_land.config import format_error, read_yaml
 
     file = (
         assets.resolve("training", path) if path is not None else assets.data_dir("training") / DEFAULT_CONFIG
@@ -228,7 +228,7 @@ def load_train_config(path: str | Path | None = None) -> tuple[PPOTrainConfig, P
     try:
         return PPOTrainConfig.model_validate(data), file
     except ValidationError as err:
-        raise ValueError(_format_error(str(file), err)) from None
+        raise ValueError(format_error(str(file), err)) from None
 
 
 def training_agent(config: PPOTrainConfig) -> tuple[AgentSpec, Path]:

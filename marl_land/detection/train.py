@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
-from marl_land.config import _format_error, read_yaml
+from marl_land.config import format_error, read_yaml
 from marl_land.detection.boxes import clip_to_image
 from marl_land.detection.letterbox import PAD_VALUE, letterbox, letterbox_boxes
 from marl_land.detection.metrics import map50, map50_95, per_class, precision_recall_at
@@ -119,7 +119,7 @@ class DetectorTrainConfig(BaseModel):
         try:
             return cls.model_validate(data)
         except ValidationError as err:
-            raise ValueError(_format_error(source, err)) from None
+            raise ValueError(format_error(source, err)) from None
 
 
 def load_train_config(path: str | Path) -> DetectorTrainConfig:

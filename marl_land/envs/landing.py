@@ -129,12 +129,12 @@ def _spec(value: object, model: type, what: str) -> Any:
     if isinstance(value, Mapping):
         from pydantic import ValidationError
 
-        from marl_land.config import _format_error
+        from marl_land.config import format_error
 
         try:
             return model.model_validate(dict(value))
         except ValidationError as err:
-            raise ValueError(_format_error(what, err)) from None
+            raise ValueError(format_error(what, err)) from None
     raise ValueError(f"{what}: expected a mapping or {model.__name__}, got {type(value).__name__}")
 
 

@@ -259,7 +259,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from marl_land.config import ExperimentSpec, _format_error, load_experiment
+    from marl_land.config import ExperimentSpec, format_error, load_experiment
     from marl_land.runner import expect as ex
     from marl_land.runner.experiment import resolve
     from marl_land.runner.run import run_experiment
@@ -300,7 +300,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             try:
                 spec = ExperimentSpec.model_validate({**spec.model_dump(), **updates})
             except ValidationError as err:
-                raise ValueError(_format_error("command line", err)) from None
+                raise ValueError(format_error("command line", err)) from None
         if args.sensors:
             spec = with_sensors(spec, args.sensors)
         if args.policy:
