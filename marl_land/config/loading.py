@@ -13,6 +13,8 @@ from marl_land.yaml_io import load_yaml
 
 
 def format_error(source: str, err: ValidationError, prefix: str = "") -> str:
+    """A pydantic error as the one line a user reads: ``<source>: <prefix><field.path>: <what is wrong>``,
+    with the count of further errors (the CLI prints it after ``marl-land: error:``)."""
     first = err.errors()[0]
     loc = ".".join(str(part) for part in first["loc"])
     msg = first["msg"].removeprefix("Value error, ")
