@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import marl_land
 from marl_land.config import ScenarioSpec, load_experiment, load_world, parse_experiment
 from marl_land.envs.faults import acting, draw_faults
-from marl_land.envs.landing import draw_scenario
+from marl_land.envs.scenario import draw_scenario
 from marl_land.perception.faults import PerceptionFaults
 from marl_land.perception.pnp import NO_FIX
 from marl_land.sim import aero

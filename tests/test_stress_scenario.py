@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from marl_land.config import ScenarioSpec, load_experiment, load_world
-from marl_land.envs.landing import LandingEnv, apply_scenario, draw_scenario
+from marl_land.envs.landing import LandingEnv
+from marl_land.envs.scenario import apply_scenario, draw_scenario
 from marl_land.runner.experiment import resolve
 
 
