@@ -111,7 +111,9 @@ frame, m."""
 
 
 class TrackingLanderParams(AvoidingLanderParams):
-    """The tracking rule (``agents/level2_tracking.yaml``). SI units; pixels at 720 px image height."""
+    """The tracking rule (``agents/level2_tracking.yaml``). SI units; pixels at 720 px image height. Why the
+    defaults are what they are, with the flights that showed it: docs/policies.md, "The tracking rule's
+    parameters"."""
 
     min_confidence: float = Field(0.6, ge=0.0, le=1.0)
     """Boxes below this confidence start no track (they still start the wait)."""
@@ -120,9 +122,7 @@ class TrackingLanderParams(AvoidingLanderParams):
     its gate: low-score boxes in the association, as ByteTrack does (Zhang et al., "ByteTrack:
     Multi-Object Tracking by Associating Every Detection Box", ECCV 2022). Below the paper's NMS
     threshold ``conf_threshold`` the detector's NMS runs at this one, and the boxes under
-    ``conf_threshold`` are only that: they start no wait and turn no drone. A small, flat drone's
-    confidence hovers about 0.5: in ``three_drones`` seed 3043 the landed Tello, 2.7 m from Level III at
-    0.7 m up, got 0.40-0.47 in most frames and 0.51-0.65 in few, and its track was lost. At or above
+    ``conf_threshold`` are only that: they start no wait and turn no drone. At or above
     ``min_confidence``: no effect."""
     min_box_px: float = Field(16.0, ge=0.0)
     """Boxes narrower than this are not measured, px at 720p (the size cue reads the width)."""
@@ -135,17 +135,13 @@ class TrackingLanderParams(AvoidingLanderParams):
     measure_cut_boxes: bool = True
     """A box cut by one side border (and not the bottom) continues a track by the ground-plane cue of its
     inner bottom corner, as if its drone were down (:meth:`TrackingLander.measure_cut`); it never starts
-    one. In ``three_drones`` Level I rests on its pad at the left border of Level III's image; false: such
-    a box is not measured, and the track is lost there."""
+    one. False: such a box is not measured (a track is lost at the image's side border)."""
     level1_width: float = Field(0.39, gt=0.0)
     """Level I's width across the line of sight as its detected boxes show it, m (0.34-0.46 m over the
     paper flight's views; its span is 0.376 m side-on, 0.458 m diagonally)."""
     class_widths: dict[str, Annotated[float, Field(gt=0.0)]] = {"tello": 0.18}
     """The same width for boxes of the detector's other classes, m by class name; a class not listed (and
-    every box of a one-class detector) takes ``level1_width``. The Tello: 0.18 m, the median of
-    ``distance x subtended angle`` over the 820 untruncated Tello boxes of the two-class detector's training
-    split (``training/detector_two_class.yaml``; 10-90 %: 0.161-0.195 m; its span is 0.15 m without guards,
-    and Level I's boxes there give 0.438 m, so the mask boxes read some 10 % wide of ``level1_width``'s)."""
+    every box of a one-class detector) takes ``level1_width``."""
     footprint_offset: float = Field(0.0, ge=0.0)
     """Added along the horizontal line of sight to the bottom-edge point to reach Level I's centre, m.
     The bottom edge is the near side of Level I's lowest part; in the paper lab's views from about
@@ -157,12 +153,8 @@ class TrackingLanderParams(AvoidingLanderParams):
     down_sigmas: float = Field(2.0, ge=0.0)
     """The rest check also takes a drone as down on a site where its box's *down point* lies (the ground
     cue alone, :meth:`TrackingLander.down_point`), if the size cue admits it is down: at its range this
-    many ``size_rel_std`` beyond its estimate, the gear is below ``rest_height``. A box that reads wide
-    puts the fused estimate short and up: the two-class detector's Tello boxes of 16-48 px have a width
-    error of 15-18 % (std over its held-out test split), and in ``three_drones`` seed 3043 a landed
-    Tello's 33 px box (22 px true) read it 0.7 m short and 0.17 m up, so Level III waited. The fused
-    estimate stays the filter's: taking the down point into it reads a drone that flies low beyond where
-    it is, and its track runs off."""
+    many ``size_rel_std`` beyond its estimate, the gear is below ``rest_height``. The fused estimate stays
+    the filter's (the down point is not measured into it)."""
     pixel_std: float = Field(6.0, gt=0.0)
     """Box-edge noise across the line of sight, px at 720p."""
     accel_std: float = Field(0.5, gt=0.0)
@@ -172,9 +164,7 @@ class TrackingLanderParams(AvoidingLanderParams):
     restart_after: int = Field(3, ge=0)
     """A track that rejected this many measurements in a row (its nearest, each able to start a track)
     restarts from the last one: the gate stops a single outlier, but a run of them means the track no
-    longer follows its drone (in ``three_drones`` seed 3043, Level III's track of the landing Tello took
-    a 1.5 m/s speed from the hand-over between the range cues and coasted past the pad while the boxes of
-    the Tello on it were gated out). A done track is never restarted. 0: never (the track is lost after
+    longer follows its drone. A done track is never restarted. 0: never (the track is lost after
     ``lost_timeout``)."""
     coast_time: float = Field(0.2, gt=0.0)
     """Time without an accepted measurement after which the track coasts on its prediction: the rest
@@ -191,31 +181,24 @@ class TrackingLanderParams(AvoidingLanderParams):
     """How long Level I must be still, down and on its pad before Level II moves, s."""
     every_site: bool = True
     """Move on only once every higher-priority drone's site has a done track on it (one drone seen at rest
-    on each), not once every track started is done. A drone never seen is then waited for: in
-    ``three_drones`` fresh seed 5029 Level II waited for Level I 43 deg left of Level III's heading, out of
-    its view; Level III, which had seen only Level I, moved on and landed 0.7 s before Level II, 0.59 m
-    from it. With one drone above it makes no difference."""
+    on each), not once every track started is done: a drone never seen is waited for. With one drone above
+    it makes no difference."""
     rebirth_on_site: bool = True
     """A track lost near a site (its estimate within ``2 pad_radius``) starts again from any box
     measured, low-score ones included, whose down point lies on that site: the drone it followed has
-    come to rest there, and a landed drone often scores under ``min_confidence`` (seed 3043: 0.40-0.47
-    for a landed Tello 2.7 m away). False: only a box of ``min_confidence`` starts one."""
+    come to rest there. False: only a box of ``min_confidence`` starts one."""
     reacquire: bool = True
     """A track lost low over a site (its drone was landing there when the boxes stopped): back away along
     the line of sight until that point is ``reacquire_depression`` below the camera's horizon, and wait
-    there. A landed drone seen from close by sits at the bottom edge of the image, where the detector's
-    confidence falls under the NMS threshold (a landed Tello 1.7 m away from 0.7 m up: 0.44-0.49 on the
-    two-class detector); false: hover where it waits, as the paper's Level II does."""
+    there (a landed drone seen from close by sits at the image's bottom edge, where the detector's
+    confidence falls under the NMS threshold); false: hover where it waits, as the paper's Level II does."""
     reacquire_depression: float = Field(0.25, gt=0.0, lt=1.0)
     """Angle below the horizon at which the site a track was lost near is viewed after backing away, rad
     (0.25: 14 deg, half the Tello camera's vertical half-angle of 27.75 deg)."""
     reacquire_distance: float | None = Field(None, gt=0.0)
     """A lost track's site farther than this is approached to this distance (m), and the drone descends
-    so that the site lies ``reacquire_depression`` below the horizon, since a landed Tello 2.8 m away is
-    some 22 x 8 px, at the edge of what the detector finds, and coming closer at cruise height would see
-    it steeply, at the image's bottom edge. None (the default): never closer. Off because the drone has
-    no view of what it may fly towards beyond its camera: in ``three_drones`` seed 7025, with 1.8,
-    Level III came within 0.24 m of Level II, which it did not track, hovering in its way."""
+    so that the site lies ``reacquire_depression`` below the horizon. None (the default): never closer
+    (the drone has no view of what it may fly towards beyond its camera)."""
     reacquire_max_closer: float = Field(1.2, ge=0.0)
     """The farthest it comes closer to a lost track's site, m."""
     reacquire_clearance: float = Field(1.0, ge=0.0)
@@ -227,15 +210,11 @@ class TrackingLanderParams(AvoidingLanderParams):
     """A lost track is followed up only if its last estimate was below this height (landing), m."""
     reacquire_max_back: float = Field(0.6, ge=0.0)
     """The farthest it backs away from where it waits, m: it has no rear view, and a lower-priority drone
-    may wait behind it (in ``three_drones`` Level II, sent 1.3 m back towards the 14 deg view of Level I's
-    pad, came within 0.26 m of Level III)."""
+    may wait behind it."""
     reacquire_descend: bool = True
     """Where backing away stops at ``reacquire_max_back`` and the site still lies steeper than
     ``reacquire_depression``, also descend there until it does not (not under ``reacquire_min_height``).
-    In ``compare_stress`` seed 9000 Level II waited 0.8 m from Level I's pad at 0.73 m: backed away 0.6 m,
-    it still saw the landed Level I's box cut by the image's bottom border, measured it by its size alone
-    (gear 0.12-0.18 m up: not down) and decided 48 s after the touch-down. False: hover at the capped
-    back-off."""
+    False: hover at the capped back-off."""
     turn_to_cut: bool = True
     """While waiting, a box cut by a side border that no track takes (a drone at the image's edge, never
     measured), with no drone being tracked, turns the drone towards it by ``turn_step``, again while it
