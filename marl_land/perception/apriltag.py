@@ -11,7 +11,7 @@ Whatever the backend, a :class:`TagDetection` reports
   image's bottom-left, bottom-right, top-right, top-left, counter-clockwise on screen; the order
   follows the tag, not the image, when the tag is rotated.
 
-Corner orders as measured (tests/test_apriltag.py checks them on synthetic and rendered images):
+Corner orders as measured (tests/perception/test_apriltag.py checks them on synthetic and rendered images):
 
 * pupil-apriltags 1.0.4 already reports the documented order (:data:`PUPIL_CORNER_ORDER`, identity).
 * OpenCV 5.1 reports its own marker order, clockwise from the marker's top-left, but its tag36h11 codes

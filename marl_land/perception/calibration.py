@@ -223,7 +223,7 @@ def _canonical_order(gray: np.ndarray, corners: np.ndarray, pattern: tuple[int, 
 
     OpenCV's two detectors disagree: for a 9 x 6 board ``findChessboardCornersSB`` starts at the corner by
     the WHITE outer square, ``findChessboardCorners`` at the black one (measured in
-    tests/test_calibration.py), so the order is fixed here from the image itself.
+    tests/perception/test_calibration.py), so the order is fixed here from the image itself.
     """
     cols, rows = pattern
     grid = corners.reshape(rows, cols, 2)

@@ -14,7 +14,7 @@ Exactness
 :func:`projection_matrix` builds the OpenGL frustum directly from fx, fy, cx, cy and the renderer's pixel
 sampling positions, so that rendered images agree with :func:`project_points` (``K [R | t]``) to the
 rasteriser's aliasing (under ~0.5 px). The renderers sample differently (measured in
-tests/test_camera.py, and read from bullet3's sources):
+tests/sim/test_camera.py, and read from bullet3's sources):
 
 * TinyRenderer shades pixel (u, v) at OpenGL window coordinates (u, H - 1 - v): it tests integer
   positions (``our_gl.cpp``) and then flips the rows of its buffer.

@@ -15,7 +15,7 @@ as seen by a viewer facing the printed side, z out of the printed side towards t
 right, top row first. That is the order ``cv2.findChessboardCorners`` reports for an upright board whose
 ``cols + rows`` is odd (the default 9 x 6), and the canonical order of
 :func:`marl_land.perception.calibration.find_corners` (which also puts ``findChessboardCornersSB``'s
-output, reversed for such boards, in it); verified by tests/test_calibration.py.
+output, reversed for such boards, in it); verified by tests/perception/test_calibration.py.
 
 Calibration views
 -----------------

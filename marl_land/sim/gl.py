@@ -16,10 +16,10 @@ llvmpipe; pyrender and similar libraries do not read PyBullet scenes. This rende
 Shading reproduces PyBullet's TinyRenderer (bullet3 ``examples/TinyRenderer/TinyRenderer.cpp``), so that
 images and the detector trained on them stay comparable: ``c = texture * rgba`` (truncated to 8 bits),
 ``out = min(255, int(ka c + (kd max(0, n.l) + ks max(0, r_z)^2) c light))``, with ``n`` the world-frame
-normal, ``l`` the world-frame unit direction towards the light and ``r = 2 (n.l) n - l`` (TinyRenderer
-takes the world z of the reflection, not its view-space z, and an exponent of 2 for shapes without a
-specular map, which PyBullet's never have; measured against it in tests/test_gl.py). Back faces are culled;
-alpha is not blended. Cylinders carry PyBullet's hull normals, ``normalize(position)`` at every vertex (see
+normal, ``l`` the world-frame unit direction towards the light and ``r = 2 (n.l) n - l`` (TinyRenderer takes
+the world z of the reflection, not its view-space z, and an exponent of 2 for shapes without a specular map,
+which PyBullet's never have; measured against it in tests/sim/test_gl.py). Back faces are culled; alpha is
+not blended. Cylinders carry PyBullet's hull normals, ``normalize(position)`` at every vertex (see
 :func:`_cylinder`), as TinyRenderer draws them; boxes have flat faces in both. The one difference left:
 textures are sampled trilinearly (anisotropic) with mipmaps when minified (a camera pixel integrates over
 its footprint) and nearest when magnified (printed edges stay sharp), where TinyRenderer samples the

@@ -11,7 +11,7 @@ Tag frame
 ---------
 Origin at the tag centre; x to the right and y up as seen by a viewer facing the printed side; z out of
 the printed side, towards that viewer. Corners are ordered as pupil-apriltags reports them for an upright
-tag (verified by tests/test_tags.py): bottom-left, bottom-right, top-right, top-left, i.e.
+tag (verified by tests/sim/test_tags.py): bottom-left, bottom-right, top-right, top-left, i.e.
 ``(-s/2, -s/2), (s/2, -s/2), (s/2, s/2), (-s/2, s/2)``, counter-clockwise as seen by the viewer.
 
 (pupil-apriltags' own ``estimate_tag_pose`` uses another frame, x right, y down, z into the tag; this
@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 #: pupil-apriltags pixel coordinates minus OpenCV pixel coordinates of the same point (measured on
-#: synthetic images in tests/test_tags.py).
+#: synthetic images in tests/sim/test_tags.py).
 APRILTAG_PIXEL_OFFSET: float = 0.5
 
 # family -> (OpenCV dictionary, number of ids, cells across the black square incl. its border)

@@ -12,7 +12,7 @@ import pytest
 
 from marl_land.runner.table import collect, group, make_table, render
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _episode(policy: str, seed: int, **metrics) -> dict:

@@ -55,7 +55,7 @@ def test_agents_and_priority_come_from_the_world(n: int) -> None:
 def test_pettingzoo_api_seed_and_render(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
     from marl_land.envs import landing
 
-    # No display here: the GUI mirror is replaced (tests/test_env.py tests the human path itself).
+    # No display here: the GUI mirror is replaced (tests/envs/test_env.py tests the human path itself).
     monkeypatch.setattr(landing.LandingEnv, "_show", lambda self: None)
     world = _world(n)
     parallel_api_test(marl_land.parallel_env(world=world, render_cameras=False), num_cycles=100)

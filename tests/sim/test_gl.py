@@ -1,6 +1,6 @@
 """The gl renderer against PyBullet's TinyRenderer: shading, geometry, masks, depth, scene sync, choice.
 
-Exactness of tag corners against ``K [R | t]`` for every renderer is in tests/test_camera.py; here the
+Exactness of tag corners against ``K [R | t]`` for every renderer is in tests/sim/test_camera.py; here the
 paper lab's own cameras are checked to the issue's 0.5 px, and gl against tiny.
 """
 

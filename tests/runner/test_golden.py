@@ -1,12 +1,12 @@
 """Behaviour is unchanged: flights whose every metric was recorded before a restructuring fly the same.
 
-``tests/golden/episodes.json`` holds the ``episodes.jsonl`` lines of the flights in :data:`FLIGHTS` (the
-paper's flight, its timeline, two ``compare_stress`` seeds for the paper rule, the tracking rule and the
-learned decision, one ``three_drones`` seed), less what describes the process rather than the flight
+``tests/runner/golden/episodes.json`` holds the ``episodes.jsonl`` lines of the flights in :data:`FLIGHTS`
+(the paper's flight, its timeline, two ``compare_stress`` seeds for the paper rule, the tracking rule and
+the learned decision, one ``three_drones`` seed), less what describes the process rather than the flight
 (:data:`VOLATILE`: wall time, provenance). The test flies them again through ``marl-land run`` and asserts
 every metric equal. Episodes are deterministic per seed on a machine (the renderer, physics and every random
 draw are seeded), so a difference is a change of behaviour: record again only on purpose, in a commit of its
-own that says why (``python tests/test_golden.py record``).
+own that says why (``python tests/runner/test_golden.py record``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = Path(__file__).resolve().parent / "golden" / "episodes.json"
 FLIGHTS: dict[str, list[str]] = {
     "paper": ["paper"],
@@ -95,5 +95,5 @@ def record(out: Path = GOLDEN) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["record"]:
-        sys.exit("usage: python tests/test_golden.py record")
+        sys.exit("usage: python tests/runner/test_golden.py record")
     record()

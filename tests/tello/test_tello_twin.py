@@ -6,10 +6,10 @@ time follows the world's, so a loaded machine slows the client with the twin and
 machine (none of these tests skips for load).
 
 Each session is one ``marl-land tello`` subprocess; this file is also the client it runs (``python
-tests/test_tello_twin.py client SCENARIO OUT.json``), which records what djitellopy saw. The ground truth
-comes from the run directory the twin writes: ``tello/commands.jsonl`` (the true pose when each command
-arrived and when it was answered), the trajectory and the metrics. Traffic goes only to addresses inside the
-namespaces the twin makes (192.168.10.0/24).
+tests/tello/test_tello_twin.py client SCENARIO OUT.json``), which records what djitellopy saw. The ground
+truth comes from the run directory the twin writes: ``tello/commands.jsonl`` (the true pose when each
+command arrived and when it was answered), the trajectory and the metrics. Traffic goes only to addresses
+inside the namespaces the twin makes (192.168.10.0/24).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FUZZ_DATAGRAMS = 3000
 SESSION_TIMEOUT_S = 900.0
 """Wall-clock limit of one session: generous, since a loaded machine slows the twin (and its client) down."""

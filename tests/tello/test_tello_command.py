@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 
 from marl_land.cli import parse, split_command
-from tests.test_tello_twin import _namespaces_work
+from tests.tello.test_tello_twin import _namespaces_work
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TELLO_LINE = re.compile(r"^\s*(marl-land tello\b.*)$")
 
 

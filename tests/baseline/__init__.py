@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.baseline`` (this folder mirrors the package)."""

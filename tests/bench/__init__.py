@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.bench`` (this folder mirrors the package)."""

@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.detection`` (this folder mirrors the package)."""

@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.envs`` (this folder mirrors the package)."""

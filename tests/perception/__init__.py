@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.perception`` (this folder mirrors the package)."""

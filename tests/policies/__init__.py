@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.policies`` (this folder mirrors the package)."""

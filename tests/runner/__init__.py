@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.runner`` (this folder mirrors the package)."""

@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.sim`` (this folder mirrors the package)."""

@@ -1,0 +1,1 @@
+"""Tests of ``marl_land.tello`` (this folder mirrors the package)."""
