@@ -52,7 +52,7 @@ class ExperimentSpec(_Spec):
     """Write an MP4 of episode 0 of each policy (overview beside Level II's annotated camera)."""
     video_fps: Annotated[float, Field(gt=0, le=60)] = 10.0
     expect: dict[str, object] = {}
-    """Thresholds on the summary metrics, for every policy or per policy (:mod:`marl_land.expectations`);
+    """Thresholds on the summary metrics, for every policy or per policy (:mod:`marl_land.config.expect`);
     a run of a file with expectations checks them and exits 1 when one fails."""
     paper_timeline: bool = False
     """Set the paper's flight timeline (Level I seen at 11 s, landing decided at 37 s) beside episode 0's."""
@@ -92,7 +92,7 @@ class ExperimentSpec(_Spec):
     @field_validator("expect", mode="after")
     @classmethod
     def _expectations(cls, block: dict[str, object]) -> dict[str, object]:
-        from marl_land.expectations import parse_block  # pure: no simulator, no runner
+        from marl_land.config.expect import parse_block  # pure: no simulator, no runner
 
         parse_block(block, where="")
         return block

@@ -1,6 +1,6 @@
 """Expectations on a run's summary, for users' CI: thresholds in, a pass/fail table and exit code out.
 
-An experiment file's ``expect:`` block (parsed by :func:`marl_land.expectations.parse_block`, which
+An experiment file's ``expect:`` block (parsed by :func:`marl_land.config.expect.parse_block`, which
 :mod:`marl_land.config` uses to validate it) maps summary metrics to bounds, for every policy or per policy::
 
     expect:
@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from marl_land.expectations import METRICS, Expectation, check_metric, parse_block
+from marl_land.config.expect import METRICS, Expectation, check_metric, parse_block
 
 __all__ = ["METRICS", "OPS", "Expectation", "Outcome", "check", "parse_block", "parse_rule", "table"]
 

@@ -182,7 +182,7 @@ def landing_time_fit(times: list[tuple[float, float]]) -> dict[str, float | None
 
 def _unmeasured(line: dict[str, Any], failed: list[int]) -> dict[str, Any]:
     """The row of a variant whose every episode failed: its counts, and ``None`` for every figure."""
-    from marl_land.expectations import METRICS
+    from marl_land.config.expect import METRICS
 
     nothing = {"rate": None, "ci95": [None, None]}
     row: dict[str, Any] = {"policy": line.get("policy"), "cell": line.get("cell", {}), "episodes": 0}

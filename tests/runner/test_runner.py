@@ -363,7 +363,7 @@ def test_ci_smoke_flies_end_to_end_and_meets_its_expectations(tmp_path: Path) ->
 
 
 def test_summary_means_the_timeline_so_an_expectation_can_bound_it() -> None:
-    from marl_land.expectations import METRICS, parse_block
+    from marl_land.config.expect import METRICS, parse_block
     from marl_land.runner.expect import check
     from marl_land.runner.report import summarise
 
