@@ -18,7 +18,7 @@ params:
   model: weights/level2_ppo_decide_no_box.zip  # SB3 PPO zip relative to agents/ (model card: weights/MODEL_CARD_level2_ppo.md)
   action: decision          # the network decides when to go; the flight is the rules'
   box_features: false       # the ablation: no detector feature
-  feature_set: 2            # the observation with the watch features (as in its training)
+  feature_set: watch        # the observation with the watch features (as in its training)
   sample_dt: 0.5            # s between the box-centre samples of the feature history
   command_hold: 1.0         # s: the decision period, and each cruise command's hold (the paper's 1 s)
   deterministic: false      # draw from the network's Gaussian, the policy PPO trained (seeded per episode):

@@ -1,5 +1,5 @@
 # Level II, learned, WATCHING Level I (issue 16): the learned baseline of level2_ppo.yaml on the second feature
-# set (feature_set: 2; marl_land.policies.learned.WATCH_FEATURE_NAMES): Level I counts as seen only after three
+# set (feature_set: watch; marl_land.policies.learned.WATCH_FEATURE_NAMES): Level I counts as seen only after three
 # boxes in a row, the largest box-centre jump is kept with its age, the box's bottom is put on the ground
 # through the drone's own pose estimate (its distance to Level I's pad, and how long it has rested there),
 # plus a clock. Trained under stress in the emulated env (training/level2_ppo_watch_train.yaml), flown here
@@ -11,7 +11,7 @@ calibration: calibration/paper_lab_level_2.yaml
 params:
   # -- the learned part
   model: weights/level2_ppo_watch.zip   # SB3 PPO zip relative to agents/ (model card: weights/MODEL_CARD_level2_ppo.md)
-  feature_set: 2            # the observation with the watch features (as in its training)
+  feature_set: watch        # the observation with the watch features (as in its training)
   max_speed: 0.4            # m/s horizontal at a full action
   sample_dt: 0.5            # s between the box-centre samples of the feature history
   command_hold: 0.25        # s: the decision period (each action is held this long)

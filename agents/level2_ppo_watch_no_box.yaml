@@ -9,7 +9,7 @@ calibration: calibration/paper_lab_level_2.yaml
 params:
   # -- the learned part
   model: weights/level2_ppo_watch_no_box.zip   # SB3 PPO zip relative to agents/ (model card: weights/MODEL_CARD_level2_ppo.md)
-  feature_set: 2            # the observation with the watch features (as in its training)
+  feature_set: watch        # the observation with the watch features (as in its training)
   box_features: false       # every detector-derived feature is 0 (as in its training); the clock stays
   max_speed: 0.4            # m/s horizontal at a full action
   sample_dt: 0.5            # s between the box-centre samples of the feature history

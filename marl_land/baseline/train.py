@@ -590,7 +590,7 @@ def _input_indices(agent: Any, names: list[str]) -> list[int]:
     """Positions of ``names`` in ``agent``'s observation; an unknown name is one line naming the field."""
     from marl_land.policies.learned import DETECTOR_FEATURE_NAMES, feature_names
 
-    known = feature_names(int(agent.params.get("feature_set", 1)))
+    known = feature_names(agent.params.get("feature_set", "basic"))
     detector = [n for n in known if n in DETECTOR_FEATURE_NAMES]
     names = list(dict.fromkeys(m for n in names for m in (detector if n == "detector" else [n])))
     unknown = [n for n in names if n not in known]

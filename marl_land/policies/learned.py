@@ -7,8 +7,8 @@ PRIVILEGED oracle box with ``detector: oracle``) into a fixed vector (:func:`fea
 builder makes the training observations in :mod:`marl_land.baseline.emulated`, where the estimates and
 boxes are emulated from ground truth.
 
-Two feature sets (``feature_set``, fixed by the model): 1, :data:`FEATURE_NAMES`, the first models'
-(``weights/level2_ppo.zip``); 2 appends a clock and :data:`WATCH_FEATURE_NAMES`, which keep what the
+Two feature sets (``feature_set``, fixed by the model): ``basic``, :data:`FEATURE_NAMES`, the first models'
+(``weights/level2_ppo.zip``); ``watch`` appends a clock and :data:`WATCH_FEATURE_NAMES`, which keep what the
 network has seen of Level I (the largest box jump and its age; where the box's bottom meets the ground,
 against Level I's pad; a sighting confirmed over three samples), since an MLP has no memory of the
 paper's one-sample cue (``weights/level2_ppo_watch.zip``).
@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from marl_land import assets
 from marl_land.geometry import wrap_angle
@@ -72,13 +72,16 @@ __all__ = [
     "CLOCK_FEATURE",
     "DETECTOR_FEATURE_NAMES",
     "FEATURE_NAMES",
+    "FEATURE_SET_NUMBERS",
     "WAIT_SPEED",
     "WATCH_FEATURE_NAMES",
     "FeatureBuilder",
+    "FeatureSet",
     "action_dim",
     "LearnedLander",
     "LearnedLanderParams",
     "feature_names",
+    "feature_set_name",
 ]
 
 WAIT_SPEED = 0.05
@@ -123,24 +126,24 @@ height (so it compares with the paper's sigma / 720) and ``valid`` 1.0 when both
 BOX_FEATURE_NAMES: tuple[str, ...] = FEATURE_NAMES[FEATURE_NAMES.index("box_visible") :]
 """The features derived from the detector (everything from ``box_visible`` on: the best box's visibility,
 centre, size and confidence, the box-centre displacement history with its validity flags, ``seen`` and
-``seen_for_s``; with ``feature_set: 2`` also :data:`WATCH_FEATURE_NAMES`, not the clock).
+``seen_for_s``; with ``feature_set: watch`` also :data:`WATCH_FEATURE_NAMES`, not the clock).
 ``box_features: false`` (:class:`LearnedLanderParams`) writes zeros for all of them."""
 
 CONFIRM_SAMPLES = 3
-"""``feature_set: 2``: consecutive box-centre samples with a box (``sample_dt`` apart, so 1 s at 0.5 s) before
+"""``watch`` set: consecutive box-centre samples with a box (``sample_dt`` apart, so 1 s at 0.5 s) before
 Level I counts as seen. Why: with the Tello's video link the detector gives 0.022 false positives per frame
 with Level I out of view (:data:`marl_land.baseline.emulated.FIT`), so ``seen`` latched on one box was set in
 nearly every episode within seconds, and ``seen_for_s`` became a clock the policy could time its landing by.
 Three independent false positives in a row: about 1e-5 per sample."""
 REST_RADIUS = 0.3
-"""``feature_set: 2``: Level I counts as resting on its pad while the box's ground point is within this of the
+"""``watch`` set: Level I counts as resting on its pad while the box's ground point is within this of the
 pad centre, m (the pad's half-width; Level I hovering 0.3 m up puts the point about 1 m beyond it from the
 rule's vantage)."""
 GROUND_CAP = 5.0
 """``ground_dist_m`` without a box, or when the box's bottom ray does not meet the ground ahead, m."""
 
 CLOCK_FEATURE = "clock_10s"
-"""``feature_set: 2``: time since the episode start / 10 s (clipped at :data:`OBS_LIMIT`, i.e. 100 s). Not a
+"""``watch`` set: time since the episode start / 10 s (clipped at :data:`OBS_LIMIT`, i.e. 100 s). Not a
 detector feature: the ablation keeps it, so that a network without the box CAN time its landing by the
 clock -- the strategy the box is meant to beat -- instead of being unable to land at all for want of any
 sense of time."""
@@ -153,7 +156,7 @@ WATCH_FEATURE_NAMES: tuple[str, ...] = (
     "since_jump_s",  # time since that displacement, s (0 before Level I is seen)
     "box_age_s",  # time since the last sample with a box, s (OBS_LIMIT before the first)
 )
-"""``feature_set: 2`` appends :data:`CLOCK_FEATURE` and these to :data:`FEATURE_NAMES`: what the first set
+"""``feature_set: watch`` appends :data:`CLOCK_FEATURE` and these to :data:`FEATURE_NAMES`: what the first set
 lacked to *watch* Level I with a network that has no memory. The paper's cue, f(t) over sigma, is a one-sample
 transient: the first set carried it for three samples (1.5 s), after which nothing in the observation said
 Level I had landed but the box's position, which the network would have to relate to its own pose. Here the
@@ -169,14 +172,29 @@ DETECTOR_FEATURE_NAMES: frozenset[str] = frozenset(BOX_FEATURE_NAMES) | frozense
 config's ``init_zero_inputs: [detector]`` stands for."""
 
 
-def feature_names(feature_set: int = 1) -> tuple[str, ...]:
-    """The observation's names in order for ``feature_set`` 1 (:data:`FEATURE_NAMES`) or 2 (then
-    :data:`CLOCK_FEATURE` and :data:`WATCH_FEATURE_NAMES`)."""
-    if feature_set == 1:
+FeatureSet = Literal["basic", "watch"]
+"""The named observations (``feature_set``): ``basic``, :data:`FEATURE_NAMES` (the first models'); ``watch``,
+those with :data:`CLOCK_FEATURE` and :data:`WATCH_FEATURE_NAMES` (what lets a network without memory watch
+Level I). Files written before the names were given say 1 and 2; they are read as ``basic`` and ``watch``."""
+FEATURE_SET_NUMBERS: dict[int, str] = {1: "basic", 2: "watch"}
+"""The numbers the feature sets had before they were named (agent files and training configs of then)."""
+
+
+def feature_set_name(feature_set: object) -> str:
+    """``feature_set`` as its name (``basic`` / ``watch``; the former numbers 1 / 2 are read as those)."""
+    if isinstance(feature_set, int) and not isinstance(feature_set, bool):
+        feature_set = FEATURE_SET_NUMBERS.get(feature_set, feature_set)
+    if feature_set not in ("basic", "watch"):
+        raise ValueError(f"feature_set: expected basic or watch (or 1 / 2), got {feature_set!r}")
+    return str(feature_set)
+
+
+def feature_names(feature_set: FeatureSet | int = "basic") -> tuple[str, ...]:
+    """The observation's names in order for ``feature_set`` ``basic`` (:data:`FEATURE_NAMES`) or ``watch``
+    (then :data:`CLOCK_FEATURE` and :data:`WATCH_FEATURE_NAMES`)."""
+    if feature_set_name(feature_set) == "basic":
         return FEATURE_NAMES
-    if feature_set == 2:
-        return (*FEATURE_NAMES, CLOCK_FEATURE, *WATCH_FEATURE_NAMES)
-    raise ValueError(f"feature_set: expected 1 or 2, got {feature_set!r}")
+    return (*FEATURE_NAMES, CLOCK_FEATURE, *WATCH_FEATURE_NAMES)
 
 
 class FeatureBuilder:
@@ -193,9 +211,9 @@ class FeatureBuilder:
         sample_dt: interval of the box-centre samples, s.
         box_features: False: every detector-derived feature (:data:`BOX_FEATURE_NAMES`) is 0.0 (the
             ablation without the box). :attr:`seen_at` is still kept (the lander's state labels use it).
-        feature_set: 1 (:data:`FEATURE_NAMES`) or 2 (with :data:`WATCH_FEATURE_NAMES`, and ``seen`` only
-            after :data:`CONFIRM_SAMPLES` samples in a row with a box).
-        clock: False: :data:`CLOCK_FEATURE` is 0.0 (``feature_set: 2``): a network without memory then has
+        feature_set: ``basic`` (:data:`FEATURE_NAMES`) or ``watch`` (with :data:`WATCH_FEATURE_NAMES`, and
+            ``seen`` only after :data:`CONFIRM_SAMPLES` samples in a row with a box); see :data:`FeatureSet`.
+        clock: False: :data:`CLOCK_FEATURE` is 0.0 (``feature_set: watch``): a network without memory then has
             no sense of the episode's time but what the box gives it.
     """
 
@@ -207,7 +225,7 @@ class FeatureBuilder:
         image_size: tuple[int, int],
         sample_dt: float,
         box_features: bool = True,
-        feature_set: int = 1,
+        feature_set: FeatureSet | int = "basic",
         clock: bool = True,
     ) -> None:
         self.zone = np.asarray(zone, dtype=float)
@@ -216,7 +234,7 @@ class FeatureBuilder:
         self.width, self.height = (float(v) for v in image_size)
         self.sample_dt = float(sample_dt)
         self.box_features = bool(box_features)
-        self.feature_set = int(feature_set)
+        self.feature_set = feature_set_name(feature_set)
         self.clock = bool(clock)
         self.names = feature_names(self.feature_set)
         self._box_mask = np.array([n in DETECTOR_FEATURE_NAMES for n in self.names])
@@ -259,10 +277,10 @@ class FeatureBuilder:
             height: range-sensor height, m.
             fix_age: time since the last PnP fix, s, or None without one.
             box: the best kept detection ``(box [x, y, w, h] px, confidence)`` of the current frame, or None.
-            ground_dist: ``feature_set: 2``: horizontal distance from Level I's pad centre to where ``box``'s
+            ground_dist: ``watch`` set: horizontal distance from Level I's pad centre to where ``box``'s
                 bottom-centre ray meets the ground, m, or None (no box, or the ray misses the ground).
         """
-        watch = self.feature_set == 2
+        watch = self.feature_set == "watch"
         if box is not None and self.seen_at is None and not watch:
             self.seen_at = t
         if self.sample_due(t):
@@ -304,7 +322,7 @@ class FeatureBuilder:
         return out
 
     def _watch_sample(self, t: float, centre: np.ndarray | None, ground_dist: float | None) -> None:
-        """Book one box-centre sample for :data:`WATCH_FEATURE_NAMES` (``feature_set: 2``)."""
+        """Book one box-centre sample for :data:`WATCH_FEATURE_NAMES` (``feature_set: watch``)."""
         if centre is None:
             self._track_since, self._track_len, self._rest_since = None, 0, None
             self._ground = GROUND_CAP
@@ -358,17 +376,23 @@ class LearnedLanderParams(DetectingLanderParams):
     at run time, so the network cannot use the detector. The detector still runs (its boxes still label the
     ``waiting`` / ``moving`` states for the metrics). A model trained with one setting is meant to be flown
     with the same one."""
-    feature_set: Literal[1, 2] = 1
-    """The observation (:func:`feature_names`): 1, the first models' (``weights/level2_ppo.zip`` and its
-    ablation); 2, with the features that let a network without memory watch Level I
-    (:data:`WATCH_FEATURE_NAMES`). Fixed by the model: a model is flown with the set it was trained on."""
+    feature_set: FeatureSet = "basic"
+    """The observation (:data:`FeatureSet`, :func:`feature_names`): ``basic``, the first models'
+    (``weights/level2_ppo.zip`` and its ablation); ``watch``, with the features that let a network without
+    memory watch Level I (:data:`WATCH_FEATURE_NAMES`). Fixed by the model: a model is flown with the set it
+    was trained on. The former numbers 1 and 2 are read as ``basic`` and ``watch``."""
+
+    @field_validator("feature_set", mode="before")
+    @classmethod
+    def _named(cls, value: object) -> object:
+        return FEATURE_SET_NUMBERS.get(value, value) if isinstance(value, int) else value
     action: Literal["velocity", "decision"] = "velocity"
     """The network's action (module docstring): ``velocity``, ``Box(-1, 1, (3,))`` flown as a velocity
     set-point; ``decision``, ``Box(-1, 1, (1,))``, hover at the vantage point until it is positive, then fly
     the rules' cruise to the zone and land (``cruise_*``, ``arrive_tolerance``, ``fix_timeout``; the
     decision period is ``command_hold``). Fixed by the model."""
     clock_feature: bool = True
-    """``feature_set: 2``; False: :data:`CLOCK_FEATURE` is 0.0, in training and at run time, so the network
+    """``watch`` set; False: :data:`CLOCK_FEATURE` is 0.0, in training and at run time, so the network
     cannot time its landing from the episode's start (it keeps ``seen_for_s``, which starts at a confirmed
     sighting). As with ``box_features``, a model is flown with the setting it was trained with."""
 
@@ -468,7 +492,8 @@ class LearnedLander(Lander):
             self._undetected = False
         best = self.boxes[0] if self.boxes else None
         fix_age = None if self.pose.last_fix_time is None else self.time - self.pose.last_fix_time
-        ground = self.ground_distance(best) if best is not None and self.params.feature_set == 2 else None
+        watch = self.params.feature_set == "watch"
+        ground = self.ground_distance(best) if best is not None and watch else None
         est = self.pose
         self.features = self.features_builder.update(
             self.time, est.position, est.velocity, est.yaw, est.height, fix_age, best, ground
@@ -616,7 +641,7 @@ def load_model_policy(
     model = PPO.load(str(path), device="cpu")
     expected = (n_features,)
     if tuple(model.observation_space.shape) != expected:
-        sets = {(len(feature_names(k)),): k for k in (1, 2)}
+        sets = {(len(feature_names(k)),): k for k in ("basic", "watch")}
         got = tuple(model.observation_space.shape)
         hint = f" (feature_set: {sets[got]})" if got in sets else ""
         raise ValueError(

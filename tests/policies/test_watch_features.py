@@ -1,4 +1,4 @@
-"""The learned lander's second feature set (``feature_set: 2``): what lets a network without memory
+"""The learned lander's second feature set (``feature_set: watch``): what lets a network without memory
 watch Level I, the ablation's mask, the input clipping in flight, and the widening of a first-set model."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ STILL = dict(position=np.array([0.5, 1.0, 0.7]), velocity=np.zeros(3), yaw=HEADI
 
 
 def _builder(box_features: bool = True) -> FeatureBuilder:
-    return FeatureBuilder(ZONE, PAD, HEADING, SIZE, 0.5, box_features=box_features, feature_set=2)
+    return FeatureBuilder(ZONE, PAD, HEADING, SIZE, 0.5, box_features=box_features, feature_set="watch")
 
 
 def _box(x: float, y: float) -> tuple[np.ndarray, float]:
@@ -37,13 +37,17 @@ def _box(x: float, y: float) -> tuple[np.ndarray, float]:
 
 
 def test_the_second_set_appends_to_the_first():
-    names = feature_names(2)
-    assert names[: len(FEATURE_NAMES)] == FEATURE_NAMES == feature_names(1)
+    names = feature_names("watch")
+    assert names == feature_names(2)  # the number the set had before it was named
+    assert names[: len(FEATURE_NAMES)] == FEATURE_NAMES == feature_names("basic") == feature_names(1)
     assert names[len(FEATURE_NAMES) :] == (CLOCK_FEATURE, *WATCH_FEATURE_NAMES)
     assert len(set(names)) == len(names)
     with pytest.raises(ValueError, match="feature_set"):
         feature_names(3)
-    assert LearnedLanderParams().feature_set == 1  # the shipped first models keep their observation
+    assert LearnedLanderParams().feature_set == "basic"  # the shipped first models keep their observation
+    assert LearnedLanderParams(feature_set=2).feature_set == "watch"  # agent files of before the names
+    with pytest.raises(ValueError, match="feature_set"):
+        LearnedLanderParams(feature_set="clock")
 
 
 def test_seen_needs_consecutive_samples_with_a_box():
@@ -107,7 +111,7 @@ def test_ablation_zeroes_the_detector_features_and_keeps_the_clock():
 
 def test_without_the_clock_only_the_clock_is_zero():
     clocked = _builder()
-    blind = FeatureBuilder(ZONE, PAD, HEADING, SIZE, 0.5, feature_set=2, clock=False)
+    blind = FeatureBuilder(ZONE, PAD, HEADING, SIZE, 0.5, feature_set="watch", clock=False)
     i = clocked.names.index(CLOCK_FEATURE)
     for k in range(12):
         args = dict(STILL, box=_box(200, 100 + 10 * k) if k > 2 else None, ground_dist=1.0)
@@ -119,7 +123,7 @@ def test_without_the_clock_only_the_clock_is_zero():
     agent = load_agent("level2_ppo_watch")
     params = LearnedLanderParams(**{**agent.params, "clock_feature": False})
     flown = LearnedLander(lander_spec(agent, load_world("paper_lab"), 1 / 48), params, policy=lambda f: f[:3])
-    assert flown.features_builder.clock is False and flown.features_builder.feature_set == 2
+    assert flown.features_builder.clock is False and flown.features_builder.feature_set == "watch"
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +131,8 @@ def lander() -> LearnedLander:
     world = load_world("paper_lab")
     agent = load_agent("level2_ppo")
     spec = lander_spec(agent, world, 1 / 48)
-    return LearnedLander(spec, LearnedLanderParams(feature_set=2), policy=lambda f: np.zeros(3, np.float32))
+    params = LearnedLanderParams(feature_set="watch")
+    return LearnedLander(spec, params, policy=lambda f: np.zeros(3, np.float32))
 
 
 def test_ground_distance_puts_the_box_bottom_on_the_pad(lander):
