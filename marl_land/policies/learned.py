@@ -386,6 +386,7 @@ class LearnedLanderParams(DetectingLanderParams):
     @classmethod
     def _named(cls, value: object) -> object:
         return FEATURE_SET_NUMBERS.get(value, value) if isinstance(value, int) else value
+
     action: Literal["velocity", "decision"] = "velocity"
     """The network's action (module docstring): ``velocity``, ``Box(-1, 1, (3,))`` flown as a velocity
     set-point; ``decision``, ``Box(-1, 1, (1,))``, hover at the vantage point until it is positive, then fly
