@@ -83,9 +83,10 @@ def record(
             if new:
                 stamp = float(o2["image_stamp"][0])
                 cache["dets"] = detector(o2["image"])
-            fixes = pols["level_2"].fixes
+            fixes = pols["level_2"].pose.fixes
             actions = {a: pols[a].act(obs[a]) for a in env.agents}
             lander = pols["level_2"]
+            est = lander.pose
             if new:
                 info = last["level_2"]
                 truth = np.asarray(info["pose"]["position"], dtype=float)
@@ -95,15 +96,15 @@ def record(
                         "t": float(info["time"]),
                         "true_box": info["level_1_bbox"],
                         "dets": [(list(map(float, b)), float(c)) for b, c in cache["dets"]],
-                        "fix": lander.fixes > fixes,
-                        "fix_error": (np.asarray(lander.fix.position) - truth).tolist()
-                        if lander.fixes > fixes
+                        "fix": est.fixes > fixes,
+                        "fix_error": (np.asarray(est.fix.position) - truth).tolist()
+                        if est.fixes > fixes
                         else None,
                         # The fix's heading minus the true one, rad (the fix of this frame, if any).
-                        "fix_yaw_error": wrap_angle(lander.fix.yaw - yaw_of(info["pose"]["quaternion"]))
-                        if lander.fixes > fixes
+                        "fix_yaw_error": wrap_angle(est.fix.yaw - yaw_of(info["pose"]["quaternion"]))
+                        if est.fixes > fixes
                         else None,
-                        "est_error": (lander.position - truth).tolist(),
+                        "est_error": (est.position - truth).tolist(),
                         "height": float(o2["height"][0]),
                         # The true body pose of the frame's control tick (for the fix-visibility fit).
                         "position": truth.tolist(),

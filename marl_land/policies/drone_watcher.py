@@ -25,7 +25,7 @@ from marl_land.detection.yolo_config import CLASS_NAMES
 from marl_land.policies.base import Detection, PerceptionFaults
 
 if TYPE_CHECKING:
-    from marl_land.policies.lander import DetectingLanderParams, LanderSpec
+    from marl_land.policies.lander_spec import DetectingLanderParams, LanderSpec
 
 __all__ = ["DEFAULT_CLASS", "ORACLE_KEY", "ClassifyingDetector", "DetectFn", "DroneWatcher"]
 

@@ -31,7 +31,8 @@ from marl_land.perception.pnp import NO_FIX, Localizer, PoseFix
 from marl_land.policies.flight import RANGE_MAX, TOUCHDOWN_HEIGHT, dead_reckon
 
 if TYPE_CHECKING:
-    from marl_land.policies.lander import LanderParams, LanderSpec, PerceptionFaults
+    from marl_land.policies.base import PerceptionFaults
+    from marl_land.policies.lander_spec import LanderParams, LanderSpec
 
 __all__ = ["PoseEstimator"]
 

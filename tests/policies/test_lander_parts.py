@@ -11,10 +11,11 @@ import pytest
 from marl_land.config import load_agent, load_world
 from marl_land.policies.camera_health import STALE_TIME, CameraHealth
 from marl_land.policies.drone_watcher import DEFAULT_CLASS, DroneWatcher
-from marl_land.policies.flight import RANGE_MAX, Pilot, board_heading
+from marl_land.policies.flight import RANGE_MAX, board_heading
 from marl_land.policies.lander import DetectingLanderParams, LanderParams, Parts
 from marl_land.policies.no_avoidance import NoAvoidanceLander
 from marl_land.policies.paper_lander import PaperLander, PaperLanderParams
+from marl_land.policies.pilot import Pilot
 from marl_land.policies.pose_estimator import PoseEstimator
 from marl_land.policies.registry import lander_spec
 

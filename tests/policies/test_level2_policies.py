@@ -418,15 +418,15 @@ def test_tracking_backs_away_to_see_a_track_lost_on_a_site_at_a_shallower_angle(
     det3.boxes = []
     fly(capped, feed, 2.0)
     assert capped.reacquire_at is not None
-    back = capped.reacquire_at - capped.position[:2]
+    back = capped.reacquire_at - capped.pose.position[:2]
     assert np.linalg.norm(back) == pytest.approx(capped.params.reacquire_max_back, abs=1e-6)
     assert abs(math.atan2(-back[1], -back[0]) - math.atan2(before[1], before[0])) < 0.05
     # Still steeper than reacquire_depression there: it also descends, to the height that gives that view
     # (reacquire_descend; the camera sits camera[2] - height above the body's sensed height).
     low = capped.reacquire_height_at
-    assert low is not None and capped.params.reacquire_min_height <= low < capped.height - 0.05
+    assert low is not None and capped.params.reacquire_min_height <= low < capped.pose.height - 0.05
     view = float(np.linalg.norm(pad[:2] - capped.reacquire_at - offset))
-    seen_at = math.atan2(low + camera[2] - capped.height, view)
+    seen_at = math.atan2(low + camera[2] - capped.pose.height, view)
     assert seen_at == pytest.approx(capped.params.reacquire_depression, abs=0.01)
     actions = fly(capped, feed, 1.0)
     assert any(a[2] < 0 for a in actions)  # the ud stick: down
