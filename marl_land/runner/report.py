@@ -72,7 +72,9 @@ def _mean(values: list[Any]) -> float | None:
     return round(sum(xs) / len(xs), 4) if xs else None
 
 
-def _rate(flags: list[bool]) -> dict[str, Any]:
+def rate_figures(flags: Sequence[bool]) -> dict[str, Any]:
+    """A rate of per-episode flags as the JSON outputs give it: ``rate`` (None for no episode), its Wilson
+    95 % interval ``ci95``, ``k`` of ``n``; rounded to 4 places."""
     k, n = sum(bool(f) for f in flags), len(flags)
     lo, hi = wilson(k, n)
     return {"rate": round(k / n, 4) if n else None, "ci95": [round(lo, 4), round(hi, 4)], "k": k, "n": n}
@@ -93,12 +95,13 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         if not eps:
             out[name] = _unmeasured(lines[0], failed)
             continue
-        success = _rate([e["success"] for e in eps])
-        collision = _rate([e["contact"] for e in eps])
-        premature = _rate([e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps])
-        first = _rate([_level2_first(e) for e in eps])
-        l1 = _rate([e["level1_on_target"] for e in eps])
-        l2 = _rate([e["level2_on_target"] for e in eps])
+        success = rate_figures([e["success"] for e in eps])
+        collision = rate_figures([e["contact"] for e in eps])
+        early = [e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps]
+        premature = rate_figures(early)
+        first = rate_figures([_level2_first(e) for e in eps])
+        l1 = rate_figures([e["level1_on_target"] for e in eps])
+        l2 = rate_figures([e["level2_on_target"] for e in eps])
         det = {k: sum(e["detector"][k] for e in eps) for k in ("frames", "hits", "misses", "false_positives")}
         truth = det["hits"] + det["misses"]
         both = [
@@ -205,7 +208,8 @@ def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
     pairs = {}
     for pair in names:
         got = [e["pairs"][pair] for e in eps]
-        first, contact = _rate([g["lower_first"] for g in got]), _rate([g["contacts"] > 0 for g in got])
+        first = rate_figures([g["lower_first"] for g in got])
+        contact = rate_figures([g["contacts"] > 0 for g in got])
         seps = [g["min_separation_m"] for g in got if g["min_separation_m"] is not None]
         pairs[pair] = {
             "lower_first_rate": first["rate"],
@@ -215,8 +219,8 @@ def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
             "min_separation_m": _mean(seps),
             "min_separation_worst_m": min(seps, default=None),
         }
-    first = _rate([e["lower_first"] for e in eps])
-    on = _rate([e["all_on_target"] for e in eps])
+    first = rate_figures([e["lower_first"] for e in eps])
+    on = rate_figures([e["all_on_target"] for e in eps])
     return {
         "lower_first_rate": first["rate"],
         "lower_first_ci95": first["ci95"],

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from marl_land.runner.report import rate_text, wilson
+from marl_land.runner.report import rate_figures, rate_text
 from marl_land.runner.rundir import is_failed, read_config, read_episodes
 
 __all__ = ["COLUMNS", "FORMATS", "PRESETS", "Column", "Table", "collect", "group", "make_table", "render"]
@@ -42,17 +42,11 @@ class Column:
 
     header: str
     value: Callable[[Rows], Any]
-    """The figure (JSON): a rate's ``{"k", "n", "rate", "low", "high"}``, a count, a mean, or None."""
+    """The figure (JSON): a rate's :func:`~marl_land.runner.report.rate_figures`, a count, a mean, or None."""
     text: Callable[[Rows], str]
     """The figure as the docs print it."""
     numeric: bool = False
     """Right-aligned in Markdown."""
-
-
-def _rate(flags: Sequence[bool]) -> dict[str, Any]:
-    k, n = int(sum(flags)), len(flags)
-    low, high = wilson(k, n)
-    return {"k": k, "n": n, "rate": k / n if n else None, "low": low, "high": high}
 
 
 def _premature(rows: Rows) -> list[bool]:
@@ -103,7 +97,7 @@ def _rate_column(
 
     return Column(
         header,
-        lambda rows: _rate(flags(rows)) if shown(rows) else None,
+        lambda rows: rate_figures(flags(rows)) if shown(rows) else None,
         lambda rows: rate_text(flags(rows)) if shown(rows) else "-",
     )
 
