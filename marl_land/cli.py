@@ -148,7 +148,8 @@ def parse(argv: Sequence[str] | None = None) -> argparse.Namespace:
     head, client = split_command(words)
     args, unknown = parser.parse_known_args(head)
     if not getattr(args, "takes_command", False):
-        return parser.parse_args(words)
+        # Parsed already, unless a `--` or a word argparse must report (its own error) is in the line.
+        return args if client is None and not unknown else parser.parse_args(words)
     if unknown:
         word = unknown[0]
         why = "unknown option" if word.startswith("-") else "unexpected"
