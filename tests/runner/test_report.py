@@ -1,4 +1,4 @@
-"""The rate strings of the README's tables (``marl_land.runner.report.rate_text``)."""
+"""Run reports (``marl_land.runner.report``): the rate strings of the tables and their Wilson intervals."""
 
 from __future__ import annotations
 
