@@ -37,7 +37,7 @@ exclude_patterns = ["_build", "**/__pycache__"]
 
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3
-# Pages include the README's sections, the model cards and benchmarks/README.md, whose headings were
+# Pages include the README's set-up section, the model cards and benchmarks/README.md, whose headings were
 # written for GitHub and may skip a level.
 # "ref.python": a relative reference such as :mod:`.train` that two packages could mean (the first match
 # is linked).

@@ -96,20 +96,48 @@ def test_sensor_filter_reads_the_cell_then_the_run(tmp_path: Path) -> None:
         make_table([ideal], sensors="documented")
 
 
-def test_the_readmes_compare_level2_table_is_the_records(tmp_path: Path) -> None:
-    """Every cell of the README's documented-sensor compare_level2 table is what the record gives."""
+def test_the_docs_compare_level2_table_is_the_records(tmp_path: Path) -> None:
+    """Every cell of the docs' documented-sensor compare_level2 table is what the record gives."""
     table = render(make_table([ROOT / "results" / "compare_level2_v5"]), "markdown")
     ours = {
         row[0]: row
         for row in ([c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()[2:])
     }
-    readme = (ROOT / "README.md").read_text().split("`marl-land table results/compare_level2_v5`")
-    assert len(readme) == 2, "the README names the command of its compare_level2 table"
-    rows = [line for line in readme[1].splitlines() if line.startswith("| `level2_")][:6]
+    page = ROOT / "docs" / "experiments" / "compare-level2.md"
+    text = page.read_text().split("`marl-land table results/compare_level2_v5`")
+    assert len(text) == 2, "the page names the command of its compare_level2 table"
+    rows = [line for line in text[1].splitlines() if line.startswith("| `level2_")][:6]
     assert len(rows) == 6
     for line in rows:
-        cells = [re.sub(r"\*\*", "", c).strip() for c in line.strip("|").split("|")]  # bold is the README's
+        cells = [re.sub(r"\*\*", "", c).strip() for c in line.strip("|").split("|")]  # bold is the page's
         assert cells == ours[cells[0]][: len(cells)], line
+
+
+# The README's headline rows that quote a record's rates: (record, columns preset, column of the rate).
+HEADLINES = {
+    "compare_level2_v5": ("compare", "success"),
+    "compare_level2_v6": ("compare", "success"),
+    "compare_late_v1": ("stress", "L2 down while L1 flew"),
+}
+
+
+@pytest.mark.parametrize("record", sorted(HEADLINES))
+def test_the_readmes_headline_rates_are_the_records(record: str) -> None:
+    """Each "`agent` rate [lo, hi]" of the README's headline row for a record is that record's."""
+    columns, header = HEADLINES[record]
+    lines = render(make_table([ROOT / "results" / record], columns=columns), "markdown").splitlines()
+    names = [c.strip() for c in lines[0].strip("|").split("|")]
+    ours = {
+        row[0].strip("`"): row[names.index(header)]
+        for row in ([c.strip() for c in line.strip("|").split("|")] for line in lines[2:])
+    }
+    readme = (ROOT / "README.md").read_text().splitlines()
+    rows = [line for line in readme if line.startswith("| ") and f"(results/{record}/)" in line]
+    assert len(rows) == 1, f"one headline row links results/{record}/"
+    quoted = re.findall(r"`(level2_\w+)` (\d[\d.]* \[[\d.]+, [\d.]+\])", rows[0])
+    assert len(quoted) >= 3, rows[0]
+    for agent, rate in quoted:
+        assert re.sub(r"\*\*", "", ours[agent]) == rate, (record, agent)
 
 
 def test_cli_prints_the_table_and_one_line_errors(tmp_path: Path) -> None:

@@ -91,7 +91,8 @@ def test_velocity_step_settles_within_documented_tolerance(name, axis):
         t, v, sp = hover_then_step(world, name, axis)
     m = step_metrics(t, v, sp)
     assert sp == pytest.approx(STEP_SIZE)
-    # Documented in bench/control.py and the README: within +-5 % of the set-point within 1.5 s and after.
+    # Documented in bench/control.py and docs/physics.md: within +-5 % of the set-point within 1.5 s
+    # and after.
     assert m["settling_time_s"] < 1.5
     assert m["overshoot_pct"] < 10.0
     assert m["steady_state_error_mps"] < STEP_TOLERANCE * sp

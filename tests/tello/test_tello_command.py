@@ -29,7 +29,8 @@ TELLO_LINE = re.compile(r"^\s*(marl-land tello\b.*)$")
 def _documented_lines() -> list[str]:
     """Every ``marl-land tello ...`` command line in a code block of the README and the docs."""
     lines: list[str] = []
-    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    for page in [p for p in pages if "_build" not in p.parts]:
         inside = False
         for line in page.read_text().splitlines():
             if line.lstrip().startswith("```"):
