@@ -17,8 +17,8 @@ Conventions
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 
@@ -46,6 +46,10 @@ __all__ = [
     "tag_map",
 ]
 
+#: A short vector of numbers (a position, a velocity, an ``rpy``, a quaternion): a sequence of floats or a
+#: 1-D array. The functions that take one read it with ``np.asarray``.
+Vector: TypeAlias = Sequence[float] | np.ndarray
+
 #: Rotation from a ROS-style camera mount frame (x forward, y left, z up) to the OpenCV optical frame
 #: (x right, y down, z forward): ``T_body_camera[:3, :3] = R_body_mount @ MOUNT_TO_OPTICAL``.
 MOUNT_TO_OPTICAL: np.ndarray = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -57,7 +61,7 @@ PAD_TAG_LIFT: float = 5e-4
 
 
 # ----------------------------------------------------------------------------------------- validation
-def _vector(name: str, value: Sequence[float], n: int) -> np.ndarray:
+def _vector(name: str, value: Vector, n: int) -> np.ndarray:
     v = np.asarray(value, dtype=np.float64)
     if v.shape != (n,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{name} must be {n} finite numbers, got {value!r}")
@@ -90,7 +94,7 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
+def rpy_to_matrix(rpy: Vector) -> np.ndarray:
     """Rotation matrix (3x3, frame -> world) of roll, pitch, yaw in radians (extrinsic x-y-z, the
     convention of PyBullet's ``getQuaternionFromEuler``)."""
     r, pch, y = _vector("rpy", rpy, 3)
@@ -122,7 +126,7 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     )
 
 
-def quaternion_to_matrix(q: Sequence[float]) -> np.ndarray:
+def quaternion_to_matrix(q: Vector) -> np.ndarray:
     """Rotation matrix (3x3) of a quaternion ``(x, y, z, w)`` (normalised first; it must be non-zero)."""
     v = _vector("quaternion", q, 4)
     n = float(np.linalg.norm(v))
@@ -148,7 +152,7 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
 
 
 # ----------------------------------------------------------------------------------------- transforms
-def pose(R: np.ndarray, t: Sequence[float]) -> np.ndarray:
+def pose(R: np.ndarray, t: Vector) -> np.ndarray:
     """4x4 homogeneous transform ``T_a_b`` from the rotation ``R`` (3x3, b -> a) and translation ``t``
     (origin of b in a, metres)."""
     T = np.eye(4)
@@ -181,7 +185,7 @@ def tag_corners_local(tag_size: float) -> np.ndarray:
     return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
 
 
-def tag_corners_world(tag_size: float, position: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
+def tag_corners_world(tag_size: float, position: Vector, quaternion: Vector) -> np.ndarray:
     """Corners of the black square in the world frame (ENU, metres), shape (4, 3), in the order of
     :func:`tag_corners_local`.
 
@@ -195,7 +199,7 @@ def tag_corners_world(tag_size: float, position: Sequence[float], quaternion: Se
     return tag_corners_local(tag_size) @ rotation.T + pos
 
 
-def _corners_rpy(tag_size: float, position: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
+def _corners_rpy(tag_size: float, position: Vector, rpy: Vector) -> np.ndarray:
     return tag_corners_local(tag_size) @ rpy_to_matrix(rpy).T + _vector("position", position, 3)
 
 
@@ -343,7 +347,7 @@ def render_K(spec: CameraSpec) -> tuple[np.ndarray, tuple[int, int]]:
 
 
 def tag_edges_in_view(
-    corners: dict[int, np.ndarray],
+    corners: Mapping[int, np.ndarray],
     K: np.ndarray,
     image_size: tuple[int, int],
     T_world_camera: np.ndarray,

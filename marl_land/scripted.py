@@ -11,11 +11,13 @@ import math
 
 import numpy as np
 
+from marl_land.geometry import Vector
+
 
 def waypoint_rc(
-    position: tuple[float, float, float] | np.ndarray,
+    position: Vector,
     yaw: float,
-    target: tuple[float, float, float] | np.ndarray,
+    target: Vector,
     gain: float = 1.2,
     max_rc: float = 0.6,
 ) -> np.ndarray:

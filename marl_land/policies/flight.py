@@ -18,11 +18,11 @@ because it must not call itself landed while still sinking onto the surface.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
-from marl_land.geometry import wrap_angle
+from marl_land.geometry import Vector, wrap_angle
 
 RANGE_MAX = 10.0
 """What the downward range sensor reads with no return, m (``marl_land.sim.world.RANGE_MAX``; the policies
@@ -52,9 +52,7 @@ def resting(height: float, vertical_speed: float) -> bool:
     return height < TOUCHDOWN_HEIGHT and abs(vertical_speed) < TOUCHDOWN_SPEED
 
 
-def inside_area(
-    xy: Sequence[float] | np.ndarray, area: tuple[float, float, float, float] | None
-) -> np.ndarray:
+def inside_area(xy: Vector, area: tuple[float, float, float, float] | None) -> np.ndarray:
     """``xy`` (m, world frame) moved to the nearest point of the geofence ``area`` =
     ``(x_min, x_max, y_min, y_max)`` (unchanged without one)."""
     q = np.asarray(xy, dtype=float)
@@ -82,7 +80,7 @@ def board_heading(tag_map: Mapping[int, np.ndarray]) -> float:
     return math.atan2(-normal[1], -normal[0])
 
 
-def velocity_rc(velocity: Sequence[float], yaw: float, heading: float, heading_gain: float) -> np.ndarray:
+def velocity_rc(velocity: Vector, yaw: float, heading: float, heading_gain: float) -> np.ndarray:
     """The ``rc`` command ``[lr, fb, ud, yaw]`` (clipped to [-1, 1]) for a world velocity, heading held.
 
     :param velocity: ``(vx, vy, vz)`` set-point, world frame (ENU), m/s.

@@ -65,12 +65,13 @@ z forward); boxes ``[x, y, w, h]`` with ``(x, y)`` the centre, image pixels.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
+from marl_land.geometry import Vector
 from marl_land.policies.base import Detection, PerceptionFaults, Report
 from marl_land.policies.camera_health import BLANK_BLOCK, BLANK_SPREAD, MOTION_STICK, STALE_TIME, CameraHealth
 from marl_land.policies.drone_watcher import (
@@ -323,7 +324,7 @@ class Lander:
             self.state = "normal"
         return rc
 
-    def _cruise(self, target: Sequence[float], height: float | None = None) -> np.ndarray | None:
+    def _cruise(self, target: Vector, height: float | None = None) -> np.ndarray | None:
         """:meth:`Pilot.cruise` towards ``target`` (x, y, m) at this tick; None once there."""
         return self.pilot.cruise(target, self.tick, self.time, height)
 

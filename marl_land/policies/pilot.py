@@ -6,11 +6,11 @@ sticks of :mod:`marl_land.policies.flight`. World frame ENU, metres, seconds, ra
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from marl_land.geometry import Vector
 from marl_land.policies.flight import (
     HEIGHT_TOLERANCE,
     RC_SPEED,
@@ -79,9 +79,7 @@ class Pilot:
             vz = max(vz, p.climb_speed)  # above the firmware's take-off threshold until airborne
         return np.array([0.0, 0.0, vz / RC_SPEED, 0.0]), False
 
-    def cruise(
-        self, target: Sequence[float], tick: int, t: float, height: float | None = None
-    ) -> np.ndarray | None:
+    def cruise(self, target: Vector, tick: int, t: float, height: float | None = None) -> np.ndarray | None:
         """The held velocity command towards ``target`` (x, y, m), or None once within
         ``arrive_tolerance``.
 

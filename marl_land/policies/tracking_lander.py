@@ -83,13 +83,12 @@ Pixel parameters are given at 720 px image height (like the paper's sigma) and s
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Annotated, Any
 
 import numpy as np
 from pydantic import Field
 
-from marl_land.geometry import wrap_angle
+from marl_land.geometry import Vector, wrap_angle
 from marl_land.perception.tracking import ConstantVelocityKF, Track
 from marl_land.policies.flight import inside_area
 from marl_land.policies.lander import (
@@ -595,7 +594,7 @@ class TrackingLander(AvoidingLander):
         offset = wrap_angle(base - sides[0] * p.turn_step - self.heading)
         self.look_heading = self.heading + float(np.clip(offset, -p.max_turn, p.max_turn))
 
-    def _follow_up(self, site: Sequence[float]) -> None:
+    def _follow_up(self, site: Vector) -> None:
         """After a track is lost low near ``site`` (world x, y, m; its drone was landing there): where to
         look at the site from (``reacquire``), keeping the bearing, so the site stays in the horizontal
         field of view facing the board.

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from marl_land.geometry import wrap_angle
+from marl_land.geometry import Vector, wrap_angle
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 
@@ -102,7 +102,7 @@ class VelocityController:
         self.yaw_setpoint = yaw
         self.last_velocity_setpoint = (0.0, 0.0, 0.0)
 
-    def velocity_setpoint(self, rc: Sequence[float], yaw: float) -> tuple[tuple[float, float, float], float]:
+    def velocity_setpoint(self, rc: Vector, yaw: float) -> tuple[tuple[float, float, float], float]:
         """World-frame velocity set-point (m/s) and yaw-rate set-point (rad/s, ENU) for an ``rc`` command."""
         af = self.airframe
         lr, fb, ud, yaw_cmd = _clamp(rc[0], 1.0), _clamp(rc[1], 1.0), _clamp(rc[2], 1.0), _clamp(rc[3], 1.0)
@@ -114,7 +114,7 @@ class VelocityController:
 
     def compute(
         self,
-        rc: Sequence[float],
+        rc: Vector,
         position: Sequence[float],
         rotation: Sequence[float],
         velocity: Sequence[float],
@@ -191,7 +191,7 @@ class VelocityController:
 
     def _position_hold(
         self,
-        rc: Sequence[float],
+        rc: Vector,
         position: Sequence[float],
         velocity: tuple[float, float, float],
         v_sp: tuple[float, float, float],

@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 import pybullet as p
 
+from marl_land.geometry import Vector
 from marl_land.sim import aero
 from marl_land.sim.airframe import ROTOR_SPIN, Airframe
 from marl_land.sim.control import ControllerGains, VelocityController
@@ -132,7 +133,7 @@ class Quadrotor:
     # ------------------------------------------------------------------------------------- firmware
     def control(
         self,
-        rc: Sequence[float],
+        rc: Vector,
         bottom_clearance: float,
         dt: float,
         position_error: Sequence[float] = (0.0, 0.0, 0.0),
