@@ -45,7 +45,7 @@ def _where(mark: Any) -> str:
 def _check_events(text: str, source: str) -> None:
     """Walk the event stream once: depth, scalar sizes and the expanded node count (module docstring)."""
     depth = 0
-    expanded: dict[str, int] = {}  # anchor -> nodes of its subtree, aliases expanded
+    expanded: dict[str | None, int] = {}  # anchor -> nodes of its subtree, aliases expanded
     # One frame per open collection: [anchor, nodes so far]; the document itself is the bottom frame.
     frames: list[list[Any]] = [[None, 0]]
     total = 0

@@ -158,11 +158,11 @@ class ExperimentSpec(_Spec):
                 drone, _ = _role_param(key)
                 if drone not in world.drones:
                     raise ValueError(f"{what}: {key!r}: no drone {drone!r} in world {world.name}")
-        for what, keys in (
+        for what, by_drone in (
             ("scenario.start_jitter", self.scenario.start_jitter),
             ("scenario.camera_rate_hz", self.scenario.camera_rate_hz),
         ):
-            for drone in keys:
+            for drone in by_drone:
                 if drone not in world.drones:
                     raise ValueError(f"{what}: no drone {drone!r} in world {world.name}")
         for name, fault in self.scenario.faults.items():

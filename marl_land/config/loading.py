@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypeVar
 
 from pydantic import BaseModel, ValidationError
 
@@ -10,6 +11,8 @@ from marl_land import assets
 from marl_land.config.agent import AgentSpec
 from marl_land.config.world import WorldSpec
 from marl_land.yaml_io import load_yaml
+
+_Params = TypeVar("_Params", bound=BaseModel)
 
 
 def format_error(source: str, err: ValidationError, prefix: str = "") -> str:
@@ -100,7 +103,7 @@ def load_agent(name_or_path: str | Path) -> AgentSpec:
         raise ValueError(format_error(str(path), err)) from None
 
 
-def validate_params(model: type[BaseModel], agent: AgentSpec) -> BaseModel:
+def validate_params(model: type[_Params], agent: AgentSpec) -> _Params:
     """Validate an agent's ``params`` with a policy's parameter model; errors name the file and field."""
     try:
         return model.model_validate(agent.params)

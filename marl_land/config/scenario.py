@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, ClassVar, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 
@@ -186,7 +186,8 @@ NO_FAULT = "none"
 """The sweep value of ``scenario.faults`` that flies a cell without any of the scenario's faults."""
 SENSORS_SWEEP = "scenario.sensors"
 """The sweep key that flies each cell with one sensor setting (``world``, ``ideal``, ``documented``)."""
-SENSOR_SETTINGS = ("world", "ideal", "documented")
+SensorSetting = Literal["world", "ideal", "documented"]
+SENSOR_SETTINGS: tuple[SensorSetting, ...] = get_args(SensorSetting)
 
 
 class ScenarioSpec(_Range):
@@ -210,7 +211,7 @@ class ScenarioSpec(_Range):
     """Drone name -> override of its camera's frame rate, Hz."""
     occluder: OccluderSpec | None = None
     """A pillar in front of the tag board, drawn per episode (:class:`OccluderSpec`); ``None``: none."""
-    sensors: Literal[SENSOR_SETTINGS] = "world"
+    sensors: SensorSetting = "world"
     """Sensor errors of every drone: ``world`` as each drone's ``sensors`` says, ``ideal`` none,
     ``documented`` every model of its airframe at the documented values (:meth:`SensorsSpec.documented`).
     An experiment may sweep it (``scenario.sensors: [ideal, documented]``)."""

@@ -193,7 +193,8 @@ class WorldSpec(_Spec):
             raise ValueError(f"tag ids must be unique (pad tags included); repeated: {dup}")
         given = [d.priority for d in self.drones.values()]
         if any(g is not None for g in given) and (
-            any(g is None for g in given) or any(b <= a for a, b in zip(given, given[1:], strict=False))
+            any(g is None for g in given)
+            or any(b <= a for a, b in zip(given, given[1:], strict=False) if a is not None and b is not None)
         ):
             raise ValueError(
                 "drones: priorities must be given for every drone or none, and increase down the list "

@@ -5,9 +5,14 @@ Boxes everywhere are ``[x, y, w, h]`` with ``(x, y)`` the centre, in pixels, ima
 :mod:`marl_land.policies` or PyBullet: a detector sees only images.
 """
 
+from typing import TYPE_CHECKING
+
 from marl_land.detection.boxes import box_area, box_iou, clip_to_image, xywh_to_xyxy, xyxy_to_xywh
 from marl_land.detection.metrics import average_precision, map50, map50_95, pr_curve, precision_recall_at
 from marl_land.detection.nms import nms
+
+if TYPE_CHECKING:  # imported on first use at run time (__getattr__)
+    from marl_land.detection.detector import Detector
 
 __all__ = [
     "Detector",

@@ -368,6 +368,7 @@ class _Renderer:
             image, seg = camera.render_with_mask(T_body, lighting)
             n_px, found = self._visible(seg, self.level1)
             if tello:
+                assert self.tello is not None  # tello is drawn only when the Tello was loaded
                 tello_visible, tello_found = self._visible(seg, self.tello)
                 if tello_found is None:
                     continue
@@ -557,6 +558,7 @@ class _Renderer:
     def _pad_top(self) -> np.ndarray:
         """The centre of the top of Level I's pad, world frame, m."""
         pad = self.world.spec.site("level_1")
+        assert pad.kind == "pad"
         return np.array([pad.position[0], pad.position[1], pad.position[2] + pad.thickness])
 
     def _mission_pose(self, rng: np.random.Generator) -> tuple[np.ndarray, float]:
@@ -564,6 +566,7 @@ class _Renderer:
         Level II sees it while waiting; returns the camera's body pose and the distance, m."""
         c = self.world.client
         pad = self.world.spec.site("level_1")
+        assert pad.kind == "pad"
         xy = np.asarray(pad.position[:2]) + np.clip(rng.normal(0.0, 0.12, 2), -0.3, 0.3)
         if rng.uniform() < 0.4:  # resting on the pad, motors off
             z, tilt = pad.position[2] + pad.thickness + self.bottom, 0.0
@@ -711,7 +714,8 @@ def generate(
 
 
 def _write_coco(path: Path, samples: list[dict[str, Any]], cfg: DatasetConfig) -> None:
-    images, annotations = [], []
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
     for s in samples:
         images.append(
             {"id": s["index"], "file_name": s["file"], "width": s["width"], "height": s["height"],

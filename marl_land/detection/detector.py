@@ -100,6 +100,7 @@ def file_sha256(path: Path) -> str:
 
 def config_to_json(config: YoloV4TinyConfig) -> str:
     """What the ONNX metadata keeps of a network configuration (enough to decode its outputs)."""
+    assert config.anchors is not None  # __post_init__ sets them
     return json.dumps(
         {
             "num_classes": config.num_classes,
@@ -218,7 +219,7 @@ class Detector:
         backend: BackendChoice = "auto",
         input_size: int | None = None,
         threads: int | None = None,
-        **kwargs: float,
+        **kwargs: Any,
     ) -> Detector:
         """Load a training checkpoint (``best.pt`` / ``last.pt``) or the shipped weights.
 
@@ -286,7 +287,7 @@ class Detector:
 
     @classmethod
     def _auto_onnx(
-        cls, file: Path, explicit: bool, input_size: int | None, threads: int | None, **kwargs: float
+        cls, file: Path, explicit: bool, input_size: int | None, threads: int | None, **kwargs: Any
     ) -> Detector | None:
         """``backend="auto"``: the ONNX Runtime detector of checkpoint ``file`` if usable, else None."""
         if not (_has_onnxruntime() and file.is_file() and file.with_suffix(".onnx").is_file()):
@@ -334,7 +335,7 @@ class Detector:
         return model, config
 
     @classmethod
-    def _load_onnx(cls, file: Path, explicit: bool, threads: int | None, **kwargs: float) -> Detector:
+    def _load_onnx(cls, file: Path, explicit: bool, threads: int | None, **kwargs: Any) -> Detector:
         if file.suffix == ".onnx":
             onnx_file, weights = file, file.with_suffix(".pt")
             check = weights.is_file()  # a bare .onnx (deployment without the checkpoint) is trusted
@@ -416,6 +417,7 @@ class Detector:
 
         from marl_land.detection.yolo import decode
 
+        assert not isinstance(self.model, OnnxForward)  # the torch backend's
         with torch.no_grad():
             det = decode(self.model(torch.from_numpy(x)), self.config)[0]
             best = det[:, 5:].max(1)
@@ -485,5 +487,5 @@ def _config_from(mc: dict[str, Any], anchors: Any, file: Path) -> YoloV4TinyConf
         num_classes=int(mc["num_classes"]),
         input_size=int(mc["input_size"]),
         width=float(mc["width"]),
-        anchors=tuple(tuple(float(v) for v in a) for a in anchors),
+        anchors=tuple((float(w), float(h)) for w, h in anchors),
     )

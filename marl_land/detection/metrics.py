@@ -176,7 +176,7 @@ def pr_curve(
 def average_precision(
     detections_per_image: Detections,
     ground_truth_per_image: GroundTruth,
-    iou_threshold: float | Sequence[float] = 0.5,
+    iou_threshold: float | Sequence[float] | NDArray[np.float64] = 0.5,
     max_detections: int | None = None,
 ) -> float:
     """COCO 101-point interpolated AP for one class, averaged over ``iou_threshold`` if it is a sequence.

@@ -250,6 +250,8 @@ def kmeans_from_labels(ds: YoloDataset, seed: int = 0) -> list[list[float]] | No
     split holds fewer than six boxes.
     """
     first = cv2.imread(str(ds.images[0]), cv2.IMREAD_COLOR)
+    if first is None:
+        raise OSError(f"cannot read {ds.images[0]}")
     h, w = first.shape[:2]
     ratio = min(ds.size / w, ds.size / h)
     wh = [ds.labels_pixels(i, (w, h))[:, 3:5] * ratio for i in range(len(ds))]
@@ -343,7 +345,8 @@ class ModelEMA:
 
 def _optimizer(model: nn.Module, cfg: DetectorTrainConfig) -> torch.optim.Optimizer:
     """AdamW; weight decay on conv weights only (not on BN parameters or biases)."""
-    decay, no_decay = [], []
+    decay: list[nn.Parameter] = []
+    no_decay: list[nn.Parameter] = []
     for module in model.modules():
         for name, p in module.named_parameters(recurse=False):
             (decay if isinstance(module, nn.Conv2d) and name == "weight" else no_decay).append(p)
@@ -497,6 +500,7 @@ def train(
         width=cfg.width,
         anchors=None if anchors is None else tuple(tuple(a) for a in anchors),
     )
+    assert model_cfg.anchors is not None  # __post_init__ sets them
     anchors = [list(a) for a in model_cfg.anchors]
     torch.manual_seed(cfg.seed)
     model = YoloV4Tiny(model_cfg).to(device)

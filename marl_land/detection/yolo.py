@@ -51,16 +51,16 @@ class CspTinyBlock(nn.Module):
 
     def __init__(self, c_in: int, c: int) -> None:
         super().__init__()
-        self.half = c // 2
+        self.split = c // 2  # not `half`: that would hide nn.Module.half()
         self.conv1 = ConvBnAct(c_in, c, 3)
-        self.conv2 = ConvBnAct(self.half, self.half, 3)
-        self.conv3 = ConvBnAct(self.half, self.half, 3)
+        self.conv2 = ConvBnAct(self.split, self.split, 3)
+        self.conv3 = ConvBnAct(self.split, self.split, 3)
         self.conv4 = ConvBnAct(c, c, 1)
         self.pool = nn.MaxPool2d(2, 2)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         a = self.conv1(x)
-        b1 = self.conv2(a[:, self.half :])  # [route] groups=2 group_id=1: the second half of the channels
+        b1 = self.conv2(a[:, self.split :])  # [route] groups=2 group_id=1: the second half of the channels
         b2 = self.conv3(b1)
         c = self.conv4(torch.cat([b2, b1], 1))  # [route] layers=-1,-2
         return self.pool(torch.cat([a, c], 1)), c  # [route] layers=-6,-1, then [maxpool]
@@ -365,16 +365,16 @@ class YoloLoss(nn.Module):
             ti, ai = assigned[:, mask].nonzero(as_tuple=True)  # target index, anchor slot on this head
             if len(ti):
                 t = all_t[ti]
-                b = t[:, 0].long()
+                bi = t[:, 0].long()
                 _, cell = encode(t[:, 2:6], level_anchors[ai], stride, cfg.scale_x_y, grid_hw=(h, w))
                 gi, gj = cell[:, 0], cell[:, 1]
-                pp = p[b, ai, gj, gi]  # (n, 5 + C)
+                pp = p[bi, ai, gj, gi]  # (n, 5 + C)
                 pbox = decode_boxes(pp[:, :4], cell.to(ref.dtype), level_anchors[ai], stride, cfg.scale_x_y)
                 box_loss = box_loss + (1.0 - ciou(pbox, t[:, 2:6])).sum()
                 cls_t = F.one_hot(t[:, 1].long(), cfg.num_classes).to(ref.dtype)
                 cls_loss = cls_loss + F.binary_cross_entropy_with_logits(pp[:, 5:], cls_t, reduction="sum")
-                obj_target[b, ai, gj, gi] = 1.0
-                obj_weight[b, ai, gj, gi] = 1.0
+                obj_target[bi, ai, gj, gi] = 1.0
+                obj_weight[bi, ai, gj, gi] = 1.0
                 positives += len(ti)
             obj_loss = obj_loss + F.binary_cross_entropy_with_logits(
                 p[..., 4], obj_target, weight=obj_weight, reduction="sum"

@@ -81,10 +81,11 @@ class YoloV4TinyConfig:
             raise ValueError(f"width must be > 0, got {self.width}")
         if self.anchors is None:
             k = self.input_size / 416.0
-            object.__setattr__(self, "anchors", tuple((w * k, h * k) for w, h in DARKNET_ANCHORS_416))
+            anchors = tuple((w * k, h * k) for w, h in DARKNET_ANCHORS_416)
         else:
-            object.__setattr__(self, "anchors", tuple((float(w), float(h)) for w, h in self.anchors))
-        if len(self.anchors) != 6 or any(w <= 0 or h <= 0 for w, h in self.anchors):
+            anchors = tuple((float(w), float(h)) for w, h in self.anchors)
+        object.__setattr__(self, "anchors", anchors)
+        if len(anchors) != 6 or any(w <= 0 or h <= 0 for w, h in anchors):
             raise ValueError("anchors must be six positive (w, h) pairs")
         if len(self.masks) != 2 or sorted(i for m in self.masks for i in m) != list(range(6)):
             raise ValueError("masks must split anchors 0..5 between the two heads")
