@@ -67,7 +67,7 @@ def run(
     if isinstance(n_views, bool) or not isinstance(n_views, int) or n_views < 1:
         raise ValueError(f"n_views must be a positive integer, got {n_views!r}")
     board = Checkerboard()
-    cam_spec = spec.drones[camera].camera  # type: ignore[index]
+    cam_spec = spec.drones[camera].camera
     images, K_true, image_size = render_calibration_views(spec, camera, n_views, seed, board=board)
     (w, h), (nw, nh) = image_size, cam_spec.resolution
     notes = (

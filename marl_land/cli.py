@@ -62,7 +62,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(f"demo flight: {summary['sim_time_s']} s simulated; outputs in {out}")
-        for ev in summary["events"]:  # type: ignore[union-attr]
+        for ev in summary["events"]:
             print("  " + ", ".join(f"{k}={v}" for k, v in ev.items()))
         print(f"  plot: {out / 'flight.png'}")
     return 0

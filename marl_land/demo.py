@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,9 +104,12 @@ def plot(log: dict[str, np.ndarray], world: World, path: Path) -> None:
     spec = world.spec
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     ax = axes[0]
-    (px, py, _), (sx, sy) = spec.site("level_1").position, spec.site("level_1").size
+    pad = spec.site("level_1")
+    assert pad.kind == "pad"
+    (px, py, _), (sx, sy) = pad.position, pad.size
     ax.add_patch(Rectangle((px - sx / 2, py - sy / 2), sx, sy, fc="0.85", ec="k", label="pad (tag 6)"))
     zone = spec.site("level_2")
+    assert zone.kind == "zone"
     ax.add_patch(Circle(zone.position[:2], zone.radius, fc="#8fb3e6", ec="b", label="zone"))
     tag_x = [t.position[0] for t in spec.tags]
     tag_y = [t.position[1] for t in spec.tags]
@@ -159,7 +163,7 @@ def views(world: World, path: Path) -> None:
 
 def run_demo(
     out_dir: Path, world_name: str = "paper_lab", seed: int = 0, snapshot_time: float = 6.5
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """Fly, write the outputs into ``out_dir``, return a summary. Files already there are kept."""
     import imageio.v3 as iio
 
@@ -170,7 +174,8 @@ def run_demo(
             iio.imwrite(out_dir / f"camera_{name}_start.png", world.render_camera(name))
         log = fly(world, snapshot_time=snapshot_time, on_snapshot=lambda w: views(w, out_dir / "views.png"))
         iio.imwrite(out_dir / "overview_end.png", world.render_overview())
-        np.savez_compressed(out_dir / "trajectory.npz", **{k.replace("/", "__"): v for k, v in log.items()})
+        # numpy's stub: mypy matches the **mapping against allow_pickle: bool too.
+        np.savez_compressed(out_dir / "trajectory.npz", **{k.replace("/", "__"): v for k, v in log.items()})  # type: ignore[arg-type]
         plot(log, world, out_dir / "flight.png")
         return {
             "out_dir": str(out_dir),

@@ -45,7 +45,8 @@ class SingleAgentLandingEnv(gym.Env):
         self.render_mode = env_kwargs.get("render_mode")
         if self.render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {self.render_mode!r}")
-        probe = LandingEnv(**{**env_kwargs, "render_mode": None})
+        probe_kwargs: dict[str, Any] = {**env_kwargs, "render_mode": None}
+        probe = LandingEnv(**probe_kwargs)
         world = probe.world_spec
         if role not in world.drones:
             probe.close()

@@ -644,8 +644,10 @@ class EmulatedLandingEnv(gym.Env):
             level1_stress = Level1Stress.model_validate(level1_stress)
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)
         n = len(self.lander.features_builder.names)  # the agent's feature_set
-        self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (n,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (action_dim(params.action),), np.float32)
+        self.observation_space: gym.spaces.Box = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, (n,), np.float32)
+        self.action_space: gym.spaces.Box = gym.spaces.Box(
+            -1.0, 1.0, (action_dim(params.action),), np.float32
+        )
         self._obs: dict[str, dict[str, np.ndarray]] | None = None
         self._info: dict[str, dict[str, Any]] = {}
         self._ep = _Episode()
@@ -764,6 +766,7 @@ class EmulatedLandingEnv(gym.Env):
 def pad_top_corners(world: WorldSpec) -> np.ndarray:
     """Level I's pad top's four corners, (4, 3) world frame, m."""
     pad = world.site("level_1")
+    assert pad.kind == "pad"
     (pw, pl), z = pad.size, pad.position[2] + pad.thickness
     c, s = math.cos(pad.yaw), math.sin(pad.yaw)
     return np.array(

@@ -52,6 +52,7 @@ def record(
     from marl_land.config import load_agent, load_experiment
     from marl_land.detection import Detector
     from marl_land.envs.landing import LandingEnv
+    from marl_land.policies.lander import Lander
     from marl_land.policies.registry import build_policy
     from marl_land.runner.experiment import resolve
 
@@ -67,9 +68,11 @@ def record(
     rows: list[dict] = []
     for i in range(episodes):
         pols = {r: build_policy(a, world, control_dt) for r, a in agents.items()}
+        lander = pols["level_2"]
+        assert isinstance(lander, Lander) and lander.watcher is not None  # the records read its parts
         cache: dict[str, Any] = {"dets": []}
         # The lander reuses the detections computed below for this frame (the detector runs once a frame).
-        pols["level_2"].watcher.detector = functools.partial(_cached, cache)
+        lander.watcher.detector = functools.partial(_cached, cache)
         env = LandingEnv(world=world, scenario=spec.scenario, max_cycles=round(max_time / control_dt))
         obs, infos = env.reset(seed=seed + i)
         for pol in pols.values():
@@ -83,9 +86,8 @@ def record(
             if new:
                 stamp = float(o2["image_stamp"][0])
                 cache["dets"] = detector(o2["image"])
-            fixes = pols["level_2"].pose.fixes
+            fixes = lander.pose.fixes
             actions = {a: pols[a].act(obs[a]) for a in env.agents}
-            lander = pols["level_2"]
             est = lander.pose
             if new:
                 info = last["level_2"]
@@ -331,6 +333,7 @@ def box_model_offsets(seconds: float = 20.0, seed: int = 0) -> dict[str, Any]:
         _, _, _, _, new = env.step(actions)
         info.update(new)
         if k % 4 == 0:
+            assert env.sim is not None  # after reset
             mask, proj = info["level_2"]["level_1_bbox"], projected_box(env.sim, "level_2", "level_1")
             if mask is not None and proj is not None:
                 rows.append([*mask, *proj])
@@ -446,7 +449,7 @@ def main(argv: list[str] | None = None) -> None:
         from marl_land.config import load_experiment, load_world
 
         camera = load_world(load_experiment(args.experiment)[0].world).drones["level_2"].camera
-        out = summarise(rows, tuple(camera.render_resolution or camera.resolution))
+        out = summarise(rows, camera.render_resolution or camera.resolution)
     print(json.dumps(out, indent=None if args.json else 2))
 
 

@@ -57,6 +57,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from marl_land import assets
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
+
     from marl_land.config import AgentSpec, ScenarioSpec
 
 __all__ = [
@@ -344,12 +349,13 @@ def make_vec_env(
             self._pending = seed
             return [None if seed is None else seed + i for i in range(self.num_envs)]
 
-        def reset(self) -> np.ndarray:
+        def reset(self) -> VecEnvObs:
             seed, self._pending = self._pending, None
             if seed is None:
                 return self.venv.reset()
             # SuperSuit's reset(seed) would call its failing seed(): seed the vector env it wraps.
-            obs, self.venv.reset_infos = self.venv.venv.reset(seed=seed)
+            # (SB3 types self.venv as a VecEnv; here it is SuperSuit's wrapper of a Gymnasium vector env.)
+            obs, self.venv.reset_infos = self.venv.venv.reset(seed=seed)  # type: ignore[attr-defined]
             return obs
 
         def step_wait(self) -> Any:
@@ -407,7 +413,7 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
         vec_name = f"supersuit ({type(venv.venv.venv.venv).__name__})"
     else:
         # The first-reset seeds here are replaced by PPO(seed=...)'s VecEnv.seed: env i starts at seed + i.
-        factories = [
+        factories: list[Callable[[], gym.Env]] = [
             functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, **env_kw)
             for i in range(config.n_envs)
         ]
@@ -675,7 +681,8 @@ def evaluate(
             obs, _ = env.reset(seed=seed + i)
             # deterministic: false: the action draws of episode i come from seed + i (it repeats).
             draw.bit_generator.state = np.random.default_rng(seed + i).bit_generator.state
-            ret, done, info = 0.0, False, {}
+            ret, done = 0.0, False
+            info: dict[str, Any] = {}
             while not done:
                 obs, r, term, trunc, info = env.step(decide(obs))
                 ret += r

@@ -108,7 +108,7 @@ def run(
     else:
         images = _rendered_frames(world, min(n_images, 8))
         source = f"rendered: {len(images)} Level II views of {world} with Level I in view"
-    detectors: dict[str, Detector] = {}
+    detectors: dict[Backend, Detector] = {}
     result: dict[str, Any] = {
         "frames": source,
         "frame_size": f"{images[0].shape[1]}x{images[0].shape[0]}",

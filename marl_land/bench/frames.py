@@ -95,7 +95,7 @@ def record(
                 counts[drone] = counts.get(drone, 0) + len(images)
             target = out / f"{episode_stem(variant.name, index)}{FRAMES_SUFFIX}"
             tmp = target.with_name(target.name + ".tmp.npz")
-            np.savez_compressed(tmp, **arrays)
+            np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]  # the **mapping meets allow_pickle: bool
             tmp.replace(target)
             total_bytes += target.stat().st_size
             if progress:

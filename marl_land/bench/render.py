@@ -11,6 +11,7 @@ and 960x720). Medians of ``frames`` frames after one warm-up frame, all renderer
 
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -66,12 +67,12 @@ def renderer_costs(world_name: str, renderer: str, frames: int = 20) -> dict[str
             ri = cam.render_intrinsics
             out["render_size"][name] = [ri.width, ri.height]
             out["nominal_size"][name] = list(spec.resolution)
-            out["render_ms"][name] = _time_ms(lambda c=cam, T=T, light=light: c.render(T, light), frames)
+            out["render_ms"][name] = _time_ms(functools.partial(cam.render, T, light), frames)
             out["render_ms_with_mask"][name] = _time_ms(
-                lambda c=cam, T=T, light=light: c.render_with_mask(T, light), frames
+                functools.partial(cam.render_with_mask, T, light), frames
             )
             out["render_ms_nominal"][name] = _time_ms(
-                lambda c=nominal, T=T, light=light: c.render(T, light), max(3, frames // 2)
+                functools.partial(nominal.render, T, light), max(3, frames // 2)
             )
     return out
 

@@ -87,7 +87,7 @@ import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as p
@@ -95,6 +95,9 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
+
+if TYPE_CHECKING:
+    from pydantic import BaseModel
 
 from marl_land.config import (
     RewardSpec,
@@ -116,7 +119,7 @@ FLOWN_CLEARANCE = 0.1
 """A drone has flown (and can then land) once its height sensor read more than this while flying, m."""
 
 
-def _spec(value: object, model: type, what: str) -> Any:
+def _spec(value: object, model: type[BaseModel], what: str) -> Any:
     if value is None:
         return model()
     if isinstance(value, model):
@@ -320,9 +323,11 @@ class LandingEnv(ParallelEnv, EzPickle):
         assert self.sim is not None
         site = self.episode_world.site(name)
         top = site.thickness if site.kind == "pad" else 0.0
-        site = site.position
+        centre = site.position
         x, y, z = self.sim.drones[name].position
-        return math.dist((x, y, z - self.sim.drones[name].airframe.bottom), (site[0], site[1], site[2] + top))
+        return math.dist(
+            (x, y, z - self.sim.drones[name].airframe.bottom), (centre[0], centre[1], centre[2] + top)
+        )
 
     def _out_of_bounds(self, name: str) -> bool:
         assert self.sim is not None
@@ -409,7 +414,7 @@ class LandingEnv(ParallelEnv, EzPickle):
             box: Box | None = boxes[self._first]
             info["level_1_bbox"] = None if box is None else list(box)
         if name == self.possible_agents[-1] and (
-            not self.sim.time or name not in self.agents or self._ending(name)
+            not sim.time or name not in self.agents or self._ending(name)
         ):
             info["scenario"] = copy.deepcopy(self.drawn)  # at reset and at the episode's end only
         return info

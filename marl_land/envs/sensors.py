@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pybullet as p
@@ -139,7 +139,8 @@ class Sensors:
         self.faults = list(faults or [])
         spec = world.spec.drones[name]
         self.period = 1.0 / spec.camera.rate_hz
-        space = observation_space(world, name)["image"]
+        # gymnasium's Dict types its items as plain Spaces; the image's is a Box.
+        space = cast(spaces.Box, observation_space(world, name)["image"])
         self._black = np.zeros(space.shape, np.uint8)
         models = spec.sensors
         # One stream per model, spawned from the world's seed only for the models a drone has.

@@ -90,7 +90,7 @@ _PUPIL_DEL = getattr(
     pupil_apriltags.Detector.__del__, "_marl_land_original", pupil_apriltags.Detector.__del__
 )
 _pupil_del_families_last._marl_land_original = _PUPIL_DEL  # type: ignore[attr-defined]
-pupil_apriltags.Detector.__del__ = _pupil_del_families_last  # type: ignore[method-assign]
+pupil_apriltags.Detector.__del__ = _pupil_del_families_last
 
 # The black square in tag units, documented order: the tag centre is the image of (0, 0) through the
 # homography from it, i.e. where the diagonals cross (as pupil-apriltags reports its centres).

@@ -356,7 +356,8 @@ def calibrate(
 
     def solve(ids: list[int]) -> tuple:
         enough(len(ids))
-        return cv2.calibrateCameraExtended(
+        # OpenCV takes None for the initial cameraMatrix and distCoeffs; its stubs do not allow it.
+        return cv2.calibrateCameraExtended(  # type: ignore[call-overload]
             [obj.astype(np.float32)] * len(ids),
             [found[i] for i in ids],
             (width, height),

@@ -55,7 +55,8 @@ class PerceptionFaults:
                         rng.uniform(0.4, 1.0, n),  # box height / box width
                     ]
                 )
-                conf = rng.uniform(*f["confidence"], n)
+                c_lo, c_hi = f["confidence"]
+                conf = rng.uniform(c_lo, c_hi, n)
                 self._false[f["name"]] = (boxes, conf, rng)
 
     def _acting(self, t: float, kind: str) -> list[dict[str, Any]]:

@@ -267,7 +267,7 @@ class Localizer:
             return PoseFix.failure(
                 f"solvePnP failed: {str(exc).strip().splitlines()[-1]}", len(img), len(ids)
             )
-        if rvec is None:
+        if rvec is None or tvec is None:  # both or neither
             return PoseFix.failure(method, len(img), len(ids))
         proj, _ = cv2.projectPoints(obj[inliers], rvec, tvec, self.K, self.dist)
         rmse = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img[inliers]) ** 2, axis=1))))

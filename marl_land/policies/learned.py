@@ -180,13 +180,13 @@ FEATURE_SET_NUMBERS: dict[int, str] = {1: "basic", 2: "watch"}
 """The numbers the feature sets had before they were named (agent files and training configs of then)."""
 
 
-def feature_set_name(feature_set: object) -> str:
+def feature_set_name(feature_set: object) -> FeatureSet:
     """``feature_set`` as its name (``basic`` / ``watch``; the former numbers 1 / 2 are read as those)."""
     if isinstance(feature_set, int) and not isinstance(feature_set, bool):
         feature_set = FEATURE_SET_NUMBERS.get(feature_set, feature_set)
     if feature_set not in ("basic", "watch"):
         raise ValueError(f"feature_set: expected basic or watch (or 1 / 2), got {feature_set!r}")
-    return str(feature_set)
+    return "basic" if feature_set == "basic" else "watch"
 
 
 def feature_names(feature_set: FeatureSet | int = "basic") -> tuple[str, ...]:
@@ -249,7 +249,8 @@ class FeatureBuilder:
         self._track_len = 0  # samples in that run
         self._rest_since: float | None = None  # first sample of the current run on the pad
         self._last_box_at: float | None = None  # the latest sample with a box
-        self._jump_max, self._jump_at = 0.0, None  # largest displacement since seen (/ height), its time
+        self._jump_max = 0.0  # largest displacement since seen (/ height)
+        self._jump_at: float | None = None  # its time
         self._ground = GROUND_CAP  # the latest sample's ground distance
 
     def sample_due(self, t: float) -> bool:
@@ -313,7 +314,7 @@ class FeatureBuilder:
             else:
                 f += [*((a - b) / self.height), 1.0]
         seen = self.seen_at is not None
-        f += [float(seen), min(t - self.seen_at, TIME_CAP) if seen else 0.0]
+        f += [float(seen), min(t - self.seen_at, TIME_CAP) if self.seen_at is not None else 0.0]
         if watch:
             f += [t / 10.0 if self.clock else 0.0, *self._watch_features(t)]
         out = np.asarray(f, dtype=np.float32)
@@ -641,16 +642,17 @@ def load_model_policy(
     torch.set_num_threads(1)
     model = PPO.load(str(path), device="cpu")
     expected = (n_features,)
-    if tuple(model.observation_space.shape) != expected:
+    # gymnasium types Space.shape as optional; a PPO model's Box spaces always have one.
+    got = tuple(model.observation_space.shape)  # type: ignore[arg-type]
+    if got != expected:
         sets = {(len(feature_names(k)),): k for k in ("basic", "watch")}
-        got = tuple(model.observation_space.shape)
         hint = f" (feature_set: {sets[got]})" if got in sets else ""
         raise ValueError(
             f"{path}: observation shape {model.observation_space.shape}{hint}, expected {expected}"
         )
-    if tuple(model.action_space.shape) != (n_actions,):
+    got_a = tuple(model.action_space.shape)  # type: ignore[arg-type]
+    if got_a != (n_actions,):
         kinds = {(action_dim(k),): k for k in ("velocity", "decision")}
-        got_a = tuple(model.action_space.shape)
         hint = f" (action: {kinds[got_a]})" if got_a in kinds else ""
         raise ValueError(f"{path}: action shape {got_a}{hint}, expected ({n_actions},)")
 
@@ -667,7 +669,8 @@ def load_model_policy(
         obs = torch.as_tensor(np.asarray(features, np.float32).reshape(1, -1))
         with torch.no_grad():
             dist = model.policy.get_distribution(obs).distribution
-        mean, std = dist.mean.numpy().reshape(n_actions), dist.stddev.numpy().reshape(n_actions)
+        # SB3 types .distribution as a list too (MultiCategorical); a Box action's is one Normal.
+        mean, std = dist.mean.numpy().reshape(n_actions), dist.stddev.numpy().reshape(n_actions)  # type: ignore[union-attr]
         action = mean + std * draw.standard_normal(n_actions)
         return np.clip(action, -1.0, 1.0).astype(np.float32)  # as SB3 clips a sampled action to the Box
 

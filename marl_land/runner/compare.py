@@ -90,10 +90,11 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
             if pts:
                 slope = summary["policies"][n].get("landing_time_slope")
                 label = n if slope is None else f"{n} (slope {slope:.2f})"
-                ax.scatter(*zip(*pts, strict=True), s=14, alpha=0.7, label=label)
-        lo = min(min(p) for pts in points.values() for p in pts)
-        hi = max(max(p) for pts in points.values() for p in pts)
-        ax.plot([lo, hi], [lo, hi], color="grey", ls="--", lw=1, label="same time")
+                level1_t, level2_t = zip(*pts, strict=True)
+                ax.scatter(level1_t, level2_t, s=14, alpha=0.7, label=label)
+        t_lo = min(min(p) for pts in points.values() for p in pts)
+        t_hi = max(max(p) for pts in points.values() for p in pts)
+        ax.plot([t_lo, t_hi], [t_lo, t_hi], color="grey", ls="--", lw=1, label="same time")
         ax.set(
             xlabel="Level I touch-down (s)",
             ylabel="Level II touch-down (s)",

@@ -32,7 +32,7 @@ class EpisodeTask(NamedTuple):
     whether to record its video."""
 
     variant: str
-    index: int
+    index: int  # type: ignore[assignment]  # a field named like tuple.index, which it hides; read by name
     video: bool
 
 

@@ -245,7 +245,7 @@ def _camera_spec(
         spec = load_world(spec)
     if drone not in spec.drones:
         raise ValueError(f"unknown drone {drone!r}; the world has {', '.join(sorted(spec.drones))}")
-    return spec.drones[drone].camera, spec.renderer  # type: ignore[index]
+    return spec.drones[drone].camera, spec.renderer
 
 
 def _render_intrinsics(spec: CameraSpec) -> Intrinsics:

@@ -183,7 +183,8 @@ def _context_or_error() -> tuple[Any, str]:
         return None, f"moderngl is not installed; {_INSTALL_HINT}"
     rasterize_in_calling_thread()
     try:
-        ctx = moderngl.create_context(standalone=True, backend="egl")
+        # moderngl's stub types each **settings value as a dict; the backend setting is a string.
+        ctx = moderngl.create_context(standalone=True, backend="egl")  # type: ignore[arg-type]
     except Exception as exc:  # glcontext raises plain Exceptions with the EGL error text
         return None, f"no EGL context ({str(exc).strip() or type(exc).__name__}); {_INSTALL_HINT}"
     if ctx.version_code < 330:
@@ -371,10 +372,10 @@ def read_obj(path: str | Path) -> list[_Part]:
         elif key == "f":
             idx = []
             for w in words[1:]:
-                parts = (w.split("/") + ["", ""])[:3]
-                iv = int(parts[0])
-                it = int(parts[1]) if parts[1] else None
-                inn = int(parts[2]) if parts[2] else None
+                fields = (w.split("/") + ["", ""])[:3]
+                iv = int(fields[0])
+                it = int(fields[1]) if fields[1] else None
+                inn = int(fields[2]) if fields[2] else None
                 # OBJ indices are 1-based; negative ones count back from the end.
                 idx.append(
                     (
@@ -388,11 +389,11 @@ def read_obj(path: str | Path) -> list[_Part]:
                 corners.append(
                     (v[iv], vt[it] if it is not None else [0.0, 0.0], vn[inn] if inn is not None else None)
                 )
-            flat = np.cross(
+            cross = np.cross(
                 np.subtract(corners[1][0], corners[0][0]), np.subtract(corners[2][0], corners[0][0])
             )
-            norm = np.linalg.norm(flat)
-            flat = (flat / norm).tolist() if norm > 0 else [0.0, 0.0, 1.0]
+            norm = np.linalg.norm(cross)
+            flat = (cross / norm).tolist() if norm > 0 else [0.0, 0.0, 1.0]
             tri = faces.setdefault(current, [])
             for k in range(1, len(corners) - 1):
                 for pos, uv, n in (corners[0], corners[k], corners[k + 1]):
@@ -700,8 +701,8 @@ class GLScene:
             # After use(): moderngl's viewport belongs to the bound framebuffer, and cameras of another size
             # share the context (setting it before binding would resize the previous camera's framebuffer).
             fbo.viewport = (0, 0, width, height)
-            ld = np.asarray(light_dir, np.float64)
-            ld = tuple(ld / (np.linalg.norm(ld) or 1.0))
+            light = np.asarray(light_dir, np.float64)
+            ld = tuple(light / (np.linalg.norm(light) or 1.0))
             lc = tuple(float(x) for x in light_color)
             co = tuple(float(x) for x in coefficients)
             for textured in (False, True):

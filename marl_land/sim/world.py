@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ import numpy as np
 import pybullet as p
 
 from marl_land.config import CameraSpec, PadSpec, WorldSpec, load_world
-from marl_land.geometry import camera_mount
+from marl_land.geometry import Vector, camera_mount
 from marl_land.sim import aero
 from marl_land.sim.airframe import Airframe
 from marl_land.sim.camera import (
@@ -159,9 +160,9 @@ class World:
         # Spawning leaves the gusts' and cameras' streams as they were: a world without sensor models
         # draws exactly what it drew before they existed.
         self.estimators: dict[str, FlowDrift] = {
-            name: FlowDrift(self.spec.drones[name].sensors.position_estimate, self.rng.spawn(1)[0])
+            name: FlowDrift(estimate, self.rng.spawn(1)[0])
             for name in self.names
-            if self.spec.drones[name].sensors.position_estimate is not None
+            if (estimate := self.spec.drones[name].sensors.position_estimate) is not None
         }
         """Drone name -> the error of its firmware's optical-flow estimate (:mod:`marl_land.sim.estimator`);
         drones without one fly on the truth."""
@@ -254,7 +255,7 @@ class World:
         return body, create_tag_body(c, pad.tag_id, pad.tag_size, (x, y, z + th + 5e-4), q)
 
     # ---------------------------------------------------------------------------------------- stepping
-    def step(self, commands: dict[str, np.ndarray] | None = None) -> None:
+    def step(self, commands: Mapping[str, Vector] | None = None) -> None:
         """Advance one control period.
 
         Args:

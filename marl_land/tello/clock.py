@@ -31,6 +31,7 @@ import struct
 import tempfile
 import time
 from pathlib import Path
+from typing import SupportsIndex
 
 __all__ = ["CLOCKS", "ENV_VAR", "MODULE_ENV_VAR", "ClientClock", "SharedClock", "client_env", "install"]
 
@@ -134,7 +135,7 @@ class ClientClock:
         self._last = max(self._last, value)
         return self._last
 
-    def sleep(self, seconds: float) -> None:
+    def sleep(self, seconds: float | SupportsIndex) -> None:
         """Wait until the client's clock has advanced ``seconds`` (``time.sleep``'s contract)."""
         seconds = float(seconds)
         if seconds != seconds or seconds < 0:  # NaN or negative: what time.sleep raises

@@ -125,7 +125,7 @@ def fly(
     control_dt = 1.0 / spec.physics.control_hz
     policy = build_policy(agent, spec, control_dt, drone)
     policy.reset(0)
-    size = tuple(spec.drones[drone].camera.render_resolution or spec.drones[drone].camera.resolution)
+    size = spec.drones[drone].camera.render_resolution or spec.drones[drone].camera.resolution
     start_yaw = spec.drones[drone].start.yaw
     Tello.LOGGER.setLevel("WARNING")
     tello = Tello(host)

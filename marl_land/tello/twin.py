@@ -38,7 +38,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -315,9 +315,10 @@ class TelloTwin:
                     if quad.mode == "flying":
                         quad.kill()
                         events.append({"time": now, "type": "emergency", "drone": sdk})
-                for sender, text in fw.replies:
+                for reply_to, text in fw.replies:
+                    # The firmware answers the senders it was given: the UDP addresses submitted above.
                     with contextlib.suppress(OSError):
-                        self.cmd_sock.sendto(text.encode(), sender)
+                        self.cmd_sock.sendto(text.encode(), cast("tuple[str, int]", reply_to))
                     self._log_command(None, text, now, self.client_time(), quad)
                 fw.replies.clear()
                 if fw.sdk_mode and session_start is None:
@@ -343,7 +344,9 @@ class TelloTwin:
                 if writer is not None and t_info + 1e-9 >= next_video_t:
                     next_video_t += 1.0 / spec.video_fps
                     cam = np.ascontiguousarray(obs[sdk]["image"])
-                    writer.append_data(video_frame(env.render(), cam))
+                    overview = env.render()
+                    assert overview is not None  # render_mode is rgb_array whenever there is a writer
+                    writer.append_data(video_frame(overview, cam))
                 log.t.append(t_info)
                 for name in names:
                     log.pos[name].append(list(last_info[name]["pose"]["position"]))
