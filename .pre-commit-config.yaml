@@ -1,4 +1,5 @@
-# pre-commit install: these run on every commit (CONTRIBUTING.md). CI runs the same ruff checks in .ci/run.
+# pre-commit install: these run on every commit (CONTRIBUTING.md). CI runs the same ruff and mypy checks in
+# .ci/run.
 repos:
   - repo: https://github.com/astral-sh/ruff-pre-commit
     rev: v0.17.8
@@ -15,3 +16,13 @@ repos:
         exclude: ^tests/
       - id: end-of-file-fixer
       - id: trailing-whitespace
+  # mypy reads the types of marl_land's dependencies: it runs in the environment marl_land is installed in
+  # (`pip install -e ".[test]"`), not in an isolated hook environment.
+  - repo: local
+    hooks:
+      - id: mypy
+        name: mypy
+        entry: mypy
+        language: system
+        pass_filenames: false
+        types: [python]
