@@ -35,53 +35,10 @@ while Level I is airborne and in Level II's image (:data:`WATCH_REWARD`, off by 
 when Level II terminates (landed, crashed, out of the arena) or at ``max_time``. The final step's ``info`` has
 ``"episode_summary"`` (:meth:`EmulatedLandingEnv.summary`).
 
-Error model fit (:data:`FIT`; 2-core CPU, the shipped detector ``agents/weights/level1_yolov4tiny.pt`` (v2) at
-the 320-px input it then ran at -- it now runs at 416 px, where it misses less (held-out v2 test recall 0.944
--> 0.958), so the emulated detector is slightly pessimistic --, Level I's tag follower; on each new Level II
-frame the detector is run (also after the rule's decision) and compared with Level I's true mask box, IoU >=
-0.5 a hit). Records: ``python -m marl_land.baseline.fit --episodes 2 --seed 7300 --save rule.json`` and
-``--episodes 4 --seed 7302 --save rule2.json`` (Level II the paper rule, ``compare_level2``'s scenario),
-``--episodes 2 --seed 7400 --level2 level2_ppo --save ppo.json`` (the learned lander, which flies low and off
-the rule's path); ``--rows FILE`` summarises saved records.
-
-* Detector (the 6 rule episodes, 4659 airborne frames, 2903 with Level I in view): miss rate 0.0 for a box
-  wholly inside the image and >= 20 px high (2274 frames), 0.0295 when the box touches the image border
-  (576 frames: Level I partly out of view, e.g. landed on its pad at the bottom of the image), 0.868 under
-  20 px high. Hits: centre error mean (1.06, -1.48) px, std (2.69, 1.92) px; relative size error mean
-  (-0.047, -0.016), std (0.061, 0.136); confidence 0.994 +- 0.035. False positives 0.0038 per frame with
-  Level I in view, 0.0017 without (median height 23.8 px, confidence 0.692).
-* With the video link (the documented sensors; records ``python -m marl_land.baseline.fit --experiment
-  compare_stress --episodes 3 --seed 9600 --level2 level2_ppo --save ppo.json`` and ``--seed 9700 --level2
-  level2_paper_rule --save paper.json``, both summarised together with ``--rows both.json --pad``: 6
-  stressed episodes, 5533 airborne frames) false positives are far more frequent: 0.0221 per frame with
-  Level I out of view (without the link 0.0017) and 0.0072 with it in view, plus **Level I's empty pad**:
-  0.0385 per frame on the pad's box while it is in view at 40 px high or more (364 frames; 1 in 1126
-  smaller views), nearly all from the learned lander's close, low views (0.5-0.6 m up, 1.5-2 m away).
-  The error concealment after lost frames smears the picture; the tag on its white square is what the
-  detector then takes for Level I. A policy that reads "Level I seen" from one box is fooled by them
-  (``agents/weights/MODEL_CARD_level2_ppo.md``).
-* The emulator's true box is ``projected_box`` (collision bounds), the fit's the segmentation mask's:
-  ``python -m marl_land.baseline.fit --boxes`` (153 frames of a scripted flight, latency 0) gives the
-  projected minus the mask centre (2.39, 3.27) +- (2.66, 2.97) px and the size ratio (1.107, 1.23); the
-  emulator undoes the mean offset and ratio before applying the detector error.
-* PnP fix AVAILABILITY is geometric: a new frame gives a fix when at least the lander's ``min_tags`` (2)
-  board tags lie wholly in the image of the TRUE camera pose with a shortest edge of 11 px or more.
-  ``python -m marl_land.baseline.fit --rows all.json --fix-visibility`` (all 8 episodes, 7780 airborne
-  frames, 5275 fixes): balanced accuracy 0.998; a fix came on 0.9985 of the frames the model says can give
-  one (5281) and on 0.0008 of the others (2499). The records do not constrain the edge threshold (every
-  tag in view in the lab is 33 px or more: any threshold from 2 to 33 px scores the same), so it is the
-  decoder's limit measured on the renderer: ``python -m marl_land.baseline.fit --tag-sizes`` backs the
-  camera away from the board; all six tags decode down to a 10.9 px edge (9.5 m), four at 10.3 px, two or
-  fewer below 10 px. (The first emulator drew fixes at a fixed rate by height, 0.967 above 0.3 m and 0.379
-  below: a policy trained on it met long fix outages low down in the rendered lab, off the rule's path,
-  and drifted off its zone.)
-* Fix errors (the 6 rule episodes): mean (0.0017, -0.0076) m, std (0.0105, 0.0094) m; per-episode mean
-  of the fused estimate's error std (0.0019, 0.0027) m; z std 0.0161 m (first fit); the fused estimate's
-  error RMS 0.0151 m, max 0.073 m. Heading (``python -m marl_land.baseline.fit --episodes 2 --seed 7300``,
-  recorded since the landers correct their IMU's yaw with it, 2 episodes, 2324 airborne frames): the fix's
-  yaw minus the true one, mean 0.0014 rad, std 0.0013 rad (the emulator draws the std, no bias).
-* Image latency is the scenario's (the delivered frame and its true box are both delayed); the detector's
-  compute time costs no simulated time in the real pipeline either.
+Error models: :data:`FIT`, fitted to the rendered pipeline (the shipped detector, Level I's tag follower,
+the paper rule and the learned lander in ``compare_level2`` and ``compare_stress``) with
+:mod:`marl_land.baseline.fit`; the records, the commands and every figure are in the PPO model card
+(``agents/weights/MODEL_CARD_level2_ppo.md``, "The emulator's perception error models").
 
 Frames: world ENU (z up), metres, seconds, radians; boxes ``[x, y, w, h]`` centre form, pixels.
 """
@@ -253,7 +210,8 @@ FIT = PerceptionErrors(
     truth_centre_offset=(2.39, 3.27),
     truth_size_ratio=(1.107, 1.23),
 )
-"""The error model fitted to the real pipeline (module docstring)."""
+"""The error model fitted to the real pipeline (the PPO model card, "The emulator's perception error
+models")."""
 
 TRAIN_REWARD = RewardSpec(safety_radius=1.0, intrusion=-2.0, contact=-20.0)
 """Training reward weights (shaping through the landing env's ``reward=``): the default weights except a

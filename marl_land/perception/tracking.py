@@ -4,6 +4,10 @@ The filter estimates a drone's world position and velocity (metres, m/s; world f
 measurements with their covariance (a rule back-projects a detected box's point through its own pose,
 ``PoseEstimator.pixel_rays``). No simulator, no policy: the inputs are what the drone
 computes itself.
+
+Written out with numpy because no library fits: a 6-state linear filter is some 30 lines, SciPy and
+filterpy are not dependencies, and OpenCV's ``cv2.KalmanFilter`` has no gating or per-update measurement
+noise without as much glue.
 """
 
 from __future__ import annotations

@@ -1,63 +1,42 @@
-"""What the Level II landers share: self-localisation, flying to the zone, landing, and seeing Level I.
+"""What the Level II landers share: a :class:`Lander` assembled from parts, and the paper's wait.
 
 Level II (the Tello) knows, before the flight, only its :class:`LanderSpec`: calibrated intrinsics, the
 camera mount, the board tags' world corners, its take-off point, its landing zone and Level I's pad. At
 run time it sees its observation (:mod:`marl_land.envs.sensors`: front-camera ``"image"`` with its
-``"image_stamp"``, ``"imu"``, ``"height"``). The machinery here is what every Level II policy needs:
+``"image_stamp"``, ``"imu"``, ``"height"``; with ``detector: oracle`` also the PRIVILEGED
+``"oracle_bbox"``, :data:`ORACLE_KEY`). Its action is the Tello ``rc`` command ``[lr, fb, ud, yaw]`` in
+[-1, 1] (1.0 = 100 cm/s, 100 deg/s; :mod:`marl_land.policies.flight`).
 
-* **Self-localisation** (the paper's Section II-A): on each new frame the board tags (ids 0-5 in the
-  paper lab) are detected and the drone's pose is solved from their corners
-  (:class:`~marl_land.perception.pnp.Localizer`, SQPnP over all visible tags). Between fixes, and when
-  no fix comes (too few tags in view, e.g. low near the zone), the position is dead-reckoned from the
-  IMU's body velocity rotated by its attitude. A fix is blended into x, y with ``fix_gain`` (a
-  complementary filter: PnP is drift-free, dead reckoning is smooth). The height is the range
-  sensor's (the lab floor is flat) plus the sensor-to-body-origin offset that PnP measures on the
-  ground before take-off. Roll and pitch are the IMU's; its yaw, which drifts (no magnetometer), is
-  corrected by each fix's with ``heading_fix_gain``.
-* **Flying**: a world-frame velocity P-controller with saturation towards a target ``(x, y)``, rotated
-  into the heading frame for the ``rc`` command (``lr`` = right, ``fb`` = forward; 1.0 = 100 cm/s),
-  plus a heading hold facing the tag board (the yaw that looks along minus the tags' normal). The
-  height is left to the firmware: the ``ud`` stick is centred in flight, so it holds the altitude the
-  take-off ended at (as the Tello's downward vision system does), and the paper forwards only x, y.
-* **Command hold** (``command_hold``): a cruise command, once sent, is held this long before the next
-  is computed (the paper's compensation for the detector's latency). Arrival at the target is checked
-  only when a new command is due.
-* **Take-off** (after ``takeoff_delay``) to ``cruise_height`` by the height sensor; **landing** by
-  descending with the horizontal sticks centred (position hold) until the firmware cuts the motors on
-  contact; the policy calls itself landed after :data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s on
-  the surface (:func:`~marl_land.policies.flight.resting`), as
-  :class:`~marl_land.policies.tag_follower.TagFollower` does.
-* **Detection** of Level I in the front image (:meth:`Lander.detect`): the YOLOv4-tiny detector with the
-  paper's NMS (confidence 0.5, IoU 0.4) on each new frame the rule needs, or, with ``detector: oracle``,
-  Level I's TRUE box read from the PRIVILEGED observation key ``"oracle_bbox"`` (see :data:`ORACLE_KEY`).
-  Each kept box has a class (the ``DroneWatcher``'s ``classes``): the detector's own where it names classes (a
-  two-class network: ``level_1`` or ``tello``), the watched drone's airframe class for an oracle row
-  (:attr:`LanderSpec.higher_classes`), else :data:`DEFAULT_CLASS`.
+A :class:`Lander` is assembled from four parts, each in its own module, which a rule uses and never
+re-implements:
 
-What a real pilot does when a sensor fails (the fault-safe deviations; the paper assumes healthy sensors):
+==========================================================  ===============================================
+:class:`~marl_land.policies.pose_estimator.PoseEstimator`   self-localisation (the paper's Section II-A):
+                                                            PnP fixes from the board tags blended into IMU
+                                                            dead reckoning, the range sensor's height and
+                                                            its validity
+:class:`~marl_land.policies.camera_health.CameraHealth`     whether a new frame can be used (blank or
+                                                            frozen pictures, ``camera_check``)
+:class:`~marl_land.policies.drone_watcher.DroneWatcher`     the drones above in the front image: the
+                                                            YOLOv4-tiny detector with the paper's NMS, or
+                                                            oracle boxes; their classes
+:class:`~marl_land.policies.pilot.Pilot`                    take-off, a cruise to a point with the paper's
+                                                            command hold and heading hold, the landing
+==========================================================  ===============================================
 
-* **Height validity**: a range reading at the sensor's limit (``>= RANGE_MAX - 1e-3``: no return) or not
-  finite is invalid; the height estimate then continues from the last valid reading, integrated with
-  the IMU's world vertical velocity. Take-off, cruise, :func:`~marl_land.policies.flight.resting` and the
-  landing use the estimate (so a dropout during the climb does not read as "far too high, descend").
-* **Camera health** (``camera_check``): a new frame is *unusable* when it is *blank* (featureless: the
-  spread of its 20 x 20 px block means is under :data:`BLANK_SPREAD` grey levels, e.g. a black frame)
-  or *stale*: the picture has not changed for :data:`STALE_TIME` although the policy commanded motion
-  all along (a horizontal, yaw or climb stick of at least :data:`MOTION_STICK`: at 0.1 m/s the camera
-  moves 5 cm in that time, which changes the picture); a frozen decoder. Once stale, identical frames
-  stay stale until one that differs arrives. Identical frames otherwise are usable: the sim has no
-  pixel noise by default, so a hovering drone watching a resting Level I sees identical frames. The
-  test rests on the policy's own commands, not the IMU: a biased IMU velocity would make a hover look
-  like motion. An unusable frame gives no PnP fix (no fix on a frozen picture of an old pose) and no
-  detections. The avoiding landers hover while the camera is unusable and they have not decided
-  (:class:`AvoidingLander`).
-* **Perception faults** (fault injection by the runner, :attr:`Lander.perception_faults`): when set, an
-  object with ``boxes(t, boxes, image_size) -> boxes`` and ``fix(t, fix) -> fix``
-  (:class:`PerceptionFaults`), ``t`` being the policy's own :attr:`Lander.time`. ``boxes`` is applied to
-  the kept detections of each usable new frame (YOLO or oracle; the list is then sorted by confidence,
-  highest first) and ``fix`` to the localiser's result before it is used. It models detector and
-  localiser faults (an outage, false positives, a lost PnP fix); the policy's logic never reads the
-  fault schedule, it sees only what comes out.
+:meth:`Lander.act` senses (the pose's update, the new-frame check, a PnP fix on a usable frame), then the
+rule's :meth:`Lander._step` picks the command for the current :attr:`Lander.state`. A rule holds only its
+state machine. :class:`AvoidingLander` is the paper's: hover on the first detection of Level I (State 1,
+*waiting*), move to the zone once the rule's ``_level1_landed`` says Level I has landed
+(State 2, *moving*), then land; it hovers while the camera is unusable and it has not decided. The emulated
+training env (:mod:`marl_land.baseline.emulated`) builds the same landers with truth-based parts
+(:class:`Parts`).
+
+**Perception faults** (fault injection by the runner, :attr:`Lander.perception_faults`): when set, an object
+with ``boxes(t, boxes, image_size) -> boxes`` and ``fix(t, fix) -> fix`` (:class:`PerceptionFaults`), ``t``
+being the policy's own :attr:`Lander.time`. ``boxes`` is applied to the kept detections of each usable new
+frame and ``fix`` to the localiser's result before it is used. The policy's logic never reads the fault
+schedule; it sees only what comes out.
 
 Frames: world ENU (z up), metres, seconds, radians; body FLU; camera OpenCV (x right, y down,
 z forward); boxes ``[x, y, w, h]`` with ``(x, y)`` the centre, image pixels.

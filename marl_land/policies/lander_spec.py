@@ -104,10 +104,10 @@ class LanderParams(BaseModel):
     tag_backend: Literal["pupil", "opencv"] = "pupil"
     """AprilTag detector (see :class:`~marl_land.perception.apriltag.TagDetector`)."""
     camera_check: bool = False
-    """Check each new frame's health (module docstring): a blank or stale frame gives no fix and no
-    detections, and an avoiding lander that has not decided hovers on it. A deviation from the paper
-    made for fault safety; off by default (a synthetic black test image would read as a blackout), on in
-    the shipped Level II agents."""
+    """Check each new frame's health (:mod:`marl_land.policies.camera_health`): a blank or stale frame
+    gives no fix and no detections, and an avoiding lander that has not decided hovers on it. A
+    deviation from the paper made for fault safety; off by default (a synthetic black test image would
+    read as a blackout), on in the shipped Level II agents."""
 
 
 class DetectingLanderParams(LanderParams):

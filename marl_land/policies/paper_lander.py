@@ -48,7 +48,7 @@ Section II-C and III of the paper, as a state machine (``debug["state"]``)::
   box left over (the most confident first) starts a new track while fewer than K were seen.
   The drone moves on when every track it started is done. With K = 1 this is exactly the rule above.
 * **moving** (State 2): fly to the zone as in normal flight, detector off (the decision is made).
-* **camera health and sensor faults** (``camera_check``, :mod:`marl_land.policies.lander`): a blank or
+* **camera health and sensor faults** (``camera_check``, :mod:`marl_land.policies.camera_health`): a blank or
   frozen frame gives no detections, so its sample has no box (no f(t)); undecided, the drone hovers.
 * **landing** / **landed**: descend onto the zone until the firmware cuts the motors.
 

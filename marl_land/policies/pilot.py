@@ -1,6 +1,22 @@
 """The pilot, a lander part: take-off, a cruise to a point with the paper's command hold, the landing, flown
 on the drone's own estimate (:class:`~marl_land.policies.pose_estimator.PoseEstimator`) with the ``rc``
-sticks of :mod:`marl_land.policies.flight`. World frame ENU, metres, seconds, radians.
+sticks of :mod:`marl_land.policies.flight`.
+
+* **Flying**: a world-frame velocity P-controller with saturation towards a target ``(x, y)``, rotated into
+  the heading frame for the ``rc`` command (``lr`` = right, ``fb`` = forward; 1.0 = 100 cm/s), plus a
+  heading hold facing the tag board (the yaw that looks along minus the tags' normal). The height is left
+  to the firmware: the ``ud`` stick is centred in flight, so it holds the altitude the take-off ended at
+  (as the Tello's downward vision system does), and the paper forwards only x, y.
+* **Command hold** (``command_hold``): a cruise command, once sent, is held this long before the next is
+  computed (the paper's compensation for the detector's latency). Arrival at the target is checked only
+  when a new command is due.
+* **Take-off** (after ``takeoff_delay``) to ``cruise_height`` by the height estimate; **landing** by
+  descending with the horizontal sticks centred (position hold) until the firmware cuts the motors on
+  contact; the lander calls itself landed after :data:`~marl_land.policies.flight.TOUCHDOWN_CONFIRM` s on
+  the surface (:func:`~marl_land.policies.flight.resting`), as
+  :class:`~marl_land.policies.tag_follower.TagFollower` does.
+
+World frame ENU, metres, seconds, radians.
 """
 
 from __future__ import annotations

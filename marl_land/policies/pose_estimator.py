@@ -1,8 +1,20 @@
 """Level II's own pose: PnP fixes from the board tags, blended into IMU dead reckoning, and the height.
 
 A part of the landers (:class:`~marl_land.policies.lander.Lander` is assembled from it): the paper's
-Section II-A self-localisation with the fault-safe height of the module docstring of
-:mod:`marl_land.policies.lander`.
+Section II-A self-localisation. On each usable new frame the board tags (ids 0-5 in the paper lab) are
+detected and the drone's pose is solved from their corners (SQPnP over all visible tags). Between fixes,
+and when no fix comes (too few tags in view, e.g. low near the zone), the position is dead-reckoned from
+the IMU's body velocity rotated by its attitude. A fix is blended into x, y with ``fix_gain`` (a
+complementary filter: PnP is drift-free, dead reckoning is smooth). The height is the range sensor's (the
+lab floor is flat) plus the sensor-to-body-origin offset that PnP measures on the ground before take-off.
+Roll and pitch are the IMU's; its yaw, which drifts (no magnetometer), is corrected by each fix's with
+``heading_fix_gain``.
+
+**Height validity** (a fault-safe deviation; the paper assumes healthy sensors): a range reading at the
+sensor's limit (``>= RANGE_MAX - 1e-3``: no return) or not finite is invalid; the height estimate then
+continues from the last valid reading, integrated with the IMU's world vertical velocity. Take-off, cruise,
+:func:`~marl_land.policies.flight.resting` and the landing use the estimate (so a dropout during the climb
+does not read as "far too high, descend").
 
 * :meth:`PoseEstimator.propagate` (every control period): roll, pitch and yaw from the IMU (its yaw
   corrected by the PnP heading offset), the world velocity from the IMU's body velocity, the height from

@@ -16,11 +16,12 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    measurement farther than the ``gate_chi2`` Mahalanobis gate is rejected as an outlier (a false
    positive elsewhere, a box jumping between objects); after ``restart_after`` rejections in a row the
    track restarts from the last one.
-2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose (PnP/IMU,
-   :mod:`marl_land.policies.lander`). The bottom edge, not the centre, because it is the image of Level
-   I's lowest part -- its landing gear -- which lies ON the ground plane exactly when it matters (landed),
-   so the ray-plane intersection is then a real point; the box centre is the image of no particular
-   point (half the drone's height above its feet, shifting with the view). Two range cues along that ray:
+2. **Back-projection of the box's bottom centre** ``(x, y + h/2)`` through Level II's own pose
+   (PnP/IMU, :mod:`marl_land.policies.pose_estimator`). The bottom edge, not the centre, because it is
+   the image of Level I's lowest part -- its landing gear -- which lies ON the ground plane exactly when
+   it matters (landed), so the ray-plane intersection is then a real point; the box centre is the image
+   of no particular point (half the drone's height above its feet, shifting with the view). Two range
+   cues along that ray:
 
    * *size*: range = ``level1_width`` / the angle the box subtends (Level I's known width; a box of
      another detector class, a Tello's from a two-class detector, takes that class's ``class_widths``).
@@ -38,9 +39,8 @@ is judged landed); what changes is the judgement. Instead of a jump of the box c
    ``pixel_std`` across the ray, the fused range error along it.
 3. **A constant-velocity Kalman filter** (state ``[x, y, z, vx, vy, vz]``, world frame; white
    acceleration of ``accel_std``), predicted every control period and updated on each new frame with a
-   gated measurement. Written out with numpy: a 6-state linear filter is some 30 lines, and no Kalman
-   library is a dependency here (SciPy / filterpy are not installed; OpenCV's ``cv2.KalmanFilter`` has
-   no gating or per-update noise without as much glue).
+   gated measurement (:class:`~marl_land.perception.tracking.ConstantVelocityKF` in a
+   :class:`~marl_land.perception.tracking.Track`).
 4. **The decision**: Level I has landed when its speed is below ``rest_speed`` (and the filter sure of
    that: velocity std below it too) and it is down within ``pad_radius`` of the pad centre, all
    continuously for ``rest_time``. Down there means: its estimate's gear height below ``rest_height``,
@@ -68,7 +68,7 @@ drone's boxes (they start no new track). The drone moves on once every site abov
 it (``every_site``): a drone never seen, or a lost track that was not done, keeps it waiting, as with
 one drone. With K = 1 this is exactly the rule above.
 
-**Under faults** (the shared Level II code, :mod:`marl_land.policies.lander`): with ``camera_check`` a
+**Under faults** (the lander's parts, :mod:`marl_land.policies.lander`): with ``camera_check`` a
 blank or frozen frame gives no boxes, so the track coasts and then is lost (the drone keeps waiting;
 before the wait it hovers), and no PnP fix; an invalid range reading is bridged by the IMU's vertical
 speed; with ``require_sighting`` a drone that reaches its zone without ever having seen Level I flies
