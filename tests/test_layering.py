@@ -15,22 +15,33 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "marl_land"
 
+# The layers above every library layer: training, benchmarks, the Tello twin and the command line compose
+# the layers below them and are imported by nothing below.
+ABOVE = ("marl_land.runner", "marl_land.baseline", "marl_land.bench", "marl_land.tello", "marl_land.cli")
+
 # package folder -> imports it must never make
 FORBIDDEN = {
-    "sim": (
+    "sim": ("marl_land.perception", "marl_land.detection", "marl_land.policies", "marl_land.envs", *ABOVE),
+    "perception": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", *ABOVE),
+    "policies": ("marl_land.sim", "marl_land.envs", "pybullet", *ABOVE),
+    "detection": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", *ABOVE),
+    # The environment simulates and senses; deciding is the policies' (a runner or a learner composes both).
+    "envs": ("marl_land.policies", *ABOVE),
+    # The specs are data: they validate the files and know no layer that reads them.
+    "config": (
+        "marl_land.sim",
         "marl_land.perception",
         "marl_land.detection",
         "marl_land.policies",
         "marl_land.envs",
-        "marl_land.runner",
-        "marl_land.tello",
+        "pybullet",
+        *ABOVE,
     ),
-    "perception": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", "marl_land.tello"),
-    "policies": ("marl_land.sim", "marl_land.envs", "pybullet", "marl_land.tello"),
-    "detection": ("marl_land.sim", "marl_land.envs", "marl_land.policies", "pybullet", "marl_land.tello"),
-    # The environment simulates and senses; deciding is the policies' (a runner or a learner composes both).
-    # The Tello twin sits on top (it composes the world, the env's sensors and the policies, as the runner).
-    "envs": ("marl_land.policies", "marl_land.tello"),
+    # The runner flies experiments; training, benchmarks, the twin and the CLI sit on top of it.
+    "runner": ("marl_land.baseline", "marl_land.bench", "marl_land.tello", "marl_land.cli"),
+    "baseline": ("marl_land.bench", "marl_land.tello", "marl_land.cli"),
+    "bench": ("marl_land.baseline", "marl_land.tello", "marl_land.cli"),
+    "tello": ("marl_land.baseline", "marl_land.bench", "marl_land.cli"),
 }
 
 
@@ -193,8 +204,7 @@ def _chain(via: dict[str, str], source: str, target: str) -> str:
 @pytest.mark.parametrize("folder", sorted(FORBIDDEN))
 def test_layer_does_not_import_what_it_must_not(folder):
     files = [f for f in sorted((PACKAGE / folder).rglob("*.py")) if str(f.relative_to(PACKAGE)) not in EXEMPT]
-    if not files:
-        pytest.skip(f"marl_land/{folder}/ does not exist yet")
+    assert files, f"marl_land/{folder}/ has no module: a rule for a folder that is gone (renamed?)"
     bad = [
         f"{f.relative_to(PACKAGE)} imports {name}"
         for f in files
