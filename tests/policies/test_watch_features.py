@@ -119,7 +119,8 @@ def test_without_the_clock_only_the_clock_is_zero():
         assert b[i] == 0.0 and a[i] == pytest.approx(0.2 * k)
         np.testing.assert_array_equal(np.delete(a, i), np.delete(b, i))
     assert b[clocked.names.index("seen_for_s")] > 0  # the sighting's own clock stays
-    # The agent parameter reaches the builder (and a training's agent_params, as stage 3 in results/ppo_v6).
+    # The agent parameter reaches the builder (and a training's agent_params, as stage 3 in
+    # results/ppo_watch_features).
     agent = load_agent("level2_ppo_watch")
     params = LearnedLanderParams(**{**agent.params, "clock_feature": False})
     flown = LearnedLander(lander_spec(agent, load_world("paper_lab"), 1 / 48), params, policy=lambda f: f[:3])

@@ -98,13 +98,13 @@ def test_sensor_filter_reads_the_cell_then_the_run(tmp_path: Path) -> None:
 
 def test_the_docs_compare_level2_table_is_the_records(tmp_path: Path) -> None:
     """Every cell of the docs' documented-sensor compare_level2 table is what the record gives."""
-    table = render(make_table([ROOT / "results" / "compare_level2_v5"]), "markdown")
+    table = render(make_table([ROOT / "results" / "compare_level2_documented_sensors"]), "markdown")
     ours = {
         row[0]: row
         for row in ([c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()[2:])
     }
     page = ROOT / "docs" / "experiments" / "compare-level2.md"
-    text = page.read_text().split("`marl-land table results/compare_level2_v5`")
+    text = page.read_text().split("`marl-land table results/compare_level2_documented_sensors`")
     assert len(text) == 2, "the page names the command of its compare_level2 table"
     rows = [line for line in text[1].splitlines() if line.startswith("| `level2_")][:6]
     assert len(rows) == 6
@@ -115,9 +115,9 @@ def test_the_docs_compare_level2_table_is_the_records(tmp_path: Path) -> None:
 
 # The README's headline rows that quote a record's rates: (record, columns preset, column of the rate).
 HEADLINES = {
-    "compare_level2_v5": ("compare", "success"),
-    "compare_level2_v6": ("compare", "success"),
-    "compare_late_v1": ("stress", "L2 down while L1 flew"),
+    "compare_level2_documented_sensors": ("compare", "success"),
+    "compare_level2_ideal_sensors": ("compare", "success"),
+    "compare_late_watching_not_timing": ("stress", "L2 down while L1 flew"),
 }
 
 
