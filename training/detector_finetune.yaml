@@ -1,7 +1,12 @@
 # Fine-tuning of Level II's detector on data/level1_v2 (marl_land.detection.train.DetectorTrainConfig): the v1
 # weights (60-epoch schedule stopped at epoch 22, val mAP50 0.946) missed Level I resting on its pad seen
 # from Level II's waiting point -- a pose the randomised v1 data rarely shows -- so v2 adds 35 % mission-like
-# positives and training continues from the v1 weights with a short schedule. Make the data, then train:
+# positives and training continues from the v1 weights with a short schedule. The v1 weights are a training
+# checkpoint, not shipped: training/detector_train.yaml stopped after epoch 22 writes them,
+#   marl-land detector train --epochs 22      # runs/detector/last.pt (the schedule keeps its 60 epochs)
+# (the file the shipped v2 started from is in the git history: git show
+# 0a8b4ed:agents/weights/checkpoints/level1_yolov4tiny_v1_epoch22.pt > runs/detector/last.pt). Make the
+# data, then train:
 #   marl-land detector dataset --out data/level1_v2 --images 3000 --split train --seed 10
 #   marl-land detector dataset --out data/level1_v2 --images 400 --split val --seed 11
 #   marl-land detector dataset --out data/level1_v2 --images 600 --split test --seed 12
@@ -12,7 +17,7 @@ val_split: val
 input_size: 320
 width: 0.5
 num_classes: 1
-init_weights: agents/weights/checkpoints/level1_yolov4tiny_v1_epoch22.pt
+init_weights: runs/detector/last.pt   # v1 after epoch 22 (above)
 epochs: 12
 batch_size: 16
 lr: 0.0004             # AdamW peak: lower than from scratch, the weights are already good
