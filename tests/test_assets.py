@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -13,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import marl_land
-from marl_land import assets
+from marl_land import assets, weights
 
 PACKAGE_DIR = Path(marl_land.__file__).resolve().parent
 REPO_ROOT = PACKAGE_DIR.parent
@@ -174,6 +175,13 @@ def test_wheel_contents(wheel_site):
     assert not [n for n in names if n.startswith(("tests/", "worlds/", "benchmarks/"))]
     (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
     assert "marl-land = marl_land.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
+    # The weights that ship are the manifest's, and no training checkpoint (tests/test_weights.py).
+    prefix = "marl_land/_data/agents/weights/"
+    manifest = weights.load_manifest()
+    shipped = sorted(n[len(prefix) :] for n in names if n.startswith(prefix))
+    cards = sorted(p.name for p in weights.weights_dir().glob(weights.CARD_PATTERN))
+    assert shipped == sorted([*manifest.files, weights.MANIFEST_NAME, *cards])
+    assert not [n for n in names if "checkpoints/" in n or weights.is_excluded(n, manifest.exclude)]
 
 
 WHEEL_CHECK = textwrap.dedent(
@@ -243,3 +251,62 @@ def test_installed_wheel_lists_what_the_checkout_ships(wheel_site, tmp_path, kin
     proc = _run_installed(site, tmp_path, [sys.executable, str(site / "bin" / "marl-land"), kind, "--json"])
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == assets.available(kind)
+
+
+@pytest.mark.slow
+def test_installed_wheel_refuses_a_corrupt_shipped_file_in_one_line(wheel_site, tmp_path):
+    """``marl-land run ci_smoke`` from the wheel with its detector's ONNX file corrupted: one error line
+    naming the file, exit code 2, no traceback and no run directory."""
+    _, site = wheel_site
+    copy = tmp_path / "site"
+    shutil.copytree(site, copy, symlinks=True)  # the module's install stays intact
+    onnx = copy / "marl_land" / "_data" / "agents" / "weights" / "level1_yolov4tiny.onnx"
+    data = bytearray(onnx.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    onnx.write_bytes(bytes(data))
+    out = tmp_path / "run"
+    argv = [sys.executable, str(copy / "bin" / "marl-land"), "run", "ci_smoke", "--out", str(out)]
+    proc = _run_installed(copy, tmp_path, argv)
+    lines = [ln for ln in proc.stderr.splitlines() if ln and not ln.startswith("pybullet build")]
+    assert proc.returncode == 2, proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("marl-land: error: "), proc.stderr
+    assert f"{onnx}: does not match the weights manifest" in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_wheel_never_ships_a_checkpoint(tmp_path):
+    """A project with this pyproject.toml and training outputs on disk beside the weights (as a checkout
+    after training has them): the wheel holds none of them."""
+    if not IN_CHECKOUT:
+        pytest.skip("needs the source checkout's pyproject.toml")
+    project = tmp_path / "project"
+    for name in ("pyproject.toml", "README.md", "LICENSE"):  # no .gitignore: the pyproject alone
+        (project / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(REPO_ROOT / name, project / name)
+    (project / "marl_land").mkdir()
+    (project / "marl_land" / "__init__.py").write_text("")
+    for kind in assets.KINDS:
+        (project / kind).mkdir()
+        (project / kind / "x.yaml").write_text("{}\n")
+    folder = project / "agents" / "weights"
+    outputs = ["checkpoints/level1_v1_epoch22.pt", "sub/checkpoints/a.zip", "best.pt", "last.pt",
+               "level1_yolov4tiny_v1_epoch22.pt", "level1_yolov4tiny.onnx.tmp"]  # fmt: skip
+    for rel in [*outputs, "level1_yolov4tiny.pt", "MANIFEST.yaml"]:
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        (folder / rel).write_bytes(b"w")
+    dist = tmp_path / "dist"
+    subprocess.run(
+        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(dist), str(project)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    (wheel,) = dist.glob("marl_land-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    prefix = "marl_land/_data/agents/weights/"
+    assert sorted(n for n in names if n.startswith(prefix)) == [
+        prefix + "MANIFEST.yaml",
+        prefix + "level1_yolov4tiny.pt",
+    ]
+    assert "marl_land/_data/worlds/x.yaml" in names and "marl_land/__init__.py" in names

@@ -55,6 +55,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from marl_land import assets
+from marl_land.weights import verify_shipped
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -544,6 +545,7 @@ def _init_network(path: Path) -> tuple[Any, str]:
 
     if not path.is_file():
         raise ValueError(f"init_model: no such file: {path}")
+    verify_shipped(path)  # a shipped model as the start: refused if it is not the shipped one
     return PPO.load(str(path), device="cpu"), path.name
 
 

@@ -30,6 +30,10 @@ runs. ONNX Runtime: ~1.7x faster per call than torch on the 2-core development m
 The ``.onnx`` file records the SHA-256 of the checkpoint file it was exported from and the network's
 configuration (input size, classes, width, anchors) in its ``metadata_props``. Loading it beside a
 checkpoint whose hash differs is an error (re-export), so a stale export is never run silently.
+
+A shipped file (``.pt`` or ``.onnx`` of ``agents/weights/``) is checked against the weights manifest
+before it is read (:func:`marl_land.weights.verify_shipped`): one that differs is refused by every backend,
+``"auto"`` included (no fallback to the other runtime: the install is broken).
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ from marl_land.detection.boxes import clip_to_image
 from marl_land.detection.letterbox import letterbox
 from marl_land.detection.nms import nms
 from marl_land.detection.yolo_config import CLASS_NAMES, YoloV4TinyConfig, decode_numpy
+from marl_land.weights import WeightsMismatchError, verify_shipped
+from marl_land.weights import sha256 as cached_sha256
 
 if TYPE_CHECKING:  # torch is imported only by the torch backend
     from marl_land.detection.yolo import YoloV4Tiny
@@ -248,6 +254,8 @@ class Detector:
                 described in it (class count, anchors, width) -- naming the file and the problem; for
                 ``"onnx"`` also: onnxruntime not installed, no ``.onnx`` file (run
                 ``marl-land detector export``), or one exported from another checkpoint (re-export).
+            WeightsMismatchError: a shipped file (the checkpoint or its export) that is not the one the
+                weights manifest lists (:func:`marl_land.weights.verify_shipped`), with any backend.
         """
         choices = ("auto", *BACKENDS)
         if backend not in choices:
@@ -294,6 +302,8 @@ class Detector:
             return None  # no runtime or no export: torch, silently (a missing checkpoint errors there)
         try:
             det = cls._load_onnx(file, explicit, threads, **kwargs)
+        except WeightsMismatchError:
+            raise  # a shipped file that is not the shipped one: refused, whichever runtime would read it
         except ValueError as exc:
             warnings.warn(f"detector: {exc}; running the torch backend instead", RuntimeWarning, stacklevel=3)
             return None
@@ -306,6 +316,7 @@ class Detector:
         if not file.is_file():
             hint = "" if explicit else " (none ship yet: train with `marl-land detector train`)"
             raise ValueError(f"detector weights not found: {file}{hint}")
+        verify_shipped(file)
         import torch
 
         from marl_land.detection.yolo import YoloV4Tiny
@@ -350,6 +361,9 @@ class Detector:
             raise ValueError(
                 f"ONNX model not found: {onnx_file} (make it: marl-land detector export --weights {weights})"
             )
+        verify_shipped(onnx_file)
+        if check:
+            verify_shipped(weights)
         forward = OnnxForward(onnx_file, threads)
         meta = forward.metadata
         if META_SHA256 not in meta or META_CONFIG not in meta:
@@ -358,7 +372,7 @@ class Detector:
                 f"re-export with `marl-land detector export --weights {weights}`"
             )
         if check:
-            digest = file_sha256(weights)
+            digest = cached_sha256(weights)  # hashed once per process (verify_shipped's cache)
             if digest != meta[META_SHA256]:
                 raise ValueError(
                     f"{onnx_file} was exported from another checkpoint than {weights} (sha256 "

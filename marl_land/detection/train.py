@@ -45,6 +45,7 @@ from marl_land.detection.metrics import map50, map50_95, per_class, precision_re
 from marl_land.detection.nms import nms
 from marl_land.detection.yolo import YoloLoss, YoloV4Tiny, YoloV4TinyConfig, decode, kmeans_anchors
 from marl_land.detection.yolo_config import CLASS_NAMES
+from marl_land.weights import verify_shipped
 
 __all__ = [
     "ModelEMA",
@@ -487,6 +488,7 @@ def train(
         init_path = Path(cfg.init_weights)
         if not init_path.is_file():
             raise ValueError(f"init_weights: file not found: {init_path}")
+        verify_shipped(init_path)  # the shipped weights as a start: refused if they are not the shipped ones
         init = torch.load(init_path, map_location="cpu", weights_only=True)
         anchors = init["anchors"]
     elif cfg.anchors == "kmeans":

@@ -66,6 +66,7 @@ from marl_land.policies.lander import (
     Parts,
     velocity_rc,
 )
+from marl_land.weights import verify_shipped
 
 __all__ = [
     "BOX_FEATURE_NAMES",
@@ -448,6 +449,10 @@ class LearnedLander(Lander):
         seed at each :meth:`reset` (so that an episode repeats)."""
         super().__init__(spec, params, detector, parts)
         self.features_builder.heading = self.heading
+        if policy is None:
+            # A shipped model that is not the shipped one is refused when the policy is built (the runner's
+            # check before a run builds every policy), not at its first decision; hashed once per process.
+            verify_shipped(self._model_path())
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -632,10 +637,14 @@ def load_model_policy(
 
     ``deterministic``: the network's mean action; else a draw from its Gaussian, ``mean + std * N(0, 1)``,
     with ``rng`` (reseed it to repeat an episode; None: a fresh unseeded generator) -- the policy PPO
-    trained, not SB3's ``predict``, which draws from torch's global generator."""
+    trained, not SB3's ``predict``, which draws from torch's global generator.
+
+    A shipped model that is not the one the weights manifest lists is refused first (a one-line
+    :class:`~marl_land.weights.WeightsMismatchError`, :func:`marl_land.weights.verify_shipped`)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"learned lander: no model at {path} (train one: marl-land baseline train)")
+    verify_shipped(path)
     import torch
     from stable_baselines3 import PPO
 
