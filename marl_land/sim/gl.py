@@ -5,8 +5,8 @@ every frame it reads the visual shapes (``p.getVisualShapeData``: geometry, size
 the link poses (``p.getBasePositionAndOrientation`` / ``p.getLinkState``), so bodies created, moved,
 recoloured or removed after the scene was first drawn appear as they are. Meshes are read from the OBJ
 files PyBullet loaded (with their MTL ``Kd`` colour and ``map_Kd`` texture), primitives are tessellated
-here. Reading the shapes of a 13-body scene costs ~0.04 ms, so nothing is cached across frames but GPU
-buffers.
+(:mod:`marl_land.sim.meshes`). Reading the shapes of a 13-body scene costs ~0.04 ms, so nothing is cached
+across frames but GPU buffers.
 
 Why by hand: PyBullet's EGL plugin renders a 4096x4096 shadow map on every ``getCameraImage`` (bullet3's
 ``GLInstancingRenderer.cpp``, not switchable from a DIRECT client) and gets a 16-bit depth buffer on Mesa
@@ -20,10 +20,10 @@ normal, ``l`` the world-frame unit direction towards the light and ``r = 2 (n.l)
 the world z of the reflection, not its view-space z, and an exponent of 2 for shapes without a specular map,
 which PyBullet's never have; measured against it in tests/sim/test_gl.py). Back faces are culled; alpha is
 not blended. Cylinders carry PyBullet's hull normals, ``normalize(position)`` at every vertex (see
-:func:`_cylinder`), as TinyRenderer draws them; boxes have flat faces in both. The one difference left:
-textures are sampled trilinearly (anisotropic) with mipmaps when minified (a camera pixel integrates over
-its footprint) and nearest when magnified (printed edges stay sharp), where TinyRenderer samples the
-nearest texel always, so tags far away alias less.
+:func:`marl_land.sim.meshes.cylinder`), as TinyRenderer draws them; boxes have flat faces in both. The one
+difference left: textures are sampled trilinearly (anisotropic) with mipmaps when minified (a camera pixel
+integrates over its footprint) and nearest when magnified (printed edges stay sharp), where TinyRenderer
+samples the nearest texel always, so tags far away alias less.
 
 Geometry: pixel (u, v) is shaded at its centre, OpenGL window coordinates (u + 0.5, v + 0.5) with the
 framebuffer's rows in image order (the projection flips y, so no row flip is needed on read-back); see
@@ -50,7 +50,6 @@ read back at once, so the caller waited for the rasterizer anyway (``marl-land b
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 from dataclasses import dataclass
@@ -61,6 +60,8 @@ from typing import Any
 import cv2
 import numpy as np
 import pybullet as p
+
+from marl_land.sim import meshes
 
 __all__ = [
     "LLVMPIPE_THREADS_VAR",
@@ -74,8 +75,6 @@ __all__ = [
 
 # Vertex layout of every mesh: position (3), normal (3), texture coordinate (2), float32.
 _VERTEX_FORMAT = "3f 3f 2f"
-_CYLINDER_STEPS = 32  # TinyRenderer's (and PyBullet's) tessellation of cylinders and capsules
-_PLANE_HALF_SIZE = 500.0  # a GEOM_PLANE visual is drawn as a square this big (m)
 
 # One draw call per mesh: the shapes that share a mesh (every box, every cylinder) are its instances, each
 # with its own matrices, colour and body id (per-instance attributes), so a frame costs a few draw calls.
@@ -214,197 +213,6 @@ def gl_info() -> dict[str, str]:
     return {k: str(info[f"GL_{k.upper()}"]) for k in ("vendor", "renderer", "version")}
 
 
-# ------------------------------------------------------------------------------------------ geometry
-def _outward(vertices: np.ndarray) -> np.ndarray:
-    """Wind every triangle counter-clockwise seen from the side its normals point to (faces are culled
-    by winding), and drop degenerate ones (the poles of a sphere)."""
-    t = vertices.reshape(-1, 3, 8).copy()
-    n = np.cross(t[:, 1, :3] - t[:, 0, :3], t[:, 2, :3] - t[:, 0, :3])
-    keep = np.linalg.norm(n, axis=1) > 1e-12
-    flip = np.einsum("ij,ij->i", n, t[:, :, 3:6].mean(axis=1)) < 0
-    t[flip, 1], t[flip, 2] = t[flip, 2].copy(), t[flip, 1].copy()
-    return t[keep].reshape(-1, 8)
-
-
-def _box() -> np.ndarray:
-    """Unit cube [-0.5, 0.5]^3, 6 faces x 2 triangles, flat normals, each face's UVs spanning [0, 1]."""
-    rows = []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            n = np.zeros(3)
-            n[axis] = sign
-            # In-face axes (a, b) with a x b = n: triangles wind counter-clockwise seen from outside.
-            a = np.zeros(3)
-            a[(axis + 1) % 3] = 1.0
-            b = np.cross(n, a)
-            corners = [(-1, -1), (1, -1), (1, 1), (-1, 1)]
-            quad = [(0.5 * n + 0.5 * (s * a + t * b), ((s + 1) / 2, (t + 1) / 2)) for s, t in corners]
-            for i in (0, 1, 2, 0, 2, 3):
-                pos, uv = quad[i]
-                rows.append([*pos, *n, *uv])
-    return np.asarray(rows, np.float32)
-
-
-def _cylinder(radius: float, length: float, steps: int = _CYLINDER_STEPS) -> np.ndarray:
-    """Cylinder along z, centred, as TinyRenderer tessellates and shades it.
-
-    PyBullet turns a cylinder into the convex hull of ``steps`` rim points on each cap (point k at angle
-    2 pi k / steps from +y towards +x) and gives every hull vertex the normal ``normalize(position)``
-    (bullet3 ``convertURDFToVisualShape``), so the caps of a flat disc are shaded with nearly horizontal
-    normals. The "normal" column here holds the vertex POSITION: drawn with the normal matrix ``R S`` (not
-    ``R S^-1``), it becomes ``R`` times the scaled position, which the fragment shader normalises. All the
-    rim points of a cylinder have the same length, so this interpolates exactly as the unit normals do, for
-    a unit mesh scaled to any radius and length. Caps are fanned from rim point 0.
-    """
-    ang = 2.0 * np.pi * np.arange(steps) / steps
-    h = length / 2.0
-    top = np.stack([radius * np.sin(ang), radius * np.cos(ang), np.full(steps, h)], axis=1)
-    bottom = top * (1.0, 1.0, -1.0)
-
-    def vertex(p: np.ndarray) -> list[float]:
-        return [*p, *p, 0.5, 0.5]
-
-    rows = []
-    for k in range(steps):
-        j = (k + 1) % steps
-        rows += [vertex(bottom[k]), vertex(bottom[j]), vertex(top[j])]
-        rows += [vertex(bottom[k]), vertex(top[j]), vertex(top[k])]
-    for k in range(1, steps - 1):
-        rows += [vertex(top[0]), vertex(top[k]), vertex(top[k + 1])]
-        rows += [vertex(bottom[0]), vertex(bottom[k + 1]), vertex(bottom[k])]
-    return np.asarray(rows, np.float32)
-
-
-def _sphere_points(radius: float, centre_z: float, rings: int, steps: int, upper: bool | None) -> np.ndarray:
-    """(Hemi)sphere triangles, outward normals; ``upper``: None whole, True z >= 0 half, False z <= 0."""
-    lo, hi = (0.0, np.pi) if upper is None else ((0.0, np.pi / 2) if upper else (np.pi / 2, np.pi))
-    theta = np.linspace(lo, hi, rings + 1)
-    phi = 2.0 * np.pi * np.arange(steps + 1) / steps
-
-    def vert(t: float, f: float) -> list[float]:
-        n = [math.sin(t) * math.sin(f), math.sin(t) * math.cos(f), math.cos(t)]
-        return [radius * n[0], radius * n[1], centre_z + radius * n[2], *n, f / (2 * np.pi), t / np.pi]
-
-    rows = []
-    for i in range(rings):
-        for k in range(steps):
-            a, b = vert(theta[i], phi[k]), vert(theta[i], phi[k + 1])
-            c, d = vert(theta[i + 1], phi[k]), vert(theta[i + 1], phi[k + 1])
-            rows += [a, c, b, b, c, d]
-    return np.asarray(rows, np.float32)
-
-
-def _capsule(radius: float, length: float) -> np.ndarray:
-    side = _cylinder(radius, length)[: 6 * _CYLINDER_STEPS]  # the side only (the caps are in the hemispheres)
-    # The capsule's side has true radial normals (its mesh is drawn unscaled).
-    side[:, 3:6] = side[:, 0:3] * (1.0, 1.0, 0.0) / radius
-    top = _sphere_points(radius, length / 2, 8, _CYLINDER_STEPS, True)
-    bottom = _sphere_points(radius, -length / 2, 8, _CYLINDER_STEPS, False)
-    return np.concatenate([side, top, bottom])
-
-
-def _plane() -> np.ndarray:
-    s = _PLANE_HALF_SIZE
-    quad = [[-s, -s, 0, 0, 0, 1, 0, 0], [s, -s, 0, 0, 0, 1, 1, 0], [s, s, 0, 0, 0, 1, 1, 1]]
-    quad += [[-s, -s, 0, 0, 0, 1, 0, 0], [s, s, 0, 0, 0, 1, 1, 1], [-s, s, 0, 0, 0, 1, 0, 1]]
-    return np.asarray(quad, np.float32)
-
-
-@dataclass
-class _Part:
-    """One material's triangles of an OBJ file, with its colour and texture (None: none)."""
-
-    vertices: np.ndarray
-    kd: tuple[float, float, float]
-    texture: Path | None
-
-
-def _read_mtl(path: Path) -> dict[str, tuple[tuple[float, float, float], Path | None]]:
-    materials: dict[str, tuple[tuple[float, float, float], Path | None]] = {}
-    name = None
-    for line in path.read_text().splitlines():
-        words = line.split()
-        if not words:
-            continue
-        if words[0] == "newmtl":
-            name = " ".join(words[1:])
-            materials[name] = ((1.0, 1.0, 1.0), None)
-        elif name is not None and words[0] == "Kd" and len(words) >= 4:
-            materials[name] = ((float(words[1]), float(words[2]), float(words[3])), materials[name][1])
-        elif name is not None and words[0] == "map_Kd" and len(words) >= 2:
-            materials[name] = (materials[name][0], path.parent / words[-1])
-    return materials
-
-
-def read_obj(path: str | Path) -> list[_Part]:
-    """Triangles of a Wavefront OBJ, one part per material (faces fanned, missing normals made flat).
-
-    Written here because the mesh libraries that read OBJ (trimesh, pywavefront) would be a dependency for
-    a few dozen lines; this covers what PyBullet itself reads (``v``, ``vt``, ``vn``, ``f``, ``mtllib``,
-    ``usemtl``, ``Kd``, ``map_Kd``).
-    """
-    path = Path(path)
-    if path.suffix.lower() != ".obj":
-        raise ValueError(f"gl renderer: only OBJ meshes are supported, not {path.name} (use renderer: tiny)")
-    v: list[list[float]] = []
-    vt: list[list[float]] = []
-    vn: list[list[float]] = []
-    materials: dict[str, tuple[tuple[float, float, float], Path | None]] = {}
-    current = ""
-    faces: dict[str, list[list[float]]] = {}
-    for line in path.read_text().splitlines():
-        words = line.split()
-        if not words or words[0].startswith("#"):
-            continue
-        key = words[0]
-        if key == "v":
-            v.append([float(x) for x in words[1:4]])
-        elif key == "vt":
-            vt.append([float(x) for x in words[1:3]] + [0.0] * (2 - len(words[1:3])))
-        elif key == "vn":
-            vn.append([float(x) for x in words[1:4]])
-        elif key == "mtllib":
-            mtl = path.parent / " ".join(words[1:])
-            if mtl.exists():
-                materials.update(_read_mtl(mtl))
-        elif key == "usemtl":
-            current = " ".join(words[1:])
-        elif key == "f":
-            idx = []
-            for w in words[1:]:
-                fields = (w.split("/") + ["", ""])[:3]
-                iv = int(fields[0])
-                it = int(fields[1]) if fields[1] else None
-                inn = int(fields[2]) if fields[2] else None
-                # OBJ indices are 1-based; negative ones count back from the end.
-                idx.append(
-                    (
-                        iv - 1 if iv > 0 else len(v) + iv,
-                        None if it is None else (it - 1 if it > 0 else len(vt) + it),
-                        None if inn is None else (inn - 1 if inn > 0 else len(vn) + inn),
-                    )
-                )
-            corners = []
-            for iv, it, inn in idx:
-                corners.append(
-                    (v[iv], vt[it] if it is not None else [0.0, 0.0], vn[inn] if inn is not None else None)
-                )
-            cross = np.cross(
-                np.subtract(corners[1][0], corners[0][0]), np.subtract(corners[2][0], corners[0][0])
-            )
-            norm = np.linalg.norm(cross)
-            flat = (cross / norm).tolist() if norm > 0 else [0.0, 0.0, 1.0]
-            tri = faces.setdefault(current, [])
-            for k in range(1, len(corners) - 1):
-                for pos, uv, n in (corners[0], corners[k], corners[k + 1]):
-                    tri.append([*pos, *(n if n is not None else flat), *uv])
-    parts = []
-    for name, rows in faces.items():
-        kd, tex = materials.get(name, ((1.0, 1.0, 1.0), None))
-        parts.append(_Part(np.asarray(rows, np.float32), kd, tex))
-    return parts
-
-
 # ------------------------------------------------------------------------------------------- scene
 @dataclass
 class _Drawable:
@@ -416,7 +224,7 @@ class _Drawable:
     vaos: dict[bool, Any]
     instances: Any = None  # the per-instance buffer (grown as needed)
     capacity: int = 0
-    position_normals: bool = False  # the normal attribute holds positions (see _cylinder)
+    position_normals: bool = False  # the normal attribute holds positions (see meshes.cylinder)
 
 
 @dataclass
@@ -458,7 +266,7 @@ class _Resources:
                 self.programs[(textured, ids)] = prog
         self._meshes: dict[Any, list[_Drawable]] = {}
         self._textures: dict[Path, Any] = {}
-        self._unit_box = [self._drawable(_box(), None, (1.0, 1.0, 1.0))]
+        self._unit_box = [self._drawable(meshes.box(), None, (1.0, 1.0, 1.0))]
 
     def _drawable(
         self,
@@ -523,7 +331,7 @@ class _Resources:
                     self._drawable(
                         part.vertices, self.texture(part.texture) if part.texture else None, part.kd
                     )
-                    for part in read_obj(mesh_file)
+                    for part in meshes.read_obj(mesh_file)
                 ]
             return self._meshes[key], np.asarray(dims[:3], np.float64)
         # Cylinders and spheres are unit meshes scaled per shape (their normals stay exact under the
@@ -531,26 +339,28 @@ class _Resources:
         if geom == p.GEOM_CYLINDER:
             if "unit_cylinder" not in self._meshes:
                 self._meshes["unit_cylinder"] = [
-                    self._drawable(_outward(_cylinder(1.0, 1.0)), None, (1.0,) * 3, position_normals=True)
+                    self._drawable(
+                        meshes.outward(meshes.cylinder(1.0, 1.0)), None, (1.0,) * 3, position_normals=True
+                    )
                 ]
             r, length = float(dims[1]), float(dims[0])
             return self._meshes["unit_cylinder"], np.array([r, r, length])
         if geom == p.GEOM_SPHERE:
             if "unit_sphere" not in self._meshes:
-                sphere = _sphere_points(1.0, 0.0, 16, _CYLINDER_STEPS, None)
-                self._meshes["unit_sphere"] = [self._drawable(_outward(sphere), None, (1.0,) * 3)]
+                sphere = meshes.sphere_points(1.0, 0.0, 16, meshes.CYLINDER_STEPS, None)
+                self._meshes["unit_sphere"] = [self._drawable(meshes.outward(sphere), None, (1.0,) * 3)]
             return self._meshes["unit_sphere"], np.full(3, float(dims[0]))
         # Capsules do not scale (their caps are round): one buffer per size, rounded so that float noise
         # does not grow a new buffer every frame.
         key = (geom, tuple(round(float(d), 6) for d in dims[:2]))
         if key not in self._meshes:
             if geom == p.GEOM_CAPSULE:
-                vertices = _capsule(dims[1], dims[0])
+                vertices = meshes.capsule(dims[1], dims[0])
             elif geom == p.GEOM_PLANE:
-                vertices = _plane()
+                vertices = meshes.plane()
             else:
                 raise ValueError(f"gl renderer: unsupported PyBullet visual geometry type {geom}")
-            self._meshes[key] = [self._drawable(_outward(vertices), None, (1.0, 1.0, 1.0))]
+            self._meshes[key] = [self._drawable(meshes.outward(vertices), None, (1.0, 1.0, 1.0))]
         return self._meshes[key], np.ones(3)
 
 
@@ -621,7 +431,7 @@ class GLScene:
             local[:3, :3] = L[:3, :3] * scale
             normal = L[:3, :3] / np.where(scale == 0, 1.0, scale)  # (R S)^-T = R S^-1 for diagonal S
             for d in drawables:
-                # R S for a mesh whose "normals" are positions (see _cylinder).
+                # R S for a mesh whose "normals" are positions (see meshes.cylinder).
                 n = local[:3, :3] if d.position_normals else normal
                 color = (rgba[0] * d.kd[0], rgba[1] * d.kd[1], rgba[2] * d.kd[2], rgba[3])
                 items.append(_Item(body, link, d, local, n, color))
