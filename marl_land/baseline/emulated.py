@@ -45,6 +45,7 @@ Frames: world ENU (z up), metres, seconds, radians; boxes ``[x, y, w, h]`` centr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -80,6 +81,7 @@ from marl_land.policies.registry import lander_spec
 from marl_land.scripted import waypoint_rc, yaw_of
 
 __all__ = [
+    "EmulatedEnvConfig",
     "FIT",
     "TRAIN_REWARD",
     "NoPicture",
@@ -539,65 +541,91 @@ class _Episode:
     events: list[str] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class EmulatedEnvConfig:
+    """The emulated env's arguments, one object for the Gymnasium env and its PettingZoo wrapper
+    (:mod:`marl_land.baseline.parallel`); pickled whole into each SuperSuit copy.
+
+    :param agent: Level II's agent file (name, path or spec; ``policy: learned_lander``): its params (decision
+        period, speeds, sampling) and calibration define the features and actions.
+    :param world: world name or path.
+    :param scenario: episode randomisation (mapping or :class:`~marl_land.config.ScenarioSpec`); None:
+        ``compare_level2``'s (Level I take-off delay, start jitter, wind, image latency).
+    :param reward: reward weights (mapping or :class:`~marl_land.config.RewardSpec`); None:
+        :data:`TRAIN_REWARD`.
+    :param max_time: episode limit, s.
+    :param errors: the perception error model; None: :data:`FIT`.
+    :param early_landing: reward when Level II touches down before Level I has landed
+        (:data:`EARLY_LANDING`).
+    :param level1_stress: the scripted Level I's stress behaviours (:class:`Level1Stress` or its mapping),
+        drawn per episode; None: off (the mission of :class:`ScriptedLevel1` alone).
+    :param watch_reward: reward per second while Level I is airborne and in Level II's image
+        (:data:`WATCH_REWARD`).
+    """
+
+    agent: str | Path | AgentSpec = "level2_ppo"
+    world: str | Path = "paper_lab"
+    scenario: ScenarioSpec | Mapping[str, Any] | None = None
+    reward: RewardSpec | Mapping[str, Any] | None = None
+    max_time: float = 60.0
+    errors: PerceptionErrors | None = None
+    early_landing: float = EARLY_LANDING
+    level1_stress: Level1Stress | Mapping[str, Any] | None = None
+    watch_reward: float = WATCH_REWARD
+
+    def with_fields(self, **fields: Any) -> EmulatedEnvConfig:
+        """A copy with ``fields`` replaced; an unknown name is a ``TypeError`` naming it."""
+        unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            known = ", ".join(f.name for f in dataclasses.fields(self))
+            raise TypeError(f"emulated env: unknown argument(s) {', '.join(unknown)} (known: {known})")
+        return dataclasses.replace(self, **fields)
+
+
 class EmulatedLandingEnv(gym.Env):
     """The emulated Level II training env (module docstring).
 
-    Args:
-        agent: Level II's agent file (name or path; ``policy: learned_lander``): its params (decision
-            period, speeds, sampling) and calibration define the features and actions.
-        world: world name or path.
-        scenario: episode randomisation (mapping or :class:`ScenarioSpec`); None: ``compare_level2``'s.
-        reward: reward weights (mapping or :class:`RewardSpec`); None: :data:`TRAIN_REWARD`.
-        max_time: episode limit, s.
-        errors: the perception error model; None: :data:`FIT`.
-        early_landing: reward when Level II touches down before Level I has landed (:data:`EARLY_LANDING`).
-        level1_stress: the scripted Level I's stress behaviours (:class:`Level1Stress` or its mapping),
-            drawn per episode; None: off (the mission of :class:`ScriptedLevel1` alone).
-        watch_reward: reward per second while Level I is airborne and in Level II's image
-            (:data:`WATCH_REWARD`).
+    ``EmulatedLandingEnv(max_time=40.0)`` and ``EmulatedLandingEnv(config)`` are the same env: keyword
+    arguments are the fields of :class:`EmulatedEnvConfig`, and replace those of ``config`` where both are
+    given.
+
+    :param config: the env's arguments (None: the defaults).
+    :param fields: fields of :class:`EmulatedEnvConfig` to set.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(
-        self,
-        agent: str | Path | AgentSpec = "level2_ppo",
-        world: str | Path = "paper_lab",
-        scenario: ScenarioSpec | Mapping[str, Any] | None = None,
-        reward: RewardSpec | Mapping[str, Any] | None = None,
-        max_time: float = 60.0,
-        errors: PerceptionErrors | None = None,
-        early_landing: float = EARLY_LANDING,
-        level1_stress: Level1Stress | Mapping[str, Any] | None = None,
-        watch_reward: float = WATCH_REWARD,
-    ) -> None:
-        agent_spec = agent if isinstance(agent, AgentSpec) else load_agent(agent)
+    def __init__(self, config: EmulatedEnvConfig | None = None, **fields: Any) -> None:
+        self.config = (config or EmulatedEnvConfig()).with_fields(**fields)
+        """The arguments this env was built with."""
+        c = self.config
+        agent_spec = c.agent if isinstance(c.agent, AgentSpec) else load_agent(c.agent)
         if agent_spec.policy != "learned_lander":
             raise ValueError(
                 f"{agent_spec.source}: policy: expected learned_lander, got {agent_spec.policy!r}"
             )
         params = validate_params(LearnedLanderParams, agent_spec)
         assert isinstance(params, LearnedLanderParams)
-        if scenario is None:
-            scenario = load_experiment("compare_level2")[0].scenario
+        scenario = c.scenario if c.scenario is not None else load_experiment("compare_level2")[0].scenario
         self.env = LandingEnv(
-            world=world,
+            world=c.world,
             scenario=scenario,
-            reward=TRAIN_REWARD if reward is None else reward,
+            reward=TRAIN_REWARD if c.reward is None else c.reward,
             max_cycles=4320,  # replaced per episode below
             render_cameras=False,
         )
         self.control_dt = self.env.control_dt
-        self.env.max_cycles = max(1, round(max_time / self.control_dt))
-        self.max_time = float(max_time)
-        self.early_landing = float(early_landing)
-        self.watch_reward = float(watch_reward)
+        self.env.max_cycles = max(1, round(c.max_time / self.control_dt))
+        self.max_time = float(c.max_time)
+        self.early_landing = float(c.early_landing)
+        self.watch_reward = float(c.watch_reward)
         spec = lander_spec(agent_spec, self.env.world_spec, self.control_dt)
         self._err_rng = np.random.default_rng(0)
-        self.truth = Truth(spec, errors or FIT, self._err_rng)
+        self.truth = Truth(spec, c.errors or FIT, self._err_rng)
         """What the emulated perception reads of the simulation (PRIVILEGED)."""
         self.truth.pad_corners = pad_top_corners(self.env.world_spec)
         self.lander = emulated_lander(spec, params, self.truth, policy=_no_policy)
+        level1_stress = c.level1_stress
         if level1_stress is not None and not isinstance(level1_stress, Level1Stress):
             level1_stress = Level1Stress.model_validate(level1_stress)
         self.level1 = ScriptedLevel1(spec.pad, level1_stress)

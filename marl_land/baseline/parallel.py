@@ -38,7 +38,8 @@ when it has landed, crashed or left the arena and is truncated at ``max_time``; 
 Stable-Baselines3's own ``VecEnv`` wrappers set, so that PPO bootstraps the value at the time limit through
 SuperSuit too.
 
-Arguments (all keyword; those of :class:`~marl_land.baseline.emulated.EmulatedLandingEnv`):
+Arguments (keyword; the fields of :class:`~marl_land.baseline.emulated.EmulatedEnvConfig`, or one such
+object as the first argument):
 
 =================  ========================================================================================
 ``agent``          Level II's agent file (name, path or :class:`~marl_land.config.AgentSpec`;
@@ -68,21 +69,13 @@ Frames: world ENU (z up), metres, seconds, radians; boxes ``[x, y, w, h]`` centr
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from marl_land.baseline.emulated import (
-    EARLY_LANDING,
-    WATCH_REWARD,
-    EmulatedLandingEnv,
-    Level1Stress,
-    PerceptionErrors,
-)
-from marl_land.config import AgentSpec, RewardSpec, ScenarioSpec
+from marl_land.baseline.emulated import EmulatedEnvConfig, EmulatedLandingEnv
 
 __all__ = ["AGENT", "EmulatedLandingParallelEnv", "parallel_env"]
 
@@ -93,18 +86,11 @@ AGENT = "level_2"
 class EmulatedLandingParallelEnv(ParallelEnv):
     """The emulated Level II training env as a PettingZoo ``ParallelEnv`` (module docstring).
 
-    Args:
-        agent: Level II's agent file (name, path or spec; ``policy: learned_lander``).
-        world: world name or path.
-        scenario: episode randomisation; None: ``compare_level2``'s.
-        reward: reward weights; None: :data:`~marl_land.baseline.emulated.TRAIN_REWARD`.
-        max_time: episode limit, s.
-        errors: the perception error model; None: :data:`~marl_land.baseline.emulated.FIT`.
-        early_landing: reward when Level II touches down before Level I has landed.
-        level1_stress: the scripted Level I's stress behaviours
-            (:class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off.
-        watch_reward: reward per second while Level I is airborne and in Level II's image.
-        render_mode: None (the env does not render).
+    :param config: the env's arguments (:class:`~marl_land.baseline.emulated.EmulatedEnvConfig`; None: the
+        defaults).
+    :param render_mode: None (the env does not render).
+    :param fields: fields of :class:`~marl_land.baseline.emulated.EmulatedEnvConfig` to set (the module's
+        argument table), over ``config``'s.
 
     Attributes:
         env: the wrapped :class:`~marl_land.baseline.emulated.EmulatedLandingEnv` (Gymnasium).
@@ -113,33 +99,12 @@ class EmulatedLandingParallelEnv(ParallelEnv):
     metadata = {"name": "marl_land_emulated_v0", "render_modes": [], "is_parallelizable": True}
 
     def __init__(
-        self,
-        agent: str | Path | AgentSpec = "level2_ppo",
-        world: str | Path = "paper_lab",
-        scenario: ScenarioSpec | Mapping[str, Any] | None = None,
-        reward: RewardSpec | Mapping[str, Any] | None = None,
-        max_time: float = 60.0,
-        errors: PerceptionErrors | None = None,
-        early_landing: float = EARLY_LANDING,
-        level1_stress: Level1Stress | Mapping[str, Any] | None = None,
-        watch_reward: float = WATCH_REWARD,
-        render_mode: str | None = None,
+        self, config: EmulatedEnvConfig | None = None, render_mode: str | None = None, **fields: Any
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode: the emulated env does not render, got {render_mode!r}")
         self.render_mode = None
-        self._kwargs: dict[str, Any] = {
-            "agent": agent,
-            "world": world,
-            "scenario": scenario,
-            "reward": reward,
-            "max_time": max_time,
-            "errors": errors,
-            "early_landing": early_landing,
-            "level1_stress": level1_stress,
-            "watch_reward": watch_reward,
-        }
-        self.env = EmulatedLandingEnv(**self._kwargs)
+        self.env = EmulatedLandingEnv(config, **fields)
         self.possible_agents: list[str] = [AGENT]
         self.agents: list[str] = []
         self.observation_spaces = {AGENT: self.env.observation_space}
@@ -149,11 +114,11 @@ class EmulatedLandingParallelEnv(ParallelEnv):
     def __getstate__(self) -> dict[str, Any]:
         """Only the constructor's arguments: a PyBullet client cannot be copied (SuperSuit's
         ``concat_vec_envs_v1`` makes its copies with cloudpickle), so each copy builds its own world."""
-        return {"kwargs": self._kwargs}
+        return {"config": self.env.config}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """A fresh env from the saved arguments (unseeded: seed it with ``reset(seed=...)``)."""
-        self.__init__(**state["kwargs"])  # type: ignore[misc]
+        self.__init__(state["config"])  # type: ignore[misc]
 
     # ------------------------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gym.spaces.Box:
@@ -228,6 +193,7 @@ class EmulatedLandingParallelEnv(ParallelEnv):
         self.env.close()
 
 
-def parallel_env(**kwargs: Any) -> EmulatedLandingParallelEnv:
-    """The PettingZoo-style factory: :class:`EmulatedLandingParallelEnv` with ``kwargs`` (see the module)."""
-    return EmulatedLandingParallelEnv(**kwargs)
+def parallel_env(config: EmulatedEnvConfig | None = None, **kwargs: Any) -> EmulatedLandingParallelEnv:
+    """The PettingZoo-style factory: :class:`EmulatedLandingParallelEnv` with ``config`` and ``kwargs`` (see
+    the module)."""
+    return EmulatedLandingParallelEnv(config, **kwargs)

@@ -37,6 +37,10 @@ detour; :class:`~marl_land.baseline.emulated.Level1Stress`), in the training and
 :func:`evaluate` flies the saved model in the emulated env through the same decision function the run-time
 policy uses (:func:`~marl_land.policies.learned.load_model_policy`) and reports success, collision and
 premature-decision rates. The real (rendered) evaluation is ``marl-land run`` with ``agents/level2_ppo.yaml``.
+
+Size: over 600 lines because training and its evaluation share the config, the agent's resolution
+and the network surgery of a warm start (copied layers, zeroed inputs, the initial action mean); split,
+they would import each other's internals.
 """
 
 from __future__ import annotations
@@ -63,6 +67,7 @@ if TYPE_CHECKING:
     import gymnasium as gym
     from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 
+    from marl_land.baseline.emulated import EmulatedEnvConfig
     from marl_land.config import AgentSpec, ScenarioSpec
 
 __all__ = [
@@ -266,51 +271,22 @@ def training_scenario(config: PPOTrainConfig) -> ScenarioSpec | None:
     return base.model_copy(update={k: getattr(given, k) for k in config.scenario})
 
 
-def make_env(
-    agent: str | AgentSpec,
-    max_time: float,
-    seed: int | None = None,
-    scenario: ScenarioSpec | None = None,
-    level1_stress: Mapping[str, Any] | None = None,
-    watch_reward: float = 0.0,
-) -> Any:
+def make_env(config: EmulatedEnvConfig, seed: int | None = None) -> Any:
     """One emulated Gymnasium env wrapped in SB3's ``Monitor`` (episode returns and lengths), seeded.
 
-    Args:
-        agent: Level II's agent file (name, path or spec).
-        max_time: episode limit, s.
-        seed: the first reset's seed (SB3's ``VecEnv.seed`` replaces it at its first reset).
-        scenario: the episode randomisation (None: the emulated env's default).
-        level1_stress: the scripted Level I's stress behaviours (None: off).
-        watch_reward: reward per second while Level I is airborne and in Level II's image.
+    :param config: the env's arguments.
+    :param seed: the first reset's seed (SB3's ``VecEnv.seed`` replaces it at its first reset).
     """
     from stable_baselines3.common.monitor import Monitor
 
     from marl_land.baseline.emulated import EmulatedLandingEnv
 
-    env = Monitor(
-        EmulatedLandingEnv(
-            agent=agent,
-            max_time=max_time,
-            scenario=scenario,
-            level1_stress=level1_stress,
-            watch_reward=watch_reward,
-        )
-    )
+    env = Monitor(EmulatedLandingEnv(config))
     env.reset(seed=seed)
     return env
 
 
-def make_vec_env(
-    agent: str | AgentSpec,
-    max_time: float,
-    n_envs: int,
-    num_cpus: int = 1,
-    seed: int | None = None,
-    scenario: ScenarioSpec | None = None,
-    level1_stress: Mapping[str, Any] | None = None,
-    watch_reward: float = 0.0,
-) -> Any:
+def make_vec_env(config: EmulatedEnvConfig, n_envs: int, num_cpus: int = 1, seed: int | None = None) -> Any:
     """The SuperSuit training ``VecEnv``: ``n_envs`` copies of the PettingZoo emulated env
     (:func:`marl_land.baseline.parallel.parallel_env`), as an SB3 ``VecEnv`` in ``VecMonitor``.
 
@@ -320,15 +296,11 @@ def make_vec_env(
     records episode returns and lengths (``info["episode"]``, SB3's ``ep_rew_mean``).
 
     Args:
-        agent: Level II's agent file (name, path or spec).
-        max_time: episode limit, s.
+        config: the env's arguments (each copy is built from it).
         n_envs: copies of the env.
         num_cpus: worker processes: 0 or 1, or ``n_envs`` (see :attr:`PPOTrainConfig.num_cpus`).
         seed: env ``i`` gets ``seed + i`` at the next reset (None: left to ``VecEnv.seed``, which
             ``PPO(seed=...)`` calls).
-        scenario: the episode randomisation (None: the emulated env's default).
-        level1_stress: the scripted Level I's stress behaviours (None: off).
-        watch_reward: reward per second while Level I is airborne and in Level II's image.
     """
     import warnings
 
@@ -364,15 +336,7 @@ def make_vec_env(
 
     if num_cpus > 1 and num_cpus != n_envs:
         raise ValueError(f"num_cpus: expected 0, 1 or n_envs ({n_envs}), got {num_cpus}")
-    env = ss.pettingzoo_env_to_vec_env_v1(
-        parallel_env(
-            agent=agent,
-            max_time=max_time,
-            scenario=scenario,
-            level1_stress=level1_stress,
-            watch_reward=watch_reward,
-        )
-    )
+    env = ss.pettingzoo_env_to_vec_env_v1(parallel_env(config))
     venv = ss.concat_vec_envs_v1(env, n_envs, num_cpus=num_cpus, base_class="stable_baselines3")
     with warnings.catch_warnings():  # SuperSuit's wrapper has no per-env render_mode; SB3 warns, sets None
         warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
@@ -395,6 +359,8 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from marl_land.baseline.emulated import EmulatedEnvConfig
+
     torch.set_num_threads(1)  # the envs take the cores
     agent, model_path = training_agent(config)
     scenario, stress = training_scenario(config), config.level1_stress
@@ -403,26 +369,25 @@ def train(config: PPOTrainConfig, progress: bool = True) -> dict[str, Any]:
     zero = _input_indices(agent, config.init_zero_inputs)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    env_kw: dict[str, Any] = {
-        "scenario": scenario,
-        "level1_stress": stress,
-        "watch_reward": config.watch_reward,
-    }
+    env_config = EmulatedEnvConfig(
+        agent=agent,
+        max_time=config.max_time,
+        scenario=scenario,
+        level1_stress=stress,
+        watch_reward=config.watch_reward,
+    )
     if config.vec_env == "supersuit":
-        venv = make_vec_env(agent, config.max_time, config.n_envs, config.num_cpus, **env_kw)
-        eval_env = make_vec_env(agent, config.max_time, 1, 0, seed=config.seed + 99_991, **env_kw)
+        venv = make_vec_env(env_config, config.n_envs, config.num_cpus)
+        eval_env = make_vec_env(env_config, 1, 0, seed=config.seed + 99_991)
         vec_name = f"supersuit ({type(venv.venv.venv.venv).__name__})"
     else:
         # The first-reset seeds here are replaced by PPO(seed=...)'s VecEnv.seed: env i starts at seed + i.
         factories: list[Callable[[], gym.Env]] = [
-            functools.partial(make_env, agent, config.max_time, config.seed + 1000 * i, **env_kw)
-            for i in range(config.n_envs)
+            functools.partial(make_env, env_config, config.seed + 1000 * i) for i in range(config.n_envs)
         ]
         vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
         venv = vec_cls(factories)
-        eval_env = DummyVecEnv(
-            [functools.partial(make_env, agent, config.max_time, config.seed + 99_991, **env_kw)]
-        )
+        eval_env = DummyVecEnv([functools.partial(make_env, env_config, config.seed + 99_991)])
         vec_name = vec_cls.__name__
     formats = ["csv"] + (["stdout"] if progress else [])
     try:

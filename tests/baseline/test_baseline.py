@@ -176,10 +176,11 @@ def test_ppo_smoke_run_trains_saves_and_acts(tmp_path, spec):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    from marl_land.baseline.emulated import EmulatedEnvConfig
     from marl_land.baseline.train import make_env
     from marl_land.policies.learned import load_model_policy
 
-    venv = DummyVecEnv([lambda: make_env("level2_ppo", 10.0, seed=1)])
+    venv = DummyVecEnv([lambda: make_env(EmulatedEnvConfig(max_time=10.0), seed=1)])
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256

@@ -76,9 +76,10 @@ def test_supersuit_vec_env_shapes_seeds_and_ppo_learns():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from marl_land.baseline.emulated import EmulatedEnvConfig
     from marl_land.baseline.train import make_env, make_vec_env
 
-    venv = make_vec_env("level2_ppo", MAX_TIME, n_envs=2, num_cpus=0, seed=5)
+    venv = make_vec_env(EmulatedEnvConfig(max_time=MAX_TIME), n_envs=2, num_cpus=0, seed=5)
     try:
         assert isinstance(venv, VecMonitor) and venv.num_envs == 2
         assert venv.observation_space.shape == (len(FEATURE_NAMES),) and venv.action_space.shape == (3,)
@@ -86,7 +87,7 @@ def test_supersuit_vec_env_shapes_seeds_and_ppo_learns():
         assert obs.shape == (2, len(FEATURE_NAMES)) and obs.dtype == np.float32
         # Env i starts from seed + i: the Gymnasium env with that seed starts the same episode.
         for i in range(2):
-            first, _ = make_env("level2_ppo", MAX_TIME, seed=5 + i).unwrapped.reset(seed=5 + i)
+            first, _ = make_env(EmulatedEnvConfig(max_time=MAX_TIME), seed=5 + i).unwrapped.reset(seed=5 + i)
             np.testing.assert_array_equal(obs[i], first)
         venv.seed(5)
         np.testing.assert_array_equal(venv.reset(), obs)
@@ -228,3 +229,24 @@ def test_train_through_supersuit_writes_the_model(tmp_path):
     assert figures["evaluations"] and figures["chosen"] == "best_model.zip"
     saved = json.loads((tmp_path / "run" / "training.json").read_text())
     assert saved["config"]["agent_params"] == {"box_features": False}
+
+
+def test_one_config_object_builds_both_envs_and_survives_pickling():
+    import pickle
+
+    from marl_land.baseline.emulated import EmulatedEnvConfig, EmulatedLandingEnv
+    from marl_land.baseline.parallel import parallel_env
+
+    config = EmulatedEnvConfig(max_time=7.0, watch_reward=0.25)
+    gym_env = EmulatedLandingEnv(config, early_landing=-3.0)  # a keyword replaces the config's field
+    assert gym_env.config == EmulatedEnvConfig(max_time=7.0, watch_reward=0.25, early_landing=-3.0)
+    assert (gym_env.max_time, gym_env.watch_reward, gym_env.early_landing) == (7.0, 0.25, -3.0)
+    assert EmulatedLandingEnv(max_time=7.0, watch_reward=0.25).config == config
+    par = parallel_env(config)
+    assert par.env.config == config
+    copy = pickle.loads(pickle.dumps(par))  # SuperSuit's copies: a fresh env from the same arguments
+    assert copy.env.config == config and copy.env is not par.env
+    with pytest.raises(TypeError, match=r"unknown argument\(s\) max_tim \(known: agent, world"):
+        EmulatedLandingEnv(max_tim=7.0)
+    for env in (gym_env, par, copy):
+        env.close()

@@ -213,16 +213,17 @@ def test_train_and_eval_build_their_envs_with_the_stress(monkeypatch, tmp_path):
     config = config.model_copy(update={"out_dir": str(tmp_path / "run")})
     calls: list[dict[str, Any]] = []
 
-    def fake_vec_env(*args: Any, **kwargs: Any) -> None:
-        calls.append(kwargs)
+    def fake_vec_env(env_config: Any, *args: Any, **kwargs: Any) -> None:
+        calls.append(env_config)
         if len(calls) == 2:  # the training and the evaluation env: enough
             raise KeyboardInterrupt
 
     monkeypatch.setattr(train_mod, "make_vec_env", fake_vec_env)
     with pytest.raises(KeyboardInterrupt):
         train_mod.train(config, progress=False)
-    assert [c["level1_stress"] for c in calls] == [config.level1_stress] * 2
-    assert [c["watch_reward"] for c in calls] == [0.0, 0.0]  # off unless the config turns it on
+    assert [c.level1_stress for c in calls] == [config.level1_stress] * 2
+    assert [c.watch_reward for c in calls] == [0.0, 0.0]  # off unless the config turns it on
+    assert [c.max_time for c in calls] == [config.max_time] * 2
 
     seen: dict[str, Any] = {}
 

@@ -20,7 +20,7 @@ def test_action_sizes():
 
 
 def test_decider_hovers_at_the_vantage_until_it_commits_then_lands_in_its_zone():
-    env = EmulatedLandingEnv("level2_ppo_decide", max_time=120.0)
+    env = EmulatedLandingEnv(agent="level2_ppo_decide", max_time=120.0)
     assert env.action_space.shape == (1,)
     assert env.observation_space.shape == (34,)
     lander = env.lander
