@@ -9,10 +9,12 @@ bars with their Wilson 95 % intervals, per-episode quantities as box plots over 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from marl_land.runner.report import is_failed, landing_pairs
+from marl_land.runner.episode_record import MeasuredEpisode, parse_episodes
+from marl_land.runner.report import both_landed_at_s, landing_pairs
 
 RATES = ("success_rate", "collision_rate", "premature_rate", "level2_first_rate")
 DISTRIBUTIONS = {
@@ -23,23 +25,33 @@ DISTRIBUTIONS = {
 }
 
 
-def _per_episode(episodes: list[dict[str, Any]], variant: str, metric: str) -> list[float]:
+_VALUES: dict[str, Callable[[MeasuredEpisode], float | None]] = {
+    "min_separation_m": lambda e: e.min_separation_m,
+    "both_landed_at_s": both_landed_at_s,
+    "level2_waiting_s": lambda e: e.level2_waiting_s,
+    "decision_latency_s": lambda e: e.decision_latency_s,
+}
+"""Each of :data:`DISTRIBUTIONS`' metrics of one episode (None: not defined in it)."""
+
+
+def _per_episode(episodes: Sequence[Mapping[str, Any]], variant: str, metric: str) -> list[float]:
+    """``metric`` of each episode of ``variant`` (records, or their dicts) where it is defined."""
     out = []
-    for e in episodes:
-        if e["variant"] != variant or is_failed(e):
+    for e in parse_episodes(episodes):
+        if e.variant != variant or not isinstance(e, MeasuredEpisode):
             continue  # a failed episode (a line with an error, not a result) has no metrics to plot
-        if metric == "both_landed_at_s":
-            a, b = e["level1_landed_at_s"], e["level2_landed_at_s"]
-            v = None if a is None or b is None else max(a, b)
-        else:
-            v = e.get(metric)
+        v = _VALUES[metric](e)
         if v is not None and math.isfinite(float(v)):
             out.append(float(v))
     return out
 
 
-def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict[str, Any]]) -> list[Path]:
-    """One figure per metric across the run's variants; returns the files written."""
+def comparison_plots(
+    run_dir: Path, summary: dict[str, Any], episodes: Sequence[Mapping[str, Any]]
+) -> list[Path]:
+    """One figure per metric across the run's variants (``episodes``: the run's lines, records or their
+    dicts); returns the files written."""
+    measured = [e for e in parse_episodes(episodes) if isinstance(e, MeasuredEpisode)]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -68,7 +80,7 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
     for metric, label in DISTRIBUTIONS.items():
-        data = [_per_episode(episodes, n, metric) for n in names]
+        data = [_per_episode(measured, n, metric) for n in names]
         if not any(data):
             continue
         fig, ax = plt.subplots(figsize=(width, 3.4))
@@ -81,7 +93,7 @@ def comparison_plots(run_dir: Path, summary: dict[str, Any], episodes: list[dict
         written.append(out / f"compare__{metric}.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
-    points = {n: landing_pairs([e for e in episodes if e["variant"] == n]) for n in names}
+    points = {n: landing_pairs([e for e in measured if e.variant == n]) for n in names}
     if any(points.values()):
         # Does Level II wait for Level I? Its touch-down time against Level I's, episode by episode: a
         # drone that watches lands on a line parallel to the diagonal, one that times its arrival does not.
@@ -187,7 +199,7 @@ def reading(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_comparison(run_dir: Path, summary: dict[str, Any], episodes: list[dict[str, Any]]) -> None:
+def write_comparison(run_dir: Path, summary: dict[str, Any], episodes: Sequence[Mapping[str, Any]]) -> None:
     """Add the comparison plots and reading to ``run_dir`` (``summary.md`` gains a section)."""
     plots = comparison_plots(run_dir, summary, episodes)
     md = run_dir / "summary.md"

@@ -10,39 +10,41 @@ and message, the traceback file) where it failed to fly (an exception or a dead 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from marl_land.runner.episode_record import FailedEpisode, parse_episode, parse_episodes
 from marl_land.runner.expect import Outcome
 from marl_land.runner.report import replay_command
-from marl_land.runner.rundir import is_failed
 
 
-def episode_failure(ep: dict[str, Any]) -> str | None:
-    """Why an episode did not succeed (``None``: it succeeded)."""
-    if is_failed(ep):
-        return f"{ep['error_type']}: {ep['error']}"
-    if ep["success"]:
+def episode_failure(line: Mapping[str, Any]) -> str | None:
+    """Why an episode (a record, or its dict) did not succeed (``None``: it succeeded)."""
+    ep = parse_episode(line)
+    if isinstance(ep, FailedEpisode):
+        return f"{ep.error_type}: {ep.error}"
+    if ep.success:
         return None
     why = []
-    if ep["contact"]:
+    if ep.contact:
         why.append("drone-drone contact")
     for d in ("level1", "level2"):
-        if ep[f"{d}_crashed"]:
+        if ep.crashed(d):
             why.append(f"{d} crashed or left the arena")
-        elif not ep[f"{d}_landed"]:
+        elif not ep.landed(d):
             why.append(f"{d} did not land within the episode")
-        elif not ep[f"{d}_on_target"]:
+        elif not ep.on_target(d):
             why.append(f"{d} landed off its target")
     return "; ".join(why) or "not successful"
 
 
 def write_junit(
-    path: Path, suite: str, outcomes: list[Outcome], episodes: list[dict[str, Any]], run_dir: Path
+    path: Path, suite: str, outcomes: list[Outcome], episodes: Sequence[Mapping[str, Any]], run_dir: Path
 ) -> None:
-    """Write the report to ``path`` (parents created)."""
-    failed_eps = [(ep, why) for ep in episodes if (why := episode_failure(ep))]
-    errors = sum(is_failed(ep) for ep, _ in failed_eps)
+    """Write the report to ``path`` (parents created; ``episodes``: the run's lines, records or dicts)."""
+    failed_eps = [(ep, why) for ep in parse_episodes(episodes) if (why := episode_failure(ep))]
+    errors = sum(isinstance(ep, FailedEpisode) for ep, _ in failed_eps)
     failures = sum(not o.passed for o in outcomes) + len(failed_eps) - errors
     tests = str(len(outcomes) + len(failed_eps))
     root = ET.Element("testsuites", name="marl_land", tests=tests, failures=str(failures),
@@ -59,14 +61,14 @@ def write_junit(
             if o.failed:
                 msg += f"; {o.failed} episode(s) failed to fly, so it cannot pass"
             ET.SubElement(case, "failure", message=msg, type="ExpectationFailed").text = msg
-    for ep, why in sorted(failed_eps, key=lambda x: (x[0]["variant"], x[0]["episode"])):
-        name = f"episode {ep['episode']} (seed {ep['seed']})"
-        case = ET.SubElement(ts, "testcase", classname=f"episode.{ep['variant']}", name=name,
+    for ep, why in sorted(failed_eps, key=lambda x: (x[0].variant, x[0].episode)):
+        name = f"episode {ep.episode} (seed {ep.seed})"
+        case = ET.SubElement(ts, "testcase", classname=f"episode.{ep.variant}", name=name,
                              time=str(ep.get("wall_time_s", 0)))  # fmt: skip
         replay = replay_command(run_dir, ep)
-        if is_failed(ep):
-            text = f"{why}\ntraceback: {run_dir / ep['traceback']}\nreplay: {replay}"
-            ET.SubElement(case, "error", message=why, type=ep["error_type"]).text = text
+        if isinstance(ep, FailedEpisode):
+            text = f"{why}\ntraceback: {run_dir / ep.traceback}\nreplay: {replay}"
+            ET.SubElement(case, "error", message=why, type=ep.error_type).text = text
         else:
             ET.SubElement(
                 case, "failure", message=why, type="EpisodeFailed"

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_land.runner import provenance
+from marl_land.runner.episode_record import FailedEpisode
 from marl_land.runner.experiment import Resolved
 from marl_land.runner.report import write_report
 from marl_land.runner.rundir import (
@@ -24,7 +25,6 @@ from marl_land.runner.rundir import (
     MIXED_KEY,
     PROVENANCE_KEY,
     episode_stem,
-    is_failed,
     jsonable,
     read_config,
     read_episodes,
@@ -62,9 +62,7 @@ def replay(
     target.mkdir(parents=True, exist_ok=True)
     here = provenance.collect(resolved.world.renderer)
     task = EpisodeTask(name, episode, True)
-    recorded = next(
-        (e for e in read_episodes(run_dir) if e["variant"] == name and e["episode"] == episode), None
-    )
+    recorded = next((e for e in read_episodes(run_dir) if e.variant == name and e.episode == episode), None)
     failure: EpisodeFailure | None = None
     metrics: dict[str, Any] | None = None
     try:
@@ -77,8 +75,8 @@ def replay(
     else:
         write_report(resolved, target, [{**metrics, PROVENANCE_KEY: here["digest"]}], provenance=[here])
     diff: list[str] = []
-    if recorded is not None and is_failed(recorded):
-        if failure is None or failure.error_type != recorded["error_type"]:
+    if isinstance(recorded, FailedEpisode):
+        if failure is None or failure.error_type != recorded.error_type:
             diff = ["failed"] if failure is None else ["error_type"]
     elif recorded is not None:
         if failure is not None:
@@ -90,7 +88,7 @@ def replay(
                 for k in sorted(set(a) | set(recorded))
                 if k not in NONDETERMINISTIC and a.get(k) != recorded.get(k)
             ]
-    flown_with = None if recorded is None else recorded.get(PROVENANCE_KEY)
+    flown_with = None if recorded is None else recorded.provenance
     known = {r.get("digest"): r for r in [stored.get(PROVENANCE_KEY), *(stored.get(MIXED_KEY) or [])] if r}
     return {
         "provenance": here,
@@ -105,7 +103,7 @@ def replay(
         "seed": resolved.spec.seed + episode,
         "output_dir": str(target),
         "recorded": recorded is not None,
-        "recorded_failed": recorded is not None and is_failed(recorded),
+        "recorded_failed": isinstance(recorded, FailedEpisode),
         "failed": failure is not None,
         "error_type": None if failure is None else failure.error_type,
         "error": None if failure is None else failure.error,

@@ -21,15 +21,23 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from marl_land.runner.episode_record import (
+    Episode,
+    FailedEpisode,
+    MeasuredEpisode,
+    PairOutcome,
+    parse_episode,
+    parse_episodes,
+)
 from marl_land.runner.experiment import Resolved
 from marl_land.runner.provenance import describe as describe_provenance
-from marl_land.runner.rundir import PROVENANCE_KEY, is_failed, slug, trajectory_path
+from marl_land.runner.rundir import slug, trajectory_path
 
 PAPER_TIMELINE = {"level2_sees_level1_s": 11.0, "decision_at_s": 37.0}
 """The paper's flight (Section III, Fig. 8): Level I detected after 11 s; "landed" decided at 37 s."""
@@ -80,39 +88,46 @@ def rate_figures(flags: Sequence[bool]) -> dict[str, Any]:
     return {"rate": round(k / n, 4) if n else None, "ci95": [round(lo, 4), round(hi, 4)], "k": k, "n": n}
 
 
-def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per-variant figures of a list of episode lines (the ``policies`` map of the JSON output).
+def _measured(episodes: Iterable[Episode]) -> list[MeasuredEpisode]:
+    return [e for e in episodes if isinstance(e, MeasuredEpisode)]
+
+
+def summarise(episodes: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Per-variant figures of a list of episode lines (records, or their dicts): the ``policies`` map of the
+    JSON output.
 
     Failed lines are counted (``failed_episodes``) and otherwise skipped: ``episodes`` and every rate and
     mean are over the measured episodes only (a variant whose episodes all failed has ``None`` figures).
     """
+    records = parse_episodes(episodes)
     out: dict[str, Any] = {}
-    names = list(dict.fromkeys(e["variant"] for e in sorted(episodes, key=lambda e: e["episode"])))
+    names = list(dict.fromkeys(e.variant for e in sorted(records, key=lambda e: e.episode)))
     for name in names:
-        lines = [e for e in episodes if e["variant"] == name]
-        failed = sorted(e["episode"] for e in lines if is_failed(e))
-        eps = sorted((e for e in lines if not is_failed(e)), key=lambda e: e["episode"])
+        lines = [e for e in records if e.variant == name]
+        failed = sorted(e.episode for e in lines if isinstance(e, FailedEpisode))
+        eps = sorted(_measured(lines), key=lambda e: e.episode)
         if not eps:
             out[name] = _unmeasured(lines[0], failed)
             continue
-        success = rate_figures([e["success"] for e in eps])
-        collision = rate_figures([e["contact"] for e in eps])
-        early = [e["decision_latency_s"] is not None and e["decision_latency_s"] < 0 for e in eps]
+        success = rate_figures([e.success for e in eps])
+        collision = rate_figures([e.contact for e in eps])
+        early = [e.decision_latency_s is not None and e.decision_latency_s < 0 for e in eps]
         premature = rate_figures(early)
         first = rate_figures([_level2_first(e) for e in eps])
-        l1 = rate_figures([e["level1_on_target"] for e in eps])
-        l2 = rate_figures([e["level2_on_target"] for e in eps])
-        det = {k: sum(e["detector"][k] for e in eps) for k in ("frames", "hits", "misses", "false_positives")}
+        l1 = rate_figures([e.on_target("level1") for e in eps])
+        l2 = rate_figures([e.on_target("level2") for e in eps])
+        counts = [e.detector for e in eps]
+        det = {
+            "frames": sum(c.frames for c in counts),
+            "hits": sum(c.hits for c in counts),
+            "misses": sum(c.misses for c in counts),
+            "false_positives": sum(c.false_positives for c in counts),
+        }
         truth = det["hits"] + det["misses"]
-        both = [
-            max(e["level1_landed_at_s"], e["level2_landed_at_s"])
-            if e["level1_landed_at_s"] is not None and e["level2_landed_at_s"] is not None
-            else None
-            for e in eps
-        ]
+        both = [both_landed_at_s(e) for e in eps]
         out[name] = {
-            "policy": eps[0]["policy"],
-            "cell": eps[0]["cell"],
+            "policy": eps[0].policy,
+            "cell": eps[0].cell,
             "episodes": len(eps),
             "failed_episodes": len(failed),
             "failed_episode_indices": failed,
@@ -126,23 +141,23 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "level2_first_ci95": first["ci95"],
             "level1_on_target_rate": l1["rate"],
             "level2_on_target_rate": l2["rate"],
-            "min_separation_m": _mean([e["min_separation_m"] for e in eps]),
+            "min_separation_m": _mean([e.min_separation_m for e in eps]),
             "min_separation_worst_m": min(
-                (e["min_separation_m"] for e in eps if e["min_separation_m"] is not None), default=None
+                (s for e in eps if (s := e.min_separation_m) is not None), default=None
             ),
-            "decision_latency_s": _mean([e["decision_latency_s"] for e in eps]),
+            "decision_latency_s": _mean([e.decision_latency_s for e in eps]),
             "decision_latency_min_s": min(
-                (e["decision_latency_s"] for e in eps if e["decision_latency_s"] is not None), default=None
+                (d for e in eps if (d := e.decision_latency_s) is not None), default=None
             ),
-            "level1_landed_at_s": _mean([e["level1_landed_at_s"] for e in eps]),
-            "level2_landed_at_s": _mean([e["level2_landed_at_s"] for e in eps]),
+            "level1_landed_at_s": _mean([e.landed_at_s("level1") for e in eps]),
+            "level2_landed_at_s": _mean([e.landed_at_s("level2") for e in eps]),
             "both_landed_at_s": _mean(both),
-            "level2_waiting_s": _mean([e["level2_waiting_s"] for e in eps]),
-            "level2_sees_level1_s": _mean([e.get("level2_sees_level1_s") for e in eps]),
-            "decision_at_s": _mean([e.get("decision_at_s") for e in eps]),
-            "intrusion_s": _mean([e["intrusion_s"] for e in eps]),
-            "level1_landing_error_m": _mean([e["level1_landing_error_m"] for e in eps]),
-            "level2_landing_error_m": _mean([e["level2_landing_error_m"] for e in eps]),
+            "level2_waiting_s": _mean([e.level2_waiting_s for e in eps]),
+            "level2_sees_level1_s": _mean([e.level2_sees_level1_s for e in eps]),
+            "decision_at_s": _mean([e.decision_at_s for e in eps]),
+            "intrusion_s": _mean([e.intrusion_s for e in eps]),
+            "level1_landing_error_m": _mean([e.landing_error_m("level1") for e in eps]),
+            "level2_landing_error_m": _mean([e.landing_error_m("level2") for e in eps]),
             "detector_recall": round(det["hits"] / truth, 4) if truth else None,
             "detector_false_positives_per_frame": round(det["false_positives"] / det["frames"], 4)
             if det["frames"]
@@ -153,15 +168,19 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def landing_pairs(eps: list[dict[str, Any]]) -> list[tuple[float, float]]:
-    """(Level I's, Level II's) touch-down times, s, of the episode lines in which both drones landed
-    (failed lines are left out)."""
+def both_landed_at_s(e: MeasuredEpisode) -> float | None:
+    """When both Level I and Level II were down in an episode, s (None: one of them never was)."""
+    l1, l2 = e.landed_at_s("level1"), e.landed_at_s("level2")
+    return None if l1 is None or l2 is None else max(l1, l2)
+
+
+def landing_pairs(eps: Sequence[Mapping[str, Any]]) -> list[tuple[float, float]]:
+    """(Level I's, Level II's) touch-down times, s, of the episode lines (records, or their dicts) in which
+    both drones landed (failed lines are left out)."""
     return [
-        (float(e["level1_landed_at_s"]), float(e["level2_landed_at_s"]))
-        for e in eps
-        if not is_failed(e)
-        and e.get("level1_landed_at_s") is not None
-        and e.get("level2_landed_at_s") is not None
+        (float(l1), float(l2))
+        for e in _measured(parse_episodes(eps))
+        if (l1 := e.landed_at_s("level1")) is not None and (l2 := e.landed_at_s("level2")) is not None
     ]
 
 
@@ -183,12 +202,12 @@ def landing_time_fit(times: list[tuple[float, float]]) -> dict[str, float | None
     return {"landing_time_slope": round(sxy / sxx, 4), "landing_time_r": None if r is None else round(r, 4)}
 
 
-def _unmeasured(line: dict[str, Any], failed: list[int]) -> dict[str, Any]:
+def _unmeasured(line: Episode, failed: list[int]) -> dict[str, Any]:
     """The row of a variant whose every episode failed: its counts, and ``None`` for every figure."""
     from marl_land.config.expect import METRICS
 
     nothing = {"rate": None, "ci95": [None, None]}
-    row: dict[str, Any] = {"policy": line.get("policy"), "cell": line.get("cell", {}), "episodes": 0}
+    row: dict[str, Any] = {"policy": line.policy, "cell": line.cell, "episodes": 0}
     row.update({"failed_episodes": len(failed), "failed_episode_indices": failed})
     row.update(dict.fromkeys(METRICS))
     row["level2_first_rate"] = None
@@ -197,20 +216,19 @@ def _unmeasured(line: dict[str, Any], failed: list[int]) -> dict[str, Any]:
     return row
 
 
-def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
+def _pairwise(eps: list[MeasuredEpisode]) -> dict[str, Any]:
     """The priority figures of episodes with ``pairs`` (every world, run by this version): per pair
     ``"<higher>|<lower>"`` the rate at which the lower drone touched down while the higher one flew
     (``lower_first``), the contact rate and the minimum separation; and over all pairs, ``lower_first_rate``
     and ``all_on_target_rate`` (every drone landed on its own site)."""
-    if not eps or "pairs" not in eps[0]:
+    if not eps or (names := eps[0].pairs) is None:
         return {}
-    names = list(eps[0]["pairs"])
     pairs = {}
     for pair in names:
-        got = [e["pairs"][pair] for e in eps]
-        first = rate_figures([g["lower_first"] for g in got])
-        contact = rate_figures([g["contacts"] > 0 for g in got])
-        seps = [g["min_separation_m"] for g in got if g["min_separation_m"] is not None]
+        got = [_pair(e, pair) for e in eps]
+        first = rate_figures([g.lower_first for g in got])
+        contact = rate_figures([g.contacts > 0 for g in got])
+        seps = [s for g in got if (s := g.min_separation_m) is not None]
         pairs[pair] = {
             "lower_first_rate": first["rate"],
             "lower_first_ci95": first["ci95"],
@@ -219,8 +237,8 @@ def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
             "min_separation_m": _mean(seps),
             "min_separation_worst_m": min(seps, default=None),
         }
-    first = rate_figures([e["lower_first"] for e in eps])
-    on = rate_figures([e["all_on_target"] for e in eps])
+    first = rate_figures([e.lower_first for e in eps])
+    on = rate_figures([e.all_on_target for e in eps])
     return {
         "lower_first_rate": first["rate"],
         "lower_first_ci95": first["ci95"],
@@ -230,9 +248,17 @@ def _pairwise(eps: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _level2_first(e: dict[str, Any]) -> bool:
+def _pair(e: MeasuredEpisode, pair: str) -> PairOutcome:
+    """The pair ``pair`` of an episode (``KeyError`` where its line has no such pair, as the first has)."""
+    pairs = e.pairs
+    if pairs is None:
+        raise KeyError("pairs")
+    return pairs[pair]
+
+
+def _level2_first(e: MeasuredEpisode) -> bool:
     """Level II touched down while Level I was still in the air (what the paper's rule waits to avoid)."""
-    l1, l2 = e["level1_landed_at_s"], e["level2_landed_at_s"]
+    l1, l2 = e.landed_at_s("level1"), e.landed_at_s("level2")
     return l2 is not None and (l1 is None or l2 < l1)
 
 
@@ -244,22 +270,22 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _timeline(ep: dict[str, Any]) -> dict[str, float | None]:
+def _timeline(ep: MeasuredEpisode) -> dict[str, float | None]:
     return {
-        "level2_sees_level1_s": ep["level2_sees_level1_s"],
-        "decision_at_s": ep["decision_at_s"],
-        "level1_landed_at_s": ep["level1_landed_at_s"],
-        "level2_landed_at_s": ep["level2_landed_at_s"],
+        "level2_sees_level1_s": ep.level2_sees_level1_s,
+        "decision_at_s": ep.decision_at_s,
+        "level1_landed_at_s": ep.landed_at_s("level1"),
+        "level2_landed_at_s": ep.landed_at_s("level2"),
     }
 
 
-def provenance_mix(episodes: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
-    """Per variant, how many of its lines were flown with each provenance digest (``"unrecorded"`` for a
-    line that carries none); a variant with more than one key mixes code."""
+def provenance_mix(episodes: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, int]]:
+    """Per variant, how many of its lines (records, or their dicts) were flown with each provenance digest
+    (``"unrecorded"`` for a line that carries none); a variant with more than one key mixes code."""
     out: dict[str, dict[str, int]] = {}
-    for e in episodes:
-        key = str(e.get(PROVENANCE_KEY) or "unrecorded")
-        per = out.setdefault(e["variant"], {})
+    for e in parse_episodes(episodes):
+        key = str(e.provenance or "unrecorded")
+        per = out.setdefault(e.variant, {})
         per[key] = per.get(key, 0) + 1
     return out
 
@@ -267,12 +293,14 @@ def provenance_mix(episodes: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
 def write_report(
     resolved: Resolved,
     run_dir: Path,
-    episodes: list[dict[str, Any]],
+    episodes: Sequence[Mapping[str, Any]],
     command: str = "run",
     provenance: Sequence[dict[str, Any]] = (),
 ) -> dict[str, Any]:
     """Write ``summary.md``, ``summary.csv`` and the plots; return the run's summary dict.
 
+    :param episodes: the run's lines (:func:`~marl_land.runner.rundir.read_episodes`' records, or their
+        dicts).
     :param command: the ``marl-land`` sub-command that resumes the run, named in the hint for failed
         episodes.
     :param provenance: the run's provenance records (``config.yaml``'s ``provenance`` and
@@ -282,8 +310,8 @@ def write_report(
     # The experiment's variant order, not the order episodes finished in (a pool or Ray finishes them in
     # any order): the report is the same for every backend and worker count.
     order = {v.name: k for k, v in enumerate(resolved.variants)}
-    episodes = sorted(episodes, key=lambda e: (order.get(e["variant"], len(order)), e["episode"]))
-    policies = summarise(episodes)
+    recorded = sorted(parse_episodes(episodes), key=lambda e: (order.get(e.variant, len(order)), e.episode))
+    policies = summarise(recorded)
     columns = [
         "success_rate", "collision_rate", "premature_rate", "level2_first_rate", "min_separation_m",
         "decision_latency_s",
@@ -309,7 +337,7 @@ def write_report(
     if spec.description:
         lines += [spec.description.strip(), ""]
     records = {str(r.get("digest")): r for r in provenance}
-    mix = provenance_mix(episodes)
+    mix = provenance_mix(recorded)
     digests = sorted({d for per in mix.values() for d in per})
     mixed = len(digests) > 1
     lines += [describe_provenance(provenance[0] if provenance else None), ""]
@@ -377,7 +405,7 @@ def write_report(
                     f"{rate(pr, 'contact')} | "
                     f"{_fmt(pr['min_separation_m'])} | {_fmt(pr['min_separation_worst_m'])} |"
                 )
-    failures = [e for e in episodes if is_failed(e)]
+    failures = [e for e in recorded if isinstance(e, FailedEpisode)]
     if failures:
         lines += [
             "",
@@ -391,18 +419,17 @@ def write_report(
             "| --- | ---: | ---: | --- | --- | --- |",
         ]
         for e in failures:
-            error = f"{e['error_type']}: {e['error']}".replace("|", "\\|")
+            error = f"{e.error_type}: {e.error}".replace("|", "\\|")
             lines.append(
-                f"| {e['variant']} | {e['episode']} | {e['seed']} | {error} | `{e['traceback']}` | "
+                f"| {e.variant} | {e.episode} | {e.seed} | {error} | `{e.traceback}` | "
                 f"`{replay_command(run_dir, e)}` |"
             )
     # The first measured episode of each variant (episode 0 in a run; the replayed one in a replay).
-    firsts: dict[str, dict[str, Any]] = {}
-    for e in sorted(episodes, key=lambda e: e["episode"]):
-        if not is_failed(e):
-            firsts.setdefault(e["variant"], e)
+    firsts: dict[str, MeasuredEpisode] = {}
+    for first in sorted(_measured(recorded), key=lambda e: e.episode):
+        firsts.setdefault(first.variant, first)
     if firsts:
-        lines += ["", f"## Timeline of episode {min(e['episode'] for e in firsts.values())}", ""]
+        lines += ["", f"## Timeline of episode {min(e.episode for e in firsts.values())}", ""]
         lines += ["| variant | sees Level I | decides landed | L1 touch-down | L2 touch-down |"]
         lines += ["| --- | ---: | ---: | ---: | ---: |"]
         if spec.paper_timeline:
@@ -425,7 +452,7 @@ def write_report(
     (run_dir / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return {
         "experiment": spec.name,
-        "episodes": len(episodes),
+        "episodes": len(recorded),
         "failed_episodes": len(failures),
         "failed": [
             {k: e.get(k) for k in ("variant", "episode", "seed", "error_type", "error", "traceback")}
@@ -438,9 +465,10 @@ def write_report(
     }
 
 
-def replay_command(run_dir: Path, episode: dict[str, Any]) -> str:
-    """The command that re-flies one recorded episode (with video and plots)."""
-    return f"marl-land replay {run_dir} --episode {episode['episode']} --variant '{episode['variant']}'"
+def replay_command(run_dir: Path, episode: Mapping[str, Any]) -> str:
+    """The command that re-flies one recorded episode (a record, or its dict; with video and plots)."""
+    record = parse_episode(episode)
+    return f"marl-land replay {run_dir} --episode {record.episode} --variant '{record.variant}'"
 
 
 def _load_trajectory(run_dir: Path, variant: str, episode: int) -> dict[str, np.ndarray] | None:
@@ -474,7 +502,7 @@ def _paper_marks(ax: Any) -> None:
     ax.axvline(p["decision_at_s"], color="0.3", ls="-.", lw=1.2, label="paper: decides landed")
 
 
-def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]]) -> list[Path]:
+def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, MeasuredEpisode]) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -485,7 +513,7 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
     written: list[Path] = []
     world = resolved.world
     for name, ep in firsts.items():
-        tr = _load_trajectory(run_dir, name, ep["episode"])
+        tr = _load_trajectory(run_dir, name, ep.episode)
         if tr is None or len(tr["t"]) == 0:
             continue
         stem = slug(name)
@@ -512,8 +540,8 @@ def _plots(resolved: Resolved, run_dir: Path, firsts: dict[str, dict[str, Any]])
             _shade_states(ax, t, states, names)
             ax.plot(t, f, "o", ms=4, color="k", label="f(t) at each sample")
             ax.set(xlabel="time (s)", ylabel="px (rendered image)", title=f"f(t) - {name}", ylim=(0, None))
-            if ep.get("sigma_px"):
-                ax.axhline(ep["sigma_px"], color="tab:red", ls="--", label="sigma")
+            if ep.sigma_px:
+                ax.axhline(ep.sigma_px, color="tab:red", ls="--", label="sigma")
             if resolved.spec.paper_timeline:
                 _paper_marks(ax)
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)

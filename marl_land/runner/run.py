@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_land.runner import provenance
+from marl_land.runner.episode_record import Episode
 from marl_land.runner.experiment import Resolved, Variant
 from marl_land.runner.report import write_report
 from marl_land.runner.rundir import (
@@ -51,7 +52,6 @@ from marl_land.runner.rundir import (
     PROVENANCE_KEY,
     append_episode,
     failure_path,
-    is_failed,
     lock,
     read_config,
     read_episodes,
@@ -250,11 +250,9 @@ def _check_new(run_dir: Path) -> None:
         raise ValueError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
 
 
-def _todo(
-    resolved: Resolved, episodes: list[dict[str, Any]], retry_failed: bool
-) -> list[tuple[Variant, int]]:
+def _todo(resolved: Resolved, episodes: list[Episode], retry_failed: bool) -> list[tuple[Variant, int]]:
     """The ``(variant, episode)`` pairs to fly: those without a line (and the failed ones to retry)."""
-    done = {(e["variant"], e["episode"]) for e in episodes if not (retry_failed and is_failed(e))}
+    done = {(e.variant, e.episode) for e in episodes if not (retry_failed and e.failed)}
     # Episode-major: the variants advance together, so a run stopped part-way compares them on the same seeds.
     spec = resolved.spec
     return [(v, i) for i in range(spec.episodes) for v in resolved.variants if (v.name, i) not in done]
@@ -296,15 +294,15 @@ def _fly(
     episodes = read_episodes(run_dir, repair=True)
     if retry_failed:
         retry = {(v.name, i) for v, i in todo}
-        dropped = [e for e in episodes if (e["variant"], e["episode"]) in retry]
+        dropped = [e for e in episodes if (e.variant, e.episode) in retry]
         if dropped:
             # Flown again: their failed lines and tracebacks go now (a missing episode is what --resume
             # finishes, should this run be interrupted in turn).
-            episodes = [e for e in episodes if (e["variant"], e["episode"]) not in retry]
+            episodes = [e for e in episodes if (e.variant, e.episode) not in retry]
             rewrite_episodes(run_dir, episodes)
             for e in dropped:
-                failure_path(run_dir, e["variant"], e["episode"]).unlink(missing_ok=True)
-    done = {(e["variant"], e["episode"]) for e in episodes}
+                failure_path(run_dir, e.variant, e.episode).unlink(missing_ok=True)
+    done = {(e.variant, e.episode) for e in episodes}
     spec = resolved.spec
     total = len(resolved.variants) * spec.episodes
     tty = progress and sys.stderr.isatty()

@@ -7,7 +7,9 @@ with the ``provenance`` digest it was flown with), ``trajectories/<variant>__<ep
 ``failures/<variant>__<episode>.txt`` (the traceback of an episode that failed: its line in ``episodes.jsonl``
 says ``"failed": true``) and ``run.lock`` while a run writes the directory (docs/architecture.md, "Run
 outputs"). Everything that names one of these files or reads or appends ``episodes.jsonl`` is here; the
-runner, its backends, the report and the replay import it, and it imports nothing of theirs.
+runner, its backends, the report and the replay import it, and it imports nothing of theirs but the type
+of a line (:mod:`marl_land.runner.episode_record`): :func:`read_episodes` returns each line as an
+:class:`~marl_land.runner.episode_record.EpisodeRecord`.
 """
 
 from __future__ import annotations
@@ -18,13 +20,15 @@ import math
 import os
 import re
 import socket
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from marl_land.runner.episode_record import Episode, parse_episode
+from marl_land.runner.episode_record import is_failed as is_failed  # re-exported: its readers import it here
 from marl_land.yaml_io import load_yaml
 
 EPISODES_FILE = "episodes.jsonl"
@@ -64,11 +68,6 @@ def failure_path(run_dir: Path, variant: str, episode: int) -> Path:
     return run_dir / FAILURES_DIR / f"{episode_stem(variant, episode)}.txt"
 
 
-def is_failed(record: dict[str, Any]) -> bool:
-    """Whether a line of ``episodes.jsonl`` records a failed episode (an exception or a dead worker)."""
-    return bool(record.get("failed"))
-
-
 def jsonable(value: Any) -> Any:
     """``value`` as plain JSON: numpy scalars as Python numbers, tuples as lists, NaN and inf as ``None``."""
     if isinstance(value, dict):
@@ -82,12 +81,14 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def read_episodes(run_dir: Path, repair: bool = False) -> list[dict[str, Any]]:
-    """The finished episodes of a run. With ``repair``, a torn last line (no newline: the process died
-    while writing it) is cut off the file so that appending continues cleanly.
+def read_episodes(run_dir: Path, repair: bool = False) -> list[Episode]:
+    """The finished episodes of a run, one record per line
+    (:func:`~marl_land.runner.episode_record.parse_episode`: a measured or a failed episode). With
+    ``repair``, a torn last line (no newline: the process died while writing it) is cut off the file so
+    that appending continues cleanly.
 
     Raises:
-        ValueError: a complete line that is not JSON (naming the file and line).
+        ValueError: a complete line that is not JSON, or not an episode record (naming the file and line).
     """
     path = run_dir / EPISODES_FILE
     if not path.is_file():
@@ -103,9 +104,11 @@ def read_episodes(run_dir: Path, repair: bool = False) -> list[dict[str, Any]]:
     for number, line in enumerate(data.decode("utf-8").splitlines(), 1):
         if line.strip():
             try:
-                out.append(json.loads(line))
+                out.append(parse_episode(json.loads(line)))
             except json.JSONDecodeError as exc:
                 raise ValueError(f"{path}: line {number}: not JSON ({exc.msg})") from None
+            except ValueError as exc:
+                raise ValueError(f"{path}: line {number}: {exc}") from None
     return out
 
 
@@ -121,7 +124,7 @@ def append_episode(run_dir: Path, record: dict[str, Any]) -> None:
         os.close(fd)
 
 
-def rewrite_episodes(run_dir: Path, records: list[dict[str, Any]]) -> None:
+def rewrite_episodes(run_dir: Path, records: Sequence[dict[str, Any]]) -> None:
     """Replace ``episodes.jsonl`` by ``records`` whole or not at all (a temporary file, an ``fsync``, a
     rename): ``--retry-failed`` drops the failed lines it is about to fly again."""
     path = run_dir / EPISODES_FILE

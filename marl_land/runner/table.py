@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from marl_land.runner.report import rate_figures, rate_text
-from marl_land.runner.rundir import is_failed, read_config, read_episodes
+from marl_land.runner.episode_record import Episode, FailedEpisode, MeasuredEpisode
+from marl_land.runner.report import both_landed_at_s, rate_figures, rate_text
+from marl_land.runner.rundir import read_config, read_episodes
 
 __all__ = ["COLUMNS", "FORMATS", "PRESETS", "Column", "Table", "collect", "group", "make_table", "render"]
 
@@ -33,7 +34,7 @@ FORMATS = ("markdown", "csv", "json")
 VOLATILE = ("wall_time_s", "provenance", "episode")
 """Keys of an episode line that may differ between two runs of the same episode."""
 
-Rows = list[dict[str, Any]]
+Rows = list[MeasuredEpisode]
 
 
 @dataclass(frozen=True)
@@ -50,24 +51,24 @@ class Column:
 
 
 def _premature(rows: Rows) -> list[bool]:
-    return [r["decision_latency_s"] is not None and r["decision_latency_s"] < 0 for r in rows]
+    return [(d := r.decision_latency_s) is not None and d < 0 for r in rows]
 
 
 def _decides(rows: Rows) -> bool:
-    return any(r["decision_latency_s"] is not None for r in rows)
+    return any(r.decision_latency_s is not None for r in rows)
 
 
 def _latencies(rows: Rows) -> list[float]:
-    return [r["decision_latency_s"] for r in rows if r["decision_latency_s"] is not None]
+    return [d for r in rows if (d := r.decision_latency_s) is not None]
 
 
 def _both_down(rows: Rows) -> list[float]:
-    """Time until both are down, over the successes, s."""
-    return [max(r["level1_landed_at_s"], r["level2_landed_at_s"]) for r in rows if r["success"]]
+    """Time until both are down, over the successes (in which both are), s."""
+    return [t for r in rows if r.success and (t := both_landed_at_s(r)) is not None]
 
 
 def _seeds(rows: Rows) -> str:
-    seeds = sorted(r["seed"] for r in rows)
+    seeds = sorted(r.seed for r in rows)
     return f"{len(rows)} ({seeds[0]}-{seeds[-1]})"
 
 
@@ -76,15 +77,15 @@ def _mean(values: Sequence[float]) -> float | None:
 
 
 def _never(rows: Rows) -> int:
-    return sum(not r["level2_landed"] for r in rows)
+    return sum(not r.landed("level2") for r in rows)
 
 
 def _off_zone(rows: Rows) -> int:
-    return sum(r["level2_landed"] and not r["level2_on_target"] for r in rows)
+    return sum(r.landed("level2") and not r.on_target("level2") for r in rows)
 
 
-def _flags(key: str) -> Callable[[Rows], list[bool]]:
-    return lambda rows: [bool(r[key]) for r in rows]
+def _flags(flag: Callable[[MeasuredEpisode], bool]) -> Callable[[Rows], list[bool]]:
+    return lambda rows: [bool(flag(r)) for r in rows]
 
 
 def _rate_column(
@@ -107,7 +108,7 @@ def _count_column(header: str, count: Callable[[Rows], int], numeric: bool = Fal
 
 
 def _separation(rows: Rows) -> dict[str, float | None]:
-    seps = [r["min_separation_m"] for r in rows]
+    seps = [s for r in rows if (s := r.min_separation_m) is not None]
     return {"mean": _mean(seps), "worst": min(seps)}
 
 
@@ -135,14 +136,14 @@ def _mean_text(values: Callable[[Rows], list[float]], unit: str = "") -> Callabl
 
 
 def _waits(rows: Rows) -> list[float]:
-    return [r["level2_waiting_s"] for r in rows]
+    return [r.level2_waiting_s for r in rows]
 
 
 COLUMNS: dict[str, Column] = {
-    "success": _rate_column("success", _flags("success")),
-    "contact": _count_column("contact", lambda rows: sum(r["contact"] for r in rows)),
+    "success": _rate_column("success", _flags(lambda r: r.success)),
+    "contact": _count_column("contact", lambda rows: sum(r.contact for r in rows)),
     "premature": _rate_column("premature decision", _premature, _decides),
-    "lower_first": _rate_column("L2 down while L1 flew", _flags("lower_first")),
+    "lower_first": _rate_column("L2 down while L1 flew", _flags(lambda r: r.lower_first)),
     "never_landed": _count_column("never landed", _never, numeric=True),
     "L2_never_landed": _count_column("L2 never landed", _never, numeric=True),
     "off_zone": _count_column("off its zone", _off_zone, numeric=True),
@@ -163,7 +164,7 @@ COLUMNS: dict[str, Column] = {
     "decision_after": Column(
         "decision after L1 down, median (episodes)", _decision_after, _decision_after_text, numeric=True
     ),
-    "episodes": Column("episodes (seeds)", lambda rows: sorted(r["seed"] for r in rows), _seeds),
+    "episodes": Column("episodes (seeds)", lambda rows: sorted(r.seed for r in rows), _seeds),
 }
 """Every column :func:`make_table` knows, by name."""
 
@@ -191,9 +192,9 @@ class Table:
     notes: list[str] = field(default_factory=list)
 
 
-def _key(row: dict[str, Any]) -> tuple[str, int, str]:
-    cell = json.dumps(row.get("cell") or {}, sort_keys=True)
-    return str(row.get("variant") or row["policy"]), int(row["seed"]), cell
+def _key(row: Episode) -> tuple[str, int, str]:
+    cell = json.dumps(row.cell, sort_keys=True)
+    return str(row.get("variant") or row.policy), int(row.seed), cell
 
 
 def collect(runs: Sequence[Path], sensors: str | None = None) -> tuple[Rows, list[str]]:
@@ -205,7 +206,7 @@ def collect(runs: Sequence[Path], sensors: str | None = None) -> tuple[Rows, lis
     """
     from marl_land.config import SENSORS_SWEEP
 
-    merged: dict[tuple[str, int, str], tuple[Path, dict[str, Any]]] = {}
+    merged: dict[tuple[str, int, str], tuple[Path, MeasuredEpisode]] = {}
     notes: list[str] = []
     for run in runs:
         rows = read_episodes(Path(run))
@@ -214,11 +215,11 @@ def collect(runs: Sequence[Path], sensors: str | None = None) -> tuple[Rows, lis
         config = read_config(Path(run)) or {}
         run_sensors = str(((config.get("experiment") or {}).get("scenario") or {}).get("sensors", "world"))
         for row in rows:
-            if is_failed(row):
-                what = f"{row.get('policy')} seed {row.get('seed')}"
+            if isinstance(row, FailedEpisode):
+                what = f"{row.policy} seed {row.seed}"
                 notes.append(f"{run}: {what} failed (no metrics), not counted")
                 continue
-            flown = (row.get("cell") or {}).get(SENSORS_SWEEP, run_sensors)
+            flown = row.cell.get(SENSORS_SWEEP, run_sensors)
             if sensors is not None and flown != sensors:
                 continue
             key = _key(row)
@@ -247,16 +248,16 @@ def group(rows: Rows, by: str = "policy") -> dict[str, Rows]:
             width = 0
         if width < 1:
             raise ValueError(f"table: --by seeds:N needs a positive N, got {by!r}")
-        first = min(r["seed"] for r in rows)
-        for r in sorted(rows, key=lambda r: r["seed"]):
-            lo = first + (r["seed"] - first) // width * width
+        first = min(r.seed for r in rows)
+        for r in sorted(rows, key=lambda r: r.seed):
+            lo = first + (r.seed - first) // width * width
             out.setdefault(f"seeds {lo}-{lo + width - 1}", []).append(r)
         return out
     for r in rows:
         if by == "policy":
-            name = f"`{r['policy']}`"
+            name = f"`{r.policy}`"
         elif by == "cell":
-            name = ", ".join(f"{k}={v}" for k, v in sorted((r.get("cell") or {}).items())) or "(no cell)"
+            name = ", ".join(f"{k}={v}" for k, v in sorted(r.cell.items())) or "(no cell)"
         else:
             raise ValueError(f"table: --by must be policy, cell or seeds:N, got {by!r}")
         out.setdefault(name, []).append(r)
