@@ -357,7 +357,7 @@ def pad_false_positives(rows: list[dict], agent: str = "level2_paper_rule", worl
     boxes on the pad (IoU >= ``PAD_HIT_IOU`` with its box) per frame; beside it the other false positives
     per frame with Level I out of view and in view (``fp_rate_out_of_view_link``, ``fp_rate_link``), and
     the pad ones' confidence. ``agent`` gives the camera (its calibration and mount)."""
-    from marl_land.baseline.emulated import (
+    from marl_land.baseline.emulated_perception import (
         PAD_CLEAR_IOU,
         PAD_FP_MIN_PX,
         PAD_HIT_IOU,

@@ -49,11 +49,12 @@ object as the first argument):
                    ``compare_level2``'s (Level I take-off delay, start jitter, wind, image latency)
 ``reward``         reward weights (mapping or :class:`~marl_land.config.RewardSpec`); None: ``TRAIN_REWARD``
 ``max_time``       episode limit, s (default 60)
-``errors``         the perception error model (:class:`~marl_land.baseline.emulated.PerceptionErrors`);
-                   None: the fit to the real pipeline, ``FIT``
+``errors``         the perception error model
+                   (:class:`~marl_land.baseline.emulated_perception.PerceptionErrors`); None: the fit to
+                   the real pipeline, ``FIT``
 ``early_landing``  reward when Level II touches down before Level I has landed (``EARLY_LANDING``)
 ``level1_stress``  the scripted Level I's stress behaviours (hold over the pad, aborted landing, detour:
-                   :class:`~marl_land.baseline.emulated.Level1Stress` or its mapping); None: off
+                   :class:`~marl_land.baseline.scripted_level1.Level1Stress` or its mapping); None: off
 ``watch_reward``   reward per second while Level I is airborne and in Level II's image (``WATCH_REWARD``: 0)
 ``render_mode``    must be None: the env does not render (that is its point)
 =================  ========================================================================================

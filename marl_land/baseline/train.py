@@ -32,7 +32,8 @@ The agent's parameters may be overridden per training run (``agent_params``: e.g
 false``, the ablation without the detector features, ``training/level2_ppo_no_box_train.yaml``), and the
 scenario too (``scenario``: keys over ``compare_level2``'s randomisation, e.g. ``sensors: documented``),
 and the scripted Level I's stress behaviours (``level1_stress``: a hold over its pad, an aborted landing, a
-detour; :class:`~marl_land.baseline.emulated.Level1Stress`), in the training and the evaluation envs alike.
+detour; :class:`~marl_land.baseline.scripted_level1.Level1Stress`), in the training and the evaluation envs
+alike.
 
 :func:`evaluate` flies the saved model in the emulated env through the same decision function the run-time
 policy uses (:func:`~marl_land.policies.learned.load_model_policy`) and reports success, collision and
@@ -162,7 +163,7 @@ class PPOTrainConfig(BaseModel):
     e.g. ``sensors: documented`` for every sensor-error model at its documented values)."""
     level1_stress: dict[str, Any] | None = None
     """The scripted Level I's stress behaviours in the training and evaluation envs (a
-    :class:`~marl_land.baseline.emulated.Level1Stress` mapping: ``hold_before_descent`` [low, high] s,
+    :class:`~marl_land.baseline.scripted_level1.Level1Stress` mapping: ``hold_before_descent`` [low, high] s,
     ``abort_probability``, ``abort_height`` m, ``detour`` [[x, y], ...] world m, ``detour_probability``);
     None: off (the plain scripted mission)."""
     watch_reward: float = Field(0.0, ge=0.0)
@@ -199,7 +200,7 @@ class PPOTrainConfig(BaseModel):
     @field_validator("level1_stress", mode="after")
     @classmethod
     def _level1_stress_is_a_stress(cls, stress: dict[str, Any] | None) -> dict[str, Any] | None:
-        from marl_land.baseline.emulated import Level1Stress
+        from marl_land.baseline.scripted_level1 import Level1Stress
 
         return _validated_as(Level1Stress, stress)
 

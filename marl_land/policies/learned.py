@@ -41,6 +41,9 @@ Parameters: ``agents/level2_ppo.yaml`` (:class:`LearnedLanderParams`). torch and
 model is first needed, not on import.
 
 Frames: world ENU (z up), metres, seconds, radians; body FLU; boxes ``[x, y, w, h]`` centre form, pixels.
+
+Size: over 600 lines because the feature builder and the lander change together: the feature vector
+is the network's input contract, built from the lander's own estimates.
 """
 
 from __future__ import annotations
@@ -133,9 +136,9 @@ centre, size and confidence, the box-centre displacement history with its validi
 CONFIRM_SAMPLES = 3
 """``watch`` set: consecutive box-centre samples with a box (``sample_dt`` apart, so 1 s at 0.5 s) before
 Level I counts as seen. Why: with the Tello's video link the detector gives 0.022 false positives per frame
-with Level I out of view (:data:`marl_land.baseline.emulated.FIT`), so ``seen`` latched on one box was set in
-nearly every episode within seconds, and ``seen_for_s`` became a clock the policy could time its landing by.
-Three independent false positives in a row: about 1e-5 per sample."""
+with Level I out of view (:data:`marl_land.baseline.emulated_perception.FIT`), so ``seen`` latched on one box
+was set in nearly every episode within seconds, and ``seen_for_s`` became a clock the policy could time its
+landing by. Three independent false positives in a row: about 1e-5 per sample."""
 REST_RADIUS = 0.3
 """``watch`` set: Level I counts as resting on its pad while the box's ground point is within this of the
 pad centre, m (the pad's half-width; Level I hovering 0.3 m up puts the point about 1 m beyond it from the

@@ -241,7 +241,7 @@ def test_cli_bad_config_exits_two_with_one_line(tmp_path, capsys):
 
 def test_emulated_fixes_follow_the_tags_in_view(spec):
     """The emulator gives a PnP fix only when the true camera sees the lander's min_tags board tags."""
-    from marl_land.baseline.emulated import FIT, Truth, TruthPose, emulated_lander
+    from marl_land.baseline.emulated_perception import FIT, Truth, TruthPose, emulated_lander
     from marl_land.geometry import rpy_to_matrix
 
     truth = Truth(spec, FIT, np.random.default_rng(0))
@@ -268,7 +268,7 @@ def test_emulated_detector_sees_the_empty_pad_only_through_the_video_link(spec, 
     rate per frame, only with the video link on and only while Level I is not on the pad."""
     import dataclasses
 
-    from marl_land.baseline.emulated import FIT, Truth, emulated_lander, pad_top_corners
+    from marl_land.baseline.emulated_perception import FIT, Truth, emulated_lander, pad_top_corners
     from marl_land.detection.boxes import box_iou
     from marl_land.geometry import rpy_to_matrix
 

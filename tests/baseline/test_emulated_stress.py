@@ -12,7 +12,8 @@ import pytest
 import yaml
 
 from marl_land import assets
-from marl_land.baseline.emulated import EmulatedLandingEnv, Level1Stress, ScriptedLevel1
+from marl_land.baseline.emulated import EmulatedLandingEnv
+from marl_land.baseline.scripted_level1 import Level1Stress, ScriptedLevel1
 
 PAD = (0.0, 3.1)
 DETOUR = [[1.8, 2.6], [-1.2, 2.6]]
