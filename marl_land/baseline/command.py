@@ -1,4 +1,6 @@
-"""``marl-land baseline {train,eval}``: the learned Level II baseline (PPO on the emulated env)."""
+"""``marl-land baseline {train,eval,decide-diag,watch-diag,eval-summary}``: the learned Level II baseline
+(PPO on the emulated env), its evaluation and the model card's diagnoses
+(:mod:`marl_land.baseline.diagnostics`)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``baseline`` (with ``train`` and ``eval``) on the CLI's sub-parsers."""
+    """Register ``baseline`` (``train``, ``eval`` and the diagnoses) on the CLI's sub-parsers."""
     base = sub.add_parser("baseline", help="the learned Level II baseline: PPO training and evaluation")
     bsub = base.add_subparsers(dest="baseline_command", required=True, metavar="ACTION")
     tr = bsub.add_parser(
@@ -51,6 +53,40 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--per-episode", action="store_true", help="include each episode's outcome")
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
     ev.set_defaults(func=_cmd_eval)
+    dd = bsub.add_parser(
+        "decide-diag",
+        help="the learned decision's chance to commit around Level I's touch-down, in the emulated env",
+        description="Fly the model of a training config (its draws, seeded per episode as baseline eval) and "
+        "print, per episode, Level I's touch-down and the decision, then the network's mean action and its "
+        "chance to commit per decision, binned by the time since Level I's touch-down.",
+    )
+    dd.add_argument("--config", required=True, help="the learned decision's training config (name or path)")
+    dd.add_argument("--episodes", type=int, default=8, help="episodes, seeds 50000 on (default: 8)")
+    dd.set_defaults(func=_cmd_decide_diag)
+    wd = bsub.add_parser(
+        "watch-diag",
+        help="how much of Level I a learned lander's input showed, per emulated episode",
+        description="Fly the model of a training config deterministically under a scenario config's episodes "
+        "and print, per episode, its decisions, those with a box, whether Level I was seen at rest, the "
+        "largest rest_s and jump_max and both touch-downs (the second feature set's inputs).",
+    )
+    wd.add_argument("--config", required=True, help="the training config of the model (name or path)")
+    wd.add_argument(
+        "--scenario-config", required=True, help="the training config whose episodes to fly (name or path)"
+    )
+    wd.add_argument("--episodes", type=int, default=6, help="episodes, seeds 50000 on (default: 6)")
+    wd.set_defaults(func=_cmd_watch_diag)
+    es = bsub.add_parser(
+        "eval-summary",
+        help="summarise files of baseline eval --per-episode --json: counts with Wilson intervals",
+        description="One line per file: success, Level II down first, premature decision and contact as "
+        "counts with Wilson 95 % intervals, on target, never landed, Level II's mean touch-down, the "
+        "decision's latency after Level I's touch-down and the landing-time slope.",
+    )
+    es.add_argument(
+        "files", nargs="+", metavar="EVAL_JSON", help="outputs of baseline eval --per-episode --json"
+    )
+    es.set_defaults(func=_cmd_eval_summary)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -113,6 +149,27 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         for key, value in out.items():
             if key != "per_episode":
                 print(f"{key:24s} {value}")
+    return 0
+
+
+def _cmd_decide_diag(args: argparse.Namespace) -> int:
+    from marl_land.baseline.diagnostics import decide_diag
+
+    print("\n".join(decide_diag(args.config, args.episodes)))
+    return 0
+
+
+def _cmd_watch_diag(args: argparse.Namespace) -> int:
+    from marl_land.baseline.diagnostics import watch_diag
+
+    print("\n".join(watch_diag(args.config, args.scenario_config, args.episodes)))
+    return 0
+
+
+def _cmd_eval_summary(args: argparse.Namespace) -> int:
+    from marl_land.baseline.diagnostics import eval_summary
+
+    print("\n".join(eval_summary(args.files)))
     return 0
 
 

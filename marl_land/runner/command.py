@@ -116,38 +116,72 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rep.add_argument("--json", action="store_true")
     rep.set_defaults(func=cmd_replay)
 
-    from marl_land.runner.table import FORMATS, PRESETS
+    from marl_land.runner.table import ACROSS, FORMATS
+    from marl_land.runner.table_columns import PRESETS
 
     tab = sub.add_parser(
         "table",
-        help="print the comparison table of run directories (Markdown, CSV or JSON)",
-        description="The comparison table of the episodes of one or more run directories (merged by seed): "
-        "one row per policy, sweep cell or seed range; rates with Wilson 95 %% intervals.",
+        help="print the comparison table of run directories (Markdown, CSV or JSON), or their clock bound",
+        description="The comparison table of the episodes of one or more run directories (merged by seed; "
+        "a folder of run directories stands for its runs): one row per policy, sweep cell, run or seed range "
+        "(or a combination); rates with Wilson 95 % intervals. results/index.yaml names the call behind "
+        "each table of the docs.",
     )
     tab.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories (e.g. under results/)")
     tab.add_argument(
-        "--columns", choices=list(PRESETS), default="compare",
-        help="compare: compare_level2's columns (default); stress: the Under-stress tables' columns",
+        "--columns", default="compare", metavar="PRESET|NAMES",
+        help=f"a preset ({', '.join(PRESETS)}; default compare: compare_level2's columns, stress: the "
+        "Under-stress tables', faults, sensors, three_drones: those pages' tables) or column names joined "
+        "by commas (marl_land.runner.table_columns.COLUMNS)",
     )  # fmt: skip
     tab.add_argument(
         "--by", default="policy", metavar="GROUP",
-        help="rows: policy (default), cell (a sweep's cells) or seeds:N (ranges of N seeds)",
+        help="rows: policy (default), cell (a sweep's cells), run (each run directory apart) or seeds:N "
+        "(ranges of N seeds), or several joined by commas (policy,cell)",
+    )  # fmt: skip
+    tab.add_argument(
+        "--across", choices=list(ACROSS),
+        help="one column group per policy, cell or run, each the preset's figures joined by ' · '",
+    )  # fmt: skip
+    tab.add_argument(
+        "--policy", action="append", default=[], metavar="NAME",
+        help="only this policy (repeatable): the rows (or column groups) in the order given",
     )  # fmt: skip
     tab.add_argument(
         "--sensors", choices=["world", "ideal", "documented"],
         help="only the episodes flown with this sensor setting",
     )  # fmt: skip
     tab.add_argument("--format", choices=list(FORMATS), default="markdown")
+    tab.add_argument(
+        "--clock-bound", action="store_true",
+        help="print instead what a Level II that commits at a fixed time would do on these runs' seeds "
+        "(Level I's touch-downs against the learned deciders' flights after their decisions; "
+        "marl_land.runner.clock_bound): markdown or json",
+    )  # fmt: skip
     tab.set_defaults(func=cmd_table)
+
+
+def table_text(args: argparse.Namespace) -> tuple[str, list[str]]:
+    """What ``marl-land table`` prints for its parsed ``args``: the table (or the clock bound), and the notes
+    on what was left out (failed episodes)."""
+    runs = [Path(r) for r in args.runs]
+    if args.clock_bound:
+        from marl_land.runner.clock_bound import clock_bound, render_clock_bound
+
+        if args.format == "csv":
+            raise ValueError("table: --clock-bound prints markdown or json, not csv")
+        return render_clock_bound(clock_bound(runs), args.format), []
+    from marl_land.runner.table import make_table, render
+
+    table = make_table(runs, args.columns, args.by, args.sensors, args.policy, args.across)
+    return render(table, args.format), table.notes
 
 
 def cmd_table(args: argparse.Namespace) -> int:
     """``marl-land table``: the table on stdout, what was left out on stderr."""
-    from marl_land.runner.table import make_table, render
-
-    table = make_table([Path(r) for r in args.runs], args.columns, args.by, args.sensors)
-    sys.stdout.write(render(table, args.format))
-    for note in table.notes:
+    text, notes = table_text(args)
+    sys.stdout.write(text)
+    for note in notes:
         print(note, file=sys.stderr)
     return 0
 
