@@ -261,3 +261,17 @@ def test_the_graph_sees_function_local_and_relative_imports(tmp_path):
         ("marl_land", "config"),
         ("marl_land.runner.run", "run_experiment"),
     }
+
+
+MAX_LINES = 600
+
+
+def test_a_module_over_600_lines_says_why_in_its_docstring():
+    """Small modules with one job: a longer one carries a ``Size:`` paragraph saying why it is one module."""
+    unexplained = []
+    for f in sorted(PACKAGE.rglob("*.py")):
+        lines = f.read_text(encoding="utf-8").count("\n")
+        doc = ast.get_docstring(ast.parse(f.read_text(encoding="utf-8"))) or ""
+        if lines > MAX_LINES and not any(line.startswith("Size: ") for line in doc.splitlines()):
+            unexplained.append(f"{f.relative_to(ROOT)} ({lines} lines)")
+    assert not unexplained, "over 600 lines without a 'Size:' reason: " + ", ".join(unexplained)

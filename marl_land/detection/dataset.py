@@ -44,6 +44,10 @@ category ``class + 1``), and ``data.yaml`` (the YOLO data file). Image ``i`` dep
 speed does not change the appearance.
 
 This module renders, so it imports the simulator; the detector at run time (``detector.py``) never does.
+
+Size: over 600 lines for one job, the training images: most of it is the scene sampler, whose
+placement helpers (camera, Level I, the Tellos, distractors, the link's artefacts) share one PyBullet scene
+and one draw order, so that a sample is the same for the same seed.
 """
 
 from __future__ import annotations

@@ -21,6 +21,9 @@ their mean (``map50_classes``); ``map50`` stays class-agnostic ("a drone was fou
 
 Augmentation randomness is a function of ``(seed, epoch, index)`` and the shuffle of ``(seed, epoch)``,
 so ``resume=True`` continues exactly where an uninterrupted run would be.
+
+Size: just over 600 lines: the YOLO training recipe (data and augmentation, anchors, EMA, the
+scheduler, evaluation and the loop) kept in one module, as the recipe it implements is one procedure.
 """
 
 from __future__ import annotations

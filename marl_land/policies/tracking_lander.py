@@ -78,6 +78,9 @@ that does not rest on a pad, and a detector outage only delays it.
 
 Pixel parameters are given at 720 px image height (like the paper's sigma) and scaled by the spec's
 ``sigma_scale``. Parameters: ``agents/level2_tracking.yaml`` (:class:`TrackingLanderParams`).
+
+Size: over 600 lines, of which 117 are the documented parameters; the rest is one state machine
+with its follow-up manoeuvres (back away, come closer, turn to a cut box), which share the tracks.
 """
 
 from __future__ import annotations
