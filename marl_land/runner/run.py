@@ -235,6 +235,12 @@ def _resume_provenance(
             "resuming would mix them in one record (--allow-mixed resumes anyway, each episode line "
             "saying which it was flown with)"
         )
+    # Told to mix: still say so, in one line, before any episode is flown.
+    print(
+        f"marl-land: note: {run_dir}: resuming with other code than the run's "
+        f"({'; '.join(what) or 'another provenance'}); each new episode line records this provenance",
+        file=sys.stderr,
+    )
     return {**config, MIXED_KEY: [*(config.get(MIXED_KEY) or []), here]}
 
 

@@ -140,6 +140,8 @@ def test_a_run_records_its_provenance_and_resume_by_other_code_is_refused(
 
     # Told to: the run grows, config.yaml keeps both records and the table says which episode is which.
     assert main(["run", "--resume", str(run_dir), "--episodes", "2", "--allow-mixed", "--workers", "1"]) == 0
+    notes = [s for s in capsys.readouterr().err.splitlines() if s.startswith("marl-land: note:")]
+    assert len(notes) == 1 and "other code" in notes[0] and "git commit ffffffffff" in notes[0]
     config = yaml.safe_load((run_dir / "config.yaml").read_text(encoding="utf-8"))
     assert [r["digest"] for r in config["mixed_provenance"]] == [rec["digest"]]
     lines = read_episodes(run_dir)
