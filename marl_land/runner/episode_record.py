@@ -311,8 +311,9 @@ class MeasuredEpisode(EpisodeRecord):
 
     @property
     def events(self) -> list[dict[str, Any]]:
-        """The world's events in time order (``{"time": s, "type": "takeoff" | "landed" | "contact" |
-        "crash", ...}``, :mod:`marl_land.sim.world`, without positions); ground truth."""
+        """The world's events in time order, each a mapping with ``"time"`` (s) and ``"type"`` (``takeoff``,
+        ``landed``, ``contact`` or ``crash``) and more (:mod:`marl_land.sim.world`, without positions);
+        ground truth."""
         return self["events"]
 
     @property
