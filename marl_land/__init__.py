@@ -12,7 +12,7 @@ rewards and arguments.
 
 from typing import Any
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 __all__ = ["GYM_IDS", "__version__", "env", "parallel_env", "single_agent_env"]
 
 GYM_IDS = {"level_1": "marl_land/Level1Landing-v0", "level_2": "marl_land/Level2Landing-v0"}
