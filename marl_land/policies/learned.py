@@ -42,6 +42,21 @@ model is first needed, not on import.
 
 Frames: world ENU (z up), metres, seconds, radians; body FLU; boxes ``[x, y, w, h]`` centre form, pixels.
 
+=================  ========================================================================================
+Agent files        ``agents/level2_ppo*.yaml`` (``policy: learned_lander``)
+Role               ``level_2``: a drone landing in a zone
+Observation        ``"image"`` (the front camera, 360 x 480 x 3 uint8 in the paper lab),
+                   ``"image_stamp"`` (1,) s, ``"imu"`` (9,) m/s, rad, rad/s, ``"height"`` (1,) m; the
+                   network sees :func:`feature_names` of its ``feature_set``
+Action             ``(4,)`` in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]`` (1.0 = 100 cm/s,
+                   100 deg/s); the
+                   network's: ``velocity`` ``Box(-1, 1, (3,))`` or ``decision`` ``Box(-1, 1, (1,))``
+Parameters         :class:`LearnedLanderParams`: m, s, m/s
+Version history    0.1.0: the velocity network (``basic`` features). 0.2.0: the stress fine-tunes, the
+                   ``watch`` feature set, the ``decision`` action. Unreleased: assembled from the
+                   lander's parts; the emulator builds it with truth-based ones
+=================  ========================================================================================
+
 Size: over 600 lines because the feature builder and the lander change together: the feature vector
 is the network's input contract, built from the lander's own estimates.
 """

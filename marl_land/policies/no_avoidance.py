@@ -4,7 +4,18 @@ The baseline risk the paper addresses: with no communication and no look-out, Le
 its zone can meet Level I's descent onto the adjacent pad (downwash, contact). States
 (``debug["state"]``): ``takeoff -> normal -> landing -> landed``; flight, localisation and landing are
 those of every Level II lander (:mod:`marl_land.policies.lander`). No detector runs.
-Parameters: ``agents/level2_no_avoidance.yaml`` (:class:`NoAvoidanceParams`).
+
+=================  ========================================================================================
+Agent file         ``agents/level2_no_avoidance.yaml``
+Role               ``level_2``: a drone landing in a zone (it waits for nobody: the baseline without
+                   avoidance)
+Observation        ``"image"`` (the front camera, 360 x 480 x 3 uint8 in the paper lab),
+                   ``"image_stamp"`` (1,) s, ``"imu"`` (9,) m/s, rad, rad/s, ``"height"`` (1,) m
+Action             ``(4,)`` in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]`` (1.0 = 100 cm/s,
+                   100 deg/s)
+Parameters         :class:`NoAvoidanceParams`: m, s, m/s
+Version history    0.1.0: first release. Unreleased: assembled from the lander's parts
+=================  ========================================================================================
 """
 
 from __future__ import annotations

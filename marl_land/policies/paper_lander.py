@@ -60,6 +60,23 @@ command is constantly zero, so holding it changes nothing; the switch to moving 
 command at once. *takeoff* and *landing* are firmware manoeuvres (the Tello's ``takeoff`` / ``land``):
 their climb / descent command is sent every control period, no hold.
 
+=================  ========================================================================================
+Agent files        ``agents/level2_paper_rule.yaml``; ``agents/level2_paper_oracle.yaml``
+                   (``detector: oracle``)
+Role               ``level_2``: a drone landing in a zone; it waits for every drone above it
+Observation        ``"image"`` (the front camera, 360 x 480 x 3 uint8 in the paper lab),
+                   ``"image_stamp"`` (1,) s, ``"imu"`` (9,) m/s, rad, rad/s, ``"height"`` (1,) m; with
+                   ``detector: oracle`` also the PRIVILEGED ``"oracle_bbox"``
+Action             ``(4,)`` in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]`` (1.0 = 100 cm/s,
+                   100 deg/s)
+Parameters         :class:`PaperLanderParams`: m, s, m/s; pixels at 720 px image height (``sigma``)
+Version history    0.1.0: the paper's rule and its oracle-detector variant. 0.2.0: the fault-safe
+                   behaviours (``camera_check``, the height continued on the IMU, ``require_sighting``),
+                   the site check, one f(t) per drone above, ``sample_period``, the detector run only
+                   at the samples while waiting (the same decisions). Unreleased: assembled from the
+                   lander's parts (the same flights: ``tests/runner/test_golden.py``)
+=================  ========================================================================================
+
 Parameters: ``agents/level2_paper_rule.yaml`` (:class:`PaperLanderParams`); ``detector: oracle`` reads the
 PRIVILEGED ``oracle_bbox`` instead of running the detector (``agents/level2_paper_oracle.yaml``).
 """

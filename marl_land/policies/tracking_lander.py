@@ -79,6 +79,22 @@ that does not rest on a pad, and a detector outage only delays it.
 Pixel parameters are given at 720 px image height (like the paper's sigma) and scaled by the spec's
 ``sigma_scale``. Parameters: ``agents/level2_tracking.yaml`` (:class:`TrackingLanderParams`).
 
+=================  ========================================================================================
+Agent file         ``agents/level2_tracking.yaml``
+Role               ``level_2``: a drone landing in a zone; it waits for every drone above it
+Observation        ``"image"`` (the front camera, 360 x 480 x 3 uint8 in the paper lab),
+                   ``"image_stamp"`` (1,) s, ``"imu"`` (9,) m/s, rad, rad/s, ``"height"`` (1,) m
+Action             ``(4,)`` in [-1, 1]: the Tello ``rc`` command ``[lr, fb, ud, yaw]`` (1.0 = 100 cm/s,
+                   100 deg/s)
+Parameters         :class:`TrackingLanderParams`: m, s, m/s, rad; pixels at 720 px image height
+Version history    0.1.0: one Kalman track of Level I, rest on its pad. 0.2.0: one track per drone
+                   above (``every_site``, ``rebirth_on_site``), cut boxes (``measure_cut_boxes``,
+                   ``turn_to_cut``), the follow-up of a lost track (``reacquire``), low-score boxes
+                   (``continue_confidence``, ``restart_after``, ``down_sigmas``), class widths, the
+                   fault-safe behaviours. Unreleased: the filter in :mod:`marl_land.perception.tracking`,
+                   assembled from the lander's parts (the same flights)
+=================  ========================================================================================
+
 Size: over 600 lines, of which 117 are the documented parameters; the rest is one state machine
 with its follow-up manoeuvres (back away, come closer, turn to a cut box), which share the tracks.
 """
