@@ -684,3 +684,34 @@ provenance:
   cpu_count: 2
   recorded_at: '2026-12-25T11:36:30+00:00'
   digest: e8714e61d7a4
+mixed_provenance:
+- marl_land: 0.1.0
+  git:
+    commit: b541ca691dec7e3ea390ae5e9d5fcd2b9b969d8d
+    dirty: false
+    diff_sha256: null
+  renderer: gl
+  gl:
+    vendor: Mesa/X.org
+    renderer: llvmpipe (LLVM 15.0.6, 256 bits)
+    version: 4.5 (Core Profile) Mesa 22.3.6
+  libraries:
+    pybullet: 3.2.7
+    opencv-python-headless: 5.1.0.95
+    opencv-python: 5.1.0.95
+    pupil-apriltags: 1.0.4.post11
+    apriltag: null
+    onnxruntime: 1.32.0
+    torch: 2.13.0+cpu
+    stable-baselines3: 2.9.2
+    pettingzoo: 1.28.0
+    gymnasium: 1.4.0
+    numpy: 2.4.6
+    moderngl: 5.13.0
+    av: 18.1.1
+  python: 3.11.7
+  platform: Linux-7.3.0-fc-v793-x86_64-with-glibc2.36
+  machine: x86_64
+  cpu_count: 2
+  recorded_at: '2026-12-25T14:33:08+00:00'
+  digest: 14151ff7ee50
